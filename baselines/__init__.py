@@ -1,0 +1,10 @@
+"""Scripted baselines for the uavsurv environments (the thesis's algorithms), the evaluation
+script and the reproduction of the thesis's experiments.
+
+Run from the repository root: ``python -m baselines.evaluate``, ``python -m baselines.reproduce``.
+Policies are built by name with :func:`make_policy`; see :mod:`baselines.base` for the interface.
+"""
+
+from baselines.base import Policy, available_policies, make_policy, register_policy
+
+__all__ = ["Policy", "available_policies", "make_policy", "register_policy"]

@@ -1,0 +1,150 @@
+"""The common policy interface of all baselines (scripted and learned).
+
+A policy is built with :func:`make_policy` (``make_policy("DDI", theta_minus=0.5)``), reset with
+the environment and a seed at the start of each episode, and maps the ParallelEnv's observations
+and infos to the action dict of the next ``env.step``::
+
+    policy = make_policy("CS")
+    env = search_v0.parallel_env(**policy.env_kwargs({"n_uavs": 3}))
+    obs, infos = env.reset(seed=0)
+    policy.reset(env, seed=0)
+    while env.agents:
+        obs, rewards, terms, truncs, infos = env.step(policy.act(obs, infos))
+
+Policies read only public observations, infos and the environments' documented accessors
+(``env.belief``, ``env.timestamps``, ``env.observation_counts``, ``env.config`` ...), never private
+attributes. A *distributed* policy decides each UAV's move from that UAV's own information (its
+map, its infos, what its neighbours told it); a *centralized* one may use the ground station's map.
+
+Each policy declares in :attr:`Policy.required_env_kwargs` the environment settings it needs
+(merge strategy, communication topology, start at the ground station, ...).
+:meth:`Policy.env_kwargs` merges them into the user's kwargs and raises ``ValueError`` when the
+user asked for a conflicting value, so that an algorithm cannot be paired with the wrong
+environment by accident.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Callable, Mapping
+from typing import Any, ClassVar
+
+import numpy as np
+
+_REGISTRY: dict[str, Callable[..., Policy]] = {}
+
+
+class Policy(ABC):
+    """Base class of every baseline policy.
+
+    Class attributes:
+        name: the registry name.
+        env_name: ``"search"`` or ``"observation"``.
+        centralized: whether decisions use the ground station's (global) information.
+        required_env_kwargs: environment settings the algorithm needs (see module docstring).
+    """
+
+    name: ClassVar[str] = "policy"
+    env_name: ClassVar[str] = "search"
+    centralized: ClassVar[bool] = False
+    required_env_kwargs: ClassVar[Mapping[str, Any]] = {}
+
+    def env_kwargs(self, user_kwargs: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """Return ``user_kwargs`` completed with :attr:`required_env_kwargs`.
+
+        Raises:
+            ValueError: if the user set one of the required keys to another value.
+        """
+        kwargs = dict(user_kwargs or {})
+        for key, value in self.required_env_kwargs.items():
+            if key in kwargs and kwargs[key] != value:
+                raise ValueError(
+                    f"{self.name} needs the environment setting {key}={value!r}, "
+                    f"but {key}={kwargs[key]!r} was given"
+                )
+            kwargs[key] = value
+        return kwargs
+
+    def check_env(self, env: Any) -> None:
+        """Raise ``ValueError`` if ``env`` does not have the settings this policy needs."""
+        config = getattr(env, "config", None)
+        for key, value in self.required_env_kwargs.items():
+            actual = getattr(config, key, None) if config is not None else None
+            if actual != value:
+                raise ValueError(
+                    f"{self.name} needs the environment setting {key}={value!r}, "
+                    f"but the environment has {key}={actual!r}"
+                )
+
+    @abstractmethod
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        """Start a new episode on ``env`` (already reset). ``seed`` seeds the policy's own RNG."""
+
+    @abstractmethod
+    def act(self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]) -> dict[str, int]:
+        """Return the action of every live agent for the next step."""
+
+    @staticmethod
+    def make_rng(seed: int | None) -> np.random.Generator:
+        """The policy's own generator (never module-level random state)."""
+        return np.random.default_rng(seed)
+
+
+def register_policy(name: str) -> Callable[[type[Policy]], type[Policy]]:
+    """Class decorator that registers a policy under ``name`` (case-sensitive)."""
+
+    def decorator(cls: type[Policy]) -> type[Policy]:
+        if name in _REGISTRY:
+            raise ValueError(f"policy name {name!r} is already registered")
+        _REGISTRY[name] = cls
+        return cls
+
+    return decorator
+
+
+def register_policy_factory(name: str, factory: Callable[..., Policy]) -> None:
+    """Register a factory function (for example a learned-policy loader) under ``name``."""
+    if name in _REGISTRY:
+        raise ValueError(f"policy name {name!r} is already registered")
+    _REGISTRY[name] = factory
+
+
+def _load_builtin() -> None:
+    # Importing the modules registers their policies.
+    import importlib
+
+    for module in ("baselines.search_policies", "baselines.observation_policies"):
+        try:
+            importlib.import_module(module)
+        except ModuleNotFoundError as exc:
+            if exc.name != module:
+                raise
+
+
+def available_policies() -> list[str]:
+    """Names accepted by :func:`make_policy`."""
+    _load_builtin()
+    return sorted(_REGISTRY)
+
+
+def make_policy(name: str, **kwargs: Any) -> Policy:
+    """Build the policy registered as ``name`` with its keyword arguments.
+
+    ``name`` may also be ``"ppo:PATH"`` (any SB3 algorithm name) to load a model trained with
+    ``python -m training.train`` (see :mod:`training.policy`).
+
+    Raises:
+        ValueError: unknown name, or invalid keyword arguments for that policy.
+    """
+    _load_builtin()
+    if ":" in name:
+        algo, path = name.split(":", 1)
+        from training.policy import load_policy  # local: training needs the train extra
+
+        return load_policy(path, algo=algo, **kwargs)
+    if name not in _REGISTRY:
+        raise ValueError(f"unknown policy {name!r}; available: {sorted(_REGISTRY)}")
+    try:
+        return _REGISTRY[name](**kwargs)
+    except TypeError as exc:
+        raise ValueError(f"invalid arguments for policy {name!r}: {exc}") from exc

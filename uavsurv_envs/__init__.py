@@ -1,0 +1,45 @@
+"""uavsurv: multi-UAV surveillance environments from the thesis *Coordinated Unmanned Aerial
+Vehicles for Surveillance of Targets*, as PettingZoo ``ParallelEnv``s.
+
+Importing the package registers:
+
+* PettingZoo ids (``pettingzoo.make("parallel" | "aec", id, **kwargs)``):
+  ``uavsurv/search-v0`` (cooperative search of stationary targets, chapters 3-5) and
+  ``uavsurv/observation-v0`` (multi-scale observation of moving targets, chapters 3 and 6).
+* Gymnasium ids for single-agent centralized coordinators (``gymnasium.make(id, **kwargs)``):
+  ``uavsurv_envs/SearchCoordinator-v0`` and ``uavsurv_envs/ObservationCoordinator-v0``.
+
+No environment module is imported here; entry points are strings resolved on ``make``.
+"""
+
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+__all__ = ["__version__"]
+
+
+def _register() -> None:
+    import gymnasium
+    import pettingzoo
+
+    envs = {
+        "uavsurv/search-v0": "uavsurv_envs.search_v0",
+        "uavsurv/observation-v0": "uavsurv_envs.observation_v0",
+    }
+    for env_id, module in envs.items():
+        if env_id not in pettingzoo.parallel_registry:
+            pettingzoo.register("parallel", env_id, entry_point=f"{module}:parallel_env")
+        if env_id not in pettingzoo.aec_registry:
+            pettingzoo.register("aec", env_id, entry_point=f"{module}:env")
+
+    coordinators = {
+        "uavsurv_envs/SearchCoordinator-v0": "uavsurv_envs.coordinator:SearchCoordinatorEnv",
+        "uavsurv_envs/ObservationCoordinator-v0": "uavsurv_envs.coordinator:ObservationCoordinatorEnv",
+    }
+    for env_id, entry_point in coordinators.items():
+        if env_id not in gymnasium.registry:
+            gymnasium.register(id=env_id, entry_point=entry_point)
+
+
+_register()

@@ -1,0 +1,149 @@
+"""Numpy-only raster helpers for ``rgb_array`` frames, and a lazy matplotlib window for ``human``.
+
+Frames are ``(H, W, 3) uint8`` arrays drawn in place. Nothing here imports matplotlib unless a
+window or a PNG file is asked for (``render`` extra).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+# Distinct colours for up to 10 agents, then cycled (tab10).
+PALETTE = np.array(
+    [
+        [31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189],
+        [140, 86, 75], [227, 119, 194], [127, 127, 127], [188, 189, 34], [23, 190, 207],
+    ],
+    dtype=np.uint8,
+)
+
+
+def agent_colour(i: int) -> np.ndarray:
+    """RGB colour of agent ``i``."""
+    return PALETTE[i % len(PALETTE)]
+
+
+def heat_colours(values: np.ndarray) -> np.ndarray:
+    """Map values in [0, 1] to RGB uint8: white (0) to dark red (1) through orange."""
+    v = np.clip(np.asarray(values, dtype=np.float64), 0.0, 1.0)[..., None]
+    low = np.array([255.0, 255.0, 255.0])
+    mid = np.array([253.0, 174.0, 97.0])
+    high = np.array([165.0, 0.0, 38.0])
+    out = np.where(v < 0.5, low + (mid - low) * (v / 0.5), mid + (high - mid) * ((v - 0.5) / 0.5))
+    return out.astype(np.uint8)
+
+
+def fill_rect(frame: np.ndarray, r0: int, c0: int, r1: int, c1: int, colour) -> None:
+    """Fill pixel rows ``[r0, r1)`` and columns ``[c0, c1)`` (clipped to the frame)."""
+    h, w = frame.shape[:2]
+    r0, r1 = max(0, r0), min(h, r1)
+    c0, c1 = max(0, c0), min(w, c1)
+    if r0 < r1 and c0 < c1:
+        frame[r0:r1, c0:c1] = colour
+
+
+def blend_rect(frame: np.ndarray, r0: int, c0: int, r1: int, c1: int, colour, alpha: float) -> None:
+    """Alpha-blend ``colour`` over a rectangle (clipped to the frame)."""
+    h, w = frame.shape[:2]
+    r0, r1 = max(0, r0), min(h, r1)
+    c0, c1 = max(0, c0), min(w, c1)
+    if r0 < r1 and c0 < c1:
+        region = frame[r0:r1, c0:c1].astype(np.float32)
+        region = (1.0 - alpha) * region + alpha * np.asarray(colour, dtype=np.float32)
+        frame[r0:r1, c0:c1] = region.astype(np.uint8)
+
+
+def draw_rect_outline(frame: np.ndarray, r0: int, c0: int, r1: int, c1: int, colour, width: int = 1) -> None:
+    """Draw the outline of a rectangle."""
+    fill_rect(frame, r0, c0, r0 + width, c1, colour)
+    fill_rect(frame, r1 - width, c0, r1, c1, colour)
+    fill_rect(frame, r0, c0, r1, c0 + width, colour)
+    fill_rect(frame, r0, c1 - width, r1, c1, colour)
+
+
+def draw_line(frame: np.ndarray, p0: tuple[float, float], p1: tuple[float, float], colour, width: int = 1) -> None:
+    """Draw a line between pixel points ``(row, col)`` by dense sampling (no Python loop per pixel)."""
+    (r0, c0), (r1, c1) = p0, p1
+    n = int(max(abs(r1 - r0), abs(c1 - c0))) + 2
+    t = np.linspace(0.0, 1.0, n)
+    rr = np.rint(r0 + (r1 - r0) * t).astype(int)
+    cc = np.rint(c0 + (c1 - c0) * t).astype(int)
+    h, w = frame.shape[:2]
+    half = width // 2
+    for dr in range(-half, width - half):
+        for dc in range(-half, width - half):
+            r, c = rr + dr, cc + dc
+            ok = (r >= 0) & (r < h) & (c >= 0) & (c < w)
+            frame[r[ok], c[ok]] = colour
+
+
+def draw_disc(frame: np.ndarray, centre: tuple[float, float], radius: float, colour) -> None:
+    """Fill a disc of ``radius`` pixels around ``centre`` ``(row, col)``."""
+    h, w = frame.shape[:2]
+    r0, r1 = int(max(0, np.floor(centre[0] - radius))), int(min(h, np.ceil(centre[0] + radius) + 1))
+    c0, c1 = int(max(0, np.floor(centre[1] - radius))), int(min(w, np.ceil(centre[1] + radius) + 1))
+    if r0 >= r1 or c0 >= c1:
+        return
+    rr, cc = np.mgrid[r0:r1, c0:c1]
+    mask = (rr - centre[0]) ** 2 + (cc - centre[1]) ** 2 <= radius**2
+    frame[r0:r1, c0:c1][mask] = colour
+
+
+def draw_cross(frame: np.ndarray, centre: tuple[float, float], size: float, colour, width: int = 2) -> None:
+    """Draw an X of half-size ``size`` pixels around ``centre``."""
+    r, c = centre
+    draw_line(frame, (r - size, c - size), (r + size, c + size), colour, width)
+    draw_line(frame, (r - size, c + size), (r + size, c - size), colour, width)
+
+
+class HumanWindow:
+    """A matplotlib window that shows frames; warns once and does nothing without a display."""
+
+    def __init__(self, title: str) -> None:
+        self.title = title
+        self._fig = None
+        self._img = None
+        self._disabled = False
+
+    def show(self, frame: np.ndarray) -> None:
+        if self._disabled:
+            return
+        try:
+            import matplotlib
+
+            if matplotlib.get_backend().lower() in ("agg", "pdf", "svg", "ps", "cairo", "template"):
+                raise RuntimeError(f"matplotlib backend {matplotlib.get_backend()!r} has no window")
+            import matplotlib.pyplot as plt
+        except (ImportError, RuntimeError) as exc:  # no display or no matplotlib
+            warnings.warn(f"render_mode='human' cannot open a window ({exc}); nothing is shown",
+                          stacklevel=3)
+            self._disabled = True
+            return
+        if self._fig is None:
+            plt.ion()
+            self._fig, ax = plt.subplots(num=self.title)
+            ax.set_axis_off()
+            self._img = ax.imshow(frame)
+        else:
+            self._img.set_data(frame)
+        self._fig.canvas.draw_idle()
+        plt.pause(0.001)
+
+    def close(self) -> None:
+        if self._fig is not None:
+            import matplotlib.pyplot as plt
+
+            plt.close(self._fig)
+            self._fig = None
+
+
+def save_png(frame: np.ndarray, path: str) -> None:
+    """Write an ``(H, W, 3) uint8`` frame to a PNG file (needs matplotlib, ``render`` extra)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    plt.imsave(path, frame)

@@ -1,0 +1,346 @@
+"""Batched core of the cooperative search: ``N`` independent episodes stepped in one numpy call.
+
+The :class:`SearchCore` holds the whole world state in arrays with a leading batch axis
+(shapes are written as ``(N, ...)``); the PettingZoo env is its batch-of-one view and the vector
+environment (:mod:`uavsurv_envs.vector`) a batch of many. There is no Python loop over cells;
+the only per-episode loop draws random numbers from each episode's own generator.
+
+One step (thesis Fig. 4.1 and section 3.2.3), for every UAV at once:
+
+1. move by its action (0 stay, 1 north/row-1, 2 south/row+1, 3 west/col-1, 4 east/col+1; a
+   move off the grid leaves the UAV in place);
+2. take one binary observation of the cell it is in (Eq. 3.4);
+3. update its own map by Bayes' rule (Eq. 4.1, in log-odds) and stamp the cell with the step;
+4. communicate: one synchronous hop over the range-limited graph (section 3.2.6) and merge
+   (section 4.3) -- observation records always travel with the maps, so that every holder knows
+   how many positive and negative observations of each cell it has heard of;
+5. declare cells with ``P >= theta_plus`` (Eq. 3.9) and end the episode when a holder (or, with
+   ``termination="team"``, the team together) has declared ``n_targets`` cells.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from uavsurv_envs._core import comms, merging
+from uavsurv_envs._core.occupancy import (
+    DECLARE_TOL,
+    LOGODDS_CAP,
+    log_likelihood_ratios,
+    prob_from_logodds,
+    threshold_logodds,
+)
+from uavsurv_envs.search.config import N_CHANNELS, SearchConfig
+
+# Action table: 0 stay, 1 north, 2 south, 3 west, 4 east.
+D_ROW = np.array([0, -1, 1, 0, 0], dtype=np.int64)
+D_COL = np.array([0, 0, 0, -1, 1], dtype=np.int64)
+N_ACTIONS = 5
+
+
+class SearchCore:
+    """World state and dynamics of ``n_envs`` cooperative-search episodes.
+
+    Args:
+        config: the validated configuration.
+        n_envs: number of episodes in the batch.
+
+    Attributes (all with the batch axis first):
+        pos: ``(N, A)`` flat cell index ``row * W + col`` of each UAV.
+        targets: ``(N, C)`` bool, the true target layout.
+        logodds: ``(N, H, C)`` float64 search maps of the holders (UAVs, then ground station).
+        stamps: ``(N, H, C)`` int64 time stamps (0 = never updated).
+        rec_pos, rec_neg: ``(N, H, A, C)`` int32 observation records (holder, origin UAV, cell).
+        known: ``(N, H, A)`` int64, the step up to which holder h knows origin o's observations.
+        true_counts: ``(N, C)`` int64 observations of each cell by all UAVs (ground truth).
+        team_declared: ``(N, C)`` bool, cells declared by some holder so far.
+        links: ``(N, H, H)`` bool direct links this step (no diagonal).
+        adjacency: ``(N, H, H)`` bool who merged with whom this step (diagonal True).
+        detection: ``(N, A)`` int8 last sensor outcome (-1 before the first step).
+        t: ``(N,)`` int64 steps taken.
+    """
+
+    def __init__(self, config: SearchConfig, n_envs: int = 1) -> None:
+        self.config = cfg = config
+        self.n_envs = n = int(n_envs)
+        self.n_uavs = a = cfg.n_uavs
+        self.n_holders = h = cfg.n_holders
+        self.rows, self.cols = cfg.grid_shape
+        self.n_cells = c = cfg.n_cells
+        sensors = np.array(cfg.sensors, dtype=np.float64)  # (A, 2)
+        self.p = sensors[:, 0]
+        self.q = sensors[:, 1]
+        self.l_pos, self.l_neg = log_likelihood_ratios(self.p, self.q)  # (A,)
+        self.homogeneous = bool(np.all(sensors == sensors[0]))
+        self.theta_logodds = threshold_logodds(cfg.theta_plus) - DECLARE_TOL
+        # Holders that can declare: the UAVs, and the ground station when it merges maps.
+        self.n_active = a + int(cfg.ground_station_links)
+        self.comm_enabled = cfg.merge != "none"
+        self.topology = comms.topology_mask(a, cfg.ground_station is not None, cfg.comm_topology)
+        self.gs_cell = (
+            -1 if cfg.ground_station is None else cfg.ground_station[0] * self.cols + cfg.ground_station[1]
+        )
+        self.fixed_targets = (
+            None
+            if cfg.target_cells is None
+            else np.array([r * self.cols + col for r, col in cfg.target_cells], dtype=np.int64)
+        )
+        if isinstance(cfg.start, str):
+            self.fixed_start = None
+        else:
+            self.fixed_start = np.array([r * self.cols + col for r, col in cfg.start], dtype=np.int64)
+
+        self.pos = np.zeros((n, a), dtype=np.int64)
+        self.targets = np.zeros((n, c), dtype=bool)
+        self.logodds = np.zeros((n, h, c), dtype=np.float64)
+        self.stamps = np.zeros((n, h, c), dtype=np.int64)
+        self.rec_pos = np.zeros((n, h, a, c), dtype=np.int32)
+        self.rec_neg = np.zeros((n, h, a, c), dtype=np.int32)
+        self.known = np.zeros((n, h, a), dtype=np.int64)
+        self.true_counts = np.zeros((n, c), dtype=np.int64)
+        self.team_declared = np.zeros((n, c), dtype=bool)
+        self.links = np.zeros((n, h, h), dtype=bool)
+        self.adjacency = np.broadcast_to(np.eye(h, dtype=bool), (n, h, h)).copy()
+        self.detection = np.full((n, a), -1, dtype=np.int8)
+        self.t = np.zeros(n, dtype=np.int64)
+        self.terminated = np.zeros(n, dtype=bool)
+        self.truncated = np.zeros(n, dtype=bool)
+        self.rngs: list[np.random.Generator | None] = [None] * n
+
+        self._bi = np.arange(n)[:, None]  # (N, 1)
+        self._ai = np.arange(a)[None, :]  # (1, A)
+        self._eye = np.broadcast_to(np.eye(h, dtype=bool), (n, h, h))
+
+    # ------------------------------------------------------------------ reset
+    def reset(self, slots: np.ndarray | list[int], rngs: list[np.random.Generator]) -> None:
+        """Start new episodes in ``slots``; ``rngs[k]`` becomes the generator of ``slots[k]``."""
+        cfg = self.config
+        slots = np.asarray(slots, dtype=np.int64)
+        for b, rng in zip(slots, rngs, strict=True):
+            self.rngs[b] = rng
+            self.targets[b] = False
+            if self.fixed_targets is not None:
+                self.targets[b, self.fixed_targets] = True
+            elif cfg.n_targets > 0:
+                self.targets[b, rng.choice(self.n_cells, size=cfg.n_targets, replace=False)] = True
+            if self.fixed_start is not None:
+                self.pos[b] = self.fixed_start
+            elif cfg.start == "ground_station":
+                self.pos[b] = self.gs_cell
+            else:
+                self.pos[b] = rng.integers(0, self.n_cells, size=self.n_uavs)
+        self.logodds[slots] = 0.0
+        self.stamps[slots] = 0
+        self.rec_pos[slots] = 0
+        self.rec_neg[slots] = 0
+        self.known[slots] = 0
+        self.true_counts[slots] = 0
+        self.team_declared[slots] = False
+        self.detection[slots] = -1
+        self.t[slots] = 0
+        self.terminated[slots] = False
+        self.truncated[slots] = False
+        links = self._compute_links(draw_losses=False)
+        self.links[slots] = links[slots]
+        self.adjacency[slots] = self._adjacency_from_links(links)[slots]
+
+    # ------------------------------------------------------------------ step
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance every episode by one step.
+
+        Args:
+            actions: ``(N, A)`` integer actions in ``[0, 5)`` (validated by the caller).
+
+        Returns:
+            ``(rewards, terminated, truncated)``, each of shape ``(N,)``.
+        """
+        cfg = self.config
+        bi, ai = self._bi, self._ai
+        # 1. move
+        row, col = np.divmod(self.pos, self.cols)
+        new_row = row + D_ROW[actions]
+        new_col = col + D_COL[actions]
+        inside = (new_row >= 0) & (new_row < self.rows) & (new_col >= 0) & (new_col < self.cols)
+        self.pos = np.where(inside, new_row * self.cols + new_col, self.pos)
+        self.t += 1
+        t = self.t[:, None]
+        # 2. observe (Eq. 3.4): one uniform per UAV from each episode's generator
+        u = np.empty((self.n_envs, self.n_uavs))
+        for b, rng in enumerate(self.rngs):
+            u[b] = rng.random(self.n_uavs)
+        occupied = np.take_along_axis(self.targets, self.pos, axis=1)  # (N, A)
+        detect = u < np.where(occupied, self.p, self.q)
+        self.detection = detect.astype(np.int8)
+        # 3. own update (Eq. 4.1 in log-odds); (b, i) pairs are unique, so no index collisions
+        pos = self.pos
+        if cfg.merge != "sdm":
+            cell = self.logodds[bi, ai, pos] + np.where(detect, self.l_pos, self.l_neg)
+            self.logodds[bi, ai, pos] = np.clip(cell, -LOGODDS_CAP, LOGODDS_CAP)
+        self.stamps[bi, ai, pos] = t
+        self.rec_pos[bi, ai, ai, pos] += detect
+        self.rec_neg[bi, ai, ai, pos] += ~detect
+        self.known[bi, ai, ai] = t
+        np.add.at(self.true_counts, (np.broadcast_to(bi, pos.shape), pos), 1)
+        # 4. communicate and merge (section 4.3)
+        self.links = self._compute_links(draw_losses=True)
+        self.adjacency = adj = self._adjacency_from_links(self.links)
+        if self.comm_enabled:
+            merging.merge_records(self.known, self.rec_pos, self.rec_neg, adj)
+            if cfg.merge == "bu":
+                self.logodds, self.stamps = merging.merge_belief_update(self.logodds, self.stamps, adj)
+            elif cfg.merge == "avg":
+                self.logodds, self.stamps = merging.merge_average(
+                    self.logodds, self.stamps, adj, cfg.avg_unvisited
+                )
+            elif cfg.merge == "wiog":
+                self.logodds, self.stamps = merging.merge_wiog(
+                    self.logodds, self.stamps, adj, cfg.wiog_weight, cfg.avg_unvisited
+                )
+            else:  # sdm
+                self.stamps = merging.newest_stamps(self.stamps, adj)
+        if cfg.merge == "sdm":
+            self.logodds = self._logodds_from_records()
+        # 5. declarations (Eq. 3.9) and the end of the search (Eq. 3.8)
+        declared = self.logodds[:, : self.n_active] >= self.theta_logodds  # (N, Ha, C)
+        new = np.any(declared, axis=1) & ~self.team_declared
+        n_true = np.count_nonzero(new & self.targets, axis=1)
+        n_false = np.count_nonzero(new & ~self.targets, axis=1)
+        self.team_declared |= new
+        b_targets = cfg.n_targets
+        if b_targets == 0:
+            finished = np.zeros(self.n_envs, dtype=bool)
+        elif cfg.termination == "any_holder":
+            finished = np.any(np.count_nonzero(declared, axis=2) >= b_targets, axis=1)
+        else:
+            finished = np.count_nonzero(self.team_declared, axis=1) >= b_targets
+        rewards = cfg.reward_correct * n_true - cfg.penalty_false * n_false - cfg.penalty_time
+        self.terminated = finished
+        self.truncated = ~finished & (self.t >= cfg.max_cycles)
+        return rewards.astype(np.float64), self.terminated.copy(), self.truncated.copy()
+
+    # ------------------------------------------------------------------ comms
+    def _compute_links(self, draw_losses: bool) -> np.ndarray:
+        cfg = self.config
+        if not self.comm_enabled:
+            return np.zeros((self.n_envs, self.n_holders, self.n_holders), dtype=bool)
+        if cfg.ground_station is not None:
+            hpos = np.concatenate(
+                [self.pos, np.full((self.n_envs, 1), self.gs_cell, dtype=np.int64)], axis=1
+            )
+        else:
+            hpos = self.pos
+        rows, cols = np.divmod(hpos, self.cols)
+        links = comms.in_range(rows, cols, cfg.comm_range) & self.topology
+        if draw_losses and cfg.packet_loss > 0.0:
+            links = comms.drop_links(links, cfg.packet_loss, self.rngs)
+        return links
+
+    def _adjacency_from_links(self, links: np.ndarray) -> np.ndarray:
+        adj = links | self._eye
+        if self.config.relay == "connected":
+            adj = comms.connected_closure(adj)
+        return adj
+
+    def _logodds_from_records(self) -> np.ndarray:
+        """Sensed data merging: P from all known observations (repeated Eq. 4.1 = a sum)."""
+        if self.homogeneous:
+            pos = self.rec_pos.sum(axis=2, dtype=np.int64)
+            neg = self.rec_neg.sum(axis=2, dtype=np.int64)
+            lo = pos * self.l_pos[0] + neg * self.l_neg[0]
+        else:
+            lo = np.einsum("nhac,a->nhc", self.rec_pos, self.l_pos) + np.einsum(
+                "nhac,a->nhc", self.rec_neg, self.l_neg
+            )
+        return np.clip(lo, -LOGODDS_CAP, LOGODDS_CAP)
+
+    # ------------------------------------------------------------------ views
+    def action_masks(self) -> np.ndarray:
+        """``(N, A, 5)`` int8: which moves stay on the grid (stay is always available)."""
+        row, col = np.divmod(self.pos, self.cols)
+        mask = np.ones((self.n_envs, self.n_uavs, N_ACTIONS), dtype=np.int8)
+        mask[:, :, 1] = row > 0
+        mask[:, :, 2] = row < self.rows - 1
+        mask[:, :, 3] = col > 0
+        mask[:, :, 4] = col < self.cols - 1
+        return mask
+
+    def probabilities(self) -> np.ndarray:
+        """``(N, H, C)`` float64 occupancy probabilities of all holders."""
+        return prob_from_logodds(self.logodds)
+
+    def staleness(self) -> np.ndarray:
+        """``(N, H, C)`` float32 normalised age of each cell's information in [0, 1]:
+        ``(t - stamp) / max_cycles``, and 1 for never-updated cells."""
+        age = (self.t[:, None, None] - self.stamps) / float(self.config.max_cycles)
+        return np.where(self.stamps == 0, 1.0, np.minimum(age, 1.0)).astype(np.float32)
+
+    def observations(self) -> np.ndarray:
+        """``(N, A, 5, L, W)`` float32 observations of all UAVs (channels documented in the env)."""
+        n, a, c = self.n_envs, self.n_uavs, self.n_cells
+        obs = np.zeros((n, a, N_CHANNELS, c), dtype=np.float32)
+        prob_from_logodds(self.logodds[:, :a], out=obs[:, :, 0])
+        obs[self._bi, self._ai, 1, self.pos] = 1.0
+        teammates = self.links[:, :a, :a]  # (N, A, A), no diagonal
+        b, i, j = np.nonzero(teammates)
+        obs[b, i, 2, self.pos[b, j]] = 1.0
+        obs[:, :, 3] = self.staleness()[:, :a]
+        if self.gs_cell >= 0:
+            obs[:, :, 4, self.gs_cell] = 1.0
+        return obs.reshape(n, a, N_CHANNELS, self.rows, self.cols)
+
+    def state_channels(self) -> int:
+        return self.n_uavs + 2 * self.n_holders + 1 + int(self.config.state_targets)
+
+    def state(self) -> np.ndarray:
+        """``(N, S, L, W)`` float32 global view: one position channel per UAV, the occupancy map
+        and the staleness of every holder, the ground-station cell, and (with
+        ``state_targets=True``) the true target layout."""
+        n, a, h, c = self.n_envs, self.n_uavs, self.n_holders, self.n_cells
+        out = np.zeros((n, self.state_channels(), c), dtype=np.float32)
+        out[self._bi, self._ai, self.pos] = 1.0
+        prob_from_logodds(self.logodds, out=out[:, a : a + h])
+        out[:, a + h : a + 2 * h] = self.staleness()
+        if self.gs_cell >= 0:
+            out[:, a + 2 * h, self.gs_cell] = 1.0
+        if self.config.state_targets:
+            out[:, a + 2 * h + 1] = self.targets
+        return out.reshape(n, -1, self.rows, self.cols)
+
+    def declared_by(self, b: int) -> np.ndarray:
+        """``(Ha, C)`` bool cells each active holder of episode ``b`` currently declares."""
+        return self.logodds[b, : self.n_active] >= self.theta_logodds
+
+    def episode_stats(self, b: int) -> dict:
+        """Metrics of episode ``b`` (call when it has ended), as in section 5.4.1.
+
+        ``declared_cells`` are those of the first holder that reached ``n_targets`` declared
+        cells (``termination="any_holder"``), else the team's declared cells.
+        """
+        cfg = self.config
+        declared_holder = None
+        if self.terminated[b] and cfg.termination == "any_holder" and cfg.n_targets > 0:
+            per_holder = self.declared_by(b)
+            counts = per_holder.sum(axis=1)
+            declared_holder = int(np.argmax(counts >= cfg.n_targets))
+            cells = np.flatnonzero(per_holder[declared_holder])
+        else:
+            cells = np.flatnonzero(self.team_declared[b])
+        targets = np.flatnonzero(self.targets[b])
+        false = np.setdiff1d(cells, targets)
+        missed = np.setdiff1d(targets, cells)
+        holder_names = [f"uav_{i}" for i in range(self.n_uavs)] + ["ground_station"]
+        return {
+            "search_time": int(self.t[b]),
+            "terminated": bool(self.terminated[b]),
+            "truncated": bool(self.truncated[b]),
+            "declared_by": None if declared_holder is None else holder_names[declared_holder],
+            "declared_cells": [tuple(int(x) for x in divmod(int(k), self.cols)) for k in cells],
+            "n_declared": int(cells.size),
+            "false_declarations": int(false.size),
+            "missed_targets": int(missed.size),
+            "error": bool(false.size > 0),
+            "fdr": float(false.size / cfg.n_targets) if cfg.n_targets > 0 else 0.0,
+            "target_cells": [tuple(int(x) for x in divmod(int(k), self.cols)) for k in targets],
+            "obs_std": float(self.true_counts[b].std()),
+            "obs_mean": float(self.true_counts[b].mean()),
+        }

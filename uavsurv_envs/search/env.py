@@ -1,0 +1,262 @@
+"""The PettingZoo ``ParallelEnv`` shell of the cooperative search (documentation: search_v0)."""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import EzPickle, seeding
+from pettingzoo import ParallelEnv
+
+from uavsurv_envs._core.occupancy import prob_from_logodds
+from uavsurv_envs._core.validation import check_action
+from uavsurv_envs.search.config import N_CHANNELS, SearchConfig
+from uavsurv_envs.search.core import N_ACTIONS, SearchCore
+
+GROUND_STATION = "ground_station"
+
+
+class CooperativeSearchEnv(ParallelEnv, EzPickle):
+    """Cooperative search of stationary targets by A UAVs with Bayesian search maps.
+
+    See :mod:`uavsurv_envs.search_v0` for the full documentation of arguments, spaces, rewards
+    and infos.
+
+    Observation of each UAV: ``Box(0, 1, (5, L, W), float32)`` with channels
+
+    ====  ==========================================================================
+    0     own occupancy map P (Eq. 4.1, after this step's merge)
+    1     own position (one-hot)
+    2     teammates directly linked to this UAV this step (1 at their cells)
+    3     staleness: ``(t - time stamp) / max_cycles`` of each cell, 1 if never updated
+    4     ground-station cell (one-hot; all zero without a ground station)
+    ====  ==========================================================================
+
+    Read access for scripted planners (documented, public): :meth:`belief`, :meth:`timestamps`,
+    :meth:`observation_counts`, :attr:`config`, :attr:`t`.
+    """
+
+    metadata = {
+        "name": "uavsurv_search_v0",
+        "render_modes": ["human", "rgb_array"],
+        "is_parallelizable": True,
+        "render_fps": 5,
+    }
+
+    def __init__(
+        self,
+        grid_shape: tuple[int, int] = (10, 10),
+        n_uavs: int = 2,
+        n_targets: int = 1,
+        target_cells: list[tuple[int, int]] | None = None,
+        start: str | list[tuple[int, int]] = "random",
+        ground_station: tuple[int, int] | None = (0, 0),
+        p: float = 0.9,
+        q: float = 0.2,
+        sensors: list[tuple[float, float]] | None = None,
+        theta_plus: float = 0.99,
+        max_cycles: int | None = None,
+        comm_range: float = math.inf,
+        relay: str = "none",
+        merge: str = "bu",
+        wiog_weight: float = 0.7,
+        avg_unvisited: str = "ignore",
+        comm_topology: str = "uav",
+        packet_loss: float = 0.0,
+        termination: str = "any_holder",
+        reward_correct: float = 1.0,
+        penalty_false: float = 1.0,
+        penalty_time: float = 0.01,
+        state_targets: bool = False,
+        render_mode: str | None = None,
+        render_map: str = "uav_0",
+    ) -> None:
+        kwargs = dict(
+            grid_shape=grid_shape, n_uavs=n_uavs, n_targets=n_targets, target_cells=target_cells,
+            start=start, ground_station=ground_station, p=p, q=q, sensors=sensors,
+            theta_plus=theta_plus, max_cycles=max_cycles, comm_range=comm_range, relay=relay,
+            merge=merge, wiog_weight=wiog_weight, avg_unvisited=avg_unvisited,
+            comm_topology=comm_topology, packet_loss=packet_loss, termination=termination,
+            reward_correct=reward_correct, penalty_false=penalty_false, penalty_time=penalty_time,
+            state_targets=state_targets, render_mode=render_mode, render_map=render_map,
+        )
+        EzPickle.__init__(self, **kwargs)
+        self.config = SearchConfig.create(**kwargs)
+        self.render_mode = self.config.render_mode
+        self.core = SearchCore(self.config, n_envs=1)
+        a = self.config.n_uavs
+        self.possible_agents = [f"uav_{i}" for i in range(a)]
+        self.agents: list[str] = []
+        self._index = {name: i for i, name in enumerate(self.possible_agents)}
+        self._holder_index = dict(self._index)
+        if self.config.ground_station is not None:
+            self._holder_index[GROUND_STATION] = a
+        rows, cols = self.config.grid_shape
+        self._observation_space = spaces.Box(0.0, 1.0, (N_CHANNELS, rows, cols), np.float32)
+        self._action_space = spaces.Discrete(N_ACTIONS)
+        self.state_space = spaces.Box(0.0, 1.0, (self.core.state_channels(), rows, cols), np.float32)
+        self._rng: np.random.Generator | None = None
+        self._renderer = None
+        self._last_infos: dict[str, dict] = {}
+
+    # ------------------------------------------------------------------ spaces
+    @functools.lru_cache(maxsize=None)  # noqa: B019 - one space object per agent, as PettingZoo
+    def observation_space(self, agent: str) -> spaces.Box:
+        return self._observation_space
+
+    @functools.lru_cache(maxsize=None)  # noqa: B019
+    def action_space(self, agent: str) -> spaces.Discrete:
+        return self._action_space
+
+    # ------------------------------------------------------------------ properties
+    @property
+    def grid_shape(self) -> tuple[int, int]:
+        return self.config.grid_shape
+
+    @property
+    def n_targets(self) -> int:
+        return self.config.n_targets
+
+    @property
+    def ground_station(self) -> tuple[int, int] | None:
+        return self.config.ground_station
+
+    @property
+    def t(self) -> int:
+        """Steps taken in the current episode."""
+        return int(self.core.t[0])
+
+    # ------------------------------------------------------------------ API
+    def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        if seed is not None or self._rng is None:
+            self._rng, _ = seeding.np_random(seed)
+        self.core.reset([0], [self._rng])
+        self.agents = list(self.possible_agents)
+        obs = self._observations()
+        infos = self._infos(detection=False)
+        if self.render_mode == "human":
+            self.render()
+        return obs, infos
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        if not self.agents:
+            raise RuntimeError("step() called after the episode ended; call reset() first")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"actions is missing live agents {missing}")
+        extra = [a for a in actions if a not in self._index]
+        if extra:
+            raise ValueError(f"actions has unknown agents {extra}; agents are {self.possible_agents}")
+        act = np.array([[check_action(a, actions[a], N_ACTIONS) for a in self.possible_agents]],
+                       dtype=np.int64)
+        rewards_arr, terminated, truncated = self.core.step(act)
+        reward = float(rewards_arr[0])
+        term, trunc = bool(terminated[0]), bool(truncated[0])
+        obs = self._observations()
+        infos = self._infos(detection=True)
+        if term or trunc:
+            episode = self.core.episode_stats(0)
+            for a in self.agents:
+                infos[a]["episode"] = dict(episode)
+        rewards = {a: reward for a in self.agents}
+        terminations = {a: term for a in self.agents}
+        truncations = {a: trunc for a in self.agents}
+        if term or trunc:
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs, rewards, terminations, truncations, infos
+
+    def _observations(self) -> dict[str, np.ndarray]:
+        obs = self.core.observations()[0]
+        return {a: obs[i] for i, a in enumerate(self.possible_agents)}
+
+    def _infos(self, detection: bool) -> dict[str, dict]:
+        core = self.core
+        masks = core.action_masks()[0]
+        rows, cols = np.divmod(core.pos[0], core.cols)
+        links = core.links[0]
+        det = core.detection[0]
+        t = int(core.t[0])
+        names = self.possible_agents
+        holders = [*names, GROUND_STATION]
+        infos = {}
+        for i, a in enumerate(names):
+            infos[a] = {
+                "action_mask": masks[i],
+                "cell": (int(rows[i]), int(cols[i])),
+                "detection": int(det[i]) if detection else None,
+                "neighbours": tuple(holders[j] for j in np.flatnonzero(links[i])),
+                "step": t,
+            }
+        self._last_infos = infos
+        return infos
+
+    def state(self) -> np.ndarray:
+        """Global view for centralized critics: ``state_space``-shaped float32 array (one
+        position channel per UAV, the map and staleness of every holder, the ground-station
+        cell, and the true targets if ``state_targets=True``)."""
+        return self.core.state()[0]
+
+    # ------------------------------------------------------------------ accessors for planners
+    def _holder(self, name: str) -> int:
+        if name not in self._holder_index:
+            raise ValueError(f"unknown map holder {name!r}; holders are {list(self._holder_index)}")
+        return self._holder_index[name]
+
+    def belief(self, name: str) -> np.ndarray:
+        """``(L, W)`` float64 occupancy probabilities of a UAV's map or the ground station's."""
+        h = self._holder(name)
+        return prob_from_logodds(self.core.logodds[0, h]).reshape(self.config.grid_shape)
+
+    def logodds(self, name: str) -> np.ndarray:
+        """``(L, W)`` float64 log-odds of a holder's map (copy)."""
+        return self.core.logodds[0, self._holder(name)].reshape(self.config.grid_shape).copy()
+
+    def timestamps(self, name: str) -> np.ndarray:
+        """``(L, W)`` int64 time stamps of a holder's map: the step of the newest information in
+        each cell, 0 if never updated (section 4.3)."""
+        return self.core.stamps[0, self._holder(name)].reshape(self.config.grid_shape).copy()
+
+    def observation_counts(self, name: str, kind: str = "all") -> np.ndarray:
+        """``(L, W)`` int64 number of observations of each cell known to a holder (its own and
+        those it received through merging; the ground station only what it received).
+
+        Args:
+            name: ``"uav_i"`` or ``"ground_station"``.
+            kind: ``"all"``, ``"positive"`` or ``"negative"``.
+        """
+        h = self._holder(name)
+        if kind == "positive":
+            counts = self.core.rec_pos[0, h].sum(axis=0)
+        elif kind == "negative":
+            counts = self.core.rec_neg[0, h].sum(axis=0)
+        elif kind == "all":
+            counts = self.core.rec_pos[0, h].sum(axis=0) + self.core.rec_neg[0, h].sum(axis=0)
+        else:
+            raise ValueError(f"kind must be one of ('all', 'positive', 'negative'), got {kind!r}")
+        return counts.astype(np.int64).reshape(self.config.grid_shape)
+
+    # ------------------------------------------------------------------ rendering
+    def render(self) -> np.ndarray | None:
+        if self.render_mode is None:
+            import warnings
+
+            warnings.warn("render() called without a render_mode; nothing is drawn", stacklevel=2)
+            return None
+        if self._renderer is None:
+            from uavsurv_envs.search.renderer import SearchRenderer
+
+            self._renderer = SearchRenderer(self.core, self.config.render_map)
+        if self.render_mode == "rgb_array":
+            return self._renderer.frame()
+        self._renderer.show()
+        return None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

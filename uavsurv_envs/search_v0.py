@@ -1,0 +1,135 @@
+"""Cooperative search of stationary targets (``uavsurv/search-v0``).
+
+A team of A UAVs searches a grid of L x W cells for B stationary targets with a noisy binary
+sensor (thesis chapters 3 and 4). Every UAV keeps its own Bayesian search map with time stamps,
+exchanges it with the teammates in communication range and merges the maps with one of the
+thesis's strategies (belief update, average, weighted integration of occupancy grids, sensed
+data merging), optionally through a ground station (chapter 5).
+
+=====================  =========================================================
+Import                 ``from uavsurv_envs import search_v0``
+Registered id          ``pettingzoo.make("parallel", "uavsurv/search-v0")`` (and ``"aec"``)
+Actions                ``Discrete(5)``: 0 stay, 1 north (row-1), 2 south, 3 west (col-1), 4 east
+Parallel API           yes (AEC derived with ``parallel_to_aec``)
+Agents                 ``uav_0 ... uav_{A-1}`` (fixed during an episode)
+Observation            ``Box(0, 1, (5, L, W), float32)``
+State                  ``Box(0, 1, (A + 2H + 1 [+1], L, W), float32)``
+Reward                 shared team reward
+=====================  =========================================================
+
+Dynamics (one step, thesis Fig. 4.1)
+    Each UAV moves by its action (a move off the grid leaves it in place; ``infos[a]
+    ["action_mask"]`` says which moves are available), takes one observation of the cell it is
+    in (``P(O=1|target) = p``, ``P(O=1|empty) = q``, Eq. 3.4), updates its map by Bayes' rule
+    (Eq. 4.1, kept in log-odds, so the probabilities stay in [0, 1] and never NaN over any number
+    of observations) and stamps the cell with the step. Then the maps are exchanged over one
+    synchronous hop (everyone merges what its neighbours held before this step's merge) and
+    merged. No observation is made at reset.
+
+Ending
+    A cell is declared a target cell when ``P >= theta_plus`` (Eq. 3.9). With
+    ``termination="any_holder"`` (default, the thesis's Eq. 3.8 "achieved by any of the UAVs or
+    the ground station") the search ends, all agents terminated, as soon as one holder's map has
+    ``n_targets`` declared cells; with ``termination="team"`` when the cells declared by anyone
+    so far number ``n_targets``. ``max_cycles`` truncates. With ``n_targets=0`` episodes only
+    truncate (used for the observation statistics of Fig. 5.7).
+
+Arguments
+    grid_shape=(10, 10)        (L, W) rows and columns.
+    n_uavs=2                   A.
+    n_targets=1                B stationary targets, at most one per cell.
+    target_cells=None          fixed target cells (0-based (row, col)); else uniform per reset.
+    start="random"             "random" (chapter 4), "ground_station" (chapter 5) or a list of
+                               A cells. UAVs may share a cell (section 3.2.3).
+    ground_station=(0, 0)      ground-station cell, or None for none.
+    p=0.9, q=0.2               detection and false-alarm probabilities; informative sensor
+                               required: 0.5 < p <= 1 and 0 <= q < 0.5.
+    sensors=None               per-UAV list of (p, q) for heterogeneous teams (overrides p, q).
+    theta_plus=0.99            declaration threshold.
+    max_cycles=None            truncation; None = 10 * L * W.
+    comm_range=inf             r in cells, Euclidean, ``<=`` is in range; 0 = no communication.
+    relay="none"               "connected": information floods a connected component in one step.
+    merge="bu"                 "none" (uncoordinated search UC: no communication at all),
+                               "bu" (belief update, Eq. 4.3), "avg" (Eq. 4.4), "wiog"
+                               (Eq. 4.5-4.9), "sdm" (sensed data merging, section 4.3.4).
+    wiog_weight=0.7            w of Eq. 4.8 (0 = plain IOG).
+    avg_unvisited="ignore"     reading of Eq. 4.4's special case, see below.
+    comm_topology="uav"        "uav" (UAV to UAV), "ground_station" (each UAV only with the
+                               ground station, which keeps its own merged map: DCI, section
+                               5.3.4), or "both".
+    packet_loss=0.0            probability that a link drops in a step (each undirected link).
+    termination="any_holder"   see Ending.
+    reward_correct=1.0         reward per newly declared target cell (team-wide, first time).
+    penalty_false=1.0          penalty per newly declared empty cell.
+    penalty_time=0.01          penalty per step.
+    state_targets=False        include the true target layout in ``state()`` (for critics).
+    render_mode=None           "rgb_array" or "human".
+    render_map="uav_0"         whose map the frame shows ("uav_i" or "ground_station").
+
+Merging (section 4.3), for each holder and each cell where a neighbour's time stamp or value
+differs from its own (untouched cells keep their exact value); the merged time stamp is the
+newest:
+
+* ``bu``: the value with the newest time stamp; among equally new values (two UAVs observed the
+  cell in the same step) the lowest holder index wins, for everyone, so maps stay identical with
+  unlimited range.
+* ``avg``: the mean probability of the *distinct* neighbour values (section 4.3.2 counts "UAVs
+  with different values"). ``avg_unvisited="ignore"``: never-updated values (P = 0.5) take no
+  part when an informed value exists, for every holder alike; ``"literal"``: exactly Eq. 4.4
+  (only a holder whose own P is 0.5 and that sees two distinct values takes the other).
+* ``wiog``: ``w * P_avg + (1 - w) * P_iog`` over the same distinct values (Eq. 4.8); plain IOG
+  (w = 0) gets stuck as in Table 4.1.
+* ``sdm``: holders exchange observation records (per originating UAV, per cell, counts of
+  positive and negative observations, with the time up to which they are complete) and compute
+  P from all observations they know of; no observation is counted twice, across any number of
+  meetings and hops. Heterogeneous sensors are handled exactly.
+
+Observation records travel with every strategy but ``none``, so ``env.observation_counts``
+reports what each holder has heard of.
+
+Infos
+    ``infos[agent]``: ``action_mask`` (int8, 5), ``cell`` (row, col), ``detection`` (0/1 outcome
+    of this step, None at reset), ``neighbours`` (holders directly linked this step), ``step``.
+    On the last step of an episode every agent's info has ``episode``: ``search_time`` T,
+    ``terminated``, ``truncated``, ``declared_by``, ``declared_cells``, ``n_declared``,
+    ``false_declarations``, ``missed_targets``, ``error`` (some declared cell is empty, section
+    5.4.1), ``fdr`` (false declarations / B, the thesis's definition), ``target_cells``,
+    ``obs_std`` (standard deviation over cells of the number of observations, Fig. 5.7),
+    ``obs_mean``.
+
+Accessors for scripted planners
+    ``env.belief(name)``, ``env.logodds(name)``, ``env.timestamps(name)``,
+    ``env.observation_counts(name, kind="all"|"positive"|"negative")`` with ``name`` a UAV or
+    ``"ground_station"``; ``env.config`` (the frozen :class:`SearchConfig`), ``env.t``.
+
+Version history
+    v0: initial release.
+"""
+
+from __future__ import annotations
+
+from pettingzoo.utils import wrappers
+from pettingzoo.utils.conversions import parallel_to_aec
+
+from uavsurv_envs.search.config import SearchConfig
+from uavsurv_envs.search.env import CooperativeSearchEnv
+
+__all__ = ["CooperativeSearchEnv", "SearchConfig", "env", "parallel_env", "raw_env"]
+
+
+def parallel_env(**kwargs) -> CooperativeSearchEnv:
+    """The ParallelEnv (the native interface)."""
+    return CooperativeSearchEnv(**kwargs)
+
+
+def raw_env(**kwargs):
+    """The AEC env without wrappers, derived from the ParallelEnv."""
+    return parallel_to_aec(CooperativeSearchEnv(**kwargs))
+
+
+def env(**kwargs):
+    """The AEC env with PettingZoo's order-enforcing wrapper. (``AssertOutOfBoundsWrapper`` is
+    left out: the env itself raises a ``ValueError`` naming the agent and the bad action.)"""
+    aec = raw_env(**kwargs)
+    aec = wrappers.OrderEnforcingWrapper(aec)
+    return aec
