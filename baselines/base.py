@@ -81,7 +81,9 @@ class Policy(ABC):
         """Start a new episode on ``env`` (already reset). ``seed`` seeds the policy's own RNG."""
 
     @abstractmethod
-    def act(self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]) -> dict[str, int]:
+    def act(
+        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, int]:
         """Return the action of every live agent for the next step."""
 
     @staticmethod

@@ -35,7 +35,9 @@ def _register() -> None:
 
     coordinators = {
         "uavsurv_envs/SearchCoordinator-v0": "uavsurv_envs.coordinator:SearchCoordinatorEnv",
-        "uavsurv_envs/ObservationCoordinator-v0": "uavsurv_envs.coordinator:ObservationCoordinatorEnv",
+        "uavsurv_envs/ObservationCoordinator-v0": (
+            "uavsurv_envs.coordinator:ObservationCoordinatorEnv"
+        ),
     }
     for env_id, entry_point in coordinators.items():
         if env_id not in gymnasium.registry:

@@ -63,7 +63,7 @@ def drop_links(links: np.ndarray, loss: float, rngs: list[np.random.Generator]) 
     """
     if loss <= 0.0:
         return links
-    n, h, _ = links.shape
+    h = links.shape[-1]
     upper = np.triu(np.ones((h, h), dtype=bool), 1)
     drops = np.empty_like(links)
     for b, rng in enumerate(rngs):

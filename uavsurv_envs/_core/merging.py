@@ -54,7 +54,9 @@ def merge_belief_update(
     masked = _gather_neighbours(stamps, adjacency, -1)  # (N, H, H, C)
     best = np.argmax(masked, axis=2)  # (N, H, C)
     new_stamps = np.take_along_axis(masked, best[:, :, None, :], axis=2)[:, :, 0, :]
-    new_logodds = np.take_along_axis(logodds[:, None, :, :], best[:, :, None, :], axis=2)[:, :, 0, :]
+    new_logodds = np.take_along_axis(logodds[:, None, :, :], best[:, :, None, :], axis=2)[
+        :, :, 0, :
+    ]
     return new_logodds, new_stamps
 
 
@@ -67,7 +69,7 @@ def _distinct_participants(
     for non-participants, sorted last) and ``mask`` True on the first occurrence of each distinct
     participating value.
     """
-    participate = np.broadcast_to(adjacency[..., None], adjacency.shape + (logodds.shape[-1],))
+    participate = np.broadcast_to(adjacency[..., None], (*adjacency.shape, logodds.shape[-1]))
     if unvisited == "ignore":
         # Values of never-updated cells (stamp 0, P = 0.5) are left out whenever an informed value
         # exists: the symmetric generalisation of Eq. 4.4's special case.

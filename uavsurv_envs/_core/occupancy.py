@@ -25,7 +25,9 @@ is mathematically on the threshold (e.g. P = 0.9 after one positive observation 
 q = 0.1) is not missed through rounding."""
 
 
-def log_likelihood_ratios(p: np.ndarray | float, q: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+def log_likelihood_ratios(
+    p: np.ndarray | float, q: np.ndarray | float
+) -> tuple[np.ndarray, np.ndarray]:
     """Log-likelihood ratios of a positive and a negative observation (Eq. 4.1 in log-odds).
 
     Args:

@@ -13,8 +13,16 @@ import numpy as np
 # Distinct colours for up to 10 agents, then cycled (tab10).
 PALETTE = np.array(
     [
-        [31, 119, 180], [255, 127, 14], [44, 160, 44], [214, 39, 40], [148, 103, 189],
-        [140, 86, 75], [227, 119, 194], [127, 127, 127], [188, 189, 34], [23, 190, 207],
+        [31, 119, 180],
+        [255, 127, 14],
+        [44, 160, 44],
+        [214, 39, 40],
+        [148, 103, 189],
+        [140, 86, 75],
+        [227, 119, 194],
+        [127, 127, 127],
+        [188, 189, 34],
+        [23, 190, 207],
     ],
     dtype=np.uint8,
 )
@@ -55,7 +63,9 @@ def blend_rect(frame: np.ndarray, r0: int, c0: int, r1: int, c1: int, colour, al
         frame[r0:r1, c0:c1] = region.astype(np.uint8)
 
 
-def draw_rect_outline(frame: np.ndarray, r0: int, c0: int, r1: int, c1: int, colour, width: int = 1) -> None:
+def draw_rect_outline(
+    frame: np.ndarray, r0: int, c0: int, r1: int, c1: int, colour, width: int = 1
+) -> None:
     """Draw the outline of a rectangle."""
     fill_rect(frame, r0, c0, r0 + width, c1, colour)
     fill_rect(frame, r1 - width, c0, r1, c1, colour)
@@ -63,8 +73,10 @@ def draw_rect_outline(frame: np.ndarray, r0: int, c0: int, r1: int, c1: int, col
     fill_rect(frame, r0, c1 - width, r1, c1, colour)
 
 
-def draw_line(frame: np.ndarray, p0: tuple[float, float], p1: tuple[float, float], colour, width: int = 1) -> None:
-    """Draw a line between pixel points ``(row, col)`` by dense sampling (no Python loop per pixel)."""
+def draw_line(
+    frame: np.ndarray, p0: tuple[float, float], p1: tuple[float, float], colour, width: int = 1
+) -> None:
+    """Draw a line between pixel points ``(row, col)`` by dense sampling (vectorised)."""
     (r0, c0), (r1, c1) = p0, p1
     n = int(max(abs(r1 - r0), abs(c1 - c0))) + 2
     t = np.linspace(0.0, 1.0, n)
@@ -91,7 +103,9 @@ def draw_disc(frame: np.ndarray, centre: tuple[float, float], radius: float, col
     frame[r0:r1, c0:c1][mask] = colour
 
 
-def draw_cross(frame: np.ndarray, centre: tuple[float, float], size: float, colour, width: int = 2) -> None:
+def draw_cross(
+    frame: np.ndarray, centre: tuple[float, float], size: float, colour, width: int = 2
+) -> None:
     """Draw an X of half-size ``size`` pixels around ``centre``."""
     r, c = centre
     draw_line(frame, (r - size, c - size), (r + size, c + size), colour, width)
@@ -117,8 +131,9 @@ class HumanWindow:
                 raise RuntimeError(f"matplotlib backend {matplotlib.get_backend()!r} has no window")
             import matplotlib.pyplot as plt
         except (ImportError, RuntimeError) as exc:  # no display or no matplotlib
-            warnings.warn(f"render_mode='human' cannot open a window ({exc}); nothing is shown",
-                          stacklevel=3)
+            warnings.warn(
+                f"render_mode='human' cannot open a window ({exc}); nothing is shown", stacklevel=3
+            )
             self._disabled = True
             return
         if self._fig is None:

@@ -17,7 +17,7 @@ def _fmt(value: Any) -> str:
 
 
 def check_int(name: str, value: Any, low: int | None = None, high: int | None = None) -> int:
-    """Return ``value`` as ``int`` if it is an integer in ``[low, high]``, else raise ``ValueError``."""
+    """Return ``value`` as ``int`` if it is an integer in ``[low, high]``, else raise."""
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise ValueError(f"{name} must be an integer, got {_fmt(value)}")
     value = int(value)
@@ -100,7 +100,11 @@ def check_cell(name: str, value: Any, grid_shape: tuple[int, int]) -> tuple[int,
 
 
 def check_cells(
-    name: str, value: Any, grid_shape: tuple[int, int], *, length: int | None = None,
+    name: str,
+    value: Any,
+    grid_shape: tuple[int, int],
+    *,
+    length: int | None = None,
     distinct: bool = False,
 ) -> tuple[tuple[int, int], ...]:
     """Return a tuple of cells, optionally of a given length and pairwise distinct."""

@@ -32,13 +32,17 @@ def check_sensor(name: str, p: Any, q: Any) -> tuple[float, float]:
     p = check_float(f"{name} detection probability p", p)
     q = check_float(f"{name} false-alarm probability q", q)
     if not 0.5 < p:
-        raise ValueError(f"{name} detection probability p must be > 0.5 (informative sensor), got {p}")
+        raise ValueError(
+            f"{name} detection probability p must be > 0.5 (informative sensor), got {p}"
+        )
     if not p <= 1.0:
         raise ValueError(f"{name} detection probability p must be <= 1, got {p}")
     if not 0.0 <= q:
         raise ValueError(f"{name} false-alarm probability q must be >= 0, got {q}")
     if not q < 0.5:
-        raise ValueError(f"{name} false-alarm probability q must be < 0.5 (informative sensor), got {q}")
+        raise ValueError(
+            f"{name} false-alarm probability q must be < 0.5 (informative sensor), got {q}"
+        )
     return p, q
 
 
@@ -89,7 +93,9 @@ class SearchConfig:
     @property
     def ground_station_links(self) -> bool:
         """Whether the ground station takes part in communication and keeps a merged map."""
-        return self.ground_station is not None and self.comm_topology != "uav" and self.merge != "none"
+        return (
+            self.ground_station is not None and self.comm_topology != "uav" and self.merge != "none"
+        )
 
     @classmethod
     def create(
@@ -129,7 +135,8 @@ class SearchConfig:
             target_cells = check_cells("target_cells", target_cells, grid_shape, distinct=True)
             if len(target_cells) != n_targets:
                 raise ValueError(
-                    f"target_cells must contain n_targets={n_targets} cells, got {len(target_cells)}"
+                    f"target_cells must contain n_targets={n_targets} cells, "
+                    f"got {len(target_cells)}"
                 )
         if ground_station is not None:
             ground_station = check_cell("ground_station", ground_station, grid_shape)
@@ -144,7 +151,9 @@ class SearchConfig:
             sensors = ((p, q),) * n_uavs
         else:
             if not isinstance(sensors, (list, tuple)) or len(sensors) != n_uavs:
-                raise ValueError(f"sensors must be a list of n_uavs={n_uavs} (p, q) pairs, got {sensors!r}")
+                raise ValueError(
+                    f"sensors must be a list of n_uavs={n_uavs} (p, q) pairs, got {sensors!r}"
+                )
             checked = []
             for i, pair in enumerate(sensors):
                 if not isinstance(pair, (list, tuple)) or len(pair) != 2:
@@ -162,7 +171,9 @@ class SearchConfig:
         avg_unvisited = check_choice("avg_unvisited", avg_unvisited, UNVISITED_RULES)
         comm_topology = check_choice("comm_topology", comm_topology, TOPOLOGIES)
         if comm_topology != "uav" and ground_station is None:
-            raise ValueError(f"comm_topology={comm_topology!r} needs a ground_station cell, got None")
+            raise ValueError(
+                f"comm_topology={comm_topology!r} needs a ground_station cell, got None"
+            )
         packet_loss = check_float("packet_loss", packet_loss, 0.0, 1.0, high_open=True)
         termination = check_choice("termination", termination, TERMINATIONS)
         reward_correct = check_float("reward_correct", reward_correct, 0.0)
@@ -175,11 +186,29 @@ class SearchConfig:
             holders.append("ground_station")
         render_map = check_choice("render_map", render_map, holders)
         return cls(
-            grid_shape=grid_shape, n_uavs=n_uavs, n_targets=n_targets, target_cells=target_cells,
-            start=start, ground_station=ground_station, p=p, q=q, sensors=sensors,
-            theta_plus=theta_plus, max_cycles=max_cycles, comm_range=comm_range, relay=relay,
-            merge=merge, wiog_weight=wiog_weight, avg_unvisited=avg_unvisited,
-            comm_topology=comm_topology, packet_loss=packet_loss, termination=termination,
-            reward_correct=reward_correct, penalty_false=penalty_false, penalty_time=penalty_time,
-            state_targets=state_targets, render_mode=render_mode, render_map=render_map,
+            grid_shape=grid_shape,
+            n_uavs=n_uavs,
+            n_targets=n_targets,
+            target_cells=target_cells,
+            start=start,
+            ground_station=ground_station,
+            p=p,
+            q=q,
+            sensors=sensors,
+            theta_plus=theta_plus,
+            max_cycles=max_cycles,
+            comm_range=comm_range,
+            relay=relay,
+            merge=merge,
+            wiog_weight=wiog_weight,
+            avg_unvisited=avg_unvisited,
+            comm_topology=comm_topology,
+            packet_loss=packet_loss,
+            termination=termination,
+            reward_correct=reward_correct,
+            penalty_false=penalty_false,
+            penalty_time=penalty_time,
+            state_targets=state_targets,
+            render_mode=render_mode,
+            render_map=render_map,
         )

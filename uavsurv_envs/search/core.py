@@ -78,7 +78,9 @@ class SearchCore:
         self.comm_enabled = cfg.merge != "none"
         self.topology = comms.topology_mask(a, cfg.ground_station is not None, cfg.comm_topology)
         self.gs_cell = (
-            -1 if cfg.ground_station is None else cfg.ground_station[0] * self.cols + cfg.ground_station[1]
+            -1
+            if cfg.ground_station is None
+            else cfg.ground_station[0] * self.cols + cfg.ground_station[1]
         )
         self.fixed_targets = (
             None
@@ -88,7 +90,9 @@ class SearchCore:
         if isinstance(cfg.start, str):
             self.fixed_start = None
         else:
-            self.fixed_start = np.array([r * self.cols + col for r, col in cfg.start], dtype=np.int64)
+            self.fixed_start = np.array(
+                [r * self.cols + col for r, col in cfg.start], dtype=np.int64
+            )
 
         self.pos = np.zeros((n, a), dtype=np.int64)
         self.targets = np.zeros((n, c), dtype=bool)
@@ -187,7 +191,9 @@ class SearchCore:
         if self.comm_enabled:
             merging.merge_records(self.known, self.rec_pos, self.rec_neg, adj)
             if cfg.merge == "bu":
-                self.logodds, self.stamps = merging.merge_belief_update(self.logodds, self.stamps, adj)
+                self.logodds, self.stamps = merging.merge_belief_update(
+                    self.logodds, self.stamps, adj
+                )
             elif cfg.merge == "avg":
                 self.logodds, self.stamps = merging.merge_average(
                     self.logodds, self.stamps, adj, cfg.avg_unvisited

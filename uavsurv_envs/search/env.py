@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 from gymnasium import spaces
@@ -39,7 +39,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
     :meth:`observation_counts`, :attr:`config`, :attr:`t`.
     """
 
-    metadata = {
+    metadata: ClassVar[dict[str, Any]] = {
         "name": "uavsurv_search_v0",
         "render_modes": ["human", "rgb_array"],
         "is_parallelizable": True,
@@ -75,13 +75,31 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         render_map: str = "uav_0",
     ) -> None:
         kwargs = dict(
-            grid_shape=grid_shape, n_uavs=n_uavs, n_targets=n_targets, target_cells=target_cells,
-            start=start, ground_station=ground_station, p=p, q=q, sensors=sensors,
-            theta_plus=theta_plus, max_cycles=max_cycles, comm_range=comm_range, relay=relay,
-            merge=merge, wiog_weight=wiog_weight, avg_unvisited=avg_unvisited,
-            comm_topology=comm_topology, packet_loss=packet_loss, termination=termination,
-            reward_correct=reward_correct, penalty_false=penalty_false, penalty_time=penalty_time,
-            state_targets=state_targets, render_mode=render_mode, render_map=render_map,
+            grid_shape=grid_shape,
+            n_uavs=n_uavs,
+            n_targets=n_targets,
+            target_cells=target_cells,
+            start=start,
+            ground_station=ground_station,
+            p=p,
+            q=q,
+            sensors=sensors,
+            theta_plus=theta_plus,
+            max_cycles=max_cycles,
+            comm_range=comm_range,
+            relay=relay,
+            merge=merge,
+            wiog_weight=wiog_weight,
+            avg_unvisited=avg_unvisited,
+            comm_topology=comm_topology,
+            packet_loss=packet_loss,
+            termination=termination,
+            reward_correct=reward_correct,
+            penalty_false=penalty_false,
+            penalty_time=penalty_time,
+            state_targets=state_targets,
+            render_mode=render_mode,
+            render_map=render_map,
         )
         EzPickle.__init__(self, **kwargs)
         self.config = SearchConfig.create(**kwargs)
@@ -97,17 +115,18 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         rows, cols = self.config.grid_shape
         self._observation_space = spaces.Box(0.0, 1.0, (N_CHANNELS, rows, cols), np.float32)
         self._action_space = spaces.Discrete(N_ACTIONS)
-        self.state_space = spaces.Box(0.0, 1.0, (self.core.state_channels(), rows, cols), np.float32)
+        self.state_space = spaces.Box(
+            0.0, 1.0, (self.core.state_channels(), rows, cols), np.float32
+        )
         self._rng: np.random.Generator | None = None
         self._renderer = None
-        self._last_infos: dict[str, dict] = {}
 
     # ------------------------------------------------------------------ spaces
-    @functools.lru_cache(maxsize=None)  # noqa: B019 - one space object per agent, as PettingZoo
+    @functools.cache  # noqa: B019 - one space object per agent, as PettingZoo
     def observation_space(self, agent: str) -> spaces.Box:
         return self._observation_space
 
-    @functools.lru_cache(maxsize=None)  # noqa: B019
+    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Discrete:
         return self._action_space
 
@@ -149,9 +168,12 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
             raise ValueError(f"actions is missing live agents {missing}")
         extra = [a for a in actions if a not in self._index]
         if extra:
-            raise ValueError(f"actions has unknown agents {extra}; agents are {self.possible_agents}")
-        act = np.array([[check_action(a, actions[a], N_ACTIONS) for a in self.possible_agents]],
-                       dtype=np.int64)
+            raise ValueError(
+                f"actions has unknown agents {extra}; agents are {self.possible_agents}"
+            )
+        act = np.array(
+            [[check_action(a, actions[a], N_ACTIONS) for a in self.possible_agents]], dtype=np.int64
+        )
         rewards_arr, terminated, truncated = self.core.step(act)
         reward = float(rewards_arr[0])
         term, trunc = bool(terminated[0]), bool(truncated[0])
@@ -192,7 +214,6 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
                 "neighbours": tuple(holders[j] for j in np.flatnonzero(links[i])),
                 "step": t,
             }
-        self._last_infos = infos
         return infos
 
     def state(self) -> np.ndarray:

@@ -28,7 +28,9 @@ class SearchRenderer:
         self.core = core
         rows, cols = core.rows, core.cols
         self.cell = int(max(6, min(48, 640 // max(rows, cols))))
-        self.holder = core.n_uavs if render_map == "ground_station" else int(render_map.split("_")[1])
+        self.holder = (
+            core.n_uavs if render_map == "ground_station" else int(render_map.split("_")[1])
+        )
         self.window: draw.HumanWindow | None = None
 
     def frame(self) -> np.ndarray:
@@ -41,14 +43,23 @@ class SearchRenderer:
         frame[:, ::s] = GRID
         declared = core.team_declared[0].reshape(rows, cols)
         for r, c in zip(*np.nonzero(declared), strict=True):
-            draw.draw_rect_outline(frame, r * s, c * s, (r + 1) * s, (c + 1) * s, DECLARED, max(1, s // 10))
+            draw.draw_rect_outline(
+                frame, r * s, c * s, (r + 1) * s, (c + 1) * s, DECLARED, max(1, s // 10)
+            )
         for k in np.flatnonzero(core.targets[0]):
             r, c = divmod(int(k), cols)
             draw.draw_cross(frame, ((r + 0.5) * s, (c + 0.5) * s), s * 0.3, TARGET, max(1, s // 12))
         if core.gs_cell >= 0:
             r, c = divmod(core.gs_cell, cols)
-            draw.draw_rect_outline(frame, r * s + 1, c * s + 1, (r + 1) * s - 1, (c + 1) * s - 1, STATION,
-                                   max(2, s // 8))
+            draw.draw_rect_outline(
+                frame,
+                r * s + 1,
+                c * s + 1,
+                (r + 1) * s - 1,
+                (c + 1) * s - 1,
+                STATION,
+                max(2, s // 8),
+            )
         centres = [((k // cols + 0.5) * s, (k % cols + 0.5) * s) for k in core.pos[0].tolist()]
         if core.gs_cell >= 0:
             centres.append(((core.gs_cell // cols + 0.5) * s, (core.gs_cell % cols + 0.5) * s))

@@ -1,0 +1,41 @@
+# Every target creates its own virtual environment on first use, so one command does all the
+# set-up on a fresh machine. torch: the CPU build 2.13.0 goes in first, so that nothing pulls a
+# multi-GB CUDA build (the project's range admits it).
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+TORCH := torch==2.13.0
+
+.PHONY: demo test lint bench reproduce train clean
+
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+
+$(VENV)/.demo-installed: pyproject.toml | $(BIN)/python
+	$(BIN)/pip install --quiet -e ".[eval,planning,render]"
+	touch $@
+
+$(VENV)/.test-installed: pyproject.toml | $(BIN)/python
+	$(BIN)/pip install --quiet $(TORCH)
+	$(BIN)/pip install --quiet -e ".[test,train,eval,planning,render,dev]"
+	touch $@ $(VENV)/.demo-installed
+
+## demo: install and run the main job, a default comparison of the search baselines
+demo: $(VENV)/.demo-installed
+	$(BIN)/python -m baselines.evaluate
+
+## test: install everything and run lint and the test suite
+test: $(VENV)/.test-installed
+	$(BIN)/ruff check .
+	$(BIN)/python -m pytest
+
+lint: $(VENV)/.test-installed
+	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
+
+bench: $(VENV)/.test-installed
+	$(BIN)/python benchmarks/bench_search.py
+
+clean:
+	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis
