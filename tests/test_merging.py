@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from uavsurv_envs._core import merging
+from uavsurv_envs._core import merging, records
 from uavsurv_envs._core.occupancy import logodds_from_prob, prob_from_logodds
 
 
@@ -107,21 +107,59 @@ def test_average_keeps_precision_near_one():
 
 
 def test_records_are_never_counted_twice_across_hops():
-    # 3 holders in a chain 0-1-2; origin UAVs are holders 0..2 (A = 3), 1 cell
+    # 3 holders in a chain 0-1-2, each also an originating UAV (A = 3), 1 cell, 1 sensor class
     h, a, c = 3, 3, 1
+    log = records.ObservationLog(1, a, capacity=2)
     known = np.zeros((1, h, a), dtype=np.int64)
-    pos = np.zeros((1, h, a, c), dtype=np.int32)
-    neg = np.zeros((1, h, a, c), dtype=np.int32)
+    pos = np.zeros((1, h, 1, c), dtype=np.int32)
+    neg = np.zeros((1, h, 1, c), dtype=np.int32)
+    stamps = np.zeros((1, h, c), dtype=np.int64)
+    cls = np.zeros(a, dtype=np.int64)
     chain = np.eye(h, dtype=bool)[None].copy()
     chain[0, 0, 1] = chain[0, 1, 0] = chain[0, 1, 2] = chain[0, 2, 1] = True
-    # UAV 0 observes the cell positively at t = 1 and 2
-    for t in (1, 2):
-        pos[0, 0, 0, 0] += 1
-        known[0, 0, 0] = t
-        merging.merge_records(known, pos, neg, chain)
-    # after two hops holder 2 knows UAV 0's two observations exactly once
+
+    def step(t, detections):
+        nonlocal known
+        log.record(np.array([t]), np.zeros((1, a), dtype=np.int64), np.array([detections]))
+        new = known.copy()
+        new[0, 0, 0] = t  # only UAV 0 observes; the others' logs stay unknown (they hover)
+        new = records.newest_prefixes(new, chain)
+        records.learn(log, known, new, cls, pos, neg, stamps)
+        known = new
+
+    step(1, [True, False, False])
+    step(2, [True, False, False])
+    # after two hops holder 2 knows UAV 0's first observation only; holder 1 both
     assert pos[0, :, 0, 0].tolist() == [2, 2, 1]
-    for _ in range(5):  # repeated meetings add nothing
-        merging.merge_records(known, pos, neg, chain)
+    assert stamps[0, :, 0].tolist() == [2, 2, 1]
+    for t in (3, 4, 5):  # UAV 0 keeps observing negatively; repeated meetings add nothing twice
+        step(t, [False, False, False])
     assert pos[0, :, 0, 0].tolist() == [2, 2, 2]
-    assert pos.sum() == 6 and neg.sum() == 0
+    assert neg[0, :, 0, 0].tolist() == [3, 3, 2]
+    # the log grew past its initial capacity of 2 steps
+    assert log.cell.shape[2] >= 5
+
+
+@pytest.mark.parametrize("rule", ["bu", "avg", "avg_literal", "wiog"])
+def test_complete_graph_fast_path_equals_general_path(rule):
+    rng = np.random.default_rng(0)
+    n, h, c = 3, 5, 40
+    for _ in range(10):
+        # repeated values (shared copies) and unvisited cells, as in real maps
+        lo = rng.choice([0.0, 0.4, -1.2, 2.2, 3.1], size=(n, h, c))
+        st = rng.integers(0, 4, size=(n, h, c))
+        st[lo == 0.0] = 0
+        part = np.array([True, True, True, False, True])  # holder 3 does not communicate
+        adj = np.broadcast_to(np.eye(h, dtype=bool) | np.outer(part, part), (n, h, h)).copy()
+        if rule == "bu":
+            general = merging.merge_belief_update(lo, st, adj)
+            fast = merging.merge_belief_update(lo, st, adj, full=part)
+        elif rule == "wiog":
+            general = merging.merge_wiog(lo, st, adj, 0.7)
+            fast = merging.merge_wiog(lo, st, adj, 0.7, full=part)
+        else:
+            mode = "literal" if rule == "avg_literal" else "ignore"
+            general = merging.merge_average(lo, st, adj, mode)
+            fast = merging.merge_average(lo, st, adj, mode, full=part)
+        assert np.array_equal(general[0], fast[0]) and np.array_equal(general[1], fast[1])
+        assert np.array_equal(fast[0][:, 3], lo[:, 3])  # the silent holder is untouched

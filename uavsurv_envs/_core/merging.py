@@ -17,6 +17,12 @@ Common conventions, following section 4.3:
 * For ``"avg"`` and ``"wiog"`` the set ``P`` of Eq. 4.2 holds the *distinct* values among the
   neighbours (section 4.3.2: "n is equal to the number of UAVs with different values"), so a
   value shared by many UAVs through earlier merges counts once.
+
+Fast path: when the graph among the communicating holders is complete in every episode
+(unlimited range, the common case), pass ``full=participants`` (an ``(H,)`` bool mask of the
+holders that communicate) instead of relying on the ``(N, H, H, C)`` neighbour views: every
+participant then has the same neighbour set, so the merge is computed once per cell and
+broadcast, in ``O(H C)`` instead of ``O(H^2 C)``. Both paths give identical results.
 """
 
 from __future__ import annotations
@@ -28,14 +34,38 @@ from uavsurv_envs._core.occupancy import LOGODDS_CAP, log_sigmoid
 UNVISITED_RULES = ("ignore", "literal")
 
 
-def _gather_neighbours(values: np.ndarray, adjacency: np.ndarray, fill) -> np.ndarray:
-    """``(N, H, C)`` values -> ``(N, H, H, C)``: entry ``[b, h, u]`` is holder u's value as seen
-    by holder h, or ``fill`` where u is not h's neighbour."""
-    return np.where(adjacency[..., None], values[:, None, :, :], fill)
+def _views(values: np.ndarray, adjacency: np.ndarray, fill, full: np.ndarray | None) -> np.ndarray:
+    """Neighbour views ``(N, R, H, C)``: entry ``[b, r, u]`` is holder u's value as received by
+    receiver r (``fill`` where u is not a neighbour). ``R = H`` in general; with ``full`` a single
+    receiver stands for all participants."""
+    if full is None:
+        return np.where(adjacency[..., None], values[:, None, :, :], fill)
+    return np.where(full[None, None, :, None], values[:, None, :, :], fill)
 
 
-def touched_cells(logodds: np.ndarray, stamps: np.ndarray, adjacency: np.ndarray) -> np.ndarray:
-    """``(N, H, C)`` bool: cells where some neighbour's time stamp or value differs."""
+def _own(values: np.ndarray, full: np.ndarray | None) -> np.ndarray:
+    """Each receiver's own values, shaped like the receivers of :func:`_views` ``(N, R', C)``."""
+    return values if full is None else values[:, full]
+
+
+def _scatter(result: np.ndarray, old: np.ndarray, full: np.ndarray | None) -> np.ndarray:
+    """Receivers' results back to all holders ``(N, H, C)``."""
+    if full is None:
+        return result
+    out = old.copy()
+    out[:, full] = result
+    return out
+
+
+def touched_cells(
+    logodds: np.ndarray, stamps: np.ndarray, adjacency: np.ndarray, full: np.ndarray | None = None
+) -> np.ndarray:
+    """Cells where some neighbour's time stamp or value differs from the receiver's:
+    ``(N, H, C)`` bool, or ``(N, 1, C)`` with ``full``."""
+    if full is not None:
+        lo, st = logodds[:, full], stamps[:, full]
+        same = np.all((lo == lo[:, :1]) & (st == st[:, :1]), axis=1, keepdims=True)
+        return ~same
     diff = (stamps[:, None, :, :] != stamps[:, :, None, :]) | (
         logodds[:, None, :, :] != logodds[:, :, None, :]
     )
@@ -44,32 +74,40 @@ def touched_cells(logodds: np.ndarray, stamps: np.ndarray, adjacency: np.ndarray
 
 
 def merge_belief_update(
-    logodds: np.ndarray, stamps: np.ndarray, adjacency: np.ndarray
+    logodds: np.ndarray,
+    stamps: np.ndarray,
+    adjacency: np.ndarray,
+    full: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Belief update (BU, Eq. 4.3): take the value with the newest time stamp.
 
     Among equally new values the lowest holder index wins (``argmax`` returns the first maximum),
     which every holder applies identically.
     """
-    masked = _gather_neighbours(stamps, adjacency, -1)  # (N, H, H, C)
-    best = np.argmax(masked, axis=2)  # (N, H, C)
-    new_stamps = np.take_along_axis(masked, best[:, :, None, :], axis=2)[:, :, 0, :]
-    new_logodds = np.take_along_axis(logodds[:, None, :, :], best[:, :, None, :], axis=2)[
-        :, :, 0, :
-    ]
-    return new_logodds, new_stamps
+    masked = _views(stamps, adjacency, -1, full)  # (N, R, H, C)
+    best = np.argmax(masked, axis=2)  # (N, R, C)
+    n, _, c = logodds.shape
+    b_idx = np.arange(n)[:, None, None]
+    c_idx = np.arange(c)[None, None, :]
+    new_lo = _scatter(logodds[b_idx, best, c_idx], logodds, full)
+    new_st = _scatter(stamps[b_idx, best, c_idx], stamps, full)
+    return new_lo, new_st
 
 
 def _distinct_participants(
-    logodds: np.ndarray, stamps: np.ndarray, adjacency: np.ndarray, unvisited: str
+    logodds: np.ndarray,
+    stamps: np.ndarray,
+    adjacency: np.ndarray,
+    unvisited: str,
+    full: np.ndarray | None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Sorted neighbour values with a mask of the distinct participating ones.
 
-    Returns ``(values, mask)`` of shape ``(N, H, H, C)``: ``values`` sorted along axis 2 (NaN
+    Returns ``(values, mask)`` of shape ``(N, R, H, C)``: ``values`` sorted along axis 2 (NaN
     for non-participants, sorted last) and ``mask`` True on the first occurrence of each distinct
     participating value.
     """
-    participate = np.broadcast_to(adjacency[..., None], (*adjacency.shape, logodds.shape[-1]))
+    participate = _views(np.ones(stamps.shape, dtype=bool), adjacency, False, full)
     if unvisited == "ignore":
         # Values of never-updated cells (stamp 0, P = 0.5) are left out whenever an informed value
         # exists: the symmetric generalisation of Eq. 4.4's special case.
@@ -95,7 +133,11 @@ def _log_mean_probs(values: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, n
 
 
 def merge_average(
-    logodds: np.ndarray, stamps: np.ndarray, adjacency: np.ndarray, unvisited: str = "ignore"
+    logodds: np.ndarray,
+    stamps: np.ndarray,
+    adjacency: np.ndarray,
+    unvisited: str = "ignore",
+    full: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Average (AVG, Eq. 4.4): arithmetic mean of the distinct neighbour probabilities.
 
@@ -104,19 +146,20 @@ def merge_average(
             ``"ignore"`` (default): never-updated values (P = 0.5, stamp 0) take no part when
             an informed value exists, for every holder alike (so a UAV that just observed a cell
             keeps its value instead of averaging it with the others' 0.5).
-            ``"literal"``: exactly Eq. 4.4 — a holder whose own P is 0.5 and that sees n = 2
+            ``"literal"``: exactly Eq. 4.4 -- a holder whose own P is 0.5 and that sees n = 2
             distinct values takes the other one; otherwise the mean of the distinct values.
+        full: participants mask for the complete-graph fast path (see module docstring).
     """
-    values, mask = _distinct_participants(logodds, stamps, adjacency, unvisited)
+    values, mask = _distinct_participants(logodds, stamps, adjacency, unvisited, full)
     log_p, log_q = _log_mean_probs(values, mask)
-    merged = log_p - log_q
+    merged = log_p - log_q  # (N, R, C)
     if unvisited == "literal":
         # With n = 2 distinct values of which the holder's own is 0 (P = 0.5), their sum is the
         # other value.
         n = mask.sum(axis=2)
         other = np.where(mask, values, 0.0).sum(axis=2)
-        merged = np.where((n == 2) & (logodds == 0.0), other, merged)
-    return _finish(logodds, stamps, adjacency, merged)
+        merged = np.where((n == 2) & (_own(logodds, full) == 0.0), other, merged)
+    return _finish(logodds, stamps, adjacency, merged, full)
 
 
 def merge_wiog(
@@ -125,6 +168,7 @@ def merge_wiog(
     adjacency: np.ndarray,
     weight: float,
     unvisited: str = "ignore",
+    full: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Weighted integration of occupancy grids (WIOG, Eq. 4.5-4.9).
 
@@ -134,53 +178,31 @@ def merge_wiog(
     values take part in the average, as in :func:`merge_average` (0.5 has odds 1, so it never
     changes the IOG product).
     """
-    values, mask = _distinct_participants(logodds, stamps, adjacency, unvisited)
+    values, mask = _distinct_participants(logodds, stamps, adjacency, unvisited, full)
     log_pa, log_qa = _log_mean_probs(values, mask)
     iog = np.clip(np.where(mask, values, 0.0).sum(axis=2), -LOGODDS_CAP, LOGODDS_CAP)
     with np.errstate(divide="ignore"):
         log_w, log_1w = np.log(weight), np.log1p(-weight)
     log_p = np.logaddexp(log_w + log_pa, log_1w + log_sigmoid(iog))
     log_q = np.logaddexp(log_w + log_qa, log_1w + log_sigmoid(-iog))
-    return _finish(logodds, stamps, adjacency, log_p - log_q)
+    return _finish(logodds, stamps, adjacency, log_p - log_q, full)
 
 
 def _finish(
-    logodds: np.ndarray, stamps: np.ndarray, adjacency: np.ndarray, merged: np.ndarray
+    logodds: np.ndarray,
+    stamps: np.ndarray,
+    adjacency: np.ndarray,
+    merged: np.ndarray,
+    full: np.ndarray | None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    touched = touched_cells(logodds, stamps, adjacency)
-    new_logodds = np.where(touched, np.clip(merged, -LOGODDS_CAP, LOGODDS_CAP), logodds)
-    new_stamps = newest_stamps(stamps, adjacency)
-    return new_logodds, new_stamps
+    touched = touched_cells(logodds, stamps, adjacency, full)
+    own = _own(logodds, full)
+    new_lo = np.where(touched, np.clip(merged, -LOGODDS_CAP, LOGODDS_CAP), own)
+    return _scatter(new_lo, logodds, full), newest_stamps(stamps, adjacency, full)
 
 
-def newest_stamps(stamps: np.ndarray, adjacency: np.ndarray) -> np.ndarray:
+def newest_stamps(
+    stamps: np.ndarray, adjacency: np.ndarray, full: np.ndarray | None = None
+) -> np.ndarray:
     """The newest time stamp among each holder's neighbours, per cell."""
-    return np.max(_gather_neighbours(stamps, adjacency, -1), axis=2)
-
-
-def merge_records(
-    known: np.ndarray, rec_pos: np.ndarray, rec_neg: np.ndarray, adjacency: np.ndarray
-) -> bool:
-    """Exchange observation records (sensed data merging, SDM, section 4.3.4), in place.
-
-    Each holder keeps, for every originating UAV ``o``, a copy of ``o``'s per-cell counts of
-    positive and negative observations (``rec_pos``/``rec_neg`` of shape ``(N, H, A, C)``) and
-    the time ``known[b, h, o]`` up to which that copy is complete. A UAV's record only grows, so
-    any copy is a snapshot of a prefix of its history, identified by that time; merging takes,
-    per origin, the newest snapshot among the neighbours. No observation is ever counted twice,
-    however often and over however many hops the records meet.
-
-    Returns:
-        Whether any record changed.
-    """
-    masked = np.where(adjacency[..., None], known[:, None, :, :], -1)  # (N, H, H, A)
-    src = np.argmax(masked, axis=2)  # (N, H, A)
-    newest = np.take_along_axis(masked, src[:, :, None, :], axis=2)[:, :, 0, :]
-    b, h, o = np.nonzero(newest > known)
-    if b.size == 0:
-        return False
-    s = src[b, h, o]
-    rec_pos[b, h, o] = rec_pos[b, s, o]
-    rec_neg[b, h, o] = rec_neg[b, s, o]
-    known[...] = newest
-    return True
+    return _scatter(np.max(_views(stamps, adjacency, -1, full), axis=2), stamps, full)

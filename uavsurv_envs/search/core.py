@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from uavsurv_envs._core import comms, merging
+from uavsurv_envs._core import comms, merging, records
 from uavsurv_envs._core.occupancy import (
     DECLARE_TOL,
     LOGODDS_CAP,
@@ -50,9 +50,11 @@ class SearchCore:
         targets: ``(N, C)`` bool, the true target layout.
         logodds: ``(N, H, C)`` float64 search maps of the holders (UAVs, then ground station).
         stamps: ``(N, H, C)`` int64 time stamps (0 = never updated).
-        rec_pos, rec_neg: ``(N, H, A, C)`` int32 observation records (holder, origin UAV, cell).
+        log: every UAV's observation log (:class:`~uavsurv_envs._core.records.ObservationLog`).
         known: ``(N, H, A)`` int64, the step up to which holder h knows origin o's observations.
-        true_counts: ``(N, C)`` int64 observations of each cell by all UAVs (ground truth).
+        cnt_pos, cnt_neg: ``(N, H, K, C)`` int32 observations of each cell known to each holder,
+            per sensor class (UAVs with equal ``(p, q)`` form a class; K = 1 for a homogeneous
+            team).
         team_declared: ``(N, C)`` bool, cells declared by some holder so far.
         links: ``(N, H, H)`` bool direct links this step (no diagonal).
         adjacency: ``(N, H, H)`` bool who merged with whom this step (diagonal True).
@@ -71,7 +73,10 @@ class SearchCore:
         self.p = sensors[:, 0]
         self.q = sensors[:, 1]
         self.l_pos, self.l_neg = log_likelihood_ratios(self.p, self.q)  # (A,)
-        self.homogeneous = bool(np.all(sensors == sensors[0]))
+        classes, self.origin_class = np.unique(sensors, axis=0, return_inverse=True)
+        self.origin_class = self.origin_class.reshape(-1).astype(np.int64)  # (A,)
+        self.class_l_pos, self.class_l_neg = log_likelihood_ratios(classes[:, 0], classes[:, 1])
+        k = len(classes)
         self.theta_logodds = threshold_logodds(cfg.theta_plus) - DECLARE_TOL
         # Holders that can declare: the UAVs, and the ground station when it merges maps.
         self.n_active = a + int(cfg.ground_station_links)
@@ -98,10 +103,10 @@ class SearchCore:
         self.targets = np.zeros((n, c), dtype=bool)
         self.logodds = np.zeros((n, h, c), dtype=np.float64)
         self.stamps = np.zeros((n, h, c), dtype=np.int64)
-        self.rec_pos = np.zeros((n, h, a, c), dtype=np.int32)
-        self.rec_neg = np.zeros((n, h, a, c), dtype=np.int32)
+        self.log = records.ObservationLog(n, a, min(cfg.max_cycles, 1024))
         self.known = np.zeros((n, h, a), dtype=np.int64)
-        self.true_counts = np.zeros((n, c), dtype=np.int64)
+        self.cnt_pos = np.zeros((n, h, k, c), dtype=np.int32)
+        self.cnt_neg = np.zeros((n, h, k, c), dtype=np.int32)
         self.team_declared = np.zeros((n, c), dtype=bool)
         self.links = np.zeros((n, h, h), dtype=bool)
         self.adjacency = np.broadcast_to(np.eye(h, dtype=bool), (n, h, h)).copy()
@@ -114,6 +119,18 @@ class SearchCore:
         self._bi = np.arange(n)[:, None]  # (N, 1)
         self._ai = np.arange(a)[None, :]  # (1, A)
         self._eye = np.broadcast_to(np.eye(h, dtype=bool), (n, h, h))
+        # Holders that communicate at all, and the adjacency of a complete graph among them:
+        # when the step's adjacency equals it, the merges take their O(H C) fast path.
+        self.participants = np.zeros(h, dtype=bool)
+        if self.comm_enabled:
+            self.participants[:a] = cfg.comm_topology in ("uav", "both") or a == 1
+            if cfg.ground_station_links:
+                self.participants[a] = True
+                if cfg.comm_topology == "ground_station" and a > 1:
+                    self.participants[:a] = False  # UAVs never talk to each other directly
+        self._full_adjacency = np.eye(h, dtype=bool) | np.outer(
+            self.participants, self.participants
+        )
 
     # ------------------------------------------------------------------ reset
     def reset(self, slots: np.ndarray | list[int], rngs: list[np.random.Generator]) -> None:
@@ -135,10 +152,9 @@ class SearchCore:
                 self.pos[b] = rng.integers(0, self.n_cells, size=self.n_uavs)
         self.logodds[slots] = 0.0
         self.stamps[slots] = 0
-        self.rec_pos[slots] = 0
-        self.rec_neg[slots] = 0
         self.known[slots] = 0
-        self.true_counts[slots] = 0
+        self.cnt_pos[slots] = 0
+        self.cnt_neg[slots] = 0
         self.team_declared[slots] = False
         self.detection[slots] = -1
         self.t[slots] = 0
@@ -181,30 +197,39 @@ class SearchCore:
             cell = self.logodds[bi, ai, pos] + np.where(detect, self.l_pos, self.l_neg)
             self.logodds[bi, ai, pos] = np.clip(cell, -LOGODDS_CAP, LOGODDS_CAP)
         self.stamps[bi, ai, pos] = t
-        self.rec_pos[bi, ai, ai, pos] += detect
-        self.rec_neg[bi, ai, ai, pos] += ~detect
-        self.known[bi, ai, ai] = t
-        np.add.at(self.true_counts, (np.broadcast_to(bi, pos.shape), pos), 1)
+        self.log.record(self.t, pos, detect)
+        known = self.known.copy()
+        known[bi, ai, ai] = t
         # 4. communicate and merge (section 4.3)
         self.links = self._compute_links(draw_losses=True)
         self.adjacency = adj = self._adjacency_from_links(self.links)
+        full = self.participants if np.all(adj == self._full_adjacency) else None
         if self.comm_enabled:
-            merging.merge_records(self.known, self.rec_pos, self.rec_neg, adj)
+            known = records.newest_prefixes(known, adj)
+        records.learn(
+            self.log,
+            self.known,
+            known,
+            self.origin_class,
+            self.cnt_pos,
+            self.cnt_neg,
+            stamps=self.stamps if cfg.merge == "sdm" else None,
+        )
+        self.known = known
+        if self.comm_enabled:
             if cfg.merge == "bu":
                 self.logodds, self.stamps = merging.merge_belief_update(
-                    self.logodds, self.stamps, adj
+                    self.logodds, self.stamps, adj, full
                 )
             elif cfg.merge == "avg":
                 self.logodds, self.stamps = merging.merge_average(
-                    self.logodds, self.stamps, adj, cfg.avg_unvisited
+                    self.logodds, self.stamps, adj, cfg.avg_unvisited, full
                 )
             elif cfg.merge == "wiog":
                 self.logodds, self.stamps = merging.merge_wiog(
-                    self.logodds, self.stamps, adj, cfg.wiog_weight, cfg.avg_unvisited
+                    self.logodds, self.stamps, adj, cfg.wiog_weight, cfg.avg_unvisited, full
                 )
-            else:  # sdm
-                self.stamps = merging.newest_stamps(self.stamps, adj)
-        if cfg.merge == "sdm":
+        if cfg.merge == "sdm":  # stamps were raised by records.learn
             self.logodds = self._logodds_from_records()
         # 5. declarations (Eq. 3.9) and the end of the search (Eq. 3.8)
         declared = self.logodds[:, : self.n_active] >= self.theta_logodds  # (N, Ha, C)
@@ -248,15 +273,11 @@ class SearchCore:
         return adj
 
     def _logodds_from_records(self) -> np.ndarray:
-        """Sensed data merging: P from all known observations (repeated Eq. 4.1 = a sum)."""
-        if self.homogeneous:
-            pos = self.rec_pos.sum(axis=2, dtype=np.int64)
-            neg = self.rec_neg.sum(axis=2, dtype=np.int64)
-            lo = pos * self.l_pos[0] + neg * self.l_neg[0]
-        else:
-            lo = np.einsum("nhac,a->nhc", self.rec_pos, self.l_pos) + np.einsum(
-                "nhac,a->nhc", self.rec_neg, self.l_neg
-            )
+        """Sensed data merging: P from all known observations (repeated Eq. 4.1 is a sum of
+        log-likelihood ratios), from integer counts in a fixed order."""
+        lo = np.einsum("nhkc,k->nhc", self.cnt_pos, self.class_l_pos) + np.einsum(
+            "nhkc,k->nhc", self.cnt_neg, self.class_l_neg
+        )
         return np.clip(lo, -LOGODDS_CAP, LOGODDS_CAP)
 
     # ------------------------------------------------------------------ views
@@ -334,6 +355,7 @@ class SearchCore:
         targets = np.flatnonzero(self.targets[b])
         false = np.setdiff1d(cells, targets)
         missed = np.setdiff1d(targets, cells)
+        true_counts = self.log.cell_counts(b, int(self.t[b]), self.n_cells)
         holder_names = [f"uav_{i}" for i in range(self.n_uavs)] + ["ground_station"]
         return {
             "search_time": int(self.t[b]),
@@ -347,6 +369,6 @@ class SearchCore:
             "error": bool(false.size > 0),
             "fdr": float(false.size / cfg.n_targets) if cfg.n_targets > 0 else 0.0,
             "target_cells": [tuple(int(x) for x in divmod(int(k), self.cols)) for k in targets],
-            "obs_std": float(self.true_counts[b].std()),
-            "obs_mean": float(self.true_counts[b].mean()),
+            "obs_std": float(true_counts.std()),
+            "obs_mean": float(true_counts.mean()),
         }

@@ -118,6 +118,9 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         self.state_space = spaces.Box(
             0.0, 1.0, (self.core.state_channels(), rows, cols), np.float32
         )
+        self._holders = [*self.possible_agents, GROUND_STATION][: self.config.n_holders]
+        self._bits = (1 << np.arange(self.config.n_holders)).astype(np.int64)
+        self._neighbour_cache: dict[int, tuple[str, ...]] = {}
         self._rng: np.random.Generator | None = None
         self._renderer = None
 
@@ -200,18 +203,23 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         core = self.core
         masks = core.action_masks()[0]
         rows, cols = np.divmod(core.pos[0], core.cols)
-        links = core.links[0]
-        det = core.detection[0]
+        rows, cols = rows.tolist(), cols.tolist()
+        # Neighbour sets as bit codes, mapped to name tuples through a cache.
+        codes = (core.links[0, : core.n_uavs] @ self._bits).tolist()
+        det = core.detection[0].tolist()
         t = int(core.t[0])
-        names = self.possible_agents
-        holders = [*names, GROUND_STATION]
         infos = {}
-        for i, a in enumerate(names):
+        for i, a in enumerate(self.possible_agents):
+            code = codes[i]
+            neighbours = self._neighbour_cache.get(code)
+            if neighbours is None:
+                neighbours = tuple(h for j, h in enumerate(self._holders) if code >> j & 1)
+                self._neighbour_cache[code] = neighbours
             infos[a] = {
                 "action_mask": masks[i],
-                "cell": (int(rows[i]), int(cols[i])),
-                "detection": int(det[i]) if detection else None,
-                "neighbours": tuple(holders[j] for j in np.flatnonzero(links[i])),
+                "cell": (rows[i], cols[i]),
+                "detection": det[i] if detection else None,
+                "neighbours": neighbours,
                 "step": t,
             }
         return infos
@@ -252,11 +260,11 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         """
         h = self._holder(name)
         if kind == "positive":
-            counts = self.core.rec_pos[0, h].sum(axis=0)
+            counts = self.core.cnt_pos[0, h].sum(axis=0)
         elif kind == "negative":
-            counts = self.core.rec_neg[0, h].sum(axis=0)
+            counts = self.core.cnt_neg[0, h].sum(axis=0)
         elif kind == "all":
-            counts = self.core.rec_pos[0, h].sum(axis=0) + self.core.rec_neg[0, h].sum(axis=0)
+            counts = self.core.cnt_pos[0, h].sum(axis=0) + self.core.cnt_neg[0, h].sum(axis=0)
         else:
             raise ValueError(f"kind must be one of ('all', 'positive', 'negative'), got {kind!r}")
         return counts.astype(np.int64).reshape(self.config.grid_shape)
