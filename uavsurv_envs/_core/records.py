@@ -32,6 +32,8 @@ class ObservationLog:
     def __init__(self, n_envs: int, n_uavs: int, capacity: int) -> None:
         self.cell = np.zeros((n_envs, n_uavs, max(1, capacity)), dtype=np.int32)
         self.det = np.zeros((n_envs, n_uavs, max(1, capacity)), dtype=bool)
+        self._n = np.arange(n_envs)[:, None]
+        self._o = np.arange(n_uavs)[None, :]
 
     def record(self, t: np.ndarray, cells: np.ndarray, detections: np.ndarray) -> None:
         """Store step ``t[b]``'s observations ``cells[b, o]``, ``detections[b, o]``."""
@@ -43,11 +45,9 @@ class ObservationLog:
                 new = np.zeros((*old.shape[:2], cap), dtype=old.dtype)
                 new[:, :, : old.shape[2]] = old
                 setattr(self, name, new)
-        n = np.arange(t.shape[0])[:, None]
-        o = np.arange(cells.shape[1])[None, :]
         idx = (t - 1)[:, None]
-        self.cell[n, o, idx] = cells
-        self.det[n, o, idx] = detections
+        self.cell[self._n, self._o, idx] = cells
+        self.det[self._n, self._o, idx] = detections
 
     def cell_counts(self, b: int, t: int, n_cells: int) -> np.ndarray:
         """Observations of each cell by all UAVs in episode ``b`` up to step ``t``."""
@@ -84,10 +84,14 @@ def learn(
     n_hold = old.shape[1]
     lengths = lengths[pairs]
     b, h, o = np.unravel_index(pairs, old.shape)
-    rep = np.repeat(np.arange(pairs.size), lengths)
-    offsets = np.arange(rep.size) - np.repeat(np.cumsum(lengths) - lengths, lengths)
-    tidx = old.ravel()[pairs][rep] + offsets  # log index = step - 1
-    be, he, oe = b[rep], h[rep], o[rep]
+    tidx = old.ravel()[pairs]  # log index (= step - 1) of each window's first event
+    if lengths.max() == 1:  # the common case: one new event per (holder, origin)
+        be, he, oe = b, h, o
+    else:
+        rep = np.repeat(np.arange(pairs.size), lengths)
+        offsets = np.arange(rep.size) - np.repeat(np.cumsum(lengths) - lengths, lengths)
+        tidx = tidx[rep] + offsets
+        be, he, oe = b[rep], h[rep], o[rep]
     cells = log.cell[be, oe, tidx].astype(np.int64)
     dets = log.det[be, oe, tidx]
     k = origin_class[oe]

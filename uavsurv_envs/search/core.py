@@ -131,6 +131,21 @@ class SearchCore:
         self._full_adjacency = np.eye(h, dtype=bool) | np.outer(
             self.participants, self.participants
         )
+        self._always_full = False
+        if self.comm_enabled and np.isinf(cfg.comm_range) and cfg.packet_loss == 0.0:
+            # Unlimited, lossless links are the same every step: test completeness once.
+            self._always_full = bool(
+                (self._adjacency_from_links(self.topology[None]) == self._full_adjacency).all()
+            )
+        # Available moves of every cell: (C, 5) int8, and where each action leads: (C, 5).
+        row, col = np.divmod(np.arange(c), self.cols)
+        new_row, new_col = row[:, None] + D_ROW, col[:, None] + D_COL
+        inside = (new_row >= 0) & (new_row < self.rows) & (new_col >= 0) & (new_col < self.cols)
+        self._move_table = np.where(inside, new_row * self.cols + new_col, np.arange(c)[:, None])
+        self._mask_table = np.stack(
+            [np.ones(c, dtype=bool), row > 0, row < self.rows - 1, col > 0, col < self.cols - 1],
+            axis=1,
+        ).astype(np.int8)
 
     # ------------------------------------------------------------------ reset
     def reset(self, slots: np.ndarray | list[int], rngs: list[np.random.Generator]) -> None:
@@ -176,26 +191,22 @@ class SearchCore:
         """
         cfg = self.config
         bi, ai = self._bi, self._ai
-        # 1. move
-        row, col = np.divmod(self.pos, self.cols)
-        new_row = row + D_ROW[actions]
-        new_col = col + D_COL[actions]
-        inside = (new_row >= 0) & (new_row < self.rows) & (new_col >= 0) & (new_col < self.cols)
-        self.pos = np.where(inside, new_row * self.cols + new_col, self.pos)
+        # 1. move (a move off the grid stays: see the move table)
+        self.pos = self._move_table[self.pos, actions]
         self.t += 1
         t = self.t[:, None]
         # 2. observe (Eq. 3.4): one uniform per UAV from each episode's generator
         u = np.empty((self.n_envs, self.n_uavs))
         for b, rng in enumerate(self.rngs):
             u[b] = rng.random(self.n_uavs)
-        occupied = np.take_along_axis(self.targets, self.pos, axis=1)  # (N, A)
+        occupied = self.targets[bi, self.pos]  # (N, A)
         detect = u < np.where(occupied, self.p, self.q)
         self.detection = detect.astype(np.int8)
         # 3. own update (Eq. 4.1 in log-odds); (b, i) pairs are unique, so no index collisions
         pos = self.pos
         if cfg.merge != "sdm":
             cell = self.logodds[bi, ai, pos] + np.where(detect, self.l_pos, self.l_neg)
-            self.logodds[bi, ai, pos] = np.clip(cell, -LOGODDS_CAP, LOGODDS_CAP)
+            self.logodds[bi, ai, pos] = np.minimum(np.maximum(cell, -LOGODDS_CAP), LOGODDS_CAP)
         self.stamps[bi, ai, pos] = t
         self.log.record(self.t, pos, detect)
         known = self.known.copy()
@@ -203,7 +214,10 @@ class SearchCore:
         # 4. communicate and merge (section 4.3)
         self.links = self._compute_links(draw_losses=True)
         self.adjacency = adj = self._adjacency_from_links(self.links)
-        full = self.participants if np.all(adj == self._full_adjacency) else None
+        if self._always_full:
+            full = self.participants
+        else:
+            full = self.participants if (adj == self._full_adjacency).all() else None
         if self.comm_enabled:
             known = records.newest_prefixes(known, adj)
         records.learn(
@@ -233,17 +247,17 @@ class SearchCore:
             self.logodds = self._logodds_from_records()
         # 5. declarations (Eq. 3.9) and the end of the search (Eq. 3.8)
         declared = self.logodds[:, : self.n_active] >= self.theta_logodds  # (N, Ha, C)
-        new = np.any(declared, axis=1) & ~self.team_declared
-        n_true = np.count_nonzero(new & self.targets, axis=1)
-        n_false = np.count_nonzero(new & ~self.targets, axis=1)
+        new = declared.any(axis=1) & ~self.team_declared
+        n_true = (new & self.targets).sum(axis=1)
+        n_false = new.sum(axis=1) - n_true
         self.team_declared |= new
         b_targets = cfg.n_targets
         if b_targets == 0:
             finished = np.zeros(self.n_envs, dtype=bool)
         elif cfg.termination == "any_holder":
-            finished = np.any(np.count_nonzero(declared, axis=2) >= b_targets, axis=1)
+            finished = (declared.sum(axis=2) >= b_targets).any(axis=1)
         else:
-            finished = np.count_nonzero(self.team_declared, axis=1) >= b_targets
+            finished = self.team_declared.sum(axis=1) >= b_targets
         rewards = cfg.reward_correct * n_true - cfg.penalty_false * n_false - cfg.penalty_time
         self.terminated = finished
         self.truncated = ~finished & (self.t >= cfg.max_cycles)
@@ -283,13 +297,7 @@ class SearchCore:
     # ------------------------------------------------------------------ views
     def action_masks(self) -> np.ndarray:
         """``(N, A, 5)`` int8: which moves stay on the grid (stay is always available)."""
-        row, col = np.divmod(self.pos, self.cols)
-        mask = np.ones((self.n_envs, self.n_uavs, N_ACTIONS), dtype=np.int8)
-        mask[:, :, 1] = row > 0
-        mask[:, :, 2] = row < self.rows - 1
-        mask[:, :, 3] = col > 0
-        mask[:, :, 4] = col < self.cols - 1
-        return mask
+        return self._mask_table[self.pos]
 
     def probabilities(self) -> np.ndarray:
         """``(N, H, C)`` float64 occupancy probabilities of all holders."""
@@ -297,15 +305,20 @@ class SearchCore:
 
     def staleness(self) -> np.ndarray:
         """``(N, H, C)`` float32 normalised age of each cell's information in [0, 1]:
-        ``(t - stamp) / max_cycles``, and 1 for never-updated cells."""
-        age = (self.t[:, None, None] - self.stamps) / float(self.config.max_cycles)
-        return np.where(self.stamps == 0, 1.0, np.minimum(age, 1.0)).astype(np.float32)
+        ``(t - stamp) / max_cycles``, and 1 for never-updated cells (``t <= max_cycles``)."""
+        age = (self.t[:, None, None] - self.stamps).astype(np.float32)
+        age *= np.float32(1.0 / self.config.max_cycles)
+        age[self.stamps == 0] = 1.0
+        return age
 
     def observations(self) -> np.ndarray:
         """``(N, A, 5, L, W)`` float32 observations of all UAVs (channels documented in the env)."""
         n, a, c = self.n_envs, self.n_uavs, self.n_cells
         obs = np.zeros((n, a, N_CHANNELS, c), dtype=np.float32)
-        prob_from_logodds(self.logodds[:, :a], out=obs[:, :, 0])
+        # float32 output: P = (1 + tanh(l / 2)) / 2 is exact to float32 precision and cheap.
+        np.tanh(self.logodds[:, :a] * 0.5, out=obs[:, :, 0], casting="same_kind")
+        obs[:, :, 0] += 1.0
+        obs[:, :, 0] *= 0.5
         obs[self._bi, self._ai, 1, self.pos] = 1.0
         teammates = self.links[:, :a, :a]  # (N, A, A), no diagonal
         b, i, j = np.nonzero(teammates)
