@@ -41,6 +41,7 @@ def test_pettingzoo_harness(merge, topology):
         dict(comm_range=0),
         dict(n_targets=0),
         dict(avg_unvisited="literal", merge="avg"),
+        dict(action_mask_in_obs=True),
     ],
 )
 def test_pettingzoo_harness_options(extra):
@@ -286,6 +287,7 @@ def test_pickle_round_trip():
         (dict(termination="never"), "termination"),
         (dict(penalty_time=-1), "penalty_time"),
         (dict(state_targets=1), "state_targets"),
+        (dict(action_mask_in_obs="yes"), "action_mask_in_obs"),
         (dict(render_mode="ascii"), "render_mode"),
         (dict(render_map="uav_7"), "render_map"),
     ],
@@ -309,3 +311,13 @@ def test_invalid_actions():
     with pytest.raises(ValueError, match="unknown agents"):
         env.step({"uav_0": 0, "uav_1": 0, "uav_2": 0, "uav_9": 0})
     env.step({"uav_0": np.int64(1), "uav_1": 0, "uav_2": 4})  # numpy integers are fine
+
+
+def test_action_mask_in_obs_matches_infos():
+    env = search_v0.parallel_env(**small(action_mask_in_obs=True))
+    obs, infos = env.reset(seed=0)
+    for _ in range(5):
+        for a in env.agents:
+            assert env.observation_space(a).contains(obs[a])
+            assert np.array_equal(obs[a]["action_mask"], infos[a]["action_mask"])
+        obs, _, _, _, infos = env.step({a: 2 for a in env.agents})

@@ -63,6 +63,8 @@ Arguments
     penalty_false=1.0          penalty per newly declared empty cell.
     penalty_time=0.01          penalty per step.
     state_targets=False        include the true target layout in ``state()`` (for critics).
+    action_mask_in_obs=False   observations become ``Dict(observation=Box, action_mask=Box(0,
+                               1, (5,), int8))`` for libraries that read the mask there.
     render_mode=None           "rgb_array" or "human".
     render_map="uav_0"         whose map the frame shows ("uav_i" or "ground_station").
 

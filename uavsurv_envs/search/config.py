@@ -78,6 +78,7 @@ class SearchConfig:
     penalty_false: float
     penalty_time: float
     state_targets: bool
+    action_mask_in_obs: bool
     render_mode: str | None
     render_map: str
 
@@ -124,6 +125,7 @@ class SearchConfig:
         penalty_false: Any = 1.0,
         penalty_time: Any = 0.01,
         state_targets: Any = False,
+        action_mask_in_obs: Any = False,
         render_mode: Any = None,
         render_map: Any = "uav_0",
     ) -> SearchConfig:
@@ -180,6 +182,7 @@ class SearchConfig:
         penalty_false = check_float("penalty_false", penalty_false, 0.0)
         penalty_time = check_float("penalty_time", penalty_time, 0.0)
         state_targets = check_bool("state_targets", state_targets)
+        action_mask_in_obs = check_bool("action_mask_in_obs", action_mask_in_obs)
         render_mode = check_render_mode(render_mode, RENDER_MODES)
         holders = [f"uav_{i}" for i in range(n_uavs)]
         if ground_station is not None:
@@ -209,6 +212,7 @@ class SearchConfig:
             penalty_false=penalty_false,
             penalty_time=penalty_time,
             state_targets=state_targets,
+            action_mask_in_obs=action_mask_in_obs,
             render_mode=render_mode,
             render_map=render_map,
         )

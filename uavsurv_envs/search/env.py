@@ -71,6 +71,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         penalty_false: float = 1.0,
         penalty_time: float = 0.01,
         state_targets: bool = False,
+        action_mask_in_obs: bool = False,
         render_mode: str | None = None,
         render_map: str = "uav_0",
     ) -> None:
@@ -98,6 +99,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
             penalty_false=penalty_false,
             penalty_time=penalty_time,
             state_targets=state_targets,
+            action_mask_in_obs=action_mask_in_obs,
             render_mode=render_mode,
             render_map=render_map,
         )
@@ -113,7 +115,12 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         if self.config.ground_station is not None:
             self._holder_index[GROUND_STATION] = a
         rows, cols = self.config.grid_shape
-        self._observation_space = spaces.Box(0.0, 1.0, (N_CHANNELS, rows, cols), np.float32)
+        box = spaces.Box(0.0, 1.0, (N_CHANNELS, rows, cols), np.float32)
+        if self.config.action_mask_in_obs:
+            mask_space = spaces.Box(0, 1, (N_ACTIONS,), np.int8)
+            self._observation_space = spaces.Dict({"observation": box, "action_mask": mask_space})
+        else:
+            self._observation_space = box
         self._action_space = spaces.Discrete(N_ACTIONS)
         self.state_space = spaces.Box(
             0.0, 1.0, (self.core.state_channels(), rows, cols), np.float32
@@ -126,7 +133,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
 
     # ------------------------------------------------------------------ spaces
     @functools.cache  # noqa: B019 - one space object per agent, as PettingZoo
-    def observation_space(self, agent: str) -> spaces.Box:
+    def observation_space(self, agent: str) -> spaces.Box | spaces.Dict:
         return self._observation_space
 
     @functools.cache  # noqa: B019
@@ -195,8 +202,14 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
             self.render()
         return obs, rewards, terminations, truncations, infos
 
-    def _observations(self) -> dict[str, np.ndarray]:
+    def _observations(self) -> dict[str, Any]:
         obs = self.core.observations()[0]
+        if self.config.action_mask_in_obs:
+            masks = self.core.action_masks()[0]
+            return {
+                a: {"observation": obs[i], "action_mask": masks[i]}
+                for i, a in enumerate(self.possible_agents)
+            }
         return {a: obs[i] for i, a in enumerate(self.possible_agents)}
 
     def _infos(self, detection: bool) -> dict[str, dict]:
