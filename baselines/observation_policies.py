@@ -1,0 +1,350 @@
+"""Scripted policies for the multi-scale observation env (``uavsurv/observation-v0``).
+
+* ``quadtree-greedy``: Algorithm 6 of the thesis as written (centralized ground station).
+* ``quadtree-greedy-marginal``: the same sequential loop, scoring a node by what it adds beyond
+  the UAVs assigned before it (our variant; the reproduction measures whether it helps).
+* ``static-root``: every UAV stays at the root (needs ``start="root"``).
+* ``quadtree-random``: a uniformly random available move (the search env's ``random`` is a
+  different policy; this name avoids the clash).
+
+Also :func:`run_observation_episode` and :func:`summarize_observation`, used by the evaluation
+and reproduction scripts.
+
+How Algorithm 6 is read here (the thesis is ambiguous on these points):
+
+* Lines 16-20 (estimation) do not depend on ``i`` once "``O_ij^t == 0``" is read as "no UAV
+  observes ``T_j``" (Eq. 3.6), so they run once per step before the loop over UAVs. A target
+  observed now is placed at its measurement ``z`` (Eq. 3.7); a target seen before is propagated
+  from its last estimate with ``Φ`` and noise ``N(0, Q̄)``, ``Q̄ = q_bar·I₄`` (Eq. 3.2), and
+  reflected at the border like the true targets; its velocity is estimated by the finite
+  difference of its last two measurements (0 after the first). A target never measured is put
+  at a uniformly random point of the leaves outside every UAV's current FOV, redrawn each step
+  (it carries no information), with the policy's own generator.
+* ``b_k`` counts the estimated positions inside ``F_k`` (by arithmetic on leaf cells and one
+  ``np.bincount`` over all depths). ``A_k`` counts the UAVs already assigned to node ``k`` for
+  the next step (UAVs ``1 .. i-1``), starting from 0 each step, so it spreads the team.
+* ``temp`` (lines 25-26) is ``[w1, w2, w3, w4, w, w1-, ..., w8-, w0]``: the children NW, NE,
+  SE, SW, the current node, the eight same-level neighbours anti-clockwise from the east, the
+  parent, i.e. deeper first and then anti-clockwise, which is the env's action order. The node
+  chosen is the first maximum of ``v`` over the available entries of ``temp``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any, ClassVar
+
+import numpy as np
+
+from baselines.base import Policy, register_policy
+from uavsurv_envs._core import targets as tgt
+from uavsurv_envs._core.quadtree import MOVE_STAY
+from uavsurv_envs._core.validation import check_float
+
+__all__ = [
+    "QuadtreeGreedy",
+    "QuadtreeGreedyMarginal",
+    "QuadtreeRandom",
+    "StaticRoot",
+    "run_observation_episode",
+    "summarize_observation",
+]
+
+# Seeds the policy's generator apart from the env's (which uses ``default_rng(seed)``).
+_POLICY_STREAM = 0x0B5E
+
+
+def _policy_rng(seed: int | None) -> np.random.Generator:
+    return np.random.default_rng(None if seed is None else [seed, _POLICY_STREAM])
+
+
+class ObservationPolicy(Policy):
+    """Common part of the observation-env policies: binds the env in :meth:`reset`."""
+
+    env_name: ClassVar[str] = "observation"
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        """Bind ``env`` (already reset) and seed the policy's own generator."""
+        self.check_env(env)
+        self.env = env
+        self.config = env.config
+        self.tree = env.tree
+        self.agents = list(env.possible_agents)
+        self.rng = _policy_rng(seed)
+
+    def _nodes(self, infos: Mapping[str, Mapping[str, Any]]) -> np.ndarray:
+        """Flat node of every UAV, from ``infos[agent]["node"]``."""
+        return np.array([self.tree.index(*infos[a]["node"]) for a in self.agents], dtype=np.int64)
+
+
+@register_policy("static-root")
+class StaticRoot(ObservationPolicy):
+    """Every UAV stays at the root: all targets observed at the lowest resolution."""
+
+    name: ClassVar[str] = "static-root"
+    required_env_kwargs: ClassVar[Mapping[str, Any]] = {"start": "root"}
+
+    def act(
+        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, int]:
+        """Stay (action 4) for every live agent."""
+        return dict.fromkeys(observations, MOVE_STAY)
+
+
+@register_policy("quadtree-random")
+class QuadtreeRandom(ObservationPolicy):
+    """A uniformly random available move per UAV (the policy's own generator)."""
+
+    name: ClassVar[str] = "quadtree-random"
+
+    def act(
+        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, int]:
+        """Sample from ``infos[agent]["action_mask"]``."""
+        out = {}
+        for agent in observations:
+            moves = np.flatnonzero(infos[agent]["action_mask"])
+            out[agent] = int(moves[self.rng.integers(len(moves))])
+        return out
+
+
+@register_policy("quadtree-greedy")
+class QuadtreeGreedy(ObservationPolicy):
+    """Algorithm 6 (UAVs movement): sequential greedy assignment on ``v_k`` (Eq. 6.3).
+
+    Args:
+        q_bar: ``Q̄ = q_bar·I₄``, the process noise used to propagate unobserved targets
+            (1.0 in section 6.3; larger than the env's Q).
+    """
+
+    name: ClassVar[str] = "quadtree-greedy"
+    centralized: ClassVar[bool] = True
+
+    def __init__(self, q_bar: float = 1.0) -> None:
+        self.q_bar = check_float("q_bar", q_bar, 0.0)
+        self.values: np.ndarray | None = None
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        """Bind the env, seed the generator, forget all target estimates."""
+        super().reset(env, seed)
+        b = self.config.n_targets
+        self.estimates = np.zeros((b, 4))  # (B, 4) x, vx, y, vy as in Eq. 3.1
+        self._last_z = np.zeros((b, 2))
+        self._last_t = np.full(b, -1, dtype=np.int64)
+        self._region = np.asarray(self.config.region_size, dtype=np.float64)
+
+    # -- lines 16-20: estimates of every target --------------------------------------------------
+
+    def estimate(self, nodes: np.ndarray) -> np.ndarray:
+        """Update and return the ``(B, 2)`` estimated target positions for this step."""
+        meas = self.env.measurements()
+        est = self.estimates
+        new = meas.times > self._last_t  # measured since the last call (Eq. 3.7)
+        known = (self._last_t >= 0) & ~new
+        if known.any():
+            normal = self.rng.standard_normal((int(known.sum()), 4))
+            est[known] = tgt.propagate(est[known], normal, self.config.region_size, self.q_bar)
+        if new.any():
+            z, tz = meas.positions[new], meas.times[new]
+            had = self._last_t[new] >= 0
+            dt = np.maximum(tz - self._last_t[new], 1)[:, None]
+            vel = np.where(had[:, None], (z - self._last_z[new]) / dt, 0.0)
+            est[new] = np.stack([z[:, 0], vel[:, 0], z[:, 1], vel[:, 1]], axis=1)
+            self._last_z[new] = z
+            self._last_t[new] = tz
+        unknown = self._last_t < 0
+        if unknown.any():
+            est[unknown] = self._random_unobserved(nodes, int(unknown.sum()))
+        return est[:, ::2].copy()
+
+    def _random_unobserved(self, nodes: np.ndarray, count: int) -> np.ndarray:
+        """``count`` states at uniform points outside the UAVs' FOVs (zero velocity)."""
+        tree = self.tree
+        free = np.flatnonzero(~tree.leaf_coverage(nodes).ravel())
+        if free.size == 0:  # the team sees everything: uniform over the region
+            free = np.arange(tree.n_leaf_side**2)
+        leaf = free[self.rng.integers(free.size, size=count)]
+        row, col = np.divmod(leaf, tree.n_leaf_side)
+        cell = self._region / tree.n_leaf_side
+        u = self.rng.random((count, 2))
+        out = np.zeros((count, 4))
+        out[:, 0] = (col + u[:, 0]) * cell[0]
+        out[:, 2] = (row + u[:, 1]) * cell[1]
+        return out
+
+    def target_counts(self, positions: np.ndarray) -> np.ndarray:
+        """``b_k`` for every node: estimated positions inside each FOV, ``(K,)`` int64."""
+        nodes = self.tree.nodes_of_points(positions[:, 0], positions[:, 1])  # (B, ε)
+        return np.bincount(nodes.ravel(), minlength=self.tree.n_nodes)
+
+    # -- lines 15, 21-28 -------------------------------------------------------------------------
+
+    def act(
+        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, int]:
+        """Assign UAVs ``U_1 .. U_A`` in turn to the best of their 14 neighbours (Alg. 6)."""
+        tree, alpha = self.tree, self.config.alpha
+        nodes = self._nodes(infos)
+        b_k = self.target_counts(self.estimate(nodes))
+        gain = alpha * b_k + (1.0 - alpha) * b_k * tree.node_resolution  # numerator of Eq. 6.3
+        a_k = np.zeros(tree.n_nodes, dtype=np.int64)
+        values = gain / (1 + a_k)
+        actions = {}
+        for i, agent in enumerate(self.agents):
+            cand = tree.neighbours[nodes[i]]  # temp, in priority order
+            v = np.where(cand >= 0, values[cand], -np.inf)
+            move = int(np.argmax(v))  # first maximum: deeper first, then anti-clockwise
+            k = cand[move]
+            a_k[k] += 1
+            values[k] = gain[k] / (1 + a_k[k])
+            actions[agent] = move
+        self.values = values
+        return {agent: actions[agent] for agent in observations}
+
+
+@register_policy("quadtree-greedy-marginal")
+class QuadtreeGreedyMarginal(QuadtreeGreedy):
+    """Algorithm 6's loop with marginal scores (our variant).
+
+    UAV ``U_i`` scores a candidate node ``k`` at depth ``d`` by
+    ``Σ_{j in F_k} α·[T_j not yet covered] + (1 − α)·max(0, s_d − ŝ_j)``, where coverage and the
+    best resolution ``ŝ_j`` come from the UAVs ``U_1 .. U_{i-1}`` already assigned this step (on
+    the same estimated positions as Algorithm 6). The sum of the scores is the team's
+    predicted ``B·g_t``, so the loop is a greedy maximisation of the predicted reward.
+    Ties are broken in the same order as Algorithm 6.
+    """
+
+    name: ClassVar[str] = "quadtree-greedy-marginal"
+
+    def act(
+        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, int]:
+        """Assign UAVs in turn to the candidate with the largest marginal gain."""
+        tree, alpha = self.tree, self.config.alpha
+        nodes = self._nodes(infos)
+        positions = self.estimate(nodes)
+        tnode = tree.nodes_of_points(positions[:, 0], positions[:, 1])  # (B, ε)
+        covered = np.zeros(len(positions), dtype=bool)
+        best = np.zeros(len(positions))
+        actions = {}
+        for i, agent in enumerate(self.agents):
+            cand = tree.neighbours[nodes[i]]  # (14,)
+            ok = cand >= 0
+            safe = np.where(ok, cand, 0)
+            depth = tree.node_depth[safe]
+            member = tnode[:, depth - 1] == safe  # (B, 14)
+            s = tree.node_resolution[safe]
+            per_target = alpha * ~covered[:, None] + (1.0 - alpha) * np.maximum(
+                s - best[:, None], 0
+            )
+            score = np.where(ok, (member * per_target).sum(axis=0), -np.inf)
+            move = int(np.argmax(score))
+            covered |= member[:, move]
+            best = np.maximum(best, np.where(member[:, move], s[move], 0.0))
+            actions[agent] = move
+        return {agent: actions[agent] for agent in observations}
+
+
+# -- episodes and summaries ----------------------------------------------------------------------
+
+
+def run_observation_episode(
+    policy: Policy,
+    env_kwargs: Mapping[str, Any],
+    seed: int,
+    record_rewards: bool = False,
+    record_episode: bool = False,
+) -> dict[str, Any]:
+    """Run one episode of ``policy`` on ``observation_v0.parallel_env``.
+
+    The env is built with ``policy.env_kwargs(env_kwargs)``; env and policy are reset with
+    ``seed`` (the policy derives its own, independent stream from it).
+
+    Args:
+        policy: an observation-env policy (:func:`baselines.make_policy`).
+        env_kwargs: arguments of the env.
+        seed: episode seed.
+        record_rewards: also return ``g_t``, the list of per-step team rewards (Fig. 6.8).
+        record_episode: also return ``episode``, the env's full final ``infos[...]["episode"]``
+            (per-target counts for Fig. 6.4).
+
+    Returns:
+        A flat row: ``seed``, ``g``, ``upsilon`` = Υ/(B·E), ``psi`` = Ψ/(B·E), ``cost`` = C
+        (Eq. 6.6), ``cost_per_uav_step``, ``obs_depth_1 .. obs_depth_ε`` (target observations
+        by the best observer's depth), ``uav_depth_1 .. uav_depth_ε`` (UAV-steps per depth),
+        ``steps``, and ``g_t`` / ``episode`` when asked.
+    """
+    from uavsurv_envs import observation_v0
+
+    env = observation_v0.parallel_env(**policy.env_kwargs(env_kwargs))
+    obs, infos = env.reset(seed=seed)
+    policy.reset(env, seed=seed)
+    rewards = []
+    while env.agents:
+        obs, rew, _terms, _truncs, infos = env.step(policy.act(obs, infos))
+        rewards.append(next(iter(rew.values())))
+    episode = next(iter(infos.values()))["episode"]
+    env.close()
+    row: dict[str, Any] = {
+        "seed": seed,
+        "g": episode["g"],
+        "upsilon": episode["upsilon"],
+        "psi": episode["psi"],
+        "cost": episode["cost"],
+        "cost_per_uav_step": episode["cost_per_uav_step"],
+        "steps": episode["length"],
+    }
+    for d, count in enumerate(episode["observations_per_depth"], start=1):
+        row[f"obs_depth_{d}"] = count
+    for d, count in enumerate(episode["uav_steps_per_depth"], start=1):
+        row[f"uav_depth_{d}"] = count
+    if record_rewards:
+        row["g_t"] = rewards
+    if record_episode:
+        row["episode"] = episode
+    return row
+
+
+# Two-sided 95% Student-t quantiles by degrees of freedom (1-30), then a few larger ones.
+_T95 = {
+    1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306,
+    9: 2.262, 10: 2.228, 11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131, 16: 2.120,
+    17: 2.110, 18: 2.101, 19: 2.093, 20: 2.086, 21: 2.080, 22: 2.074, 23: 2.069, 24: 2.064,
+    25: 2.060, 26: 2.056, 27: 2.052, 28: 2.048, 29: 2.045, 30: 2.042, 40: 2.021, 60: 2.000,
+    120: 1.980,
+}  # fmt: skip
+
+
+def _t95(df: int) -> float:
+    if df in _T95:
+        return _T95[df]
+    larger = [k for k in _T95 if k >= df]
+    return _T95[min(larger)] if larger else 1.960
+
+
+def summarize_observation(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Means and 95% confidence half-widths of the rows of :func:`run_observation_episode`.
+
+    Returns:
+        ``runs`` and, for ``g``, ``upsilon``, ``psi``, ``cost``, ``cost_per_uav_step`` and every
+        ``obs_depth_*`` / ``uav_depth_*`` key, the mean under the key and the half-width of a
+        Student-t 95% interval under ``<key>_ci`` (NaN with fewer than two runs).
+    """
+    if not rows:
+        raise ValueError("rows must contain at least one episode")
+    keys = ["g", "upsilon", "psi", "cost", "cost_per_uav_step"]
+    keys += sorted(
+        (k for k in rows[0] if k.startswith(("obs_depth_", "uav_depth_"))),
+        key=lambda k: (k.split("_depth_")[0], int(k.rsplit("_", 1)[1])),
+    )
+    out: dict[str, Any] = {"runs": len(rows)}
+    n = len(rows)
+    for key in keys:
+        values = np.array([float(r[key]) for r in rows])
+        out[key] = float(values.mean())
+        if n > 1:
+            out[f"{key}_ci"] = float(_t95(n - 1) * values.std(ddof=1) / math.sqrt(n))
+        else:
+            out[f"{key}_ci"] = math.nan
+    return out

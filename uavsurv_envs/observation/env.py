@@ -1,0 +1,271 @@
+"""The ParallelEnv shell over :class:`ObservationCore` (a batch of one episode).
+
+Documentation of the environment: :mod:`uavsurv_envs.observation_v0`.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Mapping, Sequence
+from typing import Any, ClassVar, NamedTuple
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+from pettingzoo import ParallelEnv
+
+from uavsurv_envs._core.quadtree import N_MOVES, QuadTree
+from uavsurv_envs._core.render import HumanWindow
+from uavsurv_envs._core.validation import check_action
+from uavsurv_envs.observation.config import ObservationConfig
+from uavsurv_envs.observation.core import ObservationCore
+from uavsurv_envs.observation.observation import observation_space, state_space
+
+
+class Measurements(NamedTuple):
+    """What the ground station (or one UAV) knows about the targets.
+
+    Attributes:
+        positions: ``(B, 2)`` float64, last measured ``(x, y)`` of each target (Eq. 3.7), NaN if
+            never measured; not clipped to the region.
+        times: ``(B,)`` int64, step of that measurement, ``-1`` if never; equal to ``t`` for the
+            targets observed in the current step.
+        t: the current step (0 after reset).
+    """
+
+    positions: np.ndarray
+    times: np.ndarray
+    t: int
+
+
+class MultiScaleObservationEnv(ParallelEnv, EzPickle):
+    """Multi-UAV multi-scale observation of moving targets on a quad-tree (thesis chapter 6).
+
+    See :mod:`uavsurv_envs.observation_v0` for arguments, spaces, rewards and infos.
+
+    Documented accessors for policies: :attr:`config`, :attr:`tree`, :meth:`measurements`,
+    :meth:`uav_nodes`, :meth:`state`.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["human", "rgb_array"],
+        "name": "observation_v0",
+        "is_parallelizable": True,
+        "render_fps": 10,
+    }
+
+    def __init__(
+        self,
+        region_size: Sequence[float] = (4096.0, 4096.0),
+        depth: int = 5,
+        n_uavs: int = 3,
+        n_targets: int = 8,
+        alpha: float = 0.5,
+        max_cycles: int = 1000,
+        start: str | Sequence[Sequence[int]] = "root",
+        target_speed: float = 5.0,
+        process_noise: float = 0.1,
+        obs_noise: float = 1.0,
+        p_detect: float = 1.0,
+        false_alarm_rate: float = 0.0,
+        comm_range: float = math.inf,
+        action_mask_in_obs: bool = False,
+        render_mode: str | None = None,
+    ) -> None:
+        EzPickle.__init__(
+            self,
+            region_size=region_size,
+            depth=depth,
+            n_uavs=n_uavs,
+            n_targets=n_targets,
+            alpha=alpha,
+            max_cycles=max_cycles,
+            start=start,
+            target_speed=target_speed,
+            process_noise=process_noise,
+            obs_noise=obs_noise,
+            p_detect=p_detect,
+            false_alarm_rate=false_alarm_rate,
+            comm_range=comm_range,
+            action_mask_in_obs=action_mask_in_obs,
+            render_mode=render_mode,
+        )
+        self.config = ObservationConfig.create(
+            region_size=region_size,
+            depth=depth,
+            n_uavs=n_uavs,
+            n_targets=n_targets,
+            alpha=alpha,
+            max_cycles=max_cycles,
+            start=start,
+            target_speed=target_speed,
+            process_noise=process_noise,
+            obs_noise=obs_noise,
+            p_detect=p_detect,
+            false_alarm_rate=false_alarm_rate,
+            comm_range=comm_range,
+            action_mask_in_obs=action_mask_in_obs,
+            render_mode=render_mode,
+        )
+        self.render_mode = self.config.render_mode
+        self._core = ObservationCore(self.config, n_envs=1)
+        self.tree: QuadTree = self._core.tree
+        self.possible_agents = [f"uav_{i}" for i in range(self.config.n_uavs)]
+        self.agents: list[str] = []
+        obs_space = observation_space(self.config)
+        act_space = spaces.Discrete(N_MOVES)
+        self.observation_spaces = dict.fromkeys(self.possible_agents, obs_space)
+        self.action_spaces = dict.fromkeys(self.possible_agents, act_space)
+        self.state_space = state_space(self.config)
+        tree = self.tree
+        self._node_tuples = list(
+            zip(
+                tree.node_depth.tolist(),
+                tree.node_row.tolist(),
+                tree.node_col.tolist(),
+                strict=True,
+            )
+        )
+        self._renderer = None
+        self._window: HumanWindow | None = None
+
+    # -- spaces ---------------------------------------------------------------------------------
+
+    def observation_space(self, agent: str) -> spaces.Space:
+        """The (shared) observation space; see :mod:`uavsurv_envs.observation.observation`."""
+        return self.observation_spaces[agent]
+
+    def action_space(self, agent: str) -> spaces.Discrete:
+        """``Discrete(14)``, moves in the order of :mod:`uavsurv_envs._core.quadtree`."""
+        return self.action_spaces[agent]
+
+    # -- API ------------------------------------------------------------------------------------
+
+    def reset(
+        self, seed: int | None = None, options: Mapping[str, Any] | None = None
+    ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+        """Start an episode; ``seed`` makes the episode's generator (``options`` is unused)."""
+        self._core.reset([seed])
+        self.agents = self.possible_agents[:]
+        if self.render_mode is not None:
+            self._get_renderer().reset(self._core.targets[0][:, ::2])
+        obs, infos = self._observe()
+        if self.render_mode == "human":
+            self.render()
+        return obs, infos
+
+    def step(
+        self, actions: Mapping[str, Any]
+    ) -> tuple[dict[str, Any], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict]]:
+        """Move every UAV, move the targets, observe; see the module docs for the reward.
+
+        Raises:
+            ValueError: a live agent without an action, an unknown agent, or an action that is
+                not an integer in ``[0, 13]``.
+            RuntimeError: stepping before ``reset`` or after the episode's end.
+        """
+        if not self.agents:
+            raise RuntimeError("the episode is over (or reset was never called); call reset()")
+        acts = np.empty((1, len(self.possible_agents)), dtype=np.int64)
+        for i, agent in enumerate(self.possible_agents):
+            if agent not in actions:
+                raise ValueError(f"no action given for {agent}")
+            value = actions[agent]
+            if isinstance(value, (str, bytes)):  # check_action would accept "3"
+                raise ValueError(f"action of {agent} must be an integer in [0, 13], got {value!r}")
+            acts[0, i] = check_action(agent, value, N_MOVES)
+        if len(actions) != len(self.possible_agents):
+            unknown = sorted(set(actions) - set(self.possible_agents))
+            raise ValueError(f"actions given for unknown agents {unknown}")
+        rewards, _terminated, truncated = self._core._advance(acts)  # actions checked above
+        if self.render_mode is not None:
+            self._get_renderer().record(self._core.targets[0][:, ::2])
+        obs, infos = self._observe()
+        reward = float(rewards[0])
+        done = bool(truncated[0])
+        agents = self.agents
+        rews = dict.fromkeys(agents, reward)
+        terms = dict.fromkeys(agents, False)
+        truncs = dict.fromkeys(agents, done)
+        if done:
+            episode = self._core.episode_stats(0)
+            for agent in agents:
+                infos[agent]["episode"] = dict(episode)
+            self.agents = []
+        if self.render_mode == "human":
+            self.render()
+        return obs, rews, terms, truncs, infos
+
+    def _observe(self) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+        core = self._core
+        obs_all = core.observations()[0]  # (A, obs_dim)
+        masks = core.action_masks()[0]  # (A, 14) int8
+        t = int(core.t[0])
+        nodes = core.uav_node[0].tolist()
+        obs: dict[str, Any] = {}
+        infos: dict[str, dict[str, Any]] = {}
+        for i, agent in enumerate(self.possible_agents):
+            if self.config.action_mask_in_obs:
+                obs[agent] = {"observation": obs_all[i], "action_mask": masks[i].copy()}
+            else:
+                obs[agent] = obs_all[i]
+            infos[agent] = {"action_mask": masks[i], "node": self._node_tuples[nodes[i]], "t": t}
+        return obs, infos
+
+    def state(self) -> np.ndarray:
+        """The global state (layout in :mod:`uavsurv_envs.observation.observation`)."""
+        return self._core.states()[0]
+
+    # -- documented accessors for policies ------------------------------------------------------
+
+    def measurements(self, agent: str | None = None) -> Measurements:
+        """The ground station's picture of the targets (all UAVs' measurements, as in the thesis's
+        centralized setting), or, with ``agent``, that UAV's own picture (with finite
+        ``comm_range``: its own and in-range teammates' measurements). Arrays are copies.
+        """
+        core = self._core
+        if agent is None:
+            z, times = core.team_z[0], core.team_t[0]
+        elif agent in self.possible_agents:
+            i = self.possible_agents.index(agent)
+            z, times = core.uav_z[0, i], core.uav_t[0, i]
+        else:
+            raise ValueError(f"agent must be one of {self.possible_agents}, got {agent!r}")
+        positions = np.where((times >= 0)[:, None], z, np.nan)
+        return Measurements(positions, times.copy(), int(core.t[0]))
+
+    def uav_nodes(self) -> np.ndarray:
+        """``(A,)`` int64 flat node index of each UAV (``env.tree.node(k)`` gives the triple)."""
+        return self._core.uav_node[0].copy()
+
+    # -- rendering ------------------------------------------------------------------------------
+
+    def _get_renderer(self):
+        if self._renderer is None:
+            from uavsurv_envs.observation.renderer import ObservationRenderer
+
+            self._renderer = ObservationRenderer(self.tree)
+        return self._renderer
+
+    def render(self) -> np.ndarray | None:
+        """An ``(H, W, 3) uint8`` frame for ``rgb_array``; shows it in a window for ``human``."""
+        if self.render_mode is None:
+            warnings.warn("render() called without render_mode; nothing to do", stacklevel=2)
+            return None
+        core = self._core
+        frame = self._get_renderer().frame(
+            core.uav_node[0], core.targets[0][:, ::2], core.observed[0], self.measurements()[0]
+        )
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._window is None:
+            self._window = HumanWindow("uavsurv observation-v0")
+        self._window.show(frame)
+        return None
+
+    def close(self) -> None:
+        """Close the window, if any."""
+        if self._window is not None:
+            self._window.close()
+            self._window = None
