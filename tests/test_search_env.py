@@ -310,7 +310,11 @@ def test_invalid_actions():
         env.step({"uav_0": 0})
     with pytest.raises(ValueError, match="unknown agents"):
         env.step({"uav_0": 0, "uav_1": 0, "uav_2": 0, "uav_9": 0})
-    env.step({"uav_0": np.int64(1), "uav_1": 0, "uav_2": 4})  # numpy integers are fine
+    with pytest.raises(ValueError, match="uav_0"):
+        env.step({"uav_0": "3", "uav_1": 0, "uav_2": 0})
+    with pytest.raises(ValueError, match="uav_0"):
+        env.step({"uav_0": True, "uav_1": 0, "uav_2": 0})
+    env.step({"uav_0": np.int64(1), "uav_1": np.array(0), "uav_2": 4})  # numpy integers are fine
 
 
 def test_action_mask_in_obs_matches_infos():

@@ -127,10 +127,14 @@ def check_render_mode(render_mode: Any, modes: Sequence[str]) -> str | None:
 
 def check_action(agent: str, value: Any, n: int) -> int:
     """Return ``value`` as ``int`` if it is a valid action of ``Discrete(n)``."""
-    try:
-        ok = not isinstance(value, bool) and float(value) == int(value) and 0 <= int(value) < n
-    except (TypeError, ValueError, OverflowError):
-        ok = False
+    ok = (
+        isinstance(value, numbers.Integral) and not isinstance(value, bool) and 0 <= value < n
+    ) or (
+        # a 0-d integer numpy array (as some RL libraries hand out)
+        getattr(value, "shape", None) == ()
+        and getattr(getattr(value, "dtype", None), "kind", "") in ("i", "u")
+        and 0 <= int(value) < n
+    )
     if not ok:
         raise ValueError(f"action of {agent} must be an integer in [0, {n - 1}], got {value!r}")
     return int(value)
