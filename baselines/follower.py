@@ -1,0 +1,190 @@
+"""Waypoint following on the 4-neighbour grid (thesis section 3.2.5).
+
+A UAV moves one cell per time step to one of its four neighbours (no diagonals) and observes the
+cell it is in after every step, so a path of waypoints is executed as a sequence of single-cell
+moves, and every cell entered on the way is observed once.
+
+Conventions (shared by all planners in :mod:`baselines.search_policies`):
+
+* Cells are ``(row, col)`` tuples, 0-based; actions are those of ``uavsurv/search-v0``:
+  0 stay, 1 north (row - 1), 2 south (row + 1), 3 west (col - 1), 4 east (col + 1).
+* Between two waypoints the UAV follows the shortest 4-neighbour route that first moves along the
+  row (east/west, changing the column) and then along the column (north/south, changing the row).
+  Every such route has the Manhattan length, so the traversal time of a path is the sum of the
+  Manhattan distances between consecutive waypoints.
+* A *visit* of a waypoint is the step at the end of which the UAV is in that cell: entering it, or
+  staying in it when the UAV is already there (action 0 observes the same cell again). After a
+  visit the planner may ask for ``dwell`` further observations, executed as ``dwell`` stay actions.
+* With ``absorb_transit=True`` (the default) a waypoint that the UAV enters in transit, on its way
+  to an earlier waypoint, counts as visited then and is dropped from the rest of the path: the
+  observation of that cell has just been taken, and the observation-count rule (Alg. 3 lines 6-12)
+  is applied to it at that moment rather than on a second, later visit.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Callable, Iterable
+
+Cell = tuple[int, int]
+
+STAY, NORTH, SOUTH, WEST, EAST = 0, 1, 2, 3, 4
+
+#: (d_row, d_col) of every action.
+MOVES: dict[int, Cell] = {STAY: (0, 0), NORTH: (-1, 0), SOUTH: (1, 0), WEST: (0, -1), EAST: (0, 1)}
+_ACTION_OF_DELTA: dict[Cell, int] = {delta: action for action, delta in MOVES.items()}
+
+
+def action_towards(cell: Cell, target: Cell) -> int:
+    """The action that takes a UAV from ``cell`` to the neighbouring (or same) cell ``target``.
+
+    Raises:
+        ValueError: if ``target`` is neither ``cell`` nor one of its four neighbours.
+    """
+    delta = (target[0] - cell[0], target[1] - cell[1])
+    try:
+        return _ACTION_OF_DELTA[delta]
+    except KeyError:
+        raise ValueError(f"cell {target} is not a 4-neighbour of {cell}") from None
+
+
+def apply_action(cell: Cell, action: int, grid_shape: tuple[int, int]) -> Cell:
+    """The cell reached from ``cell`` by ``action``; off-grid moves leave the UAV in place."""
+    d_row, d_col = MOVES[action]
+    row, col = cell[0] + d_row, cell[1] + d_col
+    if 0 <= row < grid_shape[0] and 0 <= col < grid_shape[1]:
+        return (row, col)
+    return cell
+
+
+def manhattan_route(start: Cell, goal: Cell) -> list[Cell]:
+    """Cells entered on the shortest 4-neighbour route from ``start`` to ``goal``.
+
+    The route first changes the column (moving east/west along the start row), then the row.
+    ``start`` is not included, ``goal`` is (an empty list when ``start == goal``).
+    """
+    route: list[Cell] = []
+    row, col = start
+    step = 1 if goal[1] > col else -1
+    while col != goal[1]:
+        col += step
+        route.append((row, col))
+    step = 1 if goal[0] > row else -1
+    while row != goal[0]:
+        row += step
+        route.append((row, col))
+    return route
+
+
+def path_length(start: Cell, waypoints: Iterable[Cell]) -> int:
+    """Number of moves needed to visit ``waypoints`` in order from ``start`` (Manhattan)."""
+    length = 0
+    current = start
+    for cell in waypoints:
+        length += abs(cell[0] - current[0]) + abs(cell[1] - current[1])
+        current = cell
+    return length
+
+
+class WaypointFollower:
+    """Executes an ordered list of waypoints for one UAV, one action per time step.
+
+    Usage: :meth:`set_path` with the waypoints, then call :meth:`step` with the UAV's current cell
+    every time step; it returns the action and, when the step will end in a waypoint, that
+    waypoint (the caller records what it needs before the observation, for example the cell's
+    occupancy probability, and may then set :attr:`dwell` once it has seen the observation).
+
+    Attributes:
+        dwell: number of further stay actions (observations of the current cell) to take before
+            moving on; set by the planner after a visit.
+        absorb_transit: see the module docstring.
+    """
+
+    def __init__(self, absorb_transit: bool = True) -> None:
+        self.absorb_transit = absorb_transit
+        self.dwell = 0
+        self._waypoints: deque[Cell] = deque()
+        self._pending: dict[Cell, int] = {}
+        self._route: deque[Cell] = deque()
+
+    def set_path(self, waypoints: Iterable[Cell]) -> None:
+        """Replace the path by ``waypoints`` (visited in order) and cancel any dwell."""
+        self._waypoints = deque((int(r), int(c)) for r, c in waypoints)
+        self._pending = {}
+        for cell in self._waypoints:
+            self._pending[cell] = self._pending.get(cell, 0) + 1
+        self._route = deque()
+        self.dwell = 0
+
+    def clear(self) -> None:
+        """Forget the path (the UAV then stays where it is)."""
+        self.set_path(())
+
+    @property
+    def done(self) -> bool:
+        """Whether every waypoint has been visited and every requested observation taken."""
+        return self.dwell == 0 and not self._waypoints and not self._route
+
+    @property
+    def waypoints(self) -> tuple[Cell, ...]:
+        """The waypoints not visited yet, in order."""
+        return tuple(self._waypoints)
+
+    def remaining_cells(self, cell: Cell) -> list[Cell]:
+        """The cells the UAV will be in after each of its remaining steps from ``cell``."""
+        cells = [cell] * self.dwell + list(self._route)
+        waypoints = list(self._waypoints)
+        current = cell
+        if self._route:
+            current = self._route[-1]
+            waypoints = waypoints[1:]  # the first waypoint ends the current route
+        for waypoint in waypoints:
+            cells.extend(manhattan_route(current, waypoint) or [waypoint])
+            current = waypoint
+        return cells
+
+    def prune(self, drop: Callable[[Cell], bool]) -> int:
+        """Drop waypoints from the front of the path while ``drop(waypoint)`` is true.
+
+        Only at the start of a leg (no dwell, no route in progress): the waypoint being
+        approached is kept. Returns the number of waypoints dropped.
+        """
+        dropped = 0
+        if self.dwell or self._route:
+            return dropped
+        while self._waypoints and drop(self._waypoints[0]):
+            self._consume(self._waypoints[0])
+            dropped += 1
+        return dropped
+
+    def _consume(self, cell: Cell) -> None:
+        self._waypoints.remove(cell)
+        self._pending[cell] -= 1
+        if not self._pending[cell]:
+            del self._pending[cell]
+
+    def step(self, cell: Cell) -> tuple[int, Cell | None]:
+        """The action for this time step from ``cell`` and the waypoint visited by it (or None).
+
+        With no path left (and no dwell) the UAV stays.
+        """
+        if self.dwell > 0:
+            self.dwell -= 1
+            return STAY, None
+        if not self._route:
+            if not self._waypoints:
+                return STAY, None
+            target = self._waypoints[0]
+            if target == cell:
+                self._consume(target)
+                return STAY, target
+            self._route = deque(manhattan_route(cell, target))
+        nxt = self._route.popleft()
+        action = action_towards(cell, nxt)
+        if not self._route:  # nxt is the target waypoint
+            self._consume(nxt)
+            return action, nxt
+        if self.absorb_transit and nxt in self._pending:
+            self._consume(nxt)
+            return action, nxt
+        return action, None

@@ -1,0 +1,116 @@
+"""The lawnmower (sweep) mobility model with the thesis's initial randomness.
+
+Thesis section 3.2.5 defines the sweep: a UAV traverses a row from one boundary to the other,
+steps to the next row and traverses it in the reverse order, and so on until every cell has been
+visited. Section 5.4.1 adds initial randomness so that UAVs starting from the same cell do not
+follow the same path at the same time: *"Each UAV starts from the ground station in a random
+direction (either along the rows or along the columns of the search region) and follows that
+direction for a random number of cells (less than L or W). Then the UAVs continue with the
+traditional sweep pattern in the opposite direction."*
+
+:class:`LawnmowerSweep` implements that reading exactly as follows (``rng`` is the policy's
+generator; draws happen in this order, once per UAV):
+
+1. **Axis.** Uniformly "along the rows" (moving east/west; lanes are rows) or "along the
+   columns" (moving north/south; lanes are columns), among the axes longer than one cell.
+2. **Initial direction.** Uniformly among the directions along that axis in which the UAV can
+   move at all (from the ground station in a corner there is one).
+3. **Initial leg.** ``k`` cells, uniform in ``1 .. n_free``, where ``n_free`` (< L or W) is the
+   number of cells between the UAV and the boundary in that direction.
+4. **Sweep.** The UAV turns round ("the opposite direction") and runs the boustrophedon with lanes
+   along the same axis: it traverses its current lane to the boundary, steps one lane across,
+   traverses that lane the other way, and so on. The across-lane direction is drawn uniformly
+   among the feasible ones (forced from a corner). At the last lane the across direction
+   reverses, so the sweep is repeated back and forth until the episode ends.
+
+The cells of the first lane beyond the turning point are therefore first observed on the return
+sweep; that is the price of the randomised start, as in the thesis. A single-lane grid (1 x W or
+L x 1) is swept back and forth along its lane; a 1 x 1 grid is observed by staying.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from baselines.follower import Cell
+
+
+class LawnmowerSweep:
+    """Infinite sweep path of one UAV; :meth:`next_cell` gives the cell to enter next.
+
+    The state is explicit (no generator objects), so policies holding sweeps stay picklable.
+
+    Attributes:
+        axis: 0 along the rows (lanes are rows), 1 along the columns (lanes are columns).
+        initial_dir: +1 or -1, direction of the initial leg along the axis (0 on a 1 x 1 grid).
+        initial_leg_length: ``k``, cells of the initial leg.
+
+    Args:
+        grid_shape: ``(L, W)``.
+        start: the UAV's cell when the sweep starts.
+        rng: the policy's generator (used only here, in the constructor).
+    """
+
+    def __init__(self, grid_shape: tuple[int, int], start: Cell, rng: np.random.Generator) -> None:
+        self.grid_shape = (int(grid_shape[0]), int(grid_shape[1]))
+        n_rows, n_cols = self.grid_shape
+        self.cell: Cell = (int(start[0]), int(start[1]))
+        axes = [axis for axis, extent in ((0, n_cols), (1, n_rows)) if extent > 1]
+        # axis 0: along the rows (lanes are rows, moves change the column);
+        # axis 1: along the columns (lanes are columns, moves change the row).
+        if not axes:
+            self.axis = 0
+            self.lane_dir = 0
+            self.across_dir = 0
+            self.initial_dir = 0
+            self.initial_leg_length = 0
+            self._leg_left = 0
+            return
+        self.axis = int(axes[int(rng.integers(len(axes)))])
+        along, across = self._coords(self.cell)
+        n_along, n_across = self._extents()
+        directions = [d for d, free in ((1, n_along - 1 - along), (-1, along)) if free > 0]
+        direction = directions[int(rng.integers(len(directions)))]
+        n_free = n_along - 1 - along if direction == 1 else along
+        self.initial_leg_length = int(rng.integers(1, n_free + 1))
+        self._leg_left = self.initial_leg_length
+        self.initial_dir = direction
+        self.lane_dir = -direction
+        across_options = [d for d, free in ((1, n_across - 1 - across), (-1, across)) if free > 0]
+        self.across_dir = (
+            across_options[int(rng.integers(len(across_options)))] if across_options else 0
+        )
+
+    def _extents(self) -> tuple[int, int]:
+        n_rows, n_cols = self.grid_shape
+        return (n_cols, n_rows) if self.axis == 0 else (n_rows, n_cols)
+
+    def _coords(self, cell: Cell) -> tuple[int, int]:
+        """(along-lane, across-lane) coordinates of ``cell``."""
+        return (cell[1], cell[0]) if self.axis == 0 else (cell[0], cell[1])
+
+    def _cell(self, along: int, across: int) -> Cell:
+        return (across, along) if self.axis == 0 else (along, across)
+
+    def next_cell(self) -> Cell:
+        """Advance one step and return the cell the UAV enters (its current cell on a 1x1 grid)."""
+        if self.lane_dir == 0:
+            return self.cell
+        along, across = self._coords(self.cell)
+        n_along, n_across = self._extents()
+        if self._leg_left > 0:
+            self._leg_left -= 1
+            along += self.initial_dir
+        elif 0 <= along + self.lane_dir < n_along:
+            along += self.lane_dir
+        else:  # end of the lane: step across (reversing at the last lane), then turn round
+            if self.across_dir == 0:
+                self.lane_dir = -self.lane_dir
+                along += self.lane_dir
+            else:
+                if not 0 <= across + self.across_dir < n_across:
+                    self.across_dir = -self.across_dir
+                across += self.across_dir
+                self.lane_dir = -self.lane_dir
+        self.cell = self._cell(along, across)
+        return self.cell
