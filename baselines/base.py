@@ -115,7 +115,11 @@ def _load_builtin() -> None:
     # Importing the modules registers their policies.
     import importlib
 
-    for module in ("baselines.search_policies", "baselines.observation_policies"):
+    for module in (
+        "baselines.random_policy",
+        "baselines.search_policies",
+        "baselines.observation_policies",
+    ):
         try:
             importlib.import_module(module)
         except ModuleNotFoundError as exc:

@@ -4,8 +4,8 @@
 * ``quadtree-greedy-marginal``: the same sequential loop, scoring a node by what it adds beyond
   the UAVs assigned before it (our variant; the reproduction measures whether it helps).
 * ``static-root``: every UAV stays at the root (needs ``start="root"``).
-* ``quadtree-random``: a uniformly random available move (the search env's ``random`` is a
-  different policy; this name avoids the clash).
+* ``random`` (:mod:`baselines.random_policy`, also registered as ``quadtree-random``): a
+  uniformly random available move; the same policy serves the search env.
 
 Also :func:`run_observation_episode` and :func:`summarize_observation`, used by the evaluation
 and reproduction scripts.
@@ -45,7 +45,6 @@ from uavsurv_envs._core.validation import check_float
 __all__ = [
     "QuadtreeGreedy",
     "QuadtreeGreedyMarginal",
-    "QuadtreeRandom",
     "StaticRoot",
     "run_observation_episode",
     "summarize_observation",
@@ -90,23 +89,6 @@ class StaticRoot(ObservationPolicy):
     ) -> dict[str, int]:
         """Stay (action 4) for every live agent."""
         return dict.fromkeys(observations, MOVE_STAY)
-
-
-@register_policy("quadtree-random")
-class QuadtreeRandom(ObservationPolicy):
-    """A uniformly random available move per UAV (the policy's own generator)."""
-
-    name: ClassVar[str] = "quadtree-random"
-
-    def act(
-        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
-    ) -> dict[str, int]:
-        """Sample from ``infos[agent]["action_mask"]``."""
-        out = {}
-        for agent in observations:
-            moves = np.flatnonzero(infos[agent]["action_mask"])
-            out[agent] = int(moves[self.rng.integers(len(moves))])
-        return out
 
 
 @register_policy("quadtree-greedy")

@@ -11,7 +11,7 @@ not be). Policies read only infos and the env's documented accessors (``env.beli
 =========  ===========  =======================================  ==================================
 name       decisions    keyword arguments (defaults)             required env settings
 =========  ===========  =======================================  ==================================
-random     distributed  ``allow_stay=False``                     none
+random     distributed  ``allow_stay=True`` (baselines.random_policy) none
 sweep      distributed  --                                       none (any merge; chapter 4)
 US         distributed  --                                       ``merge="none"``
 CS         distributed  --                                       ``merge="bu"``,
@@ -146,8 +146,8 @@ DCS (refs [132, 92], Polycarpou-/Yang-style receding-horizon cooperative search)
     starting in the same cell).
 
 Random
-    Uniform over the moves the action mask allows (north, south, west, east); ``allow_stay=True``
-    adds action 0. With no move available (1 x 1 grid) the UAV stays.
+    :mod:`baselines.random_policy`: uniform over the moves the action mask allows, stay included
+    unless ``allow_stay=False``; it serves both environments.
 """
 
 from __future__ import annotations
@@ -174,7 +174,6 @@ __all__ = [
     "DCIPolicy",
     "DCSPolicy",
     "DDIPolicy",
-    "RandomPolicy",
     "SweepPolicy",
     "USPolicy",
     "entropy_reduction_table",
@@ -314,33 +313,6 @@ class _SearchPolicy(Policy):
     def _cell(infos: Mapping[str, Mapping[str, Any]], agent: str) -> Cell:
         row, col = infos[agent]["cell"]
         return (int(row), int(col))
-
-
-@register_policy("random")
-class RandomPolicy(_SearchPolicy):
-    """Uniformly random moves among those the action mask allows (stay only if ``allow_stay``).
-
-    Args:
-        allow_stay: also draw action 0 (stay and observe again).
-        solver: accepted for a uniform interface; this policy does not plan (``solver`` is None).
-    """
-
-    name = "random"
-
-    def __init__(self, allow_stay: bool = False, solver: str = "builtin") -> None:
-        super().__init__(solver)
-        self.allow_stay = check_bool("allow_stay", allow_stay)
-
-    def act(
-        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
-    ) -> dict[str, int]:
-        """A uniformly drawn available move for every live UAV."""
-        actions = {}
-        for agent in self._live(observations):
-            mask = np.asarray(infos[agent]["action_mask"])
-            allowed = np.flatnonzero(mask) if self.allow_stay else np.flatnonzero(mask[1:]) + 1
-            actions[agent] = int(allowed[self._rng.integers(allowed.size)]) if allowed.size else 0
-        return actions
 
 
 @register_policy("sweep")

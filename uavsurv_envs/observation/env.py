@@ -15,7 +15,7 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 
-from uavsurv_envs._core.quadtree import N_MOVES, QuadTree
+from uavsurv_envs._core.quadtree import MOVE_STAY, N_MOVES, QuadTree
 from uavsurv_envs._core.render import HumanWindow
 from uavsurv_envs._core.validation import check_action
 from uavsurv_envs.observation.config import ObservationConfig
@@ -47,6 +47,9 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
     Documented accessors for policies: :attr:`config`, :attr:`tree`, :meth:`measurements`,
     :meth:`uav_nodes`, :meth:`state`.
     """
+
+    stay_action: ClassVar[int] = MOVE_STAY
+    """The action that hovers at the same node."""
 
     metadata: ClassVar[dict[str, Any]] = {
         "render_modes": ["human", "rgb_array"],

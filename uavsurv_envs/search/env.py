@@ -39,6 +39,9 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
     :meth:`observation_counts`, :attr:`config`, :attr:`t`.
     """
 
+    stay_action: ClassVar[int] = 0
+    """The action that hovers and observes the same cell again."""
+
     metadata: ClassVar[dict[str, Any]] = {
         "name": "uavsurv_search_v0",
         "render_modes": ["human", "rgb_array"],

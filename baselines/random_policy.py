@@ -1,0 +1,59 @@
+"""The ``random`` reference policy, for every environment of the suite."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
+import numpy as np
+
+from baselines.base import Policy, register_policy, register_policy_factory
+from uavsurv_envs._core.validation import check_bool
+
+
+@register_policy("random")
+class RandomPolicy(Policy):
+    """Each UAV draws uniformly among the moves its ``infos[agent]["action_mask"]`` allows.
+
+    Works on any env of the suite (search and observation): it reads only the action mask and,
+    for ``allow_stay=False``, the env's documented ``stay_action``.
+
+    Args:
+        allow_stay: include the stay action (default True: "uniform over available moves").
+    """
+
+    name: ClassVar[str] = "random"
+    env_name: ClassVar[str] = "any"
+    centralized: ClassVar[bool] = False
+    solver = None
+
+    def __init__(self, allow_stay: bool = True) -> None:
+        self.allow_stay = check_bool("allow_stay", allow_stay)
+        self._rng: np.random.Generator | None = None
+        self._stay = 0
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        """Seed the policy's generator; remember the env's stay action."""
+        self._rng = self.make_rng(seed)
+        self._stay = int(getattr(env, "stay_action", 0))
+
+    def act(
+        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, int]:
+        """A uniformly drawn available move for every live UAV."""
+        if self._rng is None:
+            raise RuntimeError("random: call reset(env, seed) before act()")
+        actions = {}
+        for agent in observations:
+            mask = np.asarray(infos[agent]["action_mask"]).astype(bool)
+            if not self.allow_stay:
+                mask[self._stay] = False
+            allowed = np.flatnonzero(mask)
+            actions[agent] = (
+                int(allowed[self._rng.integers(allowed.size)]) if allowed.size else self._stay
+            )
+        return actions
+
+
+# The observation env's historical name for the same policy.
+register_policy_factory("quadtree-random", RandomPolicy)
