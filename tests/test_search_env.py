@@ -325,3 +325,33 @@ def test_action_mask_in_obs_matches_infos():
             assert env.observation_space(a).contains(obs[a])
             assert np.array_equal(obs[a]["action_mask"], infos[a]["action_mask"])
         obs, _, _, _, infos = env.step({a: 2 for a in env.agents})
+
+
+@pytest.mark.parametrize("merge", ["bu", "sdm", "avg", "wiog"])
+@pytest.mark.parametrize("topology", ["uav", "both"])
+def test_unlimited_range_fast_path_equals_general_path(merge, topology):
+    # comm_range=inf takes the dirty-cells fast path; a finite range covering the grid takes the
+    # general path with the same links every step: the whole state must be identical.
+    kw = dict(
+        grid_shape=(4, 5),
+        n_uavs=4,
+        merge=merge,
+        comm_topology=topology,
+        n_targets=2,
+        sensors=[(0.9, 0.2), (0.8, 0.1), (0.9, 0.2), (0.95, 0.3)],
+        max_cycles=80,
+    )
+    fast = search_v0.parallel_env(comm_range=math.inf, **kw)
+    slow = search_v0.parallel_env(comm_range=100.0, **kw)
+    assert fast.core._dirty_cells and not slow.core._always_full
+    for seed in range(3):
+        fast.reset(seed=seed)
+        slow.reset(seed=seed)
+        rng = np.random.default_rng(seed)
+        while fast.agents:
+            actions = {a: int(rng.integers(5)) for a in fast.agents}
+            fast.step(actions)
+            slow.step(actions)
+            for name in ("logodds", "stamps", "cnt_pos", "cnt_neg", "known", "team_declared"):
+                assert np.array_equal(getattr(fast.core, name), getattr(slow.core, name)), name
+        assert not slow.agents

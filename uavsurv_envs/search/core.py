@@ -137,6 +137,18 @@ class SearchCore:
             self._always_full = bool(
                 (self._adjacency_from_links(self.topology[None]) == self._full_adjacency).all()
             )
+        # With a complete graph every step, the participants' maps are identical after every
+        # merge (for the rules that give every receiver the same value), hence before the next
+        # one they differ only in the cells just observed: the merge then runs on those A
+        # columns only ("dirty cells"), which is exact and O(H A) instead of O(H C).
+        self._dirty_cells = self._always_full and (
+            cfg.merge in ("bu", "sdm")
+            or (cfg.merge in ("avg", "wiog") and cfg.avg_unvisited == "ignore")
+        )
+        self._part_idx = np.flatnonzero(self.participants)
+        if self._always_full:
+            self._const_links = np.broadcast_to(self.topology, (n, h, h)).copy()
+            self._const_adj = np.broadcast_to(self._full_adjacency, (n, h, h)).copy()
         # Available moves of every cell: (C, 5) int8, and where each action leads: (C, 5).
         row, col = np.divmod(np.arange(c), self.cols)
         new_row, new_col = row[:, None] + D_ROW, col[:, None] + D_COL
@@ -209,27 +221,34 @@ class SearchCore:
             self.logodds[bi, ai, pos] = np.minimum(np.maximum(cell, -LOGODDS_CAP), LOGODDS_CAP)
         self.stamps[bi, ai, pos] = t
         self.log.record(self.t, pos, detect)
-        known = self.known.copy()
-        known[bi, ai, ai] = t
+        if not self._always_full:
+            known = self.known.copy()
+            known[bi, ai, ai] = t
         # 4. communicate and merge (section 4.3)
-        self.links = self._compute_links(draw_losses=True)
-        self.adjacency = adj = self._adjacency_from_links(self.links)
         if self._always_full:
+            self.adjacency = adj = self._const_adj
+            self.links = self._const_links
+            self._learn_all(detect)
+            if self._dirty_cells:
+                self._merge_observed_cells(adj)
+                return self._finish_step()
             full = self.participants
         else:
+            self.links = self._compute_links(draw_losses=True)
+            self.adjacency = adj = self._adjacency_from_links(self.links)
             full = self.participants if (adj == self._full_adjacency).all() else None
-        if self.comm_enabled:
-            known = records.newest_prefixes(known, adj)
-        records.learn(
-            self.log,
-            self.known,
-            known,
-            self.origin_class,
-            self.cnt_pos,
-            self.cnt_neg,
-            stamps=self.stamps if cfg.merge == "sdm" else None,
-        )
-        self.known = known
+            if self.comm_enabled:
+                known = records.newest_prefixes(known, adj)
+            records.learn(
+                self.log,
+                self.known,
+                known,
+                self.origin_class,
+                self.cnt_pos,
+                self.cnt_neg,
+                stamps=self.stamps if cfg.merge == "sdm" else None,
+            )
+            self.known = known
         if self.comm_enabled:
             if cfg.merge == "bu":
                 self.logodds, self.stamps = merging.merge_belief_update(
@@ -245,6 +264,45 @@ class SearchCore:
                 )
         if cfg.merge == "sdm":  # stamps were raised by records.learn
             self.logodds = self._logodds_from_records()
+        return self._finish_step()
+
+    def _learn_all(self, detect: np.ndarray) -> None:
+        """Complete graph: every participant hears every UAV's observation of this step (the
+        record windows are all one event long)."""
+        t = self.t[:, None, None]
+        b = self._bi[:, :, None]  # (N, 1, 1)
+        h = self._part_idx[None, :, None]  # (1, P, 1)
+        k = self.origin_class[None, None, :]  # (1, 1, A)
+        c = self.pos[:, None, :]  # (N, 1, A)
+        d = np.broadcast_to(detect[:, None, :], (self.n_envs, h.shape[1], self.n_uavs))
+        np.add.at(self.cnt_pos, (b, h, k, c), d)
+        np.add.at(self.cnt_neg, (b, h, k, c), ~d)
+        self.known[:, self._part_idx, :] = t
+        if self.config.merge == "sdm":
+            self.stamps[b, h, c] = t
+
+    def _merge_observed_cells(self, adj: np.ndarray) -> None:
+        """The merge restricted to the columns of the cells observed this step (exact under the
+        complete-graph invariant, see ``_dirty_cells``); duplicate columns merge alike."""
+        cfg = self.config
+        b = self._bi[:, :, None]  # (N, 1, 1)
+        h = np.arange(self.n_holders)[None, :, None]  # (1, H, 1)
+        c = self.pos[:, None, :]  # (N, 1, A)
+        lo, st = self.logodds[b, h, c], self.stamps[b, h, c]  # (N, H, A)
+        part = self.participants
+        if cfg.merge == "bu":
+            lo, st = merging.merge_belief_update(lo, st, adj, part)
+        elif cfg.merge == "avg":
+            lo, st = merging.merge_average(lo, st, adj, cfg.avg_unvisited, part)
+        elif cfg.merge == "wiog":
+            lo, st = merging.merge_wiog(lo, st, adj, cfg.wiog_weight, cfg.avg_unvisited, part)
+        else:  # sdm: occupancy from the integer counts of these cells
+            lo = self._sdm_logodds(self.cnt_pos[b, h, :, c], self.cnt_neg[b, h, :, c])
+        self.logodds[b, h, c] = lo
+        self.stamps[b, h, c] = st
+
+    def _finish_step(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        cfg = self.config
         # 5. declarations (Eq. 3.9) and the end of the search (Eq. 3.8)
         declared = self.logodds[:, : self.n_active] >= self.theta_logodds  # (N, Ha, C)
         new = declared.any(axis=1) & ~self.team_declared
@@ -287,12 +345,18 @@ class SearchCore:
         return adj
 
     def _logodds_from_records(self) -> np.ndarray:
-        """Sensed data merging: P from all known observations (repeated Eq. 4.1 is a sum of
-        log-likelihood ratios), from integer counts in a fixed order."""
-        lo = np.einsum("nhkc,k->nhc", self.cnt_pos, self.class_l_pos) + np.einsum(
-            "nhkc,k->nhc", self.cnt_neg, self.class_l_neg
-        )
-        return np.clip(lo, -LOGODDS_CAP, LOGODDS_CAP)
+        """Sensed data merging: P from all known observations, ``(N, H, C)``."""
+        return self._sdm_logodds(np.moveaxis(self.cnt_pos, 2, -1), np.moveaxis(self.cnt_neg, 2, -1))
+
+    def _sdm_logodds(self, pos: np.ndarray, neg: np.ndarray) -> np.ndarray:
+        """Repeated Eq. 4.1 is a sum of log-likelihood ratios: ``sum_k n_pos[k] l_pos[k] +
+        n_neg[k] l_neg[k]`` over sensor classes (last axis), accumulated in a fixed order so
+        that equal counts give bit-identical maps whichever path computed them."""
+        lo = np.zeros(pos.shape[:-1])
+        for k in range(pos.shape[-1]):
+            lo += pos[..., k] * self.class_l_pos[k]
+            lo += neg[..., k] * self.class_l_neg[k]
+        return np.minimum(np.maximum(lo, -LOGODDS_CAP), LOGODDS_CAP)
 
     # ------------------------------------------------------------------ views
     def action_masks(self) -> np.ndarray:
