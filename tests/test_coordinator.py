@@ -1,0 +1,109 @@
+"""The single-agent coordinator envs: registration, both checkers, equivalence with the
+ParallelEnv, masks."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import uavsurv_envs  # noqa: F401  (registers the ids)
+from uavsurv_envs import observation_v0, search_v0
+
+SEARCH_ID = "uavsurv_envs/SearchCoordinator-v0"
+OBS_ID = "uavsurv_envs/ObservationCoordinator-v0"
+
+CASES = [
+    (SEARCH_ID, {"grid_shape": (3, 5), "n_uavs": 3, "max_cycles": 30}),
+    (SEARCH_ID, {"grid_shape": (4, 3), "n_uavs": 2, "comm_topology": "both",
+                 "state_targets": True}),
+    (OBS_ID, {"depth": 3, "n_uavs": 2, "n_targets": 3, "max_cycles": 20}),
+    (OBS_ID, {"depth": 3, "n_uavs": 3, "n_targets": 2, "max_cycles": 15, "comm_range": 900.0,
+              "action_mask_in_obs": True}),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(("env_id", "kwargs"), CASES)
+def test_gymnasium_checker(env_id, kwargs):
+    env = gymnasium.make(env_id, **kwargs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(env.unwrapped, skip_render_check=True)
+
+
+@pytest.mark.parametrize(("env_id", "kwargs"), CASES)
+def test_sb3_checker(env_id, kwargs):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    env = gymnasium.make(env_id, **kwargs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # image-shaped float observations: advice only
+        sb3_checker.check_env(env.unwrapped, warn=True)
+
+
+def test_kwargs_pass_through_and_spaces():
+    env = gymnasium.make(SEARCH_ID, grid_shape=(4, 6), n_uavs=3)
+    inner = env.unwrapped.parallel_env
+    assert inner.config.grid_shape == (4, 6) and inner.config.n_uavs == 3
+    # state channels: A positions + 2H maps/staleness + ground station (H = A + 1)
+    assert env.observation_space.shape == (3 + 2 * 4 + 1, 4, 6)
+    assert np.array_equal(env.action_space.nvec, [5, 5, 5])
+    env = gymnasium.make(OBS_ID, depth=3, n_uavs=2, n_targets=4)
+    assert env.observation_space.shape == (1 + 18 * 2 + 4 * 4,)
+    assert np.array_equal(env.action_space.nvec, [14, 14])
+    with pytest.raises(ValueError, match="n_uavs"):
+        gymnasium.make(SEARCH_ID, n_uavs=0)
+
+
+@pytest.mark.parametrize(
+    ("env_id", "module", "kwargs", "n_actions"),
+    [
+        (SEARCH_ID, search_v0, {"grid_shape": (3, 4), "n_uavs": 2}, 5),
+        (OBS_ID, observation_v0, {"depth": 3, "n_uavs": 2, "n_targets": 3, "max_cycles": 30}, 14),
+    ],
+)
+def test_same_episode_as_parallel_env(env_id, module, kwargs, n_actions):
+    env = gymnasium.make(env_id, **kwargs).unwrapped
+    par = module.parallel_env(**kwargs)
+    rng = np.random.default_rng(3)
+    for seed in (0, 1):
+        env.reset(seed=seed)
+        par.reset(seed=seed)
+        assert np.array_equal(env.state(), par.state())
+        for _ in range(200):
+            action = rng.integers(0, n_actions, size=2)
+            obs, reward, term, trunc, info = env.step(action)
+            _, prew, pterm, ptrunc, pinfos = par.step(
+                {a: int(action[i]) for i, a in enumerate(par.possible_agents)}
+            )
+            assert env.observation_space.contains(obs)
+            assert reward == prew["uav_0"] and term == pterm["uav_0"] and trunc == ptrunc["uav_0"]
+            assert np.array_equal(env.state(), par.state())
+            if term or trunc:
+                assert info["episode_stats"] == pinfos["uav_0"]["episode"]
+                break
+
+
+def test_masks_and_invalid_moves():
+    env = gymnasium.make(SEARCH_ID, grid_shape=(3, 4), n_uavs=2, start=[(0, 0), (2, 3)]).unwrapped
+    _, info = env.reset(seed=0)
+    assert info["action_mask"].shape == (2, 5)
+    flat = env.action_masks()
+    assert flat.shape == (10,) and flat.dtype == bool
+    assert not flat[1] and not flat[3]  # uav_0 at (0, 0): no north, no west
+    assert not flat[5 + 2] and not flat[5 + 4]  # uav_1 at (2, 3): no south, no east
+    # an unavailable move leaves the UAV in place
+    _, _, _, _, info = env.step(np.array([1, 4]))
+    assert info["agent_infos"]["uav_0"]["cell"] == (0, 0)
+    assert info["agent_infos"]["uav_1"]["cell"] == (2, 3)
+    with pytest.raises(ValueError, match="integers"):
+        env.step(np.array([0, 0, 0]))
+
+
+def test_no_target_truth_in_search_observation():
+    env = gymnasium.make(SEARCH_ID, grid_shape=(3, 4), n_uavs=2, state_targets=True).unwrapped
+    obs, _ = env.reset(seed=0)
+    assert obs.shape[0] == env.state().shape[0] - 1
+    assert np.array_equal(obs, env.state()[:-1])

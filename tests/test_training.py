@@ -1,0 +1,210 @@
+"""Tiny training runs (seconds): train, save, reload, evaluate; configuration errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("yaml")
+
+from training.train import Args, check_args, load_args, main, parse_args
+
+CONFIGS = Path(__file__).resolve().parent.parent / "training" / "configs"
+# Small settings so that each run takes a few seconds.
+TINY_ENV = {
+    "search": {"max_cycles": 40},
+    "observation": {"max_cycles": 40},
+}
+
+
+def _tiny(env: str, mode: str, algo: str, out: Path, **extra) -> Args:
+    sets = [f"env_kwargs.max_cycles={TINY_ENV[env]['max_cycles']}"]
+    if algo == "ppo":
+        sets += ["algo_kwargs.n_steps=32", "algo_kwargs.batch_size=64", "algo_kwargs.n_epochs=1"]
+    if algo == "dqn":
+        sets += ["algo_kwargs.learning_starts=100", "algo_kwargs.buffer_size=5000"]
+    return load_args(
+        CONFIGS / f"{env}.yaml",
+        sets,
+        env=env,
+        mode=mode,
+        algo=algo,
+        total_timesteps=2048,
+        n_envs=4,
+        out=str(out),
+        eval_freq=1024,
+        eval_episodes=3,
+        checkpoint_freq=1024,
+        progress_bar=False,
+        **extra,
+    )
+
+
+@pytest.mark.parametrize("env", ["search", "observation"])
+@pytest.mark.parametrize("mode", ["shared", "coordinator"])
+def test_train_save_reload_evaluate(tmp_path, env, mode):
+    from baselines.base import make_policy
+    from baselines.evaluate import evaluate
+
+    out = tmp_path / f"{env}_{mode}"
+    result = main(_tiny(env, mode, "ppo", out))
+    for name in ("model.zip", "best_model.zip", "config.yaml", "versions.json",
+                 "evaluations.csv", "timing.json"):  # fmt: skip
+        assert (out / name).exists(), name
+    assert list((out / "checkpoints").glob("*.zip"))
+    assert result["timing"]["fps"] > 0
+    assert 0.0 < result["timing"]["env_step_share"] < 1.0
+
+    policy = make_policy(f"ppo:{out / 'model.zip'}")
+    assert policy.env_name == env
+    assert policy.required_env_kwargs["max_cycles"] == 40
+    summary = evaluate(
+        f"ppo:{out / 'model.zip'}", {"n_uavs": 2}, runs=2, seed=0, env=env, return_rows=True
+    )
+    assert summary["runs"] == 2
+    # the batched evaluation plays the same episodes as the ParallelEnv (deterministic policy)
+    from training.policy import evaluate_batched, read_run
+
+    _, cfg = read_run(out)
+    rows = evaluate_batched(policy.model, cfg, 2, 0)
+    key = "search_time" if env == "search" else "g"
+    batch_key = "search_time" if env == "search" else "g"
+    assert [r[batch_key] for r in rows] == pytest.approx([r[key] for r in summary["rows"]])
+
+
+@pytest.mark.parametrize(
+    ("env", "algo"), [("search", "a2c"), ("search", "dqn"), ("observation", "a2c")]
+)
+def test_other_algorithms(tmp_path, env, algo):
+    out = tmp_path / f"{env}_{algo}"
+    main(_tiny(env, "shared", algo, out))
+    from training.policy import load_policy
+
+    policy = load_policy(out / "model.zip", algo=algo)
+    assert policy.cfg["algo"] == algo
+
+
+def test_cli_parsing_and_precedence(tmp_path):
+    args = parse_args([
+        "--config", str(CONFIGS / "search.yaml"), "--mode", "coordinator", "--seed", "3",
+        "--set", "env_kwargs.comm_range=inf", "--set", "algo_kwargs.gamma=0.995",
+        "--set", "env_kwargs.grid_shape=[6, 7]", "--set", "n_envs=5",
+    ])  # fmt: skip
+    assert args.mode == "coordinator" and args.seed == 3
+    assert args.env_kwargs["comm_range"] == np.inf
+    assert args.env_kwargs["grid_shape"] == [6, 7]
+    assert args.env_kwargs["n_uavs"] == 2  # from the file
+    assert args.algo_kwargs["gamma"] == 0.995
+    assert args.algo_kwargs["n_steps"] == 128  # algos.ppo section
+    assert args.n_envs == 5  # --set wins over modes.coordinator
+    assert args.shaping["entropy"] == 0.0  # modes.coordinator section
+    check_args(args)
+    a2c = parse_args(["--config", str(CONFIGS / "search.yaml"), "--algo", "a2c"])
+    assert "batch_size" not in a2c.algo_kwargs  # the a2c section, not ppo's
+    check_args(a2c)
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "sets", "match"),
+    [
+        ({"algo": "sac"}, [], "unknown algorithm 'sac'"),
+        ({"algo": "dqn", "mode": "coordinator"}, [], "DQN needs a Discrete"),
+        ({}, ["env_kwargs.n_uav=3"], r"unknown env_kwargs \['n_uav'\]"),
+        ({}, ["env_kwargs.p=0.3"], "detection probability"),
+        ({}, ["algo_kwargs.n_step=8"], r"unknown algo_kwargs \['n_step'\]"),
+        ({}, ["total_timestep=8"], "unknown configuration key 'total_timestep'"),
+        ({}, ["foo.bar=1"], "dotted keys"),
+        ({"env": "observation"}, ["obs_features=ego"], "search env only"),
+        ({}, ["shaping.potential=1"], "unknown shaping keys"),
+    ],
+)
+def test_bad_configuration_fails_before_training(tmp_path, kwargs, sets, match):
+    out = tmp_path / "never"
+    with pytest.raises(ValueError, match=match):
+        args = load_args(None, sets, out=str(out), **kwargs)
+        main(args)
+    assert not out.exists(), "nothing may be written before the configuration is checked"
+
+
+def test_bad_key_in_config_file(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("env: search\nlearning_rate: 0.1\n")
+    with pytest.raises(ValueError, match="unknown configuration key 'learning_rate'"):
+        load_args(bad)
+
+
+def test_cli_exit_code_on_error(capsys):
+    from training.train import cli
+
+    assert cli(["--algo", "sac", "--out", "/nonexistent/never"]) == 2
+    assert "unknown algorithm" in capsys.readouterr().err
+
+
+def test_ego_features_on_a_non_square_grid():
+    from training.features import ObsFeatures
+
+    feats = ObsFeatures("search", (5, 3, 4), 2, "ego", agent_id=True)
+    assert feats.dim == 5 * 5 * 7 + 2 + 2
+    raw = np.zeros((1, 5, 3, 4), dtype=np.float32)
+    raw[0, 0] = np.arange(12).reshape(3, 4) / 12.0  # P
+    raw[0, 1, 2, 1] = 1.0  # own cell (row 2, col 1)
+    out = feats(raw, np.array([1]))
+    window = out[0, : 5 * 5 * 7].reshape(5, 5, 7)
+    # the own cell is the centre (2, 3) of the 5 x 7 window; grid cell (r, c) -> (r, c + 2)
+    assert window[0, 2, 3] == pytest.approx(raw[0, 0, 2, 1])
+    assert window[0, 0, 2] == pytest.approx(raw[0, 0, 0, 0])
+    assert np.array_equal(window[4, :3, 2:6], np.ones((3, 4)))  # inside-the-grid channel
+    assert window[4].sum() == 12
+    assert out[0, -4:] == pytest.approx([1.0, 1 / 3, 0.0, 1.0])  # row/(L-1), col/(W-1), one-hot
+
+
+def test_shaping_is_potential_based():
+    """Discounted shaping over an episode sums to -Phi(s_0) (here 0): any policy's return is
+    unchanged, so shaping can only change how fast PPO learns, not what is optimal."""
+    from training.features import make_training_vec_env, search_potential
+    from training.policy import features_for
+    from uavsurv_envs.vector import SearchVectorEnv, to_sb3
+
+    kwargs = {"grid_shape": (3, 4), "n_uavs": 2, "max_cycles": 30}
+    cfg = {"env": "search", "mode": "shared", "env_kwargs": kwargs, "obs_features": "flat",
+           "agent_id": True}  # fmt: skip
+    gamma = 0.9
+    plain = to_sb3(SearchVectorEnv(2, 0, **kwargs))
+    shaped = make_training_vec_env(
+        to_sb3(SearchVectorEnv(2, 0, **kwargs)),
+        features_for(cfg),
+        {"entropy": 2.0, "confirm": 1.0},
+        gamma,
+    )
+    plain.reset()
+    shaped.reset()
+    rng = np.random.default_rng(0)
+    disc_diff, discount, ended = 0.0, 1.0, False
+    for _ in range(30):
+        actions = rng.integers(0, 5, size=4)
+        _, r_plain, d_plain, _ = plain.step(actions)
+        _, r_shaped, d_shaped, _ = shaped.step(actions)
+        assert np.array_equal(d_plain, d_shaped)
+        disc_diff += discount * (r_shaped[0] - r_plain[0])
+        discount *= gamma
+        if d_plain[0]:
+            ended = True
+            break
+    assert ended
+    assert disc_diff == pytest.approx(0.0, abs=1e-5)
+    uniform = np.full((1, 2, 12), 0.5)
+    assert search_potential(uniform, 2.0, 1.0, 0.99)[0] == pytest.approx(0.0)
+
+
+def test_time_limit_stops_training_and_still_saves(tmp_path):
+    out = tmp_path / "limited"
+    args = _tiny("search", "shared", "ppo", out)
+    args.total_timesteps = 10**7
+    args.time_limit_minutes = 1e-6
+    result = main(args)
+    assert result["timing"]["stopped_by_time_limit"]
+    assert result["timing"]["timesteps"] < 10**5
+    assert (out / "model.zip").exists()

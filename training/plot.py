@@ -1,0 +1,120 @@
+"""Learning curves: the periodic evaluations (``evaluations.csv``) of runs against timesteps.
+
+    python -m training.plot runs/search_ppo --metric search_time \\
+        --out docs/figures/search_ppo.png \\
+        --hline CS=55.1 --hline DDI=40.2
+
+``--metric``: a column of ``evaluations.csv`` (``search_time``, ``error_rate``, ``mean_return``,
+``g`` ...); ``--hline NAME=VALUE`` draws a reference level (a baseline's score).
+
+``--from-checkpoints N`` first re-evaluates every checkpoint of each run (``checkpoints/*.zip``
+and the final ``model.zip``) on ``N`` episodes (seeds ``--eval-seed ...``, batched, sampled
+actions unless ``--deterministic``) and writes ``curve.csv`` in the run folder, which is then
+plotted instead of ``evaluations.csv`` (``--csv curve.csv`` plots an existing one again).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+
+def read_evaluations(run: str | Path, name: str = "evaluations.csv") -> list[dict[str, float]]:
+    """Rows of ``run/evaluations.csv`` (or another CSV of the run) as floats."""
+    with open(Path(run) / name) as fh:
+        return [{k: float(v) for k, v in row.items()} for row in csv.DictReader(fh)]
+
+
+def evaluate_checkpoints(
+    run: str | Path, n_episodes: int, seed: int, deterministic: bool = False
+) -> list[dict[str, float]]:
+    """Evaluate each checkpoint and the final model of ``run``; writes ``run/curve.csv``."""
+    import json
+    import re
+
+    from training.policy import algo_class, evaluate_batched, read_run, summarize
+
+    run = Path(run)
+    _, cfg = read_run(run)
+    cls = algo_class(cfg["algo"])
+    models = []
+    for path in (run / "checkpoints").glob("*_steps.zip"):
+        match = re.search(r"_(\d+)_steps\.zip$", path.name)
+        if match:
+            models.append((int(match.group(1)), path))
+    timing = run / "timing.json"
+    final_steps = json.loads(timing.read_text())["timesteps"] if timing.exists() else None
+    if final_steps is not None:
+        models.append((int(final_steps), run / "model.zip"))
+    rows = []
+    for steps, path in sorted(models):
+        model = cls.load(path, device="cpu")
+        episodes = evaluate_batched(model, cfg, n_episodes, seed, deterministic=deterministic)
+        rows.append({"timesteps": float(steps), **summarize(cfg["env"], episodes)})
+    with open(run / "curve.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    return rows
+
+
+def plot_runs(
+    runs: list[str],
+    metric: str,
+    out: str,
+    hlines: dict[str, float] | None = None,
+    title: str | None = None,
+    csv_name: str = "evaluations.csv",
+) -> None:
+    """Plot ``metric`` of each run against timesteps, with optional reference levels."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    for run in runs:
+        rows = read_evaluations(run, csv_name)
+        ax.plot([r["timesteps"] for r in rows], [r[metric] for r in rows], marker="o", ms=3,
+                label=Path(run).name)  # fmt: skip
+    for k, (name, value) in enumerate((hlines or {}).items()):
+        ax.axhline(value, ls="--", lw=1, color=f"C{k + 1}", label=name)
+    ax.set_xlabel("timesteps (agent-steps in shared mode)")
+    ax.set_ylabel(metric)
+    if title:
+        ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", nargs="+", help="run folders (with evaluations.csv)")
+    parser.add_argument("--metric", default="mean_return")
+    parser.add_argument("--out", required=True, help="PNG file")
+    parser.add_argument("--title", default=None)
+    parser.add_argument("--hline", action="append", default=[], metavar="NAME=VALUE")
+    parser.add_argument("--from-checkpoints", type=int, default=0, metavar="N")
+    parser.add_argument("--eval-seed", type=int, default=1_000_000_000)
+    parser.add_argument("--deterministic", action="store_true")
+    parser.add_argument("--csv", default="evaluations.csv", help="CSV of the run to plot")
+    args = parser.parse_args(argv)
+    csv_name = args.csv
+    if args.from_checkpoints:
+        for run in args.runs:
+            evaluate_checkpoints(run, args.from_checkpoints, args.eval_seed, args.deterministic)
+        csv_name = "curve.csv"
+    hlines = {}
+    for item in args.hline:
+        name, value = item.split("=", 1)
+        hlines[name] = float(value)
+    plot_runs(args.runs, args.metric, args.out, hlines, args.title, csv_name)
+
+
+if __name__ == "__main__":
+    main()

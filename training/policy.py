@@ -1,0 +1,302 @@
+"""A model saved by :mod:`training.train` as a policy of the baselines' interface.
+
+::
+
+    from baselines.base import make_policy
+
+    policy = make_policy("ppo:runs/search_ppo/model.zip")      # or load_policy(path, "ppo")
+    env = search_v0.parallel_env(**policy.env_kwargs())        # the env the model was trained on
+    obs, infos = env.reset(seed=0)
+    policy.reset(env, seed=0)
+    while env.agents:
+        obs, rewards, terms, truncs, infos = env.step(policy.act(obs, infos))
+
+The run's ``config.yaml`` beside ``model.zip`` says which env, mode, observation features and
+env settings the model was trained with; the policy builds its inputs from the ParallelEnv's
+observations (shared mode, :class:`training.features.ObsFeatures`) or from the env's ``state()``
+and infos (coordinator mode, :mod:`uavsurv_envs.coordinator`), exactly as in training. Its
+:attr:`~baselines.base.Policy.required_env_kwargs` are the training env settings, so an
+evaluation with a conflicting setting fails instead of scoring the model out of distribution.
+
+:func:`evaluate_batched` plays many episodes of a model at once on the vector env (the seeds
+``seed, ..., seed + n - 1``, the same episodes as the ParallelEnv's ``reset(seed=...)``); the
+training's periodic evaluation uses it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from baselines.base import Policy
+from training.features import ObsFeatures
+
+ALGOS = {"ppo": "PPO", "a2c": "A2C", "dqn": "DQN"}
+
+
+def _tuples(value: Any) -> Any:
+    """Lists (from YAML) back to the tuples the env configs hold."""
+    if isinstance(value, list):
+        return tuple(_tuples(v) for v in value)
+    return value
+
+
+def algo_class(algo: str) -> type:
+    """The stable-baselines3 class of ``algo`` (``"ppo"``, ``"a2c"``, ``"dqn"``).
+
+    Raises:
+        ValueError: unknown algorithm.
+    """
+    key = algo.lower()
+    if key not in ALGOS:
+        raise ValueError(f"unknown algorithm {algo!r}; available: {sorted(ALGOS)}")
+    import stable_baselines3
+
+    return getattr(stable_baselines3, ALGOS[key])
+
+
+def read_run(path: str | Path) -> tuple[Path, dict[str, Any]]:
+    """``(model path, run config)`` of a run folder or of a ``model.zip`` inside one.
+
+    Raises:
+        FileNotFoundError: no model or no ``config.yaml`` beside it.
+    """
+    import yaml
+
+    path = Path(path)
+    model = path / "model.zip" if path.is_dir() else path
+    if not model.exists() and model.with_suffix(".zip").exists():
+        model = model.with_suffix(".zip")
+    if not model.exists():
+        raise FileNotFoundError(f"no model at {model}")
+    config = model.parent / "config.yaml"
+    if not config.exists():
+        raise FileNotFoundError(f"no config.yaml beside {model} (written by training.train)")
+    with open(config) as fh:
+        cfg = yaml.safe_load(fh)
+    return model, cfg
+
+
+def features_for(cfg: Mapping[str, Any]) -> ObsFeatures | None:
+    """The shared-mode input features of a run (None in coordinator mode)."""
+    if cfg["mode"] != "shared":
+        return None
+    from uavsurv_envs.vector import make_vector_env
+
+    probe = make_vector_env(cfg["env"], 1, 0, **dict(cfg["env_kwargs"]))
+    return ObsFeatures(
+        cfg["env"],
+        probe.single_observation_space.shape,
+        probe.n_uavs,
+        cfg["obs_features"],
+        cfg["agent_id"],
+    )
+
+
+def coordinator_batch_obs(venv: Any, env: str) -> np.ndarray:
+    """Coordinator observations of every episode of a vector env, ``(N, *obs_shape)``; the same
+    arrays as :func:`uavsurv_envs.coordinator.search_coordinator_obs` /
+    :func:`~uavsurv_envs.coordinator.observation_coordinator_obs` give one episode at a time."""
+    state = venv.state()
+    if env == "search":
+        if venv.config.state_targets:
+            state = state[:, :-1]
+        return np.ascontiguousarray(state, dtype=np.float32)
+    from uavsurv_envs.observation.core import OWN_FEATURES, TARGET_FEATURES
+
+    n, a, b = venv.n_envs, venv.n_uavs, venv.config.n_targets
+    own = state[:, 1 : 1 + OWN_FEATURES * a].reshape(n, a, OWN_FEATURES)
+    masks = venv.action_masks().astype(np.float32)
+    per_uav = np.concatenate([own, masks], axis=2).reshape(n, -1)
+    picture = state[:, state.shape[1] - TARGET_FEATURES * b :]
+    return np.concatenate([state[:, :1], per_uav, picture], axis=1).astype(np.float32)
+
+
+class LearnedPolicy(Policy):
+    """A trained SB3 model acting through the baselines' interface.
+
+    Args:
+        model: the loaded SB3 model.
+        cfg: the run config (``config.yaml``).
+        deterministic: greedy actions (default) or samples from the policy.
+    """
+
+    name = "learned"
+
+    def __init__(self, model: Any, cfg: Mapping[str, Any], deterministic: bool = True) -> None:
+        from gymnasium import spaces
+
+        self.model = model
+        self.cfg = dict(cfg)
+        self.env_name = cfg["env"]  # type: ignore[misc]  # per instance, not per class
+        self.centralized = cfg["mode"] == "coordinator"  # type: ignore[misc]
+        self.required_env_kwargs = {k: _tuples(v) for k, v in cfg["env_kwargs"].items()}  # type: ignore[misc]
+        self.deterministic = bool(deterministic)
+        self.features = features_for(cfg)
+        self.solver = None
+        self._env: Any = None
+        self._rng = np.random.default_rng()
+        space = model.action_space
+        self._n_dims = len(space.nvec) if isinstance(space, spaces.MultiDiscrete) else 1
+        self._n_actions = int(space.nvec[0]) if self._n_dims > 1 else int(getattr(space, "n", 0))
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        """Start an episode on ``env``; ``seed`` seeds the policy's own generator (used to sample
+        actions when not deterministic; torch's global generator is never used).
+
+        Raises:
+            ValueError: the env's settings differ from the training env's.
+        """
+        self.check_env(env)
+        self._env = env
+        self._agents = list(env.possible_agents)
+        self._rng = self.make_rng(seed)
+
+    def _actions(self, x: np.ndarray) -> np.ndarray:
+        """Actions ``(M, n_dims)`` for inputs ``(M, ...)``: an actor-critic policy's logits are
+        computed directly (argmax, or a Gumbel-max sample with the policy's generator); other
+        policies (DQN) go through ``model.predict``."""
+        import torch
+        from stable_baselines3.common.policies import ActorCriticPolicy
+
+        policy = self.model.policy
+        if not isinstance(policy, ActorCriticPolicy):
+            actions, _ = self.model.predict(x, deterministic=self.deterministic)
+            return np.asarray(actions).reshape(x.shape[0], -1)
+        with torch.no_grad():
+            obs = torch.as_tensor(x, dtype=torch.float32, device=policy.device)
+            features = policy.extract_features(obs, policy.pi_features_extractor)
+            logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
+        logits = logits.cpu().numpy().astype(np.float64).reshape(x.shape[0], self._n_dims, -1)
+        if not self.deterministic:
+            logits = logits + self._rng.gumbel(size=logits.shape)
+        return logits.argmax(axis=-1)
+
+    def act(
+        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, int]:
+        """Every live UAV's move from the model."""
+        if self._env is None:
+            raise RuntimeError("call reset(env, seed) before act()")
+        live = [a for a in self._agents if a in observations]
+        if not live:
+            return {}
+        if self.features is not None:
+            raw = []
+            for agent in self._agents:
+                ob = observations[agent]
+                raw.append(ob["observation"] if isinstance(ob, Mapping) else ob)
+            x = self.features(np.stack(raw), np.arange(len(self._agents)))
+            actions = self._actions(x).reshape(-1)
+        else:
+            from uavsurv_envs.coordinator import (
+                observation_coordinator_obs,
+                search_coordinator_obs,
+            )
+
+            if self.env_name == "search":
+                x = search_coordinator_obs(self._env)
+            else:
+                x = observation_coordinator_obs(self._env, dict(infos))
+            actions = self._actions(x[None]).reshape(-1)
+        index = {a: i for i, a in enumerate(self._agents)}
+        return {a: int(actions[index[a]]) for a in live}
+
+
+def load_policy(
+    path: str | Path, algo: str = "ppo", deterministic: bool = True, **kwargs: Any
+) -> LearnedPolicy:
+    """Load ``path`` (a ``model.zip`` or its run folder) as a :class:`LearnedPolicy`.
+
+    Args:
+        path: the model (``config.yaml`` must be beside it).
+        algo: its SB3 algorithm (``"ppo"``, ``"a2c"``, ``"dqn"``).
+        deterministic: greedy actions.
+        **kwargs: ``device`` (default ``"cpu"``), ``torch_threads`` (default 1: a small MLP
+            evaluated one step at a time is fastest on one thread, and evaluation workers do not
+            oversubscribe the cores; set None to leave torch's setting alone).
+
+    Raises:
+        ValueError: unknown algorithm or keyword, or ``algo`` differs from the run's.
+    """
+    device = kwargs.pop("device", "cpu")
+    threads = kwargs.pop("torch_threads", 1)
+    if kwargs:
+        raise ValueError(f"unknown arguments for a learned policy: {sorted(kwargs)}")
+    cls = algo_class(algo)
+    model_path, cfg = read_run(path)
+    if cfg.get("algo", algo).lower() != algo.lower():
+        raise ValueError(f"{model_path} was trained with {cfg['algo']!r}, not {algo!r}")
+    if threads is not None:
+        import torch
+
+        torch.set_num_threads(int(threads))
+    model = cls.load(model_path, device=device)
+    return LearnedPolicy(model, cfg, deterministic=deterministic)
+
+
+def evaluate_batched(
+    model: Any,
+    cfg: Mapping[str, Any],
+    n_episodes: int,
+    seed: int,
+    deterministic: bool = True,
+    max_slots: int = 500,
+) -> list[dict[str, Any]]:
+    """Play the episodes with seeds ``seed .. seed + n_episodes - 1`` on the vector env.
+
+    Returns:
+        One dict per episode, in seed order: ``seed``, ``return``, ``length`` and the env's
+        episode statistics (``search_time``, ``error`` ... or ``g`` ...).
+    """
+    from uavsurv_envs.vector import make_vector_env
+
+    env = cfg["env"]
+    slots = min(n_episodes, max_slots)
+    venv = make_vector_env(
+        env, slots, seed, **{k: _tuples(v) for k, v in cfg["env_kwargs"].items()}
+    )
+    features = features_for(cfg)
+    a = venv.n_uavs
+    agent_index = np.tile(np.arange(a), slots)
+    obs, infos = venv.reset()
+    results: dict[int, dict[str, Any]] = {}
+    while len(results) < n_episodes:
+        if features is not None:
+            x = features(obs.reshape(slots * a, -1), agent_index)
+            actions, _ = model.predict(x, deterministic=deterministic)
+            actions = np.asarray(actions).reshape(slots, a)
+        else:
+            x = coordinator_batch_obs(venv, env)
+            actions, _ = model.predict(x, deterministic=deterministic)
+            actions = np.asarray(actions).reshape(slots, a)
+        seeds = infos["episode_seed"]
+        obs, _, _, _, infos = venv.step(actions.astype(np.int64))
+        if "done_slots" in infos:
+            for j, k in enumerate(infos["done_slots"].tolist()):
+                s = int(seeds[k])
+                if s < seed + n_episodes:
+                    row = {
+                        "seed": s,
+                        "return": float(infos["final_return"][j]),
+                        "length": int(infos["final_length"][j]),
+                    }
+                    row.update(infos["final_info"][j])
+                    results[s] = row
+    return [results[s] for s in sorted(results)]
+
+
+def summarize(env: str, rows: list[dict[str, Any]]) -> dict[str, float]:
+    """Means of the episode rows: return, and search time / error rate or g / cost."""
+    out = {"episodes": float(len(rows)), "mean_return": float(np.mean([r["return"] for r in rows]))}
+    if env == "search":
+        out["search_time"] = float(np.mean([r["search_time"] for r in rows]))
+        out["error_rate"] = float(np.mean([r["error"] for r in rows]))
+        out["truncated_rate"] = float(np.mean([r["truncated"] for r in rows]))
+    else:
+        out["g"] = float(np.mean([r["g"] for r in rows]))
+        out["cost_per_uav_step"] = float(np.mean([r["cost_per_uav_step"] for r in rows]))
+    return out

@@ -1,0 +1,208 @@
+"""Single-agent centralized coordinators: one Gymnasium agent moves every UAV at once.
+
+==================================  ==========================================================
+Ids                                 ``uavsurv_envs/SearchCoordinator-v0``,
+                                    ``uavsurv_envs/ObservationCoordinator-v0``
+Creation                            ``gymnasium.make(id, **env_kwargs)`` (the kwargs are the
+                                    ParallelEnv's, passed through unchanged)
+Actions                             ``MultiDiscrete([n_actions] * A)``: entry ``i`` is the move
+                                    of ``uav_i`` (5 search moves, 14 quad-tree moves)
+Reward                              the team reward of the ParallelEnv step
+terminated / truncated              the ParallelEnv's (all agents end together)
+==================================  ==========================================================
+
+Both wrap the PettingZoo ``ParallelEnv`` (:class:`~uavsurv_envs.search.env.CooperativeSearchEnv`,
+:class:`~uavsurv_envs.observation.env.MultiScaleObservationEnv`); there is no copy of the dynamics,
+so a coordinator episode is the ParallelEnv episode of the same seed and moves. The wrapped env
+is ``env.unwrapped.parallel_env``.
+
+Observations: the global picture at the ground station
+    * Search: ``Box(0, 1, (A + 2H + 1, L, W), float32)``, the ParallelEnv's ``state()`` without
+      the true-target channel (even with ``state_targets=True``): one position channel per UAV,
+      the occupancy map and the staleness of every holder (UAVs, then the ground station if
+      any), the ground-station cell. A centralized coordinator is assumed to receive every
+      UAV's map.
+    * Observation: ``Box(0, 1, (1 + 18 A + 4 B,), float32)``: ``t / E``; per UAV its node
+      features (normalised depth, FOV centre x, y, resolution) and its 14-move action mask;
+      the ground station's picture of every target (known, last measured x, y, age), as in the
+      ParallelEnv's ``state()`` but without the true target states.
+
+Invalid moves
+    As in the ParallelEnv, a move that is not available (off the grid, beyond the tree) leaves
+    that UAV in place; it is not an error. Masks: ``info["action_mask"]`` ``(A, n_actions)``
+    int8 (each UAV's ParallelEnv mask) and :meth:`action_masks`, the flat ``(A * n_actions,)``
+    bool concatenation that sb3-contrib's ``MaskablePPO`` expects for ``MultiDiscrete``.
+
+Infos
+    ``action_mask``, ``agent_infos`` (the ParallelEnv's per-agent infos) and, on the last step,
+    ``episode_stats`` (the ParallelEnv's ``infos[agent]["episode"]``; not ``episode``, which
+    Gymnasium's and SB3's monitors write).
+
+Version history
+    v0: initial release.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from uavsurv_envs._core.quadtree import N_MOVES
+from uavsurv_envs.observation.core import OWN_FEATURES, TARGET_FEATURES
+from uavsurv_envs.observation.env import MultiScaleObservationEnv
+from uavsurv_envs.search.env import CooperativeSearchEnv
+
+__all__ = [
+    "ObservationCoordinatorEnv",
+    "SearchCoordinatorEnv",
+    "observation_coordinator_obs",
+    "search_coordinator_obs",
+]
+
+
+def search_coordinator_obs(env: CooperativeSearchEnv) -> np.ndarray:
+    """The search coordinator's observation of a (reset) search ParallelEnv.
+
+    Returns:
+        ``(A + 2H + 1, L, W)`` float32: ``env.state()`` without the true-target channel.
+    """
+    state = env.state()
+    if env.config.state_targets:
+        state = state[:-1]
+    return np.ascontiguousarray(state, dtype=np.float32)
+
+
+def observation_coordinator_obs(
+    env: MultiScaleObservationEnv, infos: dict[str, dict[str, Any]]
+) -> np.ndarray:
+    """The observation coordinator's observation of an observation ParallelEnv.
+
+    Args:
+        env: the ParallelEnv (after ``reset``/``step``).
+        infos: the infos it returned last (for the action masks).
+
+    Returns:
+        ``(1 + 18 A + 4 B,)`` float32 (layout in the module docstring).
+    """
+    cfg = env.config
+    a, b = cfg.n_uavs, cfg.n_targets
+    state = env.state()
+    own = state[1 : 1 + OWN_FEATURES * a].reshape(a, OWN_FEATURES)
+    masks = np.stack([infos[agent]["action_mask"] for agent in env.possible_agents])
+    per_uav = np.concatenate([own, masks.astype(np.float32)], axis=1).reshape(-1)
+    picture = state[len(state) - TARGET_FEATURES * b :]
+    return np.concatenate([state[:1], per_uav, picture]).astype(np.float32)
+
+
+class _Coordinator(gymnasium.Env):
+    """A single agent choosing the moves of all UAVs of a wrapped ParallelEnv."""
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 5}
+    parallel_env: Any
+
+    def __init__(self, parallel_env: Any, n_actions: int) -> None:
+        self.parallel_env = parallel_env
+        self.render_mode = parallel_env.render_mode
+        self.agents = list(parallel_env.possible_agents)
+        self.n_uavs = len(self.agents)
+        self.n_actions = n_actions
+        self.action_space = spaces.MultiDiscrete(np.full(self.n_uavs, n_actions, dtype=np.int64))
+        self._masks = np.ones((self.n_uavs, n_actions), dtype=np.int8)
+
+    def _observe(self, infos: dict[str, dict[str, Any]]) -> np.ndarray:
+        raise NotImplementedError
+
+    def _info(self, infos: dict[str, dict[str, Any]]) -> dict[str, Any]:
+        self._masks = np.stack([np.asarray(infos[a]["action_mask"]) for a in self.agents])
+        info: dict[str, Any] = {"action_mask": self._masks.copy(), "agent_infos": infos}
+        episode = infos[self.agents[0]].get("episode")
+        if episode is not None:
+            info["episode_stats"] = episode
+        return info
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset the ParallelEnv with ``seed`` (its generator continues when ``seed`` is None)."""
+        super().reset(seed=seed)
+        _, infos = self.parallel_env.reset(seed=seed, options=options)
+        return self._observe(infos), self._info(infos)
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """Move every UAV by its entry of ``action`` (``MultiDiscrete``).
+
+        Raises:
+            ValueError: ``action`` does not have one integer in ``[0, n_actions)`` per UAV.
+        """
+        act = np.asarray(action)
+        if act.shape != (self.n_uavs,) or act.dtype.kind not in "iu":
+            raise ValueError(
+                f"action must be {self.n_uavs} integers in [0, {self.n_actions - 1}], "
+                f"got {action!r}"
+            )
+        _, rewards, terms, truncs, infos = self.parallel_env.step(
+            {agent: int(act[i]) for i, agent in enumerate(self.agents)}
+        )
+        first = self.agents[0]
+        obs = self._observe(infos)
+        return (
+            obs,
+            float(rewards[first]),
+            bool(terms[first]),
+            bool(truncs[first]),
+            self._info(infos),
+        )
+
+    def action_masks(self) -> np.ndarray:
+        """``(A * n_actions,)`` bool: the UAVs' masks concatenated (``MaskablePPO`` layout)."""
+        return self._masks.reshape(-1).astype(bool)
+
+    def state(self) -> np.ndarray:
+        """The wrapped ParallelEnv's ``state()``."""
+        return self.parallel_env.state()
+
+    def render(self) -> np.ndarray | None:
+        """The ParallelEnv's frame."""
+        return self.parallel_env.render()
+
+    def close(self) -> None:
+        self.parallel_env.close()
+
+
+class SearchCoordinatorEnv(_Coordinator):
+    """Centralized coordinator of ``uavsurv/search-v0`` (documentation: module docstring).
+
+    Args:
+        **env_kwargs: arguments of :class:`~uavsurv_envs.search.env.CooperativeSearchEnv`.
+    """
+
+    def __init__(self, **env_kwargs: Any) -> None:
+        env = CooperativeSearchEnv(**env_kwargs)
+        super().__init__(env, env.action_space(env.possible_agents[0]).n)
+        rows, cols = env.config.grid_shape
+        channels = env.state_space.shape[0] - int(env.config.state_targets)
+        self.observation_space = spaces.Box(0.0, 1.0, (channels, rows, cols), np.float32)
+
+    def _observe(self, infos: dict[str, dict[str, Any]]) -> np.ndarray:
+        return search_coordinator_obs(self.parallel_env)
+
+
+class ObservationCoordinatorEnv(_Coordinator):
+    """Centralized coordinator of ``uavsurv/observation-v0`` (documentation: module docstring).
+
+    Args:
+        **env_kwargs: arguments of :class:`~uavsurv_envs.observation.env.MultiScaleObservationEnv`.
+    """
+
+    def __init__(self, **env_kwargs: Any) -> None:
+        env = MultiScaleObservationEnv(**env_kwargs)
+        super().__init__(env, env.action_space(env.possible_agents[0]).n)
+        cfg = env.config
+        size = 1 + (OWN_FEATURES + N_MOVES) * cfg.n_uavs + TARGET_FEATURES * cfg.n_targets
+        self.observation_space = spaces.Box(0.0, 1.0, (size,), np.float32)
+
+    def _observe(self, infos: dict[str, dict[str, Any]]) -> np.ndarray:
+        return observation_coordinator_obs(self.parallel_env, infos)
