@@ -36,6 +36,17 @@ lint: $(VENV)/.test-installed
 
 bench: $(VENV)/.test-installed
 	$(BIN)/python benchmarks/bench_search.py
+	$(BIN)/python benchmarks/bench_observation.py
+	$(BIN)/python benchmarks/bench_vector.py
+	$(BIN)/python benchmarks/bench_planning.py --quick
+
+## reproduce: regenerate every thesis experiment (long: see docs/reproduction.md)
+reproduce: $(VENV)/.test-installed
+	$(BIN)/python -m baselines.reproduce all --jobs 2
+
+## train: the default search training (see docs/training.md)
+train: $(VENV)/.test-installed
+	$(BIN)/python -m training.train --config training/configs/search.yaml --out runs/search_ppo_shared
 
 clean:
 	rm -rf $(VENV) .pytest_cache .ruff_cache .hypothesis

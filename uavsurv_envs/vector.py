@@ -123,7 +123,7 @@ class _BatchedVectorEnv:
     def _step_core(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         raise NotImplementedError
 
-    def _observations(self) -> np.ndarray:
+    def _observations(self, slots: np.ndarray | None = None) -> np.ndarray:
         raise NotImplementedError
 
     def _episode_stats(self, slot: int) -> dict[str, Any]:
@@ -208,7 +208,7 @@ class _BatchedVectorEnv:
         final_return = self.episode_return[slots].copy()
         final_length = self.episode_length[slots].copy()
         self._start(slots)
-        obs = self._observations()
+        obs[slots] = self._observations(slots)  # only the restarted episodes changed
         infos = self._infos()
         infos.update(
             done_slots=slots,
@@ -252,8 +252,8 @@ class SearchVectorEnv(_BatchedVectorEnv):
     def _step_core(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.core.step(actions)
 
-    def _observations(self) -> np.ndarray:
-        return self.core.observations()
+    def _observations(self, slots: np.ndarray | None = None) -> np.ndarray:
+        return self.core.observations(slots)
 
     def _episode_stats(self, slot: int) -> dict[str, Any]:
         return self.core.episode_stats(slot)
@@ -292,8 +292,9 @@ class ObservationVectorEnv(_BatchedVectorEnv):
     def _step_core(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.core.step(actions)
 
-    def _observations(self) -> np.ndarray:
-        return self.core.observations()
+    def _observations(self, slots: np.ndarray | None = None) -> np.ndarray:
+        obs = self.core.observations()
+        return obs if slots is None else obs[slots]
 
     def _episode_stats(self, slot: int) -> dict[str, Any]:
         return self.core.episode_stats(slot)

@@ -370,24 +370,34 @@ class SearchCore:
     def staleness(self) -> np.ndarray:
         """``(N, H, C)`` float32 normalised age of each cell's information in [0, 1]:
         ``(t - stamp) / max_cycles``, and 1 for never-updated cells (``t <= max_cycles``)."""
-        age = (self.t[:, None, None] - self.stamps).astype(np.float32)
+        return self._staleness(self.t, self.stamps)
+
+    def _staleness(self, t: np.ndarray, stamps: np.ndarray) -> np.ndarray:
+        age = (t[:, None, None] - stamps).astype(np.float32)
         age *= np.float32(1.0 / self.config.max_cycles)
-        age[self.stamps == 0] = 1.0
+        age[stamps == 0] = 1.0
         return age
 
-    def observations(self) -> np.ndarray:
-        """``(N, A, 5, L, W)`` float32 observations of all UAVs (channels documented in the env)."""
-        n, a, c = self.n_envs, self.n_uavs, self.n_cells
+    def observations(self, slots: np.ndarray | None = None) -> np.ndarray:
+        """``(N, A, 5, L, W)`` float32 observations of all UAVs (channels documented in the env),
+        or only of the episodes in ``slots`` (``(len(slots), A, 5, L, W)``)."""
+        a, c = self.n_uavs, self.n_cells
+        if slots is None:
+            lo, pos, links, t, stamps = self.logodds, self.pos, self.links, self.t, self.stamps
+        else:
+            slots = np.asarray(slots, dtype=np.int64)
+            lo, pos, links = self.logodds[slots], self.pos[slots], self.links[slots]
+            t, stamps = self.t[slots], self.stamps[slots]
+        n = pos.shape[0]
         obs = np.zeros((n, a, N_CHANNELS, c), dtype=np.float32)
         # float32 output: P = (1 + tanh(l / 2)) / 2 is exact to float32 precision and cheap.
-        np.tanh(self.logodds[:, :a] * 0.5, out=obs[:, :, 0], casting="same_kind")
+        np.tanh(lo[:, :a] * 0.5, out=obs[:, :, 0], casting="same_kind")
         obs[:, :, 0] += 1.0
         obs[:, :, 0] *= 0.5
-        obs[self._bi, self._ai, 1, self.pos] = 1.0
-        teammates = self.links[:, :a, :a]  # (N, A, A), no diagonal
-        b, i, j = np.nonzero(teammates)
-        obs[b, i, 2, self.pos[b, j]] = 1.0
-        obs[:, :, 3] = self.staleness()[:, :a]
+        obs[np.arange(n)[:, None], self._ai, 1, pos] = 1.0
+        b, i, j = np.nonzero(links[:, :a, :a])  # teammates (no diagonal)
+        obs[b, i, 2, pos[b, j]] = 1.0
+        obs[:, :, 3] = self._staleness(t, stamps[:, :a])
         if self.gs_cell >= 0:
             obs[:, :, 4, self.gs_cell] = 1.0
         return obs.reshape(n, a, N_CHANNELS, self.rows, self.cols)
