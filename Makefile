@@ -35,10 +35,10 @@ lint: $(VENV)/.test-installed
 	$(BIN)/ruff format --check .
 
 bench: $(VENV)/.test-installed
-	$(BIN)/python benchmarks/bench_search.py
-	$(BIN)/python benchmarks/bench_observation.py
-	$(BIN)/python benchmarks/bench_vector.py
-	$(BIN)/python benchmarks/bench_planning.py --quick
+	$(BIN)/python -m benchmarks.bench_search
+	$(BIN)/python -m benchmarks.bench_observation
+	$(BIN)/python -m benchmarks.bench_vector
+	$(BIN)/python -m benchmarks.bench_planning --quick
 
 ## reproduce: regenerate every thesis experiment (long: see docs/reproduction.md)
 reproduce: $(VENV)/.test-installed
