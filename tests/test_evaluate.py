@@ -1,0 +1,320 @@
+"""Tests of the evaluation script (:mod:`baselines.evaluate`) and the reproduction experiments
+(:mod:`baselines.reproduce`), with tiny budgets."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+
+import pytest
+
+from baselines import evaluate as ev
+from baselines import reproduce as rp
+
+SMALL = {"grid_shape": (4, 5), "n_uavs": 2}
+
+SEARCH_KEYS = {
+    "algo",
+    "env",
+    "env_kwargs",
+    "policy_kwargs",
+    "solver",
+    "seed",
+    "runs",
+    "wall_time",
+    "cpu_ms_per_episode",
+    "mean_time",
+    "std_time",
+    "time_ci95",
+    "median_time",
+    "error_rate",
+    "error_ci95",
+    "fdr",
+    "fdr_ci95",
+    "truncated_rate",
+    "mean_obs_std",
+    "mean_false_declarations",
+    "mean_missed_targets",
+}
+
+
+# -- evaluate() ---------------------------------------------------------------------------------
+
+
+def test_evaluate_returns_documented_keys():
+    summary = ev.evaluate("random", SMALL, runs=3, seed=5)
+    assert SEARCH_KEYS <= set(summary)
+    assert summary["runs"] == 3
+    assert summary["solver"] is None
+    assert summary["seed"] == 5
+    assert summary["env_kwargs"]["grid_shape"] == (4, 5)
+    assert 0.0 <= summary["error_rate"] <= 1.0
+    assert summary["mean_time"] >= 1
+    assert math.isfinite(summary["time_ci95"])
+
+
+def test_evaluate_applies_required_settings_and_states_solver():
+    summary = ev.evaluate("DDI", SMALL, runs=2, policy_kwargs={"theta_minus": 0.1111})
+    assert summary["solver"] == "builtin"
+    assert summary["env_kwargs"]["start"] == "ground_station"
+    assert summary["env_kwargs"]["merge"] == "bu"
+    assert summary["policy_kwargs"] == {"theta_minus": 0.1111}
+    assert ev.evaluate("US", SMALL, runs=1)["env_kwargs"]["merge"] == "none"
+
+
+def test_rows_use_seed_plus_index_and_match_single_episodes():
+    summary = ev.evaluate("CS", SMALL, runs=3, seed=10, return_rows=True)
+    rows = summary["rows"]
+    assert [r["run"] for r in rows] == [0, 1, 2]
+    assert [r["seed"] for r in rows] == [10, 11, 12]
+    single = ev.run_episode("CS", SMALL, 11)
+    assert {k: rows[1][k] for k in single} == single
+
+
+def test_results_identical_whatever_jobs():
+    settings = [
+        ev.Setting("random", SMALL, tags={"label": "random"}),
+        ev.Setting("DDI", {**SMALL, "n_targets": 2}, tags={"label": "DDI"}),
+        ev.Setting("CCT", SMALL, {"M": 2}, tags={"label": "CCT"}),
+    ]
+    s1, rows1 = ev.evaluate_settings(settings, runs=5, seed=3, jobs=1)
+    s2, rows2 = ev.evaluate_settings(settings, runs=5, seed=3, jobs=2)
+    assert rows1 == rows2
+    for a, b in zip(s1, s2, strict=True):
+        for key in ("wall_time_all_settings", "cpu_ms_per_episode"):
+            assert a.pop(key) >= 0 and b.pop(key) >= 0
+        assert a == b
+
+
+def test_trace_ends_at_the_episode_statistic():
+    row = ev.run_episode("DDI", {**SMALL, "n_targets": 0, "max_cycles": 30}, 0, trace=True)
+    assert len(row["obs_std_trace"]) == 30 == row["search_time"]
+    assert row["obs_std_trace"][-1] == pytest.approx(row["obs_std"])
+
+
+def test_premerge_check():
+    base = {**rp.CH4_ENV, "grid_shape": (6, 7), "n_uavs": 2}
+    for seed in range(3):
+        uc = ev.run_episode("sweep", {**base, "merge": "none"}, seed, premerge=True)
+        assert (uc["premerge_time"], uc["premerge_error"]) == (uc["search_time"], uc["error"])
+        avg = ev.run_episode("sweep", {**base, "merge": "avg"}, seed, premerge=True)
+        assert avg["premerge_time"] <= avg["search_time"]
+    with pytest.raises(ValueError, match="n_targets"):
+        ev.run_episode("sweep", {**SMALL, "n_targets": 2}, 0, premerge=True)
+
+
+def test_unlimited_range_equals_range_beyond_the_diagonal():
+    # reproduce's cache treats r >= the grid's diagonal as r = inf.
+    for algo in ("CS", "DDI"):
+        for seed in range(3):
+            a = ev.run_episode(algo, {**SMALL, "comm_range": 5.0}, seed)
+            b = ev.run_episode(algo, {**SMALL, "comm_range": math.inf}, seed)
+            assert a == b
+
+
+def test_observation_env_delegates():
+    kwargs = {"n_uavs": 2, "n_targets": 2, "depth": 3, "max_cycles": 5}
+    summary = ev.evaluate("quadtree-greedy", kwargs, runs=2, env="observation")
+    assert {"g", "upsilon", "psi", "cost", "runs", "g_ci"} <= set(summary)
+    assert summary["runs"] == 2
+
+
+@pytest.mark.parametrize(
+    ("algo", "env_kwargs", "policy_kwargs", "env", "match"),
+    [
+        ("nope", SMALL, {}, "search", "unknown policy"),
+        ("US", {**SMALL, "merge": "avg"}, {}, "search", "merge"),
+        ("DDI", {**SMALL, "start": "random"}, {}, "search", "start"),
+        ("CS", {**SMALL, "p": 0.4}, {}, "search", "p"),
+        ("CS", {**SMALL, "colour": 3}, {}, "search", "colour"),
+        ("DDI", SMALL, {"theta_minus": 0.995}, "search", "theta_minus"),
+        ("CCT", SMALL, {"M": 0}, "search", "M"),
+        ("CCT", SMALL, {"theta_minus": 0.5}, "search", "invalid arguments"),
+        ("random", SMALL, {}, "nowhere", "env"),
+        ("quadtree-greedy", SMALL, {}, "search", "observation"),
+    ],
+)
+def test_invalid_settings_fail_before_any_episode(
+    monkeypatch, algo, env_kwargs, policy_kwargs, env, match
+):
+    def no_episodes(*args, **kwargs):
+        raise AssertionError("an episode ran before validation")
+
+    monkeypatch.setattr(ev, "_run_chunk", no_episodes)
+    with pytest.raises(ValueError, match=match):
+        ev.evaluate(algo, env_kwargs, runs=2, env=env, policy_kwargs=policy_kwargs)
+
+
+def test_runs_and_jobs_must_be_positive():
+    with pytest.raises(ValueError, match="runs"):
+        ev.evaluate("random", SMALL, runs=0)
+    with pytest.raises(ValueError, match="jobs"):
+        ev.evaluate("random", SMALL, runs=1, jobs=0)
+
+
+# -- parsing ------------------------------------------------------------------------------------
+
+
+def test_parse_algos():
+    specs = ev.parse_algos(["US,CS", "CCT[M=2]", "DDI[theta_minus=0.1111,solver=ortools]"])
+    assert [s.label for s in specs] == [
+        "US",
+        "CS",
+        "CCT[M=2]",
+        "DDI[theta_minus=0.1111,solver=ortools]",
+    ]
+    assert specs[2].name == "CCT" and specs[2].kwargs == {"M": 2}
+    assert specs[3].kwargs == {"theta_minus": 0.1111, "solver": "ortools"}
+    assert ev.parse_algo("x[r=inf,flag=true,n=None]").kwargs == {
+        "r": math.inf,
+        "flag": True,
+        "n": None,
+    }
+    assert ev.parse_algo("ppo:runs/model.zip").name == "ppo:runs/model.zip"
+
+
+@pytest.mark.parametrize("bad", ["DDI[theta_minus]", "DDI[", "DDI]", "[M=2]", "CCT[M=1,M=2]"])
+def test_parse_algos_rejects_malformed(bad):
+    with pytest.raises(ValueError):
+        ev.parse_algos([bad])
+
+
+def test_parse_algos_rejects_duplicates():
+    with pytest.raises(ValueError, match="more than once"):
+        ev.parse_algos(["US", "US"])
+
+
+def test_t_quantile():
+    assert ev.t_quantile(1) == pytest.approx(12.706)
+    assert ev.t_quantile(60) == pytest.approx(2.0003, abs=1e-3)
+    assert ev.t_quantile(999) == pytest.approx(1.9623, abs=1e-3)
+    assert ev.percent_gain(200.0, 150.0) == pytest.approx(25.0)
+
+
+# -- command line -------------------------------------------------------------------------------
+
+
+def test_cli_writes_table_csv_json_and_plot(tmp_path, capsys):
+    argv = [
+        "--algos", "random,US", "CCT[M=2]",
+        "--n-uavs", "2-3", "--grid", "4x5", "--runs", "2", "--jobs", "1",
+        "--q", "0.1", "--comm-range", "inf", "--out", str(tmp_path), "--no-progress",
+    ]  # fmt: skip
+    assert ev.main(argv) == 0
+    out = capsys.readouterr().out
+    assert "gain vs US %" in out and "CCT[M=2]" in out and "builtin" in out
+    with open(tmp_path / "evaluate.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == 3 * 2 * 2
+    assert {r["label"] for r in rows} == {"random", "US", "CCT[M=2]"}
+    data = json.loads((tmp_path / "evaluate.json").read_text())
+    assert len(data["summaries"]) == 6
+    cct = [s for s in data["summaries"] if s["label"] == "CCT[M=2]"]
+    assert all(s["policy_kwargs"] == {"M": 2} and s["env_kwargs"]["q"] == 0.1 for s in cct)
+    assert data["summaries"][0]["env_kwargs"]["comm_range"] == "inf"
+    assert os.path.getsize(tmp_path / "evaluate.png") > 0
+
+
+def test_cli_global_theta_minus_applies_to_takers_only(tmp_path):
+    argv = ["--algos", "US", "DDI", "--theta-minus", "0.1111", "--grid", "4x5", "--runs", "1"]
+    argv += ["--jobs", "1", "--out", str(tmp_path), "--no-plot", "--no-progress"]
+    assert ev.main(argv) == 0
+    data = json.loads((tmp_path / "evaluate.json").read_text())
+    kwargs = {s["label"]: s["policy_kwargs"] for s in data["summaries"]}
+    assert kwargs == {"US": {}, "DDI": {"theta_minus": 0.1111}}
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--algos", "nope"], "unknown algorithms"),
+        (["--algos", "US", "--merge", "avg"], "merge"),
+        (["--algos", "US", "--theta-minus", "0.3"], "--theta-minus"),
+        (["--algos", "US", "--reference", "CS"], "--reference"),
+        (["--algos", "US", "--n-uavs", "two"], "--n-uavs"),
+        (["--env", "observation", "--algos", "quadtree-greedy", "--q", "0.1"], "search env"),
+        (["--algos", "US", "--env-kwargs", "[1]"], "JSON object"),
+    ],
+)
+def test_cli_errors_exit_2_with_a_message(tmp_path, capsys, argv, message):
+    with pytest.raises(SystemExit) as info:
+        ev.main([*argv, "--runs", "1", "--out", str(tmp_path / "x"), "--no-progress"])
+    assert info.value.code == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "x").exists()
+
+
+# -- reproduce ----------------------------------------------------------------------------------
+
+
+@pytest.fixture
+def tiny_experiments(monkeypatch):
+    """Shrink every sweep of the experiments so that all run in seconds."""
+    monkeypatch.setattr(rp, "TEAM", (2,))
+    monkeypatch.setattr(rp, "CH4_Q", (0.2,))
+    monkeypatch.setattr(rp, "CH4_R", (0, 14))
+    monkeypatch.setattr(rp, "CH5_R", (0, 14))
+    monkeypatch.setattr(rp, "FIG5_10_R", (2,))
+    monkeypatch.setattr(rp, "GRID_SIZES", (4,))
+    monkeypatch.setattr(rp, "TARGETS", (2,))
+    monkeypatch.setattr(rp, "FIG5_7_STEPS", 12)
+    monkeypatch.setattr(rp, "CH4_ENV", {**rp.CH4_ENV, "grid_shape": (6, 7)})
+    monkeypatch.setattr(rp, "CH5_ENV", {**rp.CH5_ENV, "grid_shape": (5, 4)})
+    rp.clear_cache()
+    yield
+    rp.clear_cache()
+
+
+def test_every_chapter_4_and_5_experiment_writes_its_files(tmp_path, tiny_experiments, capsys):
+    for name in [*rp.CH4, *rp.CH5]:
+        result = rp.run_experiment(name, runs=2, jobs=1, out_dir=str(tmp_path))
+        for ext in (".png", ".csv", ".json", ".md"):
+            assert (tmp_path / f"{name}{ext}").stat().st_size > 0, (name, ext)
+        data = json.loads((tmp_path / f"{name}.json").read_text())
+        assert data["runs"] == 2 and data["wall_time"] >= 0 and data["summaries"]
+        assert result["table"] in capsys.readouterr().out
+    table = json.loads((tmp_path / "table4_2.json").read_text())
+    assert set(table["gains"]["2"]["2"]) == {"BU", "AVG", "WIOG", "SDS"}
+    assert table["thesis"]["14"]["2"]["BU"] == 39.8
+
+
+def test_reproduce_cli_shares_settings_and_saves_runs(tmp_path, tiny_experiments, monkeypatch):
+    calls = []
+    real = rp.evaluate_settings
+
+    def counting(settings, *args, **kwargs):
+        calls.append(len(settings))
+        return real(settings, *args, **kwargs)
+
+    monkeypatch.setattr(rp, "evaluate_settings", counting)
+    argv = ["table4_2", "fig4_7", "--runs", "2", "--out", str(tmp_path), "--no-progress"]
+    assert rp.main([*argv, "--save-runs"]) == 0
+    # fig4_7 needs only the single-UAV run: r = 14 of Table 4.2 is r = inf on 6 x 7.
+    assert calls == [1 + 4 * 3, 1]
+    with rp.gzip.open(tmp_path / "table4_2_runs.csv.gz", "rt") as handle:
+        assert len(list(csv.DictReader(handle))) == 2 * (1 + 4 * 3)
+
+
+def test_reproduce_delegates_chapter_6(tmp_path, monkeypatch):
+    import baselines.reproduce_ch6 as ch6
+
+    seen = {}
+
+    def fake(runs, jobs, seed, out_dir):
+        seen.update(runs=runs, jobs=jobs, seed=seed, out_dir=out_dir)
+        return {"figure": os.path.join(out_dir, "fig6_4.png"), "g": [1.0]}
+
+    monkeypatch.setattr(ch6, "fig6_4", fake)
+    result = rp.run_experiment("fig6_4", jobs=2, seed=1, out_dir=str(tmp_path))
+    assert seen == {"runs": 100, "jobs": 2, "seed": 1, "out_dir": str(tmp_path)}
+    assert json.loads((tmp_path / "fig6_4.json").read_text())["g"] == [1.0]
+    assert result["wall_time"] >= 0
+
+
+def test_reproduce_rejects_unknown_experiments(capsys):
+    with pytest.raises(ValueError, match="unknown experiment"):
+        rp.run_experiment("fig9_9")
+    with pytest.raises(SystemExit):
+        rp.main(["fig9_9"])
