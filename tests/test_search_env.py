@@ -330,8 +330,8 @@ def test_action_mask_in_obs_matches_infos():
 @pytest.mark.parametrize("merge", ["bu", "sdm", "avg", "wiog"])
 @pytest.mark.parametrize("topology", ["uav", "both"])
 def test_unlimited_range_fast_path_equals_general_path(merge, topology):
-    # comm_range=inf takes the dirty-cells fast path; a finite range covering the grid takes the
-    # general path with the same links every step: the whole state must be identical.
+    # comm_range=inf takes the dirty-cells fast path; the same env forced onto the general path
+    # (links recomputed every step, merges over all cells) must give an identical whole state.
     kw = dict(
         grid_shape=(4, 5),
         n_uavs=4,
@@ -342,8 +342,12 @@ def test_unlimited_range_fast_path_equals_general_path(merge, topology):
         max_cycles=80,
     )
     fast = search_v0.parallel_env(comm_range=math.inf, **kw)
-    slow = search_v0.parallel_env(comm_range=100.0, **kw)
-    assert fast.core._dirty_cells and not slow.core._always_full
+    slow = search_v0.parallel_env(comm_range=math.inf, **kw)
+    slow.core._always_full = slow.core._dirty_cells = False
+    assert fast.core._dirty_cells
+    # a range covering the grid's diagonal (here sqrt(3^2 + 4^2) = 5) is unlimited too
+    assert search_v0.parallel_env(comm_range=5.0, **kw).core._dirty_cells
+    assert not search_v0.parallel_env(comm_range=4.99, **kw).core._always_full
     for seed in range(3):
         fast.reset(seed=seed)
         slow.reset(seed=seed)

@@ -132,8 +132,11 @@ class SearchCore:
             self.participants, self.participants
         )
         self._always_full = False
-        if self.comm_enabled and np.isinf(cfg.comm_range) and cfg.packet_loss == 0.0:
-            # Unlimited, lossless links are the same every step: test completeness once.
+        # A range at least the grid's diagonal links every pair wherever they are (the ground
+        # station is a cell of the grid too): such lossless links are the same every step.
+        diagonal = float(np.hypot(self.rows - 1, self.cols - 1))
+        if self.comm_enabled and cfg.comm_range >= diagonal and cfg.packet_loss == 0.0:
+            # Test completeness once.
             self._always_full = bool(
                 (self._adjacency_from_links(self.topology[None]) == self._full_adjacency).all()
             )
