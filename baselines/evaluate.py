@@ -783,7 +783,7 @@ def search_table(summaries: Sequence[Mapping[str, Any]], reference: str | None) 
         "T ± 95% CI",
         "e",
         "FDR",
-        f"gain vs {reference} %",
+        "gain %",
         "trunc",
         "solver",
     ]
@@ -1066,6 +1066,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         table = observation_table(summaries)
     print(table)
+    if args.env == "search":
+        print(f"gain % = ((T_ref - T) / T_ref) * 100 with T_ref the mean T of {reference}")
     print(
         f"\n{args.runs} runs per row, seeds {args.seed}..{args.seed + args.runs - 1}, "
         f"{args.jobs} jobs, {wall:.1f} s; rows in {stem}.csv, summaries in {stem}.json"

@@ -204,7 +204,12 @@ def test_cli_writes_table_csv_json_and_plot(tmp_path, capsys):
     ]  # fmt: skip
     assert ev.main(argv) == 0
     out = capsys.readouterr().out
-    assert "gain vs US %" in out and "CCT[M=2]" in out and "builtin" in out
+    assert (
+        "gain %" in out
+        and "T_ref the mean T of US" in out
+        and "CCT[M=2]" in out
+        and "builtin" in out
+    )
     with open(tmp_path / "evaluate.csv") as handle:
         rows = list(csv.DictReader(handle))
     assert len(rows) == 3 * 2 * 2
