@@ -76,8 +76,7 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         action_mask_in_obs: bool = False,
         render_mode: str | None = None,
     ) -> None:
-        EzPickle.__init__(
-            self,
+        kwargs = dict(
             region_size=region_size,
             depth=depth,
             n_uavs=n_uavs,
@@ -94,23 +93,8 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
             action_mask_in_obs=action_mask_in_obs,
             render_mode=render_mode,
         )
-        self.config = ObservationConfig.create(
-            region_size=region_size,
-            depth=depth,
-            n_uavs=n_uavs,
-            n_targets=n_targets,
-            alpha=alpha,
-            max_cycles=max_cycles,
-            start=start,
-            target_speed=target_speed,
-            process_noise=process_noise,
-            obs_noise=obs_noise,
-            p_detect=p_detect,
-            false_alarm_rate=false_alarm_rate,
-            comm_range=comm_range,
-            action_mask_in_obs=action_mask_in_obs,
-            render_mode=render_mode,
-        )
+        EzPickle.__init__(self, **kwargs)
+        self.config = ObservationConfig.create(**kwargs)
         self.render_mode = self.config.render_mode
         self._core = ObservationCore(self.config, n_envs=1)
         self.tree: QuadTree = self._core.tree
