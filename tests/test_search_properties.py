@@ -82,3 +82,27 @@ def test_range_zero_map_changes_only_where_the_uav_has_been(kw, seed):
             assert {tuple(int(x) for x in c) for c in changed} <= visited[a]
 
     run(kw, seed, check)
+
+
+@common
+@given(
+    kw=scenario(merges=("bu", "avg", "wiog")),
+    unvisited=st.sampled_from(["ignore", "literal"]),
+    seed=st.integers(0, 10_000),
+)
+def test_column_merge_equals_dense_merge(kw, unvisited, seed):
+    # The general path merges only the columns where linked holders disagree; the dense merge
+    # over all cells (column_merge=False) must give the same whole state, step by step.
+    kw.update(avg_unvisited=unvisited, start="ground_station")
+    fast, dense = search_v0.parallel_env(**kw), search_v0.parallel_env(**kw)
+    dense.core.column_merge = False
+    fast.reset(seed=seed)
+    dense.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    while fast.agents:
+        actions = {a: int(rng.integers(5)) for a in fast.agents}
+        fast.step(actions)
+        dense.step(actions)
+        for name in ("logodds", "stamps", "team_declared", "terminated"):
+            assert np.array_equal(getattr(fast.core, name), getattr(dense.core, name)), name
+    assert not dense.agents

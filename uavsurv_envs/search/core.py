@@ -149,6 +149,10 @@ class SearchCore:
             or (cfg.merge in ("avg", "wiog") and cfg.avg_unvisited == "ignore")
         )
         self._part_idx = np.flatnonzero(self.participants)
+        self._pair_i, self._pair_j = np.triu_indices(h, 1)
+        self.column_merge = True
+        """Merge only the columns where linked holders disagree (exact; ``False`` runs the
+        dense ``O(N H^2 C)`` merge, kept as the reference the tests compare with)."""
         if self._always_full:
             self._const_links = np.broadcast_to(self.topology, (n, h, h)).copy()
             self._const_adj = np.broadcast_to(self._full_adjacency, (n, h, h)).copy()
@@ -252,22 +256,53 @@ class SearchCore:
                 stamps=self.stamps if cfg.merge == "sdm" else None,
             )
             self.known = known
-        if self.comm_enabled:
-            if cfg.merge == "bu":
-                self.logodds, self.stamps = merging.merge_belief_update(
-                    self.logodds, self.stamps, adj, full
-                )
-            elif cfg.merge == "avg":
-                self.logodds, self.stamps = merging.merge_average(
-                    self.logodds, self.stamps, adj, cfg.avg_unvisited, full
-                )
-            elif cfg.merge == "wiog":
-                self.logodds, self.stamps = merging.merge_wiog(
-                    self.logodds, self.stamps, adj, cfg.wiog_weight, cfg.avg_unvisited, full
-                )
+        if self.comm_enabled and cfg.merge != "sdm":
+            if full is None and self.column_merge:
+                self._merge_differing_columns(adj)
+            else:
+                self.logodds, self.stamps = self._merge(self.logodds, self.stamps, adj, full)
         if cfg.merge == "sdm":  # stamps were raised by records.learn
             self.logodds = self._logodds_from_records()
         return self._finish_step()
+
+    def _merge(
+        self, logodds: np.ndarray, stamps: np.ndarray, adj: np.ndarray, full: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The configured map merge (BU, AVG or WIOG) of ``(N', H, C')`` maps."""
+        cfg = self.config
+        if cfg.merge == "bu":
+            return merging.merge_belief_update(logodds, stamps, adj, full)
+        if cfg.merge == "avg":
+            return merging.merge_average(logodds, stamps, adj, cfg.avg_unvisited, full)
+        return merging.merge_wiog(logodds, stamps, adj, cfg.wiog_weight, cfg.avg_unvisited, full)
+
+    def _merge_differing_columns(self, adj: np.ndarray) -> None:
+        """The general merge restricted to the (episode, cell) columns where two linked holders
+        disagree (time stamp or value), in place.
+
+        Every rule of section 4.3 acts on each cell independently, and a cell where all linked
+        holders agree is left unchanged by all of them (nothing differs, so nothing is touched;
+        BU takes an equal value). Merging only the differing columns is therefore exact, and its
+        cost follows the number of cells on which linked UAVs disagree -- a handful per step once
+        they have met -- instead of ``N H^2 C``. Each column is merged as an episode of one cell
+        with its episode's adjacency.
+        """
+        pair_linked = adj[:, self._pair_i, self._pair_j] | adj[:, self._pair_j, self._pair_i]
+        pb, pk = np.nonzero(pair_linked)  # linked holder pairs (episode, pair)
+        if pb.size == 0:
+            return
+        hi, hj = self._pair_i[pk], self._pair_j[pk]
+        lo, st = self.logodds, self.stamps
+        differ = (lo[pb, hi] != lo[pb, hj]) | (st[pb, hi] != st[pb, hj])  # (P, C)
+        p_idx, cells = np.nonzero(differ)
+        if p_idx.size == 0:
+            return
+        b_sel, c_sel = np.divmod(np.unique(pb[p_idx] * self.n_cells + cells), self.n_cells)
+        new_lo, new_st = self._merge(
+            lo[b_sel, :, c_sel][:, :, None], st[b_sel, :, c_sel][:, :, None], adj[b_sel], None
+        )
+        lo[b_sel, :, c_sel] = new_lo[:, :, 0]
+        st[b_sel, :, c_sel] = new_st[:, :, 0]
 
     def _learn_all(self, detect: np.ndarray) -> None:
         """Complete graph: every participant hears every UAV's observation of this step (the
@@ -292,15 +327,10 @@ class SearchCore:
         h = np.arange(self.n_holders)[None, :, None]  # (1, H, 1)
         c = self.pos[:, None, :]  # (N, 1, A)
         lo, st = self.logodds[b, h, c], self.stamps[b, h, c]  # (N, H, A)
-        part = self.participants
-        if cfg.merge == "bu":
-            lo, st = merging.merge_belief_update(lo, st, adj, part)
-        elif cfg.merge == "avg":
-            lo, st = merging.merge_average(lo, st, adj, cfg.avg_unvisited, part)
-        elif cfg.merge == "wiog":
-            lo, st = merging.merge_wiog(lo, st, adj, cfg.wiog_weight, cfg.avg_unvisited, part)
-        else:  # sdm: occupancy from the integer counts of these cells
+        if cfg.merge == "sdm":  # occupancy from the integer counts of these cells
             lo = self._sdm_logodds(self.cnt_pos[b, h, :, c], self.cnt_neg[b, h, :, c])
+        else:
+            lo, st = self._merge(lo, st, adj, self.participants)
         self.logodds[b, h, c] = lo
         self.stamps[b, h, c] = st
 
