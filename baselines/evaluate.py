@@ -391,32 +391,107 @@ def run_episode(
     from uavsurv_envs import search_v0
 
     search_env = search_v0.parallel_env(**policy.env_kwargs(env_kwargs))
-    obs, infos = search_env.reset(seed=seed)
-    policy.reset(search_env, seed=seed)
-    counts = np.zeros(search_env.grid_shape, dtype=np.int64) if trace else None
-    stds: list[float] = []
-    check = _PreMerge(search_env) if premerge else None
-    while search_env.agents:
-        if check is not None:
-            check.before()
-        obs, _rewards, _terms, _truncs, infos = search_env.step(policy.act(obs, infos))
-        if check is not None:
-            check.after(infos)
-        if counts is not None:
-            for info in infos.values():
-                counts[info["cell"]] += 1  # every UAV observes the cell it is in, once a step
-            stds.append(float(counts.std()))
-    episode = next(iter(infos.values()))["episode"]
+    episode = _SearchEpisode(policy, search_env, seed, trace, premerge)
+    while not episode.done:
+        episode.observe(search_env.step(episode.act()))
     search_env.close()
-    row: dict[str, Any] = {"seed": seed}
-    for key in SEARCH_ROW_KEYS[2:]:
-        value = episode[key]
-        row[key] = _cells_text(value) if key in ("declared_cells", "target_cells") else value
-    if trace:
-        row["obs_std_trace"] = stds
-    if check is not None:
-        row.update(check.result(episode))
-    return row
+    return episode.row()
+
+
+class _SearchEpisode:
+    """One search episode of a policy on a ParallelEnv (standalone or a batch slot): resets
+    both with ``seed``, then alternates :meth:`act` and :meth:`observe` until :attr:`done`."""
+
+    def __init__(self, policy: Policy, env: Any, seed: int, trace: bool, premerge: bool) -> None:
+        self.policy, self.env, self.seed = policy, env, seed
+        self.obs, self.infos = env.reset(seed=seed)
+        policy.reset(env, seed=seed)
+        self.counts = np.zeros(env.grid_shape, dtype=np.int64) if trace else None
+        self.stds: list[float] = []
+        self.check = _PreMerge(env) if premerge else None
+        self.done = False
+
+    def act(self) -> dict[str, int]:
+        if self.check is not None:
+            self.check.before()
+        return self.policy.act(self.obs, self.infos)
+
+    def observe(self, step: tuple[dict, dict, dict, dict, dict]) -> None:
+        self.obs, _rewards, _terms, _truncs, self.infos = step
+        if self.check is not None:
+            self.check.after(self.infos)
+        if self.counts is not None:
+            for info in self.infos.values():
+                self.counts[info["cell"]] += 1  # every UAV observes the cell it is in, once a step
+            self.stds.append(float(self.counts.std()))
+        self.done = not self.env.agents
+
+    def row(self) -> dict[str, Any]:
+        episode = next(iter(self.infos.values()))["episode"]
+        row: dict[str, Any] = {"seed": self.seed}
+        for key in SEARCH_ROW_KEYS[2:]:
+            value = episode[key]
+            row[key] = _cells_text(value) if key in ("declared_cells", "target_cells") else value
+        if self.counts is not None:
+            row["obs_std_trace"] = self.stds
+        if self.check is not None:
+            row.update(self.check.result(episode))
+        return row
+
+
+BATCH_SLOTS = 16
+"""Episodes stepped together by :func:`run_search_batch` (one batched core)."""
+CHUNK_EPISODES = 100
+"""At most this many episodes form one unit of work of a worker process."""
+
+
+def run_search_batch(
+    setting: Setting, seeds: Sequence[int], slots: int = BATCH_SLOTS
+) -> list[tuple[dict[str, Any], float]]:
+    """Run the search episodes of ``setting`` with ``seeds`` on one
+    :class:`~uavsurv_envs.search.SearchEpisodeBatch` of ``slots`` episodes.
+
+    Each episode is the one :func:`run_episode` gives for its seed (same env, same policy
+    construction and seeding; a slot is a ParallelEnv): the batch only saves the per-step
+    overhead. A slot whose episode ends takes the next seed at once.
+
+    Returns:
+        ``(row, cpu_seconds)`` per seed, in order; the batch's CPU time is shared out in
+        proportion to the episodes' numbers of steps.
+    """
+    from uavsurv_envs.search import SearchEpisodeBatch
+
+    start = time.process_time()
+    make = lambda: _build_policy(setting.algo, setting.policy_kwargs)  # noqa: E731
+    env_kwargs = make().env_kwargs(setting.env_kwargs)
+    batch = SearchEpisodeBatch(max(1, min(slots, len(seeds))), **env_kwargs)
+    queue = list(enumerate(seeds))
+    running: dict[int, tuple[int, _SearchEpisode]] = {}
+    rows: list[dict[str, Any] | None] = [None] * len(seeds)
+
+    def start_next(slot: int) -> None:
+        if queue:
+            index, seed = queue.pop(0)
+            env = batch.envs[slot]
+            running[slot] = (
+                index,
+                _SearchEpisode(make(), env, seed, setting.trace, setting.premerge),
+            )
+
+    for slot in range(batch.n_envs):
+        start_next(slot)
+    while running:
+        out = batch.step({slot: episode.act() for slot, (_, episode) in running.items()})
+        for slot, step in out.items():
+            index, episode = running[slot]
+            episode.observe(step)
+            if episode.done:
+                rows[index] = episode.row()
+                del running[slot]
+                start_next(slot)
+    cpu = time.process_time() - start
+    steps = [max(1, int(row["search_time"])) for row in rows]
+    return [(row, cpu * n / sum(steps)) for row, n in zip(rows, steps, strict=True)]
 
 
 class _PreMerge:
@@ -466,21 +541,39 @@ _Task = tuple[int, int, Setting, int]  # (setting index, run, setting, seed)
 
 
 def _run_chunk(chunk: Sequence[_Task]) -> list[tuple[int, int, dict[str, Any], float]]:
-    """Run the chunk's episodes; each with its row and the CPU seconds it took."""
+    """Run the chunk's episodes; each with its row and the CPU seconds it took.
+
+    Consecutive search episodes of one scripted setting run together on a
+    :class:`~uavsurv_envs.search.SearchEpisodeBatch` (:func:`run_search_batch`); learned
+    policies and the observation env run one episode at a time. Either way an episode's row
+    depends on its setting and seed only.
+    """
     out = []
-    for index, run, setting, seed in chunk:
-        start = time.process_time()
-        row = run_episode(
-            setting.algo,
-            setting.env_kwargs,
-            seed,
-            env=setting.env,
-            policy_kwargs=setting.policy_kwargs,
-            trace=setting.trace,
-            premerge=setting.premerge,
-        )
-        cpu = time.process_time() - start
-        out.append((index, run, {**setting.tags, "run": run, **row}, cpu))
+    k = 0
+    while k < len(chunk):
+        index, _, setting, _ = chunk[k]
+        end = k
+        while end < len(chunk) and chunk[end][0] == index:
+            end += 1
+        group, k = chunk[k:end], end
+        if setting.env == "search" and ":" not in setting.algo and len(group) > 1:
+            results = run_search_batch(setting, [seed for *_, seed in group])
+        else:
+            results = []
+            for *_, seed in group:
+                start = time.process_time()
+                row = run_episode(
+                    setting.algo,
+                    setting.env_kwargs,
+                    seed,
+                    env=setting.env,
+                    policy_kwargs=setting.policy_kwargs,
+                    trace=setting.trace,
+                    premerge=setting.premerge,
+                )
+                results.append((row, time.process_time() - start))
+        for (_, run, _, _), (row, cpu) in zip(group, results, strict=True):
+            out.append((index, run, {**setting.tags, "run": run, **row}, cpu))
     return out
 
 
@@ -541,12 +634,12 @@ def _execute(
 
     bar = _progress_bar(len(tasks), desc, progress)
     try:
-        if jobs == 1 or len(tasks) == 1:
-            for task in tasks:
-                collect(_run_chunk([task]))
+        size = max(1, min(CHUNK_EPISODES, math.ceil(len(tasks) / (jobs * 8))))
+        chunks = [tasks[i : i + size] for i in range(0, len(tasks), size)]
+        if jobs == 1 or len(chunks) == 1:
+            for chunk in chunks:
+                collect(_run_chunk(chunk))
         else:
-            size = max(1, min(25, math.ceil(len(tasks) / (jobs * 8))))
-            chunks = [tasks[i : i + size] for i in range(0, len(tasks), size)]
             with ProcessPoolExecutor(max_workers=min(jobs, len(chunks))) as pool:
                 futures = [pool.submit(_run_chunk, chunk) for chunk in chunks]
                 for future in as_completed(futures):

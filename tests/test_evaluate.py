@@ -88,6 +88,35 @@ def test_results_identical_whatever_jobs():
         assert a == b
 
 
+@pytest.mark.parametrize(
+    "algo, env_kwargs, policy_kwargs, extra",
+    [
+        ("random", {}, {}, {}),
+        ("US", {}, {}, {}),
+        ("CS", {"comm_range": 2.0}, {}, {}),
+        ("CCT", {"comm_range": 2.0}, {"M": 2}, {}),
+        ("CDI", {"n_targets": 2}, {"theta_minus": 0.1111}, {}),
+        ("DDI", {"comm_range": 3.0}, {}, {"trace": True}),
+        ("DCI", {}, {}, {}),
+        ("DCS", {"comm_range": 2.0}, {}, {}),
+        ("sweep", {"merge": "avg", "comm_range": 2.0, "p": 0.9, "q": 0.2}, {}, {"premerge": True}),
+        ("sweep", {"merge": "wiog", "packet_loss": 0.3}, {}, {}),
+        ("sweep", {"merge": "sdm", "comm_range": 1.5}, {}, {}),
+    ],
+)
+def test_batched_episodes_equal_single_episodes(algo, env_kwargs, policy_kwargs, extra):
+    # The evaluation steps many episodes of a setting on one SearchEpisodeBatch; each must be
+    # exactly run_episode's episode of its seed (slots restart with the next seed mid-batch).
+    kw = {**SMALL, "n_uavs": 3, **env_kwargs}
+    setting = ev.Setting(algo, kw, policy_kwargs, **extra)
+    seeds = list(range(20, 27))
+    batched = ev.run_search_batch(setting, seeds, slots=3)
+    for seed, (row, cpu) in zip(seeds, batched, strict=True):
+        single = ev.run_episode(algo, kw, seed, policy_kwargs=policy_kwargs, **extra)
+        assert row == single
+        assert cpu > 0
+
+
 def test_trace_ends_at_the_episode_statistic():
     row = ev.run_episode("DDI", {**SMALL, "n_targets": 0, "max_cycles": 30}, 0, trace=True)
     assert len(row["obs_std_trace"]) == 30 == row["search_time"]

@@ -104,6 +104,11 @@ Accessors for scripted planners
     ``env.observation_counts(name, kind="all"|"positive"|"negative")`` with ``name`` a UAV or
     ``"ground_station"``; ``env.config`` (the frozen :class:`SearchConfig`), ``env.t``.
 
+Many episodes at once
+    :class:`uavsurv_envs.vector.SearchVectorEnv` (arrays, auto-reset, for learning) and
+    :class:`uavsurv_envs.search.SearchEpisodeBatch` (ParallelEnvs sharing one batched core,
+    stepped together; for policies written against the ParallelEnv, as the evaluation does).
+
 Version history
     v0: initial release.
 """

@@ -392,9 +392,10 @@ class SearchCore:
         return np.minimum(np.maximum(lo, -LOGODDS_CAP), LOGODDS_CAP)
 
     # ------------------------------------------------------------------ views
-    def action_masks(self) -> np.ndarray:
-        """``(N, A, 5)`` int8: which moves stay on the grid (stay is always available)."""
-        return self._mask_table[self.pos]
+    def action_masks(self, slot: int | None = None) -> np.ndarray:
+        """``(N, A, 5)`` int8: which moves stay on the grid (stay is always available); with
+        ``slot``, episode ``slot``'s ``(A, 5)`` only."""
+        return self._mask_table[self.pos if slot is None else self.pos[slot]]
 
     def probabilities(self) -> np.ndarray:
         """``(N, H, C)`` float64 occupancy probabilities of all holders."""

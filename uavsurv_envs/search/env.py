@@ -110,6 +110,8 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         self.config = SearchConfig.create(**kwargs)
         self.render_mode = self.config.render_mode
         self.core = SearchCore(self.config, n_envs=1)
+        self._slot = 0  # this episode's index in the core (see SearchEpisodeBatch)
+        self._batch: Any = None
         a = self.config.n_uavs
         self.possible_agents = [f"uav_{i}" for i in range(a)]
         self.agents: list[str] = []
@@ -159,13 +161,13 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
     @property
     def t(self) -> int:
         """Steps taken in the current episode."""
-        return int(self.core.t[0])
+        return int(self.core.t[self._slot])
 
     # ------------------------------------------------------------------ API
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
         if seed is not None or self._rng is None:
             self._rng, _ = seeding.np_random(seed)
-        self.core.reset([0], [self._rng])
+        self.core.reset([self._slot], [self._rng])
         self.agents = list(self.possible_agents)
         obs = self._observations()
         infos = self._infos(detection=False)
@@ -174,6 +176,16 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         return obs, infos
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        if self._batch is not None:
+            raise RuntimeError("this env is a slot of a SearchEpisodeBatch: step the batch")
+        act = self._action_array(actions)
+        rewards, terminated, truncated = self.core.step(act[None])
+        return self._finish_step(
+            float(rewards[0]), bool(terminated[0]), bool(truncated[0]), self.core.observations()[0]
+        )
+
+    def _action_array(self, actions: dict[str, Any]) -> np.ndarray:
+        """The validated ``(A,)`` int64 actions of a step."""
         if not self.agents:
             raise RuntimeError("step() called after the episode ended; call reset() first")
         missing = [a for a in self.agents if a not in actions]
@@ -184,16 +196,19 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
             raise ValueError(
                 f"actions has unknown agents {extra}; agents are {self.possible_agents}"
             )
-        act = np.array(
-            [[check_action(a, actions[a], N_ACTIONS) for a in self.possible_agents]], dtype=np.int64
+        return np.array(
+            [check_action(a, actions[a], N_ACTIONS) for a in self.possible_agents], dtype=np.int64
         )
-        rewards_arr, terminated, truncated = self.core.step(act)
-        reward = float(rewards_arr[0])
-        term, trunc = bool(terminated[0]), bool(truncated[0])
-        obs = self._observations()
+
+    def _finish_step(
+        self, reward: float, term: bool, trunc: bool, obs_array: np.ndarray
+    ) -> tuple[dict, dict, dict, dict, dict]:
+        """The ParallelEnv step's return once the core has stepped (``obs_array``: this slot's
+        ``(A, 5, L, W)`` observations)."""
+        obs = self._observations(obs_array)
         infos = self._infos(detection=True)
         if term or trunc:
-            episode = self.core.episode_stats(0)
+            episode = self.core.episode_stats(self._slot)
             for a in self.agents:
                 infos[a]["episode"] = dict(episode)
         rewards = {a: reward for a in self.agents}
@@ -205,10 +220,11 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
             self.render()
         return obs, rewards, terminations, truncations, infos
 
-    def _observations(self) -> dict[str, Any]:
-        obs = self.core.observations()[0]
+    def _observations(self, obs: np.ndarray | None = None) -> dict[str, Any]:
+        if obs is None:
+            obs = self.core.observations([self._slot])[0]
         if self.config.action_mask_in_obs:
-            masks = self.core.action_masks()[0]
+            masks = self.core.action_masks(self._slot)
             return {
                 a: {"observation": obs[i], "action_mask": masks[i]}
                 for i, a in enumerate(self.possible_agents)
@@ -217,13 +233,14 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
 
     def _infos(self, detection: bool) -> dict[str, dict]:
         core = self.core
-        masks = core.action_masks()[0]
-        rows, cols = np.divmod(core.pos[0], core.cols)
+        b = self._slot
+        masks = core.action_masks(b)
+        rows, cols = np.divmod(core.pos[b], core.cols)
         rows, cols = rows.tolist(), cols.tolist()
         # Neighbour sets as bit codes, mapped to name tuples through a cache.
-        codes = (core.links[0, : core.n_uavs] @ self._bits).tolist()
-        det = core.detection[0].tolist()
-        t = int(core.t[0])
+        codes = (core.links[b, : core.n_uavs] @ self._bits).tolist()
+        det = core.detection[b].tolist()
+        t = int(core.t[b])
         infos = {}
         for i, a in enumerate(self.possible_agents):
             code = codes[i]
@@ -244,7 +261,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         """Global view for centralized critics: ``state_space``-shaped float32 array (one
         position channel per UAV, the map and staleness of every holder, the ground-station
         cell, and the true targets if ``state_targets=True``)."""
-        return self.core.state()[0]
+        return self.core.state()[self._slot]
 
     # ------------------------------------------------------------------ accessors for planners
     def _holder(self, name: str) -> int:
@@ -255,16 +272,20 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
     def belief(self, name: str) -> np.ndarray:
         """``(L, W)`` float64 occupancy probabilities of a UAV's map or the ground station's."""
         h = self._holder(name)
-        return prob_from_logodds(self.core.logodds[0, h]).reshape(self.config.grid_shape)
+        return prob_from_logodds(self.core.logodds[self._slot, h]).reshape(self.config.grid_shape)
 
     def logodds(self, name: str) -> np.ndarray:
         """``(L, W)`` float64 log-odds of a holder's map (copy)."""
-        return self.core.logodds[0, self._holder(name)].reshape(self.config.grid_shape).copy()
+        return (
+            self.core.logodds[self._slot, self._holder(name)].reshape(self.config.grid_shape).copy()
+        )
 
     def timestamps(self, name: str) -> np.ndarray:
         """``(L, W)`` int64 time stamps of a holder's map: the step of the newest information in
         each cell, 0 if never updated (section 4.3)."""
-        return self.core.stamps[0, self._holder(name)].reshape(self.config.grid_shape).copy()
+        return (
+            self.core.stamps[self._slot, self._holder(name)].reshape(self.config.grid_shape).copy()
+        )
 
     def observation_counts(self, name: str, kind: str = "all") -> np.ndarray:
         """``(L, W)`` int64 number of observations of each cell known to a holder (its own and
@@ -276,11 +297,13 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         """
         h = self._holder(name)
         if kind == "positive":
-            counts = self.core.cnt_pos[0, h].sum(axis=0)
+            counts = self.core.cnt_pos[self._slot, h].sum(axis=0)
         elif kind == "negative":
-            counts = self.core.cnt_neg[0, h].sum(axis=0)
+            counts = self.core.cnt_neg[self._slot, h].sum(axis=0)
         elif kind == "all":
-            counts = self.core.cnt_pos[0, h].sum(axis=0) + self.core.cnt_neg[0, h].sum(axis=0)
+            counts = self.core.cnt_pos[self._slot, h].sum(axis=0) + self.core.cnt_neg[
+                self._slot, h
+            ].sum(axis=0)
         else:
             raise ValueError(f"kind must be one of ('all', 'positive', 'negative'), got {kind!r}")
         return counts.astype(np.int64).reshape(self.config.grid_shape)

@@ -1,0 +1,114 @@
+"""Many ParallelEnv episodes on one batched core, for scripted policies that act per episode.
+
+:class:`SearchEpisodeBatch` holds ``n_envs`` :class:`~uavsurv_envs.search.env.CooperativeSearchEnv`
+objects that share one :class:`~uavsurv_envs.search.core.SearchCore`: each is an ordinary
+ParallelEnv for reading (``agents``, ``config``, ``belief``, ``timestamps``,
+``observation_counts``, ``state`` ...) and for ``reset(seed=...)``, but all of them are stepped
+together by :meth:`SearchEpisodeBatch.step`, in one numpy call. A policy written for the
+ParallelEnv therefore runs unchanged on a slot, and every slot's episode is exactly the
+ParallelEnv's episode with the same seed and actions (the core is the same; a test compares
+them). This is what ``python -m baselines.evaluate`` uses to run many episodes of a setting at
+once::
+
+    batch = SearchEpisodeBatch(16, n_uavs=3)
+    obs, infos = batch.reset(0, seed=7)               # slot 0 plays the episode of seed 7
+    out = batch.step({0: {"uav_0": 1, "uav_1": 4, "uav_2": 0}})
+    obs, rewards, terminations, truncations, infos = out[0]
+
+Slots that are not given actions in a step (idle, or finished and not reset yet) are stepped
+with the stay action and their state is meaningless until their next ``reset``; only the
+episodes of the slots in ``actions`` advance in the sense of the API.
+
+Unlike :class:`~uavsurv_envs.vector.SearchVectorEnv` (arrays in, arrays out, same-step
+auto-reset, for learning), this keeps the ParallelEnv's dicts and leaves the choice of seeds and
+the moment of reset to the caller.
+"""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from uavsurv_envs.search.core import SearchCore
+from uavsurv_envs.search.env import CooperativeSearchEnv
+
+
+class SearchEpisodeBatch:
+    """``n_envs`` cooperative-search ParallelEnvs stepped together (module docstring).
+
+    Args:
+        n_envs: number of slots.
+        **env_kwargs: the ParallelEnv's arguments (rendering is not supported here).
+
+    Attributes:
+        envs: the slots' ParallelEnvs, ``envs[k]`` bound to slot ``k``.
+        core: the shared :class:`~uavsurv_envs.search.core.SearchCore`.
+    """
+
+    def __init__(self, n_envs: int, **env_kwargs: Any) -> None:
+        if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
+            raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
+        if env_kwargs.get("render_mode") is not None:
+            raise ValueError(
+                "render_mode is not supported by SearchEpisodeBatch, "
+                f"got {env_kwargs['render_mode']!r}"
+            )
+        self.n_envs = int(n_envs)
+        first = CooperativeSearchEnv(**env_kwargs)
+        self.config = first.config
+        self.possible_agents = list(first.possible_agents)
+        self.core = SearchCore(self.config, self.n_envs)
+        # Until a slot is reset it is stepped with some generator; its state is not used.
+        self.core.reset(np.arange(self.n_envs), [np.random.default_rng(0)] * self.n_envs)
+        self.envs: list[CooperativeSearchEnv] = []
+        for k in range(self.n_envs):
+            env = first if k == 0 else copy.copy(first)
+            env.core, env._slot, env._batch = self.core, k, self
+            env.agents, env._rng = [], None
+            self.envs.append(env)
+        self._stay = np.full((self.n_envs, self.config.n_uavs), first.stay_action, dtype=np.int64)
+
+    def reset(self, slot: int, seed: int | None = None) -> tuple[dict, dict]:
+        """Start a new episode in ``slot``: ``envs[slot].reset(seed=seed)``."""
+        return self.envs[self._check_slot(slot)].reset(seed=seed)
+
+    def step(
+        self, actions: Mapping[int, Mapping[str, Any]]
+    ) -> dict[int, tuple[dict, dict, dict, dict, dict]]:
+        """Step every slot once; ``actions[k]`` is slot ``k``'s ParallelEnv action dict.
+
+        Returns:
+            For each slot in ``actions``, what ``envs[k].step(actions[k])`` of a ParallelEnv
+            returns.
+
+        Raises:
+            ValueError: unknown slot, or an invalid action dict (as the ParallelEnv's ``step``).
+            RuntimeError: a slot whose episode has ended (reset it first).
+        """
+        slots = sorted(self._check_slot(k) for k in actions)
+        act = self._stay.copy()
+        for k in slots:
+            act[k] = self.envs[k]._action_array(actions[k])
+        rewards, terminated, truncated = self.core.step(act)
+        if not slots:
+            return {}
+        obs = self.core.observations(slots)
+        return {
+            k: self.envs[k]._finish_step(
+                float(rewards[k]), bool(terminated[k]), bool(truncated[k]), obs[i]
+            )
+            for i, k in enumerate(slots)
+        }
+
+    def _check_slot(self, slot: Any) -> int:
+        if isinstance(slot, bool) or not isinstance(slot, (int, np.integer)):
+            raise ValueError(f"slot must be an integer in [0, {self.n_envs}), got {slot!r}")
+        if not 0 <= slot < self.n_envs:
+            raise ValueError(f"slot must be in [0, {self.n_envs}), got {slot}")
+        return int(slot)
+
+    def close(self) -> None:
+        """Nothing to release (kept for API symmetry)."""
