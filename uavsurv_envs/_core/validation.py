@@ -127,6 +127,8 @@ def check_render_mode(render_mode: Any, modes: Sequence[str]) -> str | None:
 
 def check_action(agent: str, value: Any, n: int) -> int:
     """Return ``value`` as ``int`` if it is a valid action of ``Discrete(n)``."""
+    if type(value) is int and 0 <= value < n:  # the common case, without the ABC check
+        return value
     ok = (
         isinstance(value, numbers.Integral) and not isinstance(value, bool) and 0 <= value < n
     ) or (
