@@ -62,6 +62,7 @@ from __future__ import annotations
 
 import argparse
 import ast
+import collections
 import inspect
 import json
 import math
@@ -461,22 +462,25 @@ def run_search_batch(
     """
     from uavsurv_envs.search import SearchEpisodeBatch
 
+    if not seeds:
+        return []
+    if isinstance(slots, bool) or not isinstance(slots, int) or slots < 1:
+        raise ValueError(f"slots must be an integer >= 1, got {slots!r}")
     start = time.process_time()
-    make = lambda: _build_policy(setting.algo, setting.policy_kwargs)  # noqa: E731
-    env_kwargs = make().env_kwargs(setting.env_kwargs)
-    batch = SearchEpisodeBatch(max(1, min(slots, len(seeds))), **env_kwargs)
-    queue = list(enumerate(seeds))
+    env_kwargs = _build_policy(setting.algo, setting.policy_kwargs).env_kwargs(setting.env_kwargs)
+    batch = SearchEpisodeBatch(min(slots, len(seeds)), **env_kwargs)
+    queue = collections.deque(enumerate(seeds))
     running: dict[int, tuple[int, _SearchEpisode]] = {}
     rows: list[dict[str, Any] | None] = [None] * len(seeds)
 
     def start_next(slot: int) -> None:
         if queue:
-            index, seed = queue.pop(0)
-            env = batch.envs[slot]
-            running[slot] = (
-                index,
-                _SearchEpisode(make(), env, seed, setting.trace, setting.premerge),
+            index, seed = queue.popleft()
+            policy = _build_policy(setting.algo, setting.policy_kwargs)  # fresh, as run_episode
+            episode = _SearchEpisode(
+                policy, batch.envs[slot], seed, setting.trace, setting.premerge
             )
+            running[slot] = (index, episode)
 
     for slot in range(batch.n_envs):
         start_next(slot)
