@@ -25,6 +25,12 @@ def test_range_zero_means_no_communication_even_when_colocated():
     assert not neighbours([2, 2], [3, 3], 0).any()
 
 
+def test_range_zero_links_colocated_holders_when_asked():
+    links = comms.in_range(np.array([[2, 2, 1]]), np.array([[3, 3, 3]]), 0, True)[0]
+    assert links[0, 1] and links[1, 0]
+    assert not links[0, 2] and not links[2, 1] and not links.diagonal().any()
+
+
 def test_infinite_range_links_everyone():
     links = neighbours([0, 9, 5], [0, 9, 1], math.inf)
     assert links.sum() == 6

@@ -278,6 +278,7 @@ def test_pickle_round_trip():
         (dict(comm_range=-1), "comm_range"),
         (dict(comm_range=float("nan")), "comm_range"),
         (dict(relay="mesh"), "relay"),
+        (dict(zero_range="always"), "zero_range"),
         (dict(merge="max"), "merge"),
         (dict(wiog_weight=1.5), "wiog_weight"),
         (dict(avg_unvisited="skip"), "avg_unvisited"),
@@ -359,3 +360,23 @@ def test_unlimited_range_fast_path_equals_general_path(merge, topology):
             for name in ("logodds", "stamps", "cnt_pos", "cnt_neg", "known", "team_declared"):
                 assert np.array_equal(getattr(fast.core, name), getattr(slow.core, name)), name
         assert not slow.agents
+
+
+def test_zero_range_same_cell_links_only_colocated_holders():
+    # r = 0: no links at all by default (thesis section 3.2.6); with zero_range="same_cell" a
+    # UAV standing on the ground station's cell (or on a teammate's) exchanges maps with it.
+    kw = dict(
+        grid_shape=(3, 3), n_uavs=2, comm_range=0, comm_topology="both", start="ground_station"
+    )
+    strict = search_v0.parallel_env(**kw)
+    colocated = search_v0.parallel_env(zero_range="same_cell", **kw)
+    _, infos = strict.reset(seed=0)
+    _, infos_c = colocated.reset(seed=0)
+    assert infos["uav_0"]["neighbours"] == ()
+    assert set(infos_c["uav_0"]["neighbours"]) == {"uav_1", "ground_station"}
+    *_, infos_c = colocated.step({"uav_0": 0, "uav_1": 4})  # uav_1 leaves the station
+    assert infos_c["uav_0"]["neighbours"] == ("ground_station",)
+    assert infos_c["uav_1"]["neighbours"] == ()
+    # the station now holds uav_0's observation of its cell
+    assert colocated.timestamps("ground_station")[0, 0] == 1
+    assert colocated.timestamps("ground_station")[0, 1] == 0

@@ -48,6 +48,9 @@ Arguments
     theta_plus=0.99            declaration threshold.
     max_cycles=None            truncation; None = 10 * L * W.
     comm_range=inf             r in cells, Euclidean, ``<=`` is in range; 0 = no communication.
+    zero_range="none"          reading of r = 0: "none" (section 3.2.6, N_i = {U_i}: no links at
+                               all) or "same_cell" (holders in the same cell still link, distance
+                               0 <= r: e.g. a UAV that has returned to the ground station).
     relay="none"               "connected": information floods a connected component in one step.
     merge="bu"                 "none" (uncoordinated search UC: no communication at all),
                                "bu" (belief update, Eq. 4.3), "avg" (Eq. 4.4), "wiog"

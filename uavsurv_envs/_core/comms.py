@@ -31,18 +31,22 @@ def topology_mask(n_uavs: int, has_ground_station: bool, topology: str) -> np.nd
     return mask
 
 
-def in_range(rows: np.ndarray, cols: np.ndarray, comm_range: float) -> np.ndarray:
+def in_range(
+    rows: np.ndarray, cols: np.ndarray, comm_range: float, same_cell_at_zero: bool = False
+) -> np.ndarray:
     """Pairs within Euclidean range ``r`` (``<=`` counts as in range), diagonal excluded.
 
     Args:
         rows, cols: ``(N, H)`` integer cell coordinates of the holders.
         comm_range: ``r`` in cells; ``0`` means no communication, ``inf`` unlimited.
+        same_cell_at_zero: with ``r = 0``, still link holders in the same cell (distance
+            ``0 <= r``) instead of none (the env's ``zero_range="same_cell"``).
 
     Returns:
         ``(N, H, H)`` bool.
     """
     n, h = rows.shape
-    if comm_range == 0:
+    if comm_range == 0 and not same_cell_at_zero:
         return np.zeros((n, h, h), dtype=bool)
     if np.isinf(comm_range):
         out = np.ones((n, h, h), dtype=bool)

@@ -21,6 +21,7 @@ from uavsurv_envs._core.validation import (
 MERGES = ("none", "bu", "avg", "wiog", "sdm")
 TOPOLOGIES = ("uav", "ground_station", "both")
 RELAYS = ("none", "connected")
+ZERO_RANGES = ("none", "same_cell")
 TERMINATIONS = ("any_holder", "team")
 STARTS = ("random", "ground_station")
 RENDER_MODES = ("human", "rgb_array")
@@ -67,6 +68,7 @@ class SearchConfig:
     theta_plus: float
     max_cycles: int
     comm_range: float
+    zero_range: str
     relay: str
     merge: str
     wiog_weight: float
@@ -114,6 +116,7 @@ class SearchConfig:
         theta_plus: Any = 0.99,
         max_cycles: Any = None,
         comm_range: Any = math.inf,
+        zero_range: Any = "none",
         relay: Any = "none",
         merge: Any = "bu",
         wiog_weight: Any = 0.7,
@@ -167,6 +170,7 @@ class SearchConfig:
             max_cycles = 10 * n_cells
         max_cycles = check_int("max_cycles", max_cycles, 1)
         comm_range = check_float("comm_range", comm_range, 0.0, allow_inf=True)
+        zero_range = check_choice("zero_range", zero_range, ZERO_RANGES)
         relay = check_choice("relay", relay, RELAYS)
         merge = check_choice("merge", merge, MERGES)
         wiog_weight = check_float("wiog_weight", wiog_weight, 0.0, 1.0)
@@ -201,6 +205,7 @@ class SearchConfig:
             theta_plus=theta_plus,
             max_cycles=max_cycles,
             comm_range=comm_range,
+            zero_range=zero_range,
             relay=relay,
             merge=merge,
             wiog_weight=wiog_weight,

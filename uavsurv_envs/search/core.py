@@ -366,7 +366,8 @@ class SearchCore:
         else:
             hpos = self.pos
         rows, cols = np.divmod(hpos, self.cols)
-        links = comms.in_range(rows, cols, cfg.comm_range) & self.topology
+        links = comms.in_range(rows, cols, cfg.comm_range, cfg.zero_range == "same_cell")
+        links &= self.topology
         if draw_losses and cfg.packet_loss > 0.0:
             links = comms.drop_links(links, cfg.packet_loss, self.rngs)
         return links
