@@ -440,19 +440,31 @@ class SearchCore:
     def state_channels(self) -> int:
         return self.n_uavs + 2 * self.n_holders + 1 + int(self.config.state_targets)
 
-    def state(self) -> np.ndarray:
+    def state(self, slots: np.ndarray | list[int] | None = None) -> np.ndarray:
         """``(N, S, L, W)`` float32 global view: one position channel per UAV, the occupancy map
         and the staleness of every holder, the ground-station cell, and (with
-        ``state_targets=True``) the true target layout."""
-        n, a, h, c = self.n_envs, self.n_uavs, self.n_holders, self.n_cells
+        ``state_targets=True``) the true target layout; with ``slots``, of those episodes only
+        (``(len(slots), S, L, W)``)."""
+        if slots is None:
+            pos, lo, t, stamps, targets = self.pos, self.logodds, self.t, self.stamps, self.targets
+        else:
+            slots = np.asarray(slots, dtype=np.int64)
+            pos, lo, t, stamps = (
+                self.pos[slots],
+                self.logodds[slots],
+                self.t[slots],
+                self.stamps[slots],
+            )
+            targets = self.targets[slots]
+        n, a, h, c = pos.shape[0], self.n_uavs, self.n_holders, self.n_cells
         out = np.zeros((n, self.state_channels(), c), dtype=np.float32)
-        out[self._bi, self._ai, self.pos] = 1.0
-        prob_from_logodds(self.logodds, out=out[:, a : a + h])
-        out[:, a + h : a + 2 * h] = self.staleness()
+        out[np.arange(n)[:, None], self._ai, pos] = 1.0
+        prob_from_logodds(lo, out=out[:, a : a + h])
+        out[:, a + h : a + 2 * h] = self._staleness(t, stamps)
         if self.gs_cell >= 0:
             out[:, a + 2 * h, self.gs_cell] = 1.0
         if self.config.state_targets:
-            out[:, a + 2 * h + 1] = self.targets
+            out[:, a + 2 * h + 1] = targets
         return out.reshape(n, -1, self.rows, self.cols)
 
     def declared_by(self, b: int) -> np.ndarray:

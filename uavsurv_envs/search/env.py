@@ -263,7 +263,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         """Global view for centralized critics: ``state_space``-shaped float32 array (one
         position channel per UAV, the map and staleness of every holder, the ground-station
         cell, and the true targets if ``state_targets=True``)."""
-        return self.core.state()[self._slot]
+        return self.core.state([self._slot])[0]
 
     # ------------------------------------------------------------------ accessors for planners
     def _holder(self, name: str) -> int:
