@@ -77,6 +77,7 @@ from typing import Any
 import numpy as np
 
 from baselines.base import Policy, available_policies, make_policy
+from uavsurv_envs._core.validation import check_int
 
 __all__ = [
     "AlgoSpec",
@@ -464,8 +465,7 @@ def run_search_batch(
 
     if not seeds:
         return []
-    if isinstance(slots, bool) or not isinstance(slots, int) or slots < 1:
-        raise ValueError(f"slots must be an integer >= 1, got {slots!r}")
+    check_int("slots", slots, 1)
     start = time.process_time()
     env_kwargs = _build_policy(setting.algo, setting.policy_kwargs).env_kwargs(setting.env_kwargs)
     batch = SearchEpisodeBatch(min(slots, len(seeds)), **env_kwargs)

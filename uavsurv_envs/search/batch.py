@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from uavsurv_envs._core.validation import check_int
 from uavsurv_envs.search.core import SearchCore
 from uavsurv_envs.search.env import CooperativeSearchEnv
 
@@ -49,14 +50,13 @@ class SearchEpisodeBatch:
     """
 
     def __init__(self, n_envs: int, **env_kwargs: Any) -> None:
-        if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
-            raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
+        n_envs = check_int("n_envs", n_envs, 1)
         if env_kwargs.get("render_mode") is not None:
             raise ValueError(
                 "render_mode is not supported by SearchEpisodeBatch, "
                 f"got {env_kwargs['render_mode']!r}"
             )
-        self.n_envs = int(n_envs)
+        self.n_envs = n_envs
         first = CooperativeSearchEnv(**env_kwargs)
         self.config = first.config
         self.possible_agents = list(first.possible_agents)
@@ -104,11 +104,7 @@ class SearchEpisodeBatch:
         }
 
     def _check_slot(self, slot: Any) -> int:
-        if isinstance(slot, bool) or not isinstance(slot, (int, np.integer)):
-            raise ValueError(f"slot must be an integer in [0, {self.n_envs}), got {slot!r}")
-        if not 0 <= slot < self.n_envs:
-            raise ValueError(f"slot must be in [0, {self.n_envs}), got {slot}")
-        return int(slot)
+        return check_int("slot", slot, 0, self.n_envs - 1)
 
     def close(self) -> None:
         """Nothing to release (kept for API symmetry)."""
