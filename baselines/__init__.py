@@ -5,6 +5,12 @@ Run from the repository root: ``python -m baselines.evaluate``, ``python -m base
 Policies are built by name with :func:`make_policy`; see :mod:`baselines.base` for the interface.
 """
 
-from baselines.base import Policy, available_policies, make_policy, register_policy
+from baselines.base import (
+    Policy,
+    available_policies,
+    make_policy,
+    policy_rng,
+    register_policy,
+)
 
-__all__ = ["Policy", "available_policies", "make_policy", "register_policy"]
+__all__ = ["Policy", "available_policies", "make_policy", "policy_rng", "register_policy"]

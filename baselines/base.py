@@ -33,6 +33,27 @@ import numpy as np
 
 _REGISTRY: dict[str, Callable[..., Policy]] = {}
 
+POLICY_STREAM = 0x0B5E
+"""Key that separates every policy's random stream from the env's (see :func:`policy_rng`)."""
+
+
+def policy_rng(seed: int | None) -> np.random.Generator:
+    """The random generator of a policy in the episode seeded with ``seed``.
+
+    The envs seed their generator with ``SeedSequence(seed)`` (``gymnasium.utils.seeding``);
+    a policy draws from ``SeedSequence([seed, POLICY_STREAM])`` instead: reproducible from the
+    episode seed alone, yet never the same bits as the env's (which would tie the policy's
+    "random" choices to the target layout). ``None`` gives fresh OS entropy.
+
+    Raises:
+        ValueError: ``seed`` is not a non-negative integer or None.
+    """
+    if seed is None:
+        return np.random.default_rng()
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
+    return np.random.default_rng([int(seed), POLICY_STREAM])
+
 
 class Policy(ABC):
     """Base class of every baseline policy.
@@ -88,8 +109,8 @@ class Policy(ABC):
 
     @staticmethod
     def make_rng(seed: int | None) -> np.random.Generator:
-        """The policy's own generator (never module-level random state)."""
-        return np.random.default_rng(seed)
+        """The policy's own generator for an episode seeded with ``seed`` (:func:`policy_rng`)."""
+        return policy_rng(seed)
 
 
 def register_policy(name: str) -> Callable[[type[Policy]], type[Policy]]:

@@ -77,6 +77,7 @@ from typing import Any
 import numpy as np
 
 from baselines.base import Policy, available_policies, make_policy
+from baselines.stats import mean_ci, percent_gain, proportion_ci, t_quantile
 from uavsurv_envs._core.validation import check_int
 
 __all__ = [
@@ -119,44 +120,6 @@ SEARCH_ROW_KEYS = (
 
 # -- statistics -----------------------------------------------------------------------------------
 
-# Two-sided 95% Student-t quantiles for 1-30 degrees of freedom.
-_T95 = (
-    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
-    2.201, 2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086,
-    2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042,
-)  # fmt: skip
-
-
-def t_quantile(df: int) -> float:
-    """Two-sided 95% quantile of Student's t with ``df`` degrees of freedom (``df >= 1``).
-
-    Exact to three decimals up to 30, then the Cornish-Fisher expansion around the normal
-    quantile (error below 1e-4 for ``df > 30``).
-    """
-    if df < 1:
-        raise ValueError(f"df must be >= 1, got {df}")
-    if df <= len(_T95):
-        return _T95[df - 1]
-    z = 1.959964
-    return z + (z**3 + z) / (4 * df) + (5 * z**5 + 16 * z**3 + 3 * z) / (96 * df**2)
-
-
-def _mean_ci(values: np.ndarray) -> tuple[float, float, float]:
-    """Mean, sample standard deviation and 95% CI half-width (NaN for fewer than 2 values)."""
-    n = values.size
-    mean = float(values.mean())
-    if n < 2:
-        return mean, math.nan, math.nan
-    std = float(values.std(ddof=1))
-    return mean, std, float(t_quantile(n - 1) * std / math.sqrt(n))
-
-
-def percent_gain(reference_time: float, time_: float) -> float:
-    """Percent gain in search time over a reference, ``((T_ref - T) / T_ref) * 100`` (Table 4.2)."""
-    if not reference_time > 0:
-        return math.nan
-    return (reference_time - time_) / reference_time * 100.0
-
 
 def summarize_search(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Summary statistics of search-env rows (:func:`run_episode`).
@@ -174,13 +137,13 @@ def summarize_search(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     errors = np.array([bool(r["error"]) for r in rows], dtype=np.float64)
     fdrs = np.array([r["fdr"] for r in rows], dtype=np.float64)
     n = len(rows)
-    mean_time, std_time, time_ci = _mean_ci(times)
+    mean_time, std_time, time_ci = mean_ci(times)
     error_rate = float(errors.mean())
-    fdr, _, fdr_ci = _mean_ci(fdrs)
+    fdr, _, fdr_ci = mean_ci(fdrs)
     extra: dict[str, float] = {}
     if "premerge_time" in rows[0]:
         pre = np.array([r["premerge_time"] for r in rows], dtype=np.float64)
-        extra["premerge_mean_time"], _, extra["premerge_time_ci95"] = _mean_ci(pre)
+        extra["premerge_mean_time"], _, extra["premerge_time_ci95"] = mean_ci(pre)
         extra["premerge_error_rate"] = float(np.mean([bool(r["premerge_error"]) for r in rows]))
     return {
         "runs": n,
@@ -189,7 +152,7 @@ def summarize_search(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "time_ci95": time_ci,
         "median_time": float(np.median(times)),
         "error_rate": error_rate,
-        "error_ci95": float(1.959964 * math.sqrt(error_rate * (1 - error_rate) / n)),
+        "error_ci95": proportion_ci(error_rate, n),
         "fdr": fdr,
         "fdr_ci95": fdr_ci,
         "truncated_rate": float(np.mean([bool(r["truncated"]) for r in rows])),

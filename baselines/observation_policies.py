@@ -31,13 +31,13 @@ How Algorithm 6 is read here (the thesis is ambiguous on these points):
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
 
 from baselines.base import Policy, register_policy
+from baselines.stats import mean_ci
 from uavsurv_envs._core import targets as tgt
 from uavsurv_envs._core.quadtree import MOVE_STAY
 from uavsurv_envs._core.validation import check_float
@@ -49,13 +49,6 @@ __all__ = [
     "run_observation_episode",
     "summarize_observation",
 ]
-
-# Seeds the policy's generator apart from the env's (which uses ``default_rng(seed)``).
-_POLICY_STREAM = 0x0B5E
-
-
-def _policy_rng(seed: int | None) -> np.random.Generator:
-    return np.random.default_rng(None if seed is None else [seed, _POLICY_STREAM])
 
 
 class ObservationPolicy(Policy):
@@ -70,7 +63,7 @@ class ObservationPolicy(Policy):
         self.config = env.config
         self.tree = env.tree
         self.agents = list(env.possible_agents)
-        self.rng = _policy_rng(seed)
+        self.rng = self.make_rng(seed)
 
     def _nodes(self, infos: Mapping[str, Mapping[str, Any]]) -> np.ndarray:
         """Flat node of every UAV, from ``infos[agent]["node"]``."""
@@ -237,6 +230,7 @@ def run_observation_episode(
     seed: int,
     record_rewards: bool = False,
     record_episode: bool = False,
+    record_paths: bool = False,
 ) -> dict[str, Any]:
     """Run one episode of ``policy`` on ``observation_v0.parallel_env``.
 
@@ -250,6 +244,10 @@ def run_observation_episode(
         record_rewards: also return ``g_t``, the list of per-step team rewards (Fig. 6.8).
         record_episode: also return ``episode``, the env's full final ``infos[...]["episode"]``
             (per-target counts for Fig. 6.4).
+        record_paths: also return ``paths``: per step, every UAV's node ``depth`` (E, A) and
+            FOV ``centre`` (E, A, 2) and the targets' true positions ``targets`` (E, B, 2),
+            decoded from ``state()`` (layout in :mod:`uavsurv_envs.observation.observation`)
+            (Fig. 6.5).
 
     Returns:
         A flat row: ``seed``, ``g``, ``upsilon`` = Υ/(B·E), ``psi`` = Ψ/(B·E), ``cost`` = C
@@ -263,9 +261,18 @@ def run_observation_episode(
     obs, infos = env.reset(seed=seed)
     policy.reset(env, seed=seed)
     rewards = []
+    paths: dict[str, list] = {"depth": [], "centre": [], "targets": []}
+    tree, cfg = env.tree, env.config
+    truth = slice(1 + 4 * cfg.n_uavs, 1 + 4 * cfg.n_uavs + 4 * cfg.n_targets)
     while env.agents:
         obs, rew, _terms, _truncs, infos = env.step(policy.act(obs, infos))
         rewards.append(next(iter(rew.values())))
+        if record_paths:
+            nodes = env.uav_nodes()
+            paths["depth"].append(tree.node_depth[nodes].tolist())
+            paths["centre"].append(tree.centre[nodes].tolist())
+            xy = env.state()[truth].reshape(cfg.n_targets, 4)[:, :2] * cfg.region_size
+            paths["targets"].append(xy.tolist())
     episode = next(iter(infos.values()))["episode"]
     env.close()
     row: dict[str, Any] = {
@@ -285,24 +292,9 @@ def run_observation_episode(
         row["g_t"] = rewards
     if record_episode:
         row["episode"] = episode
+    if record_paths:
+        row["paths"] = paths
     return row
-
-
-# Two-sided 95% Student-t quantiles by degrees of freedom (1-30), then a few larger ones.
-_T95 = {
-    1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306,
-    9: 2.262, 10: 2.228, 11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131, 16: 2.120,
-    17: 2.110, 18: 2.101, 19: 2.093, 20: 2.086, 21: 2.080, 22: 2.074, 23: 2.069, 24: 2.064,
-    25: 2.060, 26: 2.056, 27: 2.052, 28: 2.048, 29: 2.045, 30: 2.042, 40: 2.021, 60: 2.000,
-    120: 1.980,
-}  # fmt: skip
-
-
-def _t95(df: int) -> float:
-    if df in _T95:
-        return _T95[df]
-    larger = [k for k in _T95 if k >= df]
-    return _T95[min(larger)] if larger else 1.960
 
 
 def summarize_observation(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
@@ -321,12 +313,6 @@ def summarize_observation(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         key=lambda k: (k.split("_depth_")[0], int(k.rsplit("_", 1)[1])),
     )
     out: dict[str, Any] = {"runs": len(rows)}
-    n = len(rows)
     for key in keys:
-        values = np.array([float(r[key]) for r in rows])
-        out[key] = float(values.mean())
-        if n > 1:
-            out[f"{key}_ci"] = float(_t95(n - 1) * values.std(ddof=1) / math.sqrt(n))
-        else:
-            out[f"{key}_ci"] = math.nan
+        out[key], _, out[f"{key}_ci"] = mean_ci([float(r[key]) for r in rows])
     return out

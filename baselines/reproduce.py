@@ -30,6 +30,8 @@ Strategies: UC = ``merge="none"``, BU = ``"bu"``, AVG = ``"avg"``, WIOG = ``"wio
   so A = 1 is run once).
 * ``fig4_8`` / ``fig4_9``: T and e against r = 0, 1, 2, 3, 4, 5, 6, 8, 10, 12, 14*, A = 2 / 5.
 * ``table4_2``: percent gain over UC, ((T_UC - T) / T_UC) * 100, r = 2, 6, 14, A = 2 ... 5.
+* ``table4_2_outdated``: Table 4.2's AVG and WIOG under both readings of who merges
+  (``merge_receivers="all"``, the default, and ``"outdated"``, section 4.3.1).
 * ``table4_2_premerge`` (a diagnostic of ours): AVG and WIOG at r = 14 when the threshold is
   also checked on each UAV's own map right after its Bayes update, before the merge.
 
@@ -53,7 +55,7 @@ US, CS and DCS also start at the ground station.
 * ``fig5_10``: T, e and FDR of DDI against r = 0, 1, 2, 3, 4, 6, 8, 10, 14*, B = 3, for
   A = 2 ... 5* (the caption gives no A).
 
-Chapter 6: ``fig6_4``, ``fig6_6``, ``fig6_7``, ``fig6_8``, ``fig6_9`` call
+Chapter 6: ``fig6_4``, ``fig6_5``, ``fig6_6``, ``fig6_7``, ``fig6_8``, ``fig6_9`` call
 :mod:`baselines.reproduce_ch6` (same ``runs``, ``jobs``, ``seed``, ``out``) and write its data to
 ``<name>.json``.
 """
@@ -84,6 +86,7 @@ from baselines.evaluate import (
     write_csv,
     write_json,
 )
+from uavsurv_envs._core import comms
 
 __all__ = [
     "CH4_ENV",
@@ -107,6 +110,7 @@ __all__ = [
     "plot_table4_2",
     "run_experiment",
     "table4_2",
+    "table4_2_outdated",
     "table4_2_premerge",
 ]
 
@@ -178,8 +182,8 @@ def _cache_key(setting: Setting, runs: int, seed: int) -> str:
     diagonal is unlimited communication."""
     env_kwargs = dict(setting.env_kwargs)
     shape = env_kwargs.get("grid_shape", (10, 10))
-    diagonal = math.hypot(shape[0] - 1, shape[1] - 1)
-    if env_kwargs.get("comm_range", INF) >= diagonal:
+    r, zero_range = env_kwargs.get("comm_range", INF), env_kwargs.get("zero_range", "none")
+    if comms.range_covers_grid(r, zero_range, shape):
         env_kwargs["comm_range"] = INF
     data = [setting.algo, env_kwargs, dict(setting.policy_kwargs), setting.env]
     data += [setting.trace, setting.premerge]
@@ -674,6 +678,99 @@ def table4_2(
         extra={"gains": gains, "thesis": thesis},
         csv_params=["strategy", "n_uavs", "comm_range", "gain", "thesis_gain"],
     )
+
+
+def table4_2_outdated(
+    runs: int = 1000,
+    jobs: int = 1,
+    seed: int = 0,
+    out_dir: str = "docs/figures",
+    progress: bool = False,
+    save_runs: bool = False,
+) -> dict[str, Any]:
+    """Table 4.2 for AVG and WIOG under both readings of *who merges*: every holder for which
+    a cell triggers (``merge_receivers="all"``, the env's default, as in :func:`table4_2`) or
+    only the holders whose stamp is outdated (``"outdated"``, section 4.3.1), r = 2, 6, 14,
+    A = 2 ... 5. BU (outdated by its definition) and SDS (no values are merged) do not depend
+    on the reading.
+
+    Returns (besides the common keys) ``gains[reading][r][A][strategy]`` and the thesis's values.
+    """
+    start = time.perf_counter()
+    ranges = sorted(THESIS_TABLE4_2)
+    strategies = ("AVG", "WIOG")
+    merged = [s for s in STRATEGIES if s != "UC"]
+    readings = ("all", "outdated")
+    points = [_ch4(a, "UC") for a in TEAM]
+    for reading in readings:
+        extra = {} if reading == "all" else {"merge_receivers": reading}
+        for r in ranges:
+            for a in TEAM:
+                for strategy in strategies:
+                    tags, setting = _ch4(a, strategy, comm_range=float(r), **extra)
+                    points.append(({**tags, "merge_receivers": reading}, setting))
+    summaries, rows = _run(points, runs, seed, jobs, progress, "table4_2_outdated")
+    wall = time.perf_counter() - start
+    uc = {s["n_uavs"]: s for s in summaries[: len(TEAM)]}
+    gains: dict[str, dict[int, dict[int, dict[str, float]]]] = {
+        reading: {r: {a: {} for a in TEAM} for r in ranges} for reading in readings
+    }
+    for s in summaries[len(TEAM) :]:
+        r, a = int(s["comm_range"]), s["n_uavs"]
+        s["gain"] = percent_gain(uc[a]["mean_time"], s["mean_time"])
+        s["thesis_gain"] = THESIS_TABLE4_2[r][a][merged.index(s["strategy"])]
+        gains[s["merge_receivers"]][r][a][s["strategy"]] = s["gain"]
+    by_key = {(s["merge_receivers"], int(s["comm_range"]), s["n_uavs"], s["strategy"]): s
+              for s in summaries[len(TEAM):]}  # fmt: skip
+    header = ["r", "A", "T (UC)"]
+    for strategy in strategies:
+        header += [f"{strategy} all", f"{strategy} outdated", f"{strategy} thesis",
+                   f"e {strategy} all / outdated (%)"]  # fmt: skip
+    table = []
+    for r in ranges:
+        for a in TEAM:
+            row: list[Any] = [r, a, _fmt_t(uc[a])]
+            for strategy in strategies:
+                s_all, s_out = by_key["all", r, a, strategy], by_key["outdated", r, a, strategy]
+                row += [
+                    f"{s_all['gain']:+.1f}",
+                    f"{s_out['gain']:+.1f}",
+                    f"{s_all['thesis_gain']:+.1f}",
+                    f"{100 * s_all['error_rate']:.1f} / {100 * s_out['error_rate']:.1f}",
+                ]
+            table.append(row)
+    thesis = {r: {a: dict(zip(merged, THESIS_TABLE4_2[r][a], strict=True)) for a in TEAM}
+              for r in ranges}  # fmt: skip
+    title = "Table 4.2, AVG and WIOG: who merges, every triggered holder or only outdated ones"
+
+    def figure(path: str) -> None:
+        plt = _pyplot()
+        fig, axes = plt.subplots(1, len(ranges), figsize=(4.2 * len(ranges), 3.6), sharey=True)
+        for ax, r in zip(np.atleast_1d(axes), ranges, strict=True):
+            for k, strategy in enumerate(strategies):
+                color = f"C{k}"
+                for reading, style in (("all", "-o"), ("outdated", "--s")):
+                    ys = [gains[reading][r][a][strategy] for a in TEAM]
+                    ax.plot(TEAM, ys, style, color=color, label=f"{strategy} {reading}")
+                ax.plot(TEAM, [thesis[r][a][strategy] for a in TEAM], "x", color=color, ms=8,
+                        mew=2, label=f"{strategy} thesis")  # fmt: skip
+            ax.axhline(0, color="black", lw=0.8)
+            ax.set_title(f"r = {r}")
+            ax.set_xticks(TEAM)
+            ax.set_xlabel("number of UAVs A")
+            ax.grid(alpha=0.3)
+        np.atleast_1d(axes)[0].set_ylabel("gain over UC (%)")
+        np.atleast_1d(axes)[0].legend(fontsize=7)
+        fig.suptitle(title, fontsize=10)
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+
+    return _finish(
+        "table4_2_outdated", title, summaries, rows, header, table, figure, runs, jobs, seed,
+        out_dir, wall, save_runs, extra={"gains": gains, "thesis": thesis},
+        csv_params=["strategy", "merge_receivers", "n_uavs", "comm_range", "gain", "thesis_gain"],
+    )  # fmt: skip
 
 
 def table4_2_premerge(
@@ -1213,6 +1310,7 @@ CH4 = {
     "fig4_8": fig4_8,
     "fig4_9": fig4_9,
     "table4_2_premerge": table4_2_premerge,
+    "table4_2_outdated": table4_2_outdated,
 }
 CH5 = {
     "fig5_4": fig5_4,
@@ -1223,7 +1321,9 @@ CH5 = {
     "fig5_9": fig5_9,
     "fig5_10": fig5_10,
 }
-CH6 = {name: _chapter6(name) for name in ("fig6_4", "fig6_6", "fig6_7", "fig6_8", "fig6_9")}
+CH6 = {
+    name: _chapter6(name) for name in ("fig6_4", "fig6_5", "fig6_6", "fig6_7", "fig6_8", "fig6_9")
+}
 #: Every experiment by name.
 EXPERIMENTS: dict[str, Callable[..., dict[str, Any]]] = {**CH4, **CH5, **CH6}
 GROUPS = {"ch4": list(CH4), "ch5": list(CH5), "ch6": list(CH6), "all": list(EXPERIMENTS)}

@@ -22,23 +22,18 @@ import numpy as np
 
 from baselines.base import make_policy
 from baselines.observation_policies import run_observation_episode, summarize_observation
+from baselines.stats import t_quantile
 
-__all__ = ["fig6_4", "fig6_6", "fig6_7", "fig6_8", "fig6_9", "run_settings"]
+__all__ = ["fig6_4", "fig6_5", "fig6_6", "fig6_7", "fig6_8", "fig6_9", "run_settings"]
 
 BASE_ENV: dict[str, Any] = {"n_uavs": 3, "n_targets": 8, "depth": 5, "alpha": 0.5}
 
-Task = tuple[str, dict[str, Any], dict[str, Any], int, bool, bool]
+Task = tuple[str, dict[str, Any], dict[str, Any], int, dict[str, bool]]
 
 
 def _run_task(task: Task) -> dict[str, Any]:
-    policy, policy_kwargs, env_kwargs, seed, rewards, episode = task
-    return run_observation_episode(
-        make_policy(policy, **policy_kwargs),
-        env_kwargs,
-        seed,
-        record_rewards=rewards,
-        record_episode=episode,
-    )
+    policy, policy_kwargs, env_kwargs, seed, record = task
+    return run_observation_episode(make_policy(policy, **policy_kwargs), env_kwargs, seed, **record)
 
 
 def run_settings(
@@ -50,16 +45,23 @@ def run_settings(
     policy_kwargs: Mapping[str, Any] | None = None,
     record_rewards: bool = False,
     record_episode: bool = False,
+    record_paths: bool = False,
 ) -> list[list[dict[str, Any]]]:
-    """Run ``runs`` episodes for each env-kwargs dict in ``settings``.
+    """Run ``runs`` episodes for each env-kwargs dict in ``settings`` (``record_*`` as in
+    :func:`~baselines.observation_policies.run_observation_episode`).
 
     Returns:
         One list of rows per setting, in run order (seed ``seed + r``), whatever ``jobs`` is.
     """
     if runs < 1 or jobs < 1:
         raise ValueError(f"runs and jobs must be >= 1, got runs={runs}, jobs={jobs}")
+    record = {
+        "record_rewards": record_rewards,
+        "record_episode": record_episode,
+        "record_paths": record_paths,
+    }
     tasks: list[Task] = [
-        (policy, dict(policy_kwargs or {}), dict(s), seed + r, record_rewards, record_episode)
+        (policy, dict(policy_kwargs or {}), dict(s), seed + r, record)
         for s in settings
         for r in range(runs)
     ]
@@ -138,6 +140,82 @@ def fig6_4(
         "summaries": summaries,
         "figure": _save(fig, out_dir, "fig6_4"),
     }
+
+
+def fig6_5(
+    runs: int = 100,
+    jobs: int = 1,
+    seed: int = 0,
+    out_dir: str = "docs/figures",
+    max_cycles: int = 1000,
+    policy: str = "quadtree-greedy",
+    early: int = 100,
+    alphas: Sequence[float] = (0.5, 0.1),
+) -> dict[str, Any]:
+    """Fig. 6.5: time evolution of the paths of A = 3 UAVs observing B = 8 targets.
+
+    The thesis does not state α for this figure; it is drawn for each of ``alphas`` (0.5, the
+    value of Fig. 6.8 and 6.9, and 0.1, Fig. 6.4b's). Each row shows run 0 (seed ``seed``), as
+    the thesis shows one run: every UAV's FOV centre and altitude ``z / z0 = 2^(ε - d)``
+    (Eq. 6.1) in 3-D over the first ``early`` steps and over the mission, beside the targets'
+    ground tracks, and the altitudes over time. The thesis's reading of its run ("U1 and U3
+    start observing targets with highest resolution during the first E = 100 time steps; U2
+    cannot reduce the altitude") is checked over ``runs`` runs: ``leaf_share_early[α][i]`` is
+    the share of runs in which UAV ``i`` reaches the leaves (d = ε) within the first ``early``
+    steps, ``mean_depth_early[α][i]`` its mean depth then.
+
+    Returns:
+        ``alphas``, ``run0`` (per α: ``depth`` (E, A), ``centre`` (E, A, 2), ``targets``
+        (E, B, 2)), ``leaf_share_early``, ``mean_depth_early``, ``summaries``, ``figure``.
+    """
+    settings = [_env(max_cycles, alpha=alpha) for alpha in alphas]
+    eps = settings[0]["depth"]
+    results = run_settings(settings, runs, jobs, seed, policy, record_paths=True)
+    plt = _pyplot()
+    fig = plt.figure(figsize=(15, 4.4 * len(alphas)))
+    out: dict[str, Any] = {"alphas": list(alphas), "early": early}
+    for key in ("run0", "leaf_share_early", "mean_depth_early", "summaries"):
+        out[key] = []
+    for row_index, (alpha, rows) in enumerate(zip(alphas, results, strict=True)):
+        early_depth = np.array([r["paths"]["depth"][:early] for r in rows], dtype=float)
+        out["leaf_share_early"].append((early_depth == eps).any(axis=1).mean(axis=0).tolist())
+        out["mean_depth_early"].append(early_depth.mean(axis=(0, 1)).tolist())
+        out["summaries"].append(
+            summarize_observation([{k: v for k, v in r.items() if k != "paths"} for r in rows])
+        )
+        run0 = rows[0]["paths"]
+        targets_dm = np.round(np.array(run0["targets"]), 1).tolist()  # to 0.1 m, for the JSON
+        out["run0"].append({**run0, "targets": targets_dm})
+        depth = np.array(run0["depth"], dtype=float)  # (E, A)
+        centre = np.array(run0["centre"])  # (E, A, 2)
+        targets = np.array(run0["targets"])  # (E, B, 2)
+        z = 2.0 ** (eps - depth)
+        for k, (steps, label) in enumerate(((early, f"first {early} steps"), (len(depth), "E"))):
+            ax = fig.add_subplot(len(alphas), 3, 3 * row_index + k + 1, projection="3d")
+            for j in range(targets.shape[1]):
+                ax.plot(targets[:steps, j, 0], targets[:steps, j, 1], 0.0, color="0.6", lw=0.6)
+            for i in range(depth.shape[1]):
+                ax.plot(centre[:steps, i, 0], centre[:steps, i, 1], z[:steps, i], lw=0.9,
+                        label=f"U{i + 1}")  # fmt: skip
+            ax.set_xlabel("x (m)")
+            ax.set_ylabel("y (m)")
+            ax.set_zlabel("z / z0")
+            ax.set_title(f"α = {alpha}: paths, {label}")
+            if k == 0:
+                ax.legend(fontsize=8)
+        ax = fig.add_subplot(len(alphas), 3, 3 * row_index + 3)
+        t = np.arange(1, len(depth) + 1)
+        for i in range(depth.shape[1]):
+            ax.step(t, z[:, i], where="post", lw=0.8, label=f"U{i + 1}")
+        ax.set_yscale("log", base=2)
+        ax.set_xlabel("time step t")
+        ax.set_ylabel("z / z0 (Eq. 6.1)")
+        ax.set_title(f"α = {alpha}: altitude over time")
+        ax.legend(fontsize=8)
+    fig.subplots_adjust(wspace=0.3, hspace=0.3)
+    fig.suptitle(f"Fig. 6.5: paths of A = 3 UAVs, B = 8 targets, run 0 ({policy})")
+    out["figure"] = _save(fig, out_dir, "fig6_5")
+    return out
 
 
 def fig6_6(
@@ -257,7 +335,8 @@ def fig6_8(
     for rows in results:
         curves = np.array([r["g_t"] for r in rows])  # (runs, E)
         g_t.append(curves.mean(axis=0).tolist())
-        ci = 1.96 * curves.std(axis=0, ddof=1) / np.sqrt(len(rows)) if len(rows) > 1 else None
+        n = len(rows)
+        ci = t_quantile(n - 1) * curves.std(axis=0, ddof=1) / np.sqrt(n) if n > 1 else None
         g_t_ci.append(None if ci is None else ci.tolist())
         summaries.append(summarize_observation(rows))
     plt = _pyplot()

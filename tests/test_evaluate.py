@@ -8,10 +8,13 @@ import json
 import math
 import os
 
+import numpy as np
 import pytest
 
 from baselines import evaluate as ev
 from baselines import reproduce as rp
+from baselines import stats
+from baselines.observation_policies import summarize_observation
 
 SMALL = {"grid_shape": (4, 5), "n_uavs": 2}
 
@@ -215,10 +218,22 @@ def test_parse_algos_rejects_duplicates():
         ev.parse_algos(["US", "US"])
 
 
-def test_t_quantile():
-    assert ev.t_quantile(1) == pytest.approx(12.706)
-    assert ev.t_quantile(60) == pytest.approx(2.0003, abs=1e-3)
-    assert ev.t_quantile(999) == pytest.approx(1.9623, abs=1e-3)
+def test_t_quantile_against_known_values():
+    # two-sided 95 % Student-t quantiles (tables: t_{0.975, df})
+    known = {1: 12.7062047, 2: 4.3026527, 10: 2.2281389, 30: 2.0422725, 31: 2.0395134,
+             40: 2.0210754, 60: 2.0002978, 120: 1.9799304, 999: 1.9623415}  # fmt: skip
+    for df, value in known.items():
+        assert ev.t_quantile(df) == pytest.approx(value, abs=1e-6), df
+    assert stats.t_quantile(9, confidence=0.99) == pytest.approx(3.2498355, abs=1e-6)
+    for bad in (0, -3, 2.5, True):
+        with pytest.raises(ValueError, match="df"):
+            ev.t_quantile(bad)
+    # the observation summaries use the same quantiles (df = 31: 2.040, not a rounded 2.021)
+    rows = [{"g": float(v), "upsilon": 0.0, "psi": 0.0, "cost": 0, "cost_per_uav_step": 0.0}
+            for v in range(32)]  # fmt: skip
+    summary = summarize_observation(rows)
+    expected = 2.0395134 * np.std(np.arange(32.0), ddof=1) / np.sqrt(32)
+    assert summary["g_ci"] == pytest.approx(expected, rel=1e-6)
     assert ev.percent_gain(200.0, 150.0) == pytest.approx(25.0)
 
 
@@ -312,6 +327,15 @@ def test_every_chapter_4_and_5_experiment_writes_its_files(tmp_path, tiny_experi
     table = json.loads((tmp_path / "table4_2.json").read_text())
     assert set(table["gains"]["2"]["2"]) == {"BU", "AVG", "WIOG", "SDS"}
     assert table["thesis"]["14"]["2"]["BU"] == 39.8
+
+
+def test_table4_2_outdated_reports_both_readings(tmp_path, tiny_experiments):
+    result = rp.run_experiment("table4_2_outdated", runs=3, jobs=1, out_dir=str(tmp_path))
+    assert set(result["gains"]) == {"all", "outdated"}
+    readings = {(s["merge_receivers"], s["strategy"]) for s in result["summaries"][1:]}
+    assert readings == {(m, s) for m in ("all", "outdated") for s in ("AVG", "WIOG")}
+    for s in result["summaries"][1:]:
+        assert s["env_kwargs"].get("merge_receivers", "all") == s["merge_receivers"]
 
 
 def test_reproduce_cli_shares_settings_and_saves_runs(tmp_path, tiny_experiments, monkeypatch):

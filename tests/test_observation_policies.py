@@ -162,7 +162,7 @@ def test_runner_rows_are_reproducible_and_summary():
     assert summary["runs"] == 3
     assert summary["g"] == pytest.approx(np.mean([r["g"] for r in rows]))
     sd = np.std([r["g"] for r in rows], ddof=1)
-    assert summary["g_ci"] == pytest.approx(4.303 * sd / math.sqrt(3))
+    assert summary["g_ci"] == pytest.approx(4.3026527 * sd / math.sqrt(3))
     for key in ("upsilon", "psi", "cost", "upsilon_ci", "psi_ci", "cost_ci", "obs_depth_3"):
         assert key in summary
     assert math.isnan(summarize_observation(rows[:1])["g_ci"])

@@ -380,3 +380,72 @@ def test_zero_range_same_cell_links_only_colocated_holders():
     # the station now holds uav_0's observation of its cell
     assert colocated.timestamps("ground_station")[0, 0] == 1
     assert colocated.timestamps("ground_station")[0, 1] == 0
+
+
+# -- edge cases of issue #9 ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("zero_range, linked", [("none", False), ("same_cell", True)])
+def test_zero_range_on_a_single_cell(zero_range, linked):
+    # r = 0 links nobody under the thesis's reading (section 3.2.6), even when every holder is
+    # in the one cell of a 1 x 1 grid (which a range "covering the diagonal" would suggest)
+    env = search_v0.parallel_env(
+        grid_shape=(1, 1), n_uavs=2, comm_range=0, zero_range=zero_range, n_targets=0
+    )
+    env.reset(seed=0)
+    *_, infos = env.step({"uav_0": 0, "uav_1": 0})
+    expected = ("uav_1",) if linked else ()
+    assert infos["uav_0"]["neighbours"] == expected
+    assert env.observation_counts("uav_0").sum() == (2 if linked else 1)
+
+
+@pytest.mark.parametrize("n_uavs", [64, 70])
+def test_neighbours_of_large_teams(n_uavs):
+    # 64 or more holders overflowed the int64 bit codes ("ground_station" appeared among the
+    # neighbours under the UAV-only topology)
+    env = search_v0.parallel_env(grid_shape=(5, 5), n_uavs=n_uavs, comm_range=1.5, n_targets=0)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        *_, infos = env.step({a: int(rng.integers(5)) for a in env.agents})
+        links = env.core.links[0]
+        for i, agent in enumerate(env.possible_agents):
+            expected = tuple(f"uav_{j}" for j in np.flatnonzero(links[i, :n_uavs]))
+            assert infos[agent]["neighbours"] == expected
+            assert "ground_station" not in infos[agent]["neighbours"]
+
+
+def test_neighbour_cache_stays_bounded():
+    # 30 UAVs with a lossy finite range: the cache of neighbour tuples grew without bound
+    env = search_v0.parallel_env(
+        grid_shape=(8, 8), n_uavs=30, comm_range=4, packet_loss=0.5, n_targets=0, max_cycles=400
+    )
+    rng = np.random.default_rng(0)
+    for seed in range(3):
+        env.reset(seed=seed)
+        while env.agents:
+            env.step({a: int(rng.integers(5)) for a in env.agents})
+            assert len(env._neighbour_cache) <= 4097 + 30
+
+
+@pytest.mark.parametrize("merge", ["bu", "avg", "wiog"])
+def test_large_team_memory_grows_with_links_not_with_a_squared_cells(merge):
+    # 100 x 100 cells, 100 UAVs, r = 10: the dense merge needed (H, H, C) arrays (BU 61 MiB,
+    # AVG 326 MiB per step); over links it is the observations' 20 MiB plus a little
+    import tracemalloc
+
+    env = search_v0.parallel_env(
+        grid_shape=(100, 100), n_uavs=100, comm_range=10, start="random", n_targets=0, merge=merge
+    )
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(15):
+        env.step({a: int(rng.integers(5)) for a in env.agents})
+    tracemalloc.start()
+    try:
+        for _ in range(3):
+            env.step({a: int(rng.integers(5)) for a in env.agents})
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    assert peak < 48 * 2**20

@@ -55,8 +55,10 @@ def test_probabilities_stay_in_unit_interval(kw, seed):
 
 
 @common
-@given(kw=scenario(merges=("bu", "sdm")), seed=st.integers(0, 10_000))
+@given(kw=scenario(merges=("bu", "sdm", "avg", "wiog")), seed=st.integers(0, 10_000))
 def test_unlimited_range_keeps_maps_identical(kw, seed):
+    # section 4.3: with unlimited communication the maps are consistent (for AVG and WIOG with
+    # every holder merging, merge_receivers="all", and avg_unvisited="ignore")
     kw.update(comm_range=math.inf, packet_loss=0.0, comm_topology="uav")
 
     def check(env, before, after, infos):
@@ -88,12 +90,14 @@ def test_range_zero_map_changes_only_where_the_uav_has_been(kw, seed):
 @given(
     kw=scenario(merges=("bu", "avg", "wiog")),
     unvisited=st.sampled_from(["ignore", "literal"]),
+    receivers=st.sampled_from(["all", "outdated"]),
     seed=st.integers(0, 10_000),
 )
-def test_column_merge_equals_dense_merge(kw, unvisited, seed):
-    # The general path merges only the columns where linked holders disagree; the dense merge
-    # over all cells (column_merge=False) must give the same whole state, step by step.
-    kw.update(avg_unvisited=unvisited, start="ground_station")
+def test_column_merge_equals_dense_merge(kw, unvisited, receivers, seed):
+    # The general path merges, over neighbour lists, only the holders for which a cell
+    # triggers; the dense merge over all cells (column_merge=False) must give the same whole
+    # state, step by step (starting at the ground station: many simultaneous observations).
+    kw.update(avg_unvisited=unvisited, merge_receivers=receivers, start="ground_station")
     fast, dense = search_v0.parallel_env(**kw), search_v0.parallel_env(**kw)
     dense.core.column_merge = False
     fast.reset(seed=seed)

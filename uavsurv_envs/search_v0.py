@@ -57,6 +57,8 @@ Arguments
                                (Eq. 4.5-4.9), "sdm" (sensed data merging, section 4.3.4).
     wiog_weight=0.7            w of Eq. 4.8 (0 = plain IOG).
     avg_unvisited="ignore"     reading of Eq. 4.4's special case, see below.
+    merge_receivers="all"      which holders take an AVG/WIOG merge: "all" or "outdated",
+                               see below.
     comm_topology="uav"        "uav" (UAV to UAV), "ground_station" (each UAV only with the
                                ground station, which keeps its own merged map: DCI, section
                                5.3.4), or "both".
@@ -71,19 +73,29 @@ Arguments
     render_mode=None           "rgb_array" or "human".
     render_map="uav_0"         whose map the frame shows ("uav_i" or "ground_station").
 
-Merging (section 4.3), for each holder and each cell where a neighbour's time stamp or value
-differs from its own (untouched cells keep their exact value); the merged time stamp is the
-newest:
+Merging (section 4.3). A holder merges a cell only where some neighbour's time stamp differs
+from its own ("map merging is only performed in those cells that have different time stamps"),
+so information that is already shared is never fused again; the merged time stamp is the
+newest; untouched cells keep their exact value. *Simultaneous observations* (a case the thesis
+does not discuss): linked UAVs that observed the same cell in the same step have equal stamps
+and each knows only its own observation; their observations are fused by Bayes' rule into one
+newest value (the lowest-index observer's value plus the others' log-likelihood ratios, Eq. 4.1
+once per observation), which the rules below use as the newest information: no observation is
+dropped and none is fused twice. Details and proofs of these properties:
+:mod:`uavsurv_envs._core.merging`.
 
-* ``bu``: the value with the newest time stamp; among equally new values (two UAVs observed the
-  cell in the same step) the lowest holder index wins, for everyone, so maps stay identical with
-  unlimited range.
+* ``bu``: an outdated holder (older stamp, section 4.3.1) takes the newest value; holders with
+  the newest stamp keep theirs. With unlimited range the maps stay identical.
 * ``avg``: the mean probability of the *distinct* neighbour values (section 4.3.2 counts "UAVs
   with different values"). ``avg_unvisited="ignore"``: never-updated values (P = 0.5) take no
   part when an informed value exists, for every holder alike; ``"literal"``: exactly Eq. 4.4
   (only a holder whose own P is 0.5 and that sees two distinct values takes the other).
 * ``wiog``: ``w * P_avg + (1 - w) * P_iog`` over the same distinct values (Eq. 4.8); plain IOG
   (w = 0) gets stuck as in Table 4.1.
+* ``merge_receivers`` (``avg`` and ``wiog``): ``"all"`` (default): every holder for which the
+  cell triggers takes the merged value (section 4.3.2: U_i "overwrites" its value by the mean);
+  ``"outdated"``: only holders with an older stamp do, holders with the newest stamp keep
+  theirs (section 4.3.1's "outdated"; the maps of the newest and the others then differ).
 * ``sdm``: holders exchange observation records (per originating UAV, per cell, counts of
   positive and negative observations, with the time up to which they are complete) and compute
   P from all observations they know of; no observation is counted twice, across any number of

@@ -71,6 +71,7 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 
 from uavsurv_envs._core.quadtree import N_MOVES
+from uavsurv_envs._core.validation import MAX_SEED, check_int, check_seed
 from uavsurv_envs.observation.config import ObservationConfig
 from uavsurv_envs.observation.core import ObservationCore
 from uavsurv_envs.observation.observation import observation_size
@@ -87,11 +88,10 @@ __all__ = [
 
 
 def _base_seed(seed: int | None) -> int:
+    seed = check_seed("seed", seed, MAX_SEED)
     if seed is None:
         return int(np.random.SeedSequence().entropy % (2**31))
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer or None, got {seed!r}")
-    return int(seed)
+    return seed
 
 
 class _BatchedVectorEnv:
@@ -101,9 +101,7 @@ class _BatchedVectorEnv:
     n_actions: int = 0
 
     def __init__(self, n_envs: int, seed: int | None, n_uavs: int, obs_shape: tuple[int, ...]):
-        if isinstance(n_envs, bool) or not isinstance(n_envs, (int, np.integer)) or n_envs < 1:
-            raise ValueError(f"n_envs must be an integer >= 1, got {n_envs!r}")
-        self.n_envs = int(n_envs)
+        self.n_envs = check_int("n_envs", n_envs, 1)
         self.n_uavs = int(n_uavs)
         self.possible_agents = [f"uav_{i}" for i in range(self.n_uavs)]
         self.render_mode: str | None = None
@@ -373,7 +371,25 @@ def _shared_policy_vec_env_class() -> type:
             return self._rows(obs)
 
         def step_async(self, actions: np.ndarray) -> None:
-            self._actions = np.asarray(actions).reshape(self.n_episodes, self.n_uavs)
+            """Take one action per row; floats are accepted only if they are whole numbers
+            (``4.0``), anything else (``4.9``) is refused rather than truncated."""
+            acts = np.asarray(actions)
+            if acts.size != self.num_envs:
+                raise ValueError(
+                    f"actions must hold one action per row ({self.num_envs}), got shape "
+                    f"{acts.shape}"
+                )
+            if acts.dtype.kind == "f":
+                bad = ~np.isfinite(acts) | (acts != np.round(acts))
+                if bad.any():
+                    raise ValueError(
+                        "actions must be integers in [0, "
+                        f"{self.venv.n_actions - 1}], got {acts[bad].reshape(-1)[:5].tolist()}"
+                    )
+                acts = acts.astype(np.int64)
+            elif acts.dtype.kind not in "iu":
+                raise ValueError(f"actions must be integers, got dtype {acts.dtype}")
+            self._actions = acts.reshape(self.n_episodes, self.n_uavs)
 
         def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
             assert self._actions is not None, "step_async must be called before step_wait"

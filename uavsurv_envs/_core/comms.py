@@ -31,6 +31,15 @@ def topology_mask(n_uavs: int, has_ground_station: bool, topology: str) -> np.nd
     return mask
 
 
+def range_covers_grid(comm_range: float, zero_range: str, grid_shape: tuple[int, int]) -> bool:
+    """Whether a range links every pair of holders wherever they are on the grid: ``r`` at least
+    the grid's diagonal -- except ``r = 0``, which links nobody under the thesis's reading
+    (``zero_range="none"``, section 3.2.6), even on a 1 x 1 grid."""
+    if comm_range == 0 and zero_range != "same_cell":
+        return False
+    return comm_range >= float(np.hypot(grid_shape[0] - 1, grid_shape[1] - 1))
+
+
 def in_range(
     rows: np.ndarray, cols: np.ndarray, comm_range: float, same_cell_at_zero: bool = False
 ) -> np.ndarray:

@@ -1,37 +1,85 @@
 """Map-merging rules of section 4.3, synchronous and vectorised over episodes, holders and cells.
 
 Every rule takes the maps *before* this step's merge, ``logodds`` and ``stamps`` of shape
-``(N, H, C)`` (episodes, holders, flattened cells), and the ``(N, H, H)`` adjacency with True
-diagonal (:mod:`uavsurv_envs._core.comms`), and returns the merged maps; no holder sees another's
-merged value in the same step (one hop per step).
+``(N, H, C)`` (episodes, holders, flattened cells), the ``(N, H, H)`` adjacency with True
+diagonal (:mod:`uavsurv_envs._core.comms`; ``adjacency[b, h]`` is the neighbour set
+``N_h`` of holder ``h``, itself included) and what was observed in this step (``now``, ``(N,)``
+the current step, and ``fresh_llr``, ``(N, H, C)`` the log-likelihood ratio of each holder's own
+observation of a cell in this step, read only where ``stamps == now``), and returns the merged
+maps. No holder sees another's merged value in the same step (one hop per step).
 
-Common conventions, following section 4.3:
+The rules, for one holder ``h`` and one cell, following section 4.3:
 
-* Time stamps: ``stamps[b, h, c]`` is the step of the newest information in the cell
-  (``0`` = never updated). A merged cell takes the newest time stamp among its contributors.
-* Only cells where the neighbours' information differs are touched: a cell is merged when some
-  neighbour's time stamp differs from the holder's, or its value does (the latter happens when two
-  UAVs observed the same cell in the same step). Untouched cells keep their exact value.
-* Ties are broken the same way by every holder (lowest holder index first), so that with
-  unlimited range the maps of ``"bu"`` stay identical, as section 4.3 states.
-* For ``"avg"`` and ``"wiog"`` the set ``P`` of Eq. 4.2 holds the *distinct* values among the
-  neighbours (section 4.3.2: "n is equal to the number of UAVs with different values"), so a
-  value shared by many UAVs through earlier merges counts once.
+* **Trigger.** "Map merging is only performed in those cells that have different time stamps
+  with respect to the neighboring UAVs": a holder merges a cell when some neighbour's time
+  stamp differs from its own. Equal stamps with different values (a value shared and averaged
+  since) are left alone, so information that is already shared is never fused again. The one
+  case the thesis does not discuss is handled below (simultaneous observations).
+* **Time stamp.** The merged cell takes the newest stamp among the contributors, ``max(t)``.
+* **The newest value** ``ν`` of a neighbourhood. Normally the value whose stamp is ``max(t)``.
+  *Simultaneous observations* (ours): before the merge only a holder's own observation of this
+  step gives a stamp equal to ``now``, so when two or more neighbours (``h`` included) hold
+  stamp ``now`` they observed the cell in the same step, each knowing only its own observation
+  of it. Then ``ν`` is the value of the lowest-index of them plus the log-likelihood ratios of the
+  others' observations of this step (Eq. 4.1 applied once per observation): no observation is
+  dropped and none is fused twice, and the holders that observed together trigger a merge even
+  though their stamps are equal. If several neighbours share an *older* newest stamp with
+  different values (possible only where a simultaneous observation reached holders partially:
+  packet loss, the ground-station topology), the lowest index is taken: a time stamp cannot
+  tell which of them knows more.
+* **BU** (Eq. 4.3): a holder whose stamp is outdated (``τ_h < max(t)``, section 4.3.1) takes
+  ``ν``; a holder with the newest stamp keeps its value (simultaneous observers take ``ν``).
+* **AVG** (Eq. 4.4) and **WIOG** (Eq. 4.5-4.9): the set ``P`` of Eq. 4.2 holds the *distinct*
+  neighbour values (section 4.3.2: "n is equal to the number of UAVs with different values"),
+  a group of simultaneous observers counting as the one value ``ν``. Who takes the result is a
+  reading (``receivers``): ``"all"`` (default) -- every holder for which the cell triggers
+  merges ("the UAV U_i then overwrites P_i,c by this mean value"); ``"outdated"`` -- only
+  holders with an older stamp merge, as section 4.3.1 defines "outdated", and holders with the
+  newest stamp keep their value (simultaneous observers take ``ν``).
+
+Untouched cells keep their exact value. With unlimited range the maps of ``"bu"`` (and of
+``"avg"``/``"wiog"`` with ``receivers="all"``, ``unvisited="ignore"``) stay identical.
 
 Fast path: when the graph among the communicating holders is complete in every episode
 (unlimited range, the common case), pass ``full=participants`` (an ``(H,)`` bool mask of the
-holders that communicate) instead of relying on the ``(N, H, H, C)`` neighbour views: every
-participant then has the same neighbour set, so the merge is computed once per cell and
-broadcast, in ``O(H C)`` instead of ``O(H^2 C)``. Both paths give identical results.
+holders that communicate): every participant then has the same neighbour set, so the
+neighbourhood's quantities are computed once per cell, in ``O(H C)`` instead of ``O(H^2 C)``;
+non-participants are untouched. Both paths give identical results.
+
+Floating-point order: sums over neighbours run in a fixed order (ascending holder index for the
+log-likelihood ratios, ascending value for the averages), with ``accumulate``, so that any
+selection of columns merges bit for bit like the whole map.
 """
 
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 
 from uavsurv_envs._core.occupancy import LOGODDS_CAP, log_sigmoid
 
 UNVISITED_RULES = ("ignore", "literal")
+RECEIVER_RULES = ("all", "outdated")
+
+
+class _Neighbourhood(NamedTuple):
+    """Per receiver and cell, ``(N, R, C)``: newest and oldest stamp among the neighbours, the
+    newest value ``ν``, whether simultaneous observations were fused into it, and the
+    lowest-index simultaneous observer (``first``; meaningful where ``simultaneous``);
+    ``fresh`` ``(N, R, H, C)`` marks the neighbours that observed the cell in this step."""
+
+    tmax: np.ndarray
+    tmin: np.ndarray
+    newest: np.ndarray
+    simultaneous: np.ndarray
+    fresh: np.ndarray
+    first: np.ndarray
+
+    @property
+    def fused(self) -> np.ndarray:
+        """``(N, R, H, C)``: the simultaneous observers of each receiver and cell."""
+        return self.fresh & self.simultaneous[:, :, None, :]
 
 
 def _views(values: np.ndarray, adjacency: np.ndarray, fill, full: np.ndarray | None) -> np.ndarray:
@@ -41,6 +89,53 @@ def _views(values: np.ndarray, adjacency: np.ndarray, fill, full: np.ndarray | N
     if full is None:
         return np.where(adjacency[..., None], values[:, None, :, :], fill)
     return np.where(full[None, None, :, None], values[:, None, :, :], fill)
+
+
+def _linked(adjacency: np.ndarray, full: np.ndarray | None) -> np.ndarray:
+    """``(N, R, H, 1)`` bool: u is a neighbour of receiver r."""
+    if full is None:
+        return adjacency[..., None]
+    return np.broadcast_to(full[None, None, :, None], (adjacency.shape[0], 1, full.size, 1))
+
+
+def _sequential_sum(values: np.ndarray, axis: int) -> np.ndarray:
+    """Sum along ``axis`` strictly in index order (``accumulate``, never pairwise)."""
+    return np.take(np.add.accumulate(values, axis=axis), -1, axis=axis)
+
+
+def _neighbourhood(
+    logodds: np.ndarray,
+    stamps: np.ndarray,
+    adjacency: np.ndarray,
+    now: np.ndarray | None,
+    fresh_llr: np.ndarray | None,
+    full: np.ndarray | None,
+) -> _Neighbourhood:
+    n, h, c = logodds.shape
+    st = _views(stamps, adjacency, -1, full)  # (N, R, H, C)
+    r = st.shape[1]
+    tmax = st.max(axis=2)
+    tmin = np.where(_linked(adjacency, full), stamps[:, None, :, :], np.iinfo(np.int64).max).min(
+        axis=2
+    )
+    b_idx = np.arange(n)[:, None, None]
+    c_idx = np.arange(c)[None, None, :]
+    newest = logodds[b_idx, np.argmax(st, axis=2), c_idx]  # first holder with the newest stamp
+    if now is None:
+        fresh = np.zeros(st.shape, dtype=bool)
+    else:
+        fresh = st == np.asarray(now, dtype=np.int64).reshape(n, 1, 1, 1)
+    simultaneous = fresh.sum(axis=2) >= 2  # (N, R, C)
+    first = np.argmax(fresh, axis=2)  # lowest-index simultaneous observer
+    if simultaneous.any():
+        others = np.zeros((n, r, c))
+        if fresh_llr is not None:
+            index = np.arange(h)[None, None, :, None]
+            extra = fresh & (index != first[:, :, None, :])
+            others = _sequential_sum(np.where(extra, fresh_llr[:, None, :, :], 0.0), axis=2)
+        fused = np.clip(logodds[b_idx, first, c_idx] + others, -LOGODDS_CAP, LOGODDS_CAP)
+        newest = np.where(simultaneous, fused, newest)
+    return _Neighbourhood(tmax, tmin, newest, simultaneous, fresh, first)
 
 
 def _own(values: np.ndarray, full: np.ndarray | None) -> np.ndarray:
@@ -57,20 +152,11 @@ def _scatter(result: np.ndarray, old: np.ndarray, full: np.ndarray | None) -> np
     return out
 
 
-def touched_cells(
-    logodds: np.ndarray, stamps: np.ndarray, adjacency: np.ndarray, full: np.ndarray | None = None
+def newest_stamps(
+    stamps: np.ndarray, adjacency: np.ndarray, full: np.ndarray | None = None
 ) -> np.ndarray:
-    """Cells where some neighbour's time stamp or value differs from the receiver's:
-    ``(N, H, C)`` bool, or ``(N, 1, C)`` with ``full``."""
-    if full is not None:
-        lo, st = logodds[:, full], stamps[:, full]
-        same = np.all((lo == lo[:, :1]) & (st == st[:, :1]), axis=1, keepdims=True)
-        return ~same
-    diff = (stamps[:, None, :, :] != stamps[:, :, None, :]) | (
-        logodds[:, None, :, :] != logodds[:, :, None, :]
-    )
-    # diff[b, h, u, c]: neighbour u differs from holder h in cell c.
-    return np.any(diff & adjacency[..., None], axis=2)
+    """The newest time stamp among each holder's neighbours, per cell (every rule's new stamp)."""
+    return _scatter(np.max(_views(stamps, adjacency, -1, full), axis=2), stamps, full)
 
 
 def merge_belief_update(
@@ -78,58 +164,97 @@ def merge_belief_update(
     stamps: np.ndarray,
     adjacency: np.ndarray,
     full: np.ndarray | None = None,
+    *,
+    now: np.ndarray | None = None,
+    fresh_llr: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Belief update (BU, Eq. 4.3): take the value with the newest time stamp.
+    """Belief update (BU, Eq. 4.3): an outdated holder takes the newest value (module docstring).
 
-    Among equally new values the lowest holder index wins (``argmax`` returns the first maximum),
-    which every holder applies identically.
+    Args:
+        logodds, stamps: ``(N, H, C)`` maps before the merge.
+        adjacency: ``(N, H, H)`` neighbour sets (diagonal True).
+        full: participants mask for the complete-graph fast path.
+        now: ``(N,)`` current step (``None``: nobody observed in this step).
+        fresh_llr: ``(N, H, C)`` log-likelihood ratio of each holder's own observation of this
+            step (read where ``stamps == now``).
     """
-    masked = _views(stamps, adjacency, -1, full)  # (N, R, H, C)
-    best = np.argmax(masked, axis=2)  # (N, R, C)
-    n, _, c = logodds.shape
-    b_idx = np.arange(n)[:, None, None]
-    c_idx = np.arange(c)[None, None, :]
-    new_lo = _scatter(logodds[b_idx, best, c_idx], logodds, full)
-    new_st = _scatter(stamps[b_idx, best, c_idx], stamps, full)
-    return new_lo, new_st
+    hood = _neighbourhood(logodds, stamps, adjacency, now, fresh_llr, full)
+    own_st = _own(stamps, full)
+    take = (own_st < hood.tmax) | hood.simultaneous
+    new_lo = np.where(take, hood.newest, _own(logodds, full))
+    return _scatter(new_lo, logodds, full), _scatter(hood.tmax, stamps, full)
 
 
-def _distinct_participants(
+def _members(
     logodds: np.ndarray,
     stamps: np.ndarray,
     adjacency: np.ndarray,
+    hood: _Neighbourhood,
     unvisited: str,
     full: np.ndarray | None,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Sorted neighbour values with a mask of the distinct participating ones.
-
-    Returns ``(values, mask)`` of shape ``(N, R, H, C)``: ``values`` sorted along axis 2 (NaN
-    for non-participants, sorted last) and ``mask`` True on the first occurrence of each distinct
-    participating value.
-    """
-    participate = _views(np.ones(stamps.shape, dtype=bool), adjacency, False, full)
+    """The distinct values of ``P`` per receiver, sorted: ``(values, mask)`` of shape
+    ``(N, R, H, C)``, ``values`` sorted along axis 2 (NaN for non-members, sorted last) and
+    ``mask`` True on the first occurrence of each distinct member value."""
+    h = logodds.shape[1]
+    index = np.arange(h)[None, None, :, None]
+    participate = np.broadcast_to(_linked(adjacency, full), hood.fused.shape)
+    # A group of simultaneous observers is one member, carrying the fused value.
+    stand_in = hood.fused & (index == hood.first[:, :, None, :])
+    participate = participate & (~hood.fused | stand_in)
+    values = np.where(stand_in, hood.newest[:, :, None, :], logodds[:, None, :, :])
     if unvisited == "ignore":
         # Values of never-updated cells (stamp 0, P = 0.5) are left out whenever an informed value
         # exists: the symmetric generalisation of Eq. 4.4's special case.
         informed = stamps[:, None, :, :] > 0  # (N, 1, H, C)
         any_informed = np.any(participate & informed, axis=2, keepdims=True)
         participate = participate & (informed | ~any_informed)
-    values = np.where(participate, logodds[:, None, :, :], np.nan)
-    values = np.sort(values, axis=2)
+    values = np.sort(np.where(participate, values, np.nan), axis=2)
     mask = ~np.isnan(values)
     mask[:, :, 1:, :] &= values[:, :, 1:, :] != values[:, :, :-1, :]
     return values, mask
 
 
+def _log_counts(n: np.ndarray) -> np.ndarray:
+    """``log(max(n, 1))`` through a table, identical whatever the array's layout."""
+    return np.log(np.arange(1, max(int(n.max(initial=1)), 1) + 1, dtype=np.float64))[
+        np.maximum(n, 1) - 1
+    ]
+
+
 def _log_mean_probs(values: np.ndarray, mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``log(mean P)`` and ``log(1 - mean P)`` over the masked entries of axis 2, computed with
-    log-sum-exp so that probabilities next to 0 or 1 keep their precision."""
+    log-sum-exp (in the order of axis 2) so that probabilities next to 0 or 1 keep their
+    precision."""
     safe = np.where(mask, values, 0.0)
-    n = mask.sum(axis=2)
-    log_n = np.log(np.maximum(n, 1))
-    log_p = np.logaddexp.reduce(np.where(mask, log_sigmoid(safe), -np.inf), axis=2) - log_n
-    log_q = np.logaddexp.reduce(np.where(mask, log_sigmoid(-safe), -np.inf), axis=2) - log_n
+    log_n = _log_counts(mask.sum(axis=2))
+    acc = np.logaddexp.accumulate
+    log_p = acc(np.where(mask, log_sigmoid(safe), -np.inf), axis=2)[:, :, -1] - log_n
+    log_q = acc(np.where(mask, log_sigmoid(-safe), -np.inf), axis=2)[:, :, -1] - log_n
     return log_p, log_q
+
+
+def _take(
+    logodds: np.ndarray,
+    stamps: np.ndarray,
+    hood: _Neighbourhood,
+    merged: np.ndarray,
+    receivers: str,
+    full: np.ndarray | None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Which holders take the merged value ``merged`` ``(N, R, C)`` (module docstring)."""
+    own_st, own_lo = _own(stamps, full), _own(logodds, full)
+    merged = np.clip(merged, -LOGODDS_CAP, LOGODDS_CAP)
+    if receivers == "all":
+        trigger = (own_st != hood.tmax) | (own_st != hood.tmin) | hood.simultaneous
+        new_lo = np.where(trigger, merged, own_lo)
+    elif receivers == "outdated":
+        new_lo = np.where(
+            own_st < hood.tmax, merged, np.where(hood.simultaneous, hood.newest, own_lo)
+        )
+    else:
+        raise ValueError(f"receivers must be one of {RECEIVER_RULES}, got {receivers!r}")
+    return _scatter(new_lo, logodds, full), _scatter(hood.tmax, stamps, full)
 
 
 def merge_average(
@@ -138,6 +263,10 @@ def merge_average(
     adjacency: np.ndarray,
     unvisited: str = "ignore",
     full: np.ndarray | None = None,
+    *,
+    receivers: str = "all",
+    now: np.ndarray | None = None,
+    fresh_llr: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Average (AVG, Eq. 4.4): arithmetic mean of the distinct neighbour probabilities.
 
@@ -148,18 +277,20 @@ def merge_average(
             keeps its value instead of averaging it with the others' 0.5).
             ``"literal"``: exactly Eq. 4.4 -- a holder whose own P is 0.5 and that sees n = 2
             distinct values takes the other one; otherwise the mean of the distinct values.
-        full: participants mask for the complete-graph fast path (see module docstring).
+        receivers: ``"all"`` or ``"outdated"`` (module docstring).
+        full, now, fresh_llr: as in :func:`merge_belief_update`.
     """
-    values, mask = _distinct_participants(logodds, stamps, adjacency, unvisited, full)
+    hood = _neighbourhood(logodds, stamps, adjacency, now, fresh_llr, full)
+    values, mask = _members(logodds, stamps, adjacency, hood, unvisited, full)
     log_p, log_q = _log_mean_probs(values, mask)
     merged = log_p - log_q  # (N, R, C)
     if unvisited == "literal":
         # With n = 2 distinct values of which the holder's own is 0 (P = 0.5), their sum is the
         # other value.
         n = mask.sum(axis=2)
-        other = np.where(mask, values, 0.0).sum(axis=2)
+        other = _sequential_sum(np.where(mask, values, 0.0), axis=2)
         merged = np.where((n == 2) & (_own(logodds, full) == 0.0), other, merged)
-    return _finish(logodds, stamps, adjacency, merged, full)
+    return _take(logodds, stamps, hood, merged, receivers, full)
 
 
 def merge_wiog(
@@ -169,6 +300,10 @@ def merge_wiog(
     weight: float,
     unvisited: str = "ignore",
     full: np.ndarray | None = None,
+    *,
+    receivers: str = "all",
+    now: np.ndarray | None = None,
+    fresh_llr: np.ndarray | None = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Weighted integration of occupancy grids (WIOG, Eq. 4.5-4.9).
 
@@ -176,33 +311,129 @@ def merge_wiog(
     log-odds) and ``P_avg`` the mean (Eq. 4.9) over the distinct participating values.
     ``weight = 0`` is plain IOG, which gets stuck as in Table 4.1. ``unvisited`` selects which
     values take part in the average, as in :func:`merge_average` (0.5 has odds 1, so it never
-    changes the IOG product).
+    changes the IOG product); ``receivers``, ``full``, ``now``, ``fresh_llr`` as there.
     """
-    values, mask = _distinct_participants(logodds, stamps, adjacency, unvisited, full)
+    hood = _neighbourhood(logodds, stamps, adjacency, now, fresh_llr, full)
+    values, mask = _members(logodds, stamps, adjacency, hood, unvisited, full)
     log_pa, log_qa = _log_mean_probs(values, mask)
-    iog = np.clip(np.where(mask, values, 0.0).sum(axis=2), -LOGODDS_CAP, LOGODDS_CAP)
+    iog = _sequential_sum(np.where(mask, values, 0.0), axis=2)
+    iog = np.clip(iog, -LOGODDS_CAP, LOGODDS_CAP)
     with np.errstate(divide="ignore"):
         log_w, log_1w = np.log(weight), np.log1p(-weight)
     log_p = np.logaddexp(log_w + log_pa, log_1w + log_sigmoid(iog))
     log_q = np.logaddexp(log_w + log_qa, log_1w + log_sigmoid(-iog))
-    return _finish(logodds, stamps, adjacency, log_p - log_q, full)
+    return _take(logodds, stamps, hood, log_p - log_q, receivers, full)
 
 
-def _finish(
-    logodds: np.ndarray,
-    stamps: np.ndarray,
-    adjacency: np.ndarray,
-    merged: np.ndarray,
-    full: np.ndarray | None,
+# -- the same rules over neighbour lists ----------------------------------------------------------
+
+
+class Groups(NamedTuple):
+    """Neighbourhoods of ``G`` (receiver, cell) pairs as one flat list of ``T`` neighbours.
+
+    Group ``g`` is one receiver in one cell; its neighbours (the receiver itself included) are
+    the entries ``starts[g] <= k < starts[g + 1]``, in ascending holder index. Built by the
+    core for the cells where something triggers; memory grows with the number of links, not
+    with ``H^2``.
+
+    Attributes:
+        starts: ``(G,)`` int64 first entry of each group (``starts[0] == 0``, non-decreasing).
+        group: ``(T,)`` int64 group of each entry.
+        sender: ``(T,)`` int64 holder index of each neighbour.
+        logodds, stamps, fresh_llr: ``(T,)`` the neighbour's value, stamp and this step's
+            observation log-likelihood ratio in the group's cell.
+        own_logodds, own_stamps, now: ``(G,)`` the receiver's value and stamp, the step.
+    """
+
+    starts: np.ndarray
+    group: np.ndarray
+    sender: np.ndarray
+    logodds: np.ndarray
+    stamps: np.ndarray
+    fresh_llr: np.ndarray
+    own_logodds: np.ndarray
+    own_stamps: np.ndarray
+    now: np.ndarray
+
+
+def merge_groups(
+    rule: str,
+    groups: Groups,
+    *,
+    weight: float = 0.7,
+    unvisited: str = "ignore",
+    receivers: str = "all",
 ) -> tuple[np.ndarray, np.ndarray]:
-    touched = touched_cells(logodds, stamps, adjacency, full)
-    own = _own(logodds, full)
-    new_lo = np.where(touched, np.clip(merged, -LOGODDS_CAP, LOGODDS_CAP), own)
-    return _scatter(new_lo, logodds, full), newest_stamps(stamps, adjacency, full)
+    """One rule (``"bu"``, ``"avg"``, ``"wiog"``) for every group: ``(new_logodds, new_stamps)``
+    of the receivers, ``(G,)`` each, bit for bit what the dense functions above give for the
+    same neighbourhoods (a property test compares them over whole episodes)."""
+    g = groups
+    n_groups = g.starts.size
+    reduce_at = g.starts
+    tmax = np.maximum.reduceat(g.stamps, reduce_at)
+    tmin = np.minimum.reduceat(g.stamps, reduce_at)
+    fresh = g.stamps == g.now[g.group]
+    n_fresh = np.add.reduceat(fresh.astype(np.int64), reduce_at)
+    simultaneous = n_fresh >= 2
+    entry = np.arange(g.group.size)
+    big = np.iinfo(np.int64).max
+    first = np.minimum.reduceat(np.where(fresh, entry, big), reduce_at)  # first fresh entry
+    newest_entry = np.minimum.reduceat(np.where(g.stamps == tmax[g.group], entry, big), reduce_at)
+    others = np.zeros(n_groups)
+    extra = fresh & (entry != first[g.group])
+    np.add.at(others, g.group[extra], g.fresh_llr[extra])
+    base = g.logodds[np.where(simultaneous, first, newest_entry)]
+    fused = np.clip(base + others, -LOGODDS_CAP, LOGODDS_CAP)
+    newest = np.where(simultaneous, fused, g.logodds[newest_entry])
+    if rule == "bu":
+        take = (g.own_stamps < tmax) | simultaneous
+        return np.where(take, newest, g.own_logodds), tmax
 
-
-def newest_stamps(
-    stamps: np.ndarray, adjacency: np.ndarray, full: np.ndarray | None = None
-) -> np.ndarray:
-    """The newest time stamp among each holder's neighbours, per cell."""
-    return _scatter(np.max(_views(stamps, adjacency, -1, full), axis=2), stamps, full)
+    # Members of P: a group of simultaneous observers is one member carrying the fused value.
+    sim_entry = simultaneous[g.group]
+    stand_in = fresh & sim_entry & (entry == first[g.group])
+    member = ~(fresh & sim_entry) | stand_in
+    values = np.where(stand_in, newest[g.group], g.logodds)
+    if unvisited == "ignore":
+        informed = g.stamps > 0
+        any_informed = np.zeros(n_groups, dtype=bool)
+        np.logical_or.at(any_informed, g.group[member & informed], True)
+        member &= informed | ~any_informed[g.group]
+    idx = np.flatnonzero(member)
+    order = idx[np.lexsort((values[idx], g.group[idx]))]  # by group, then ascending value
+    grp, val = g.group[order], values[order]
+    distinct = np.ones(order.size, dtype=bool)
+    distinct[1:] = (grp[1:] != grp[:-1]) | (val[1:] != val[:-1])
+    grp, val = grp[distinct], val[distinct]
+    n = np.bincount(grp, minlength=n_groups)
+    log_n = _log_counts(n)
+    log_p = np.full(n_groups, -np.inf)
+    log_q = np.full(n_groups, -np.inf)
+    np.logaddexp.at(log_p, grp, log_sigmoid(val))
+    np.logaddexp.at(log_q, grp, log_sigmoid(-val))
+    log_p -= log_n
+    log_q -= log_n
+    total = np.zeros(n_groups)
+    np.add.at(total, grp, val)
+    if rule == "avg":
+        merged = log_p - log_q
+        if unvisited == "literal":
+            merged = np.where((n == 2) & (g.own_logodds == 0.0), total, merged)
+    elif rule == "wiog":
+        iog = np.clip(total, -LOGODDS_CAP, LOGODDS_CAP)
+        with np.errstate(divide="ignore"):
+            log_w, log_1w = np.log(weight), np.log1p(-weight)
+        merged = np.logaddexp(log_w + log_p, log_1w + log_sigmoid(iog)) - np.logaddexp(
+            log_w + log_q, log_1w + log_sigmoid(-iog)
+        )
+    else:
+        raise ValueError(f"rule must be 'bu', 'avg' or 'wiog', got {rule!r}")
+    merged = np.clip(merged, -LOGODDS_CAP, LOGODDS_CAP)
+    if receivers == "all":
+        trigger = (g.own_stamps != tmax) | (g.own_stamps != tmin) | simultaneous
+        new = np.where(trigger, merged, g.own_logodds)
+    elif receivers == "outdated":
+        new = np.where(g.own_stamps < tmax, merged, np.where(simultaneous, newest, g.own_logodds))
+    else:
+        raise ValueError(f"receivers must be one of {RECEIVER_RULES}, got {receivers!r}")
+    return new, tmax

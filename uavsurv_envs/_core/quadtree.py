@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from uavsurv_envs._core.validation import check_float, check_int
+from uavsurv_envs._core.validation import as_sequence, check_float, check_int, is_sequence
 
 N_MOVES = 14
 MOVE_NAMES: tuple[str, ...] = (
@@ -143,8 +143,9 @@ class QuadTree:
 
     def check_node(self, name: str, value) -> int:
         """Validate a ``(depth, row, column)`` triple and return its flat index."""
-        if not isinstance(value, (tuple, list)) or len(value) != 3:
+        if not is_sequence(value) or len(value) != 3:
             raise ValueError(f"{name} must be a (depth, row, column) triple, got {value!r}")
+        value = as_sequence(value)
         d = check_int(f"{name} depth", value[0], 1, self.depth)
         n = 2 ** (d - 1)
         r = check_int(f"{name} row", value[1], 0, n - 1)

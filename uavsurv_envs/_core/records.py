@@ -55,8 +55,17 @@ class ObservationLog:
 
 
 def newest_prefixes(known: np.ndarray, adjacency: np.ndarray) -> np.ndarray:
-    """Per holder and origin, the newest prefix among the neighbours: ``(N, H, A)``."""
-    return np.max(np.where(adjacency[..., None], known[:, None, :, :], -1), axis=2)
+    """Per holder and origin, the newest prefix among the neighbours: ``(N, H, A)``.
+
+    Computed over the links (``adjacency`` without its diagonal), so memory grows with the
+    number of links times ``A``, not with ``H^2 A``.
+    """
+    h = adjacency.shape[1]
+    b, recv, send = np.nonzero(adjacency & ~np.eye(h, dtype=bool))
+    out = known.copy()
+    if b.size:
+        np.maximum.at(out, (b, recv), known[b, send])
+    return out
 
 
 def learn(

@@ -8,16 +8,48 @@ from __future__ import annotations
 
 import math
 import numbers
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
+
+import numpy as np
+
+MAX_SEED = 2**62
+"""Largest base seed of the vector envs, whose seed schedule ``s + k + i * N`` must stay within
+int64 for any practical number of episodes."""
 
 
 def _fmt(value: Any) -> str:
     return repr(value)
 
 
+def _scalar(value: Any) -> Any:
+    """A 0-d numpy array as its Python scalar (numpy scalars and other values unchanged)."""
+    if isinstance(value, np.ndarray) and value.shape == ():
+        return value.item()
+    return value
+
+
+def as_sequence(value: Any) -> Any:
+    """A numpy array of one or more dimensions as a (nested) list, so that ``np.array([10,
+    10])`` is read like ``(10, 10)``; anything else unchanged."""
+    if isinstance(value, np.ndarray) and value.ndim >= 1:
+        return value.tolist()
+    return value
+
+
+def is_sequence(value: Any) -> bool:
+    """A list, tuple or other non-string sequence, or a numpy array of one or more dims."""
+    if isinstance(value, np.ndarray):
+        return value.ndim >= 1
+    return isinstance(value, Sequence) and not isinstance(value, (str, bytes))
+
+
 def check_int(name: str, value: Any, low: int | None = None, high: int | None = None) -> int:
-    """Return ``value`` as ``int`` if it is an integer in ``[low, high]``, else raise."""
+    """Return ``value`` as ``int`` if it is an integer in ``[low, high]``, else raise.
+
+    Python and numpy integers (and 0-d integer arrays) are accepted; bools and floats are not.
+    """
+    value = _scalar(value)
     if isinstance(value, bool) or not isinstance(value, numbers.Integral):
         raise ValueError(f"{name} must be an integer, got {_fmt(value)}")
     value = int(value)
@@ -47,7 +79,8 @@ def check_float(
         low_open, high_open: whether the bound itself is excluded.
         allow_inf: accept ``float("inf")`` (checked against the bounds like any value).
     """
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+    value = _scalar(value)
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise ValueError(f"{name} must be a real number, got {_fmt(value)}")
     value = float(value)
     if math.isnan(value):
@@ -76,23 +109,39 @@ def check_choice(name: str, value: Any, choices: Iterable[Any]) -> Any:
 
 
 def check_bool(name: str, value: Any) -> bool:
-    """Return ``value`` if it is a ``bool``."""
-    if not isinstance(value, bool):
+    """Return ``value`` as ``bool`` if it is a Python or numpy bool (``np.True_`` included)."""
+    value = _scalar(value)
+    if not isinstance(value, (bool, np.bool_)):
         raise ValueError(f"{name} must be True or False, got {_fmt(value)}")
-    return value
+    return bool(value)
+
+
+def check_seed(name: str, value: Any, high: int | None = None) -> int | None:
+    """Return ``value`` as ``int`` (or ``None``) if it is a non-negative integer seed."""
+    if value is None:
+        return None
+    value = _scalar(value)
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
+        raise ValueError(f"{name} must be a non-negative integer or None, got {_fmt(value)}")
+    if high is not None and value > high:
+        raise ValueError(f"{name} must be <= {high}, got {value}")
+    return int(value)
 
 
 def check_shape2(name: str, value: Any, low: int = 1) -> tuple[int, int]:
-    """Return a pair of integers ``(a, b)`` each ``>= low``."""
-    if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 2:
+    """Return a pair of integers ``(a, b)`` each ``>= low`` (a sequence or a numpy array)."""
+    if not is_sequence(value) or len(value) != 2:
         raise ValueError(f"{name} must be a pair of integers, got {_fmt(value)}")
+    value = as_sequence(value)
     return (check_int(f"{name}[0]", value[0], low), check_int(f"{name}[1]", value[1], low))
 
 
 def check_cell(name: str, value: Any, grid_shape: tuple[int, int]) -> tuple[int, int]:
-    """Return ``(row, col)`` if ``value`` is a cell of a grid of ``grid_shape`` (0-based)."""
-    if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 2:
+    """Return ``(row, col)`` if ``value`` is a cell of a grid of ``grid_shape`` (0-based); a
+    pair or a length-2 integer numpy array."""
+    if not is_sequence(value) or len(value) != 2:
         raise ValueError(f"{name} must be a (row, column) pair, got {_fmt(value)}")
+    value = as_sequence(value)
     rows, cols = grid_shape
     r = check_int(f"{name} row", value[0], 0, rows - 1)
     c = check_int(f"{name} column", value[1], 0, cols - 1)
@@ -107,9 +156,11 @@ def check_cells(
     length: int | None = None,
     distinct: bool = False,
 ) -> tuple[tuple[int, int], ...]:
-    """Return a tuple of cells, optionally of a given length and pairwise distinct."""
-    if not isinstance(value, Sequence) or isinstance(value, str):
+    """Return a tuple of cells, optionally of a given length and pairwise distinct (a sequence
+    of pairs or an ``(n, 2)`` integer numpy array)."""
+    if not is_sequence(value):
         raise ValueError(f"{name} must be a sequence of (row, column) cells, got {_fmt(value)}")
+    value = as_sequence(value)
     cells = tuple(check_cell(f"{name}[{i}]", v, grid_shape) for i, v in enumerate(value))
     if length is not None and len(cells) != length:
         raise ValueError(f"{name} must contain {length} cells, got {len(cells)}")
@@ -126,17 +177,26 @@ def check_render_mode(render_mode: Any, modes: Sequence[str]) -> str | None:
 
 
 def check_action(agent: str, value: Any, n: int) -> int:
-    """Return ``value`` as ``int`` if it is a valid action of ``Discrete(n)``."""
+    """Return ``value`` as ``int`` if it is a valid action of ``Discrete(n)``: a Python or
+    numpy integer, or a 0-d or shape-``(1,)`` integer numpy array (as RL libraries hand out)."""
     if type(value) is int and 0 <= value < n:  # the common case, without the ABC check
         return value
     ok = (
         isinstance(value, numbers.Integral) and not isinstance(value, bool) and 0 <= value < n
     ) or (
-        # a 0-d integer numpy array (as some RL libraries hand out)
-        getattr(value, "shape", None) == ()
+        getattr(value, "shape", None) in ((), (1,))
         and getattr(getattr(value, "dtype", None), "kind", "") in ("i", "u")
-        and 0 <= int(value) < n
+        and 0 <= int(value.reshape(-1)[0]) < n
     )
     if not ok:
         raise ValueError(f"action of {agent} must be an integer in [0, {n - 1}], got {value!r}")
-    return int(value)
+    return int(np.asarray(value).reshape(-1)[0])
+
+
+def check_action_dict(actions: Any) -> Mapping[str, Any]:
+    """Return ``actions`` if it is a mapping (agent name -> action), else raise."""
+    if not isinstance(actions, Mapping):
+        raise ValueError(
+            f"actions must be a dict mapping agent names to actions, got {_fmt(actions)}"
+        )
+    return actions

@@ -9,11 +9,13 @@ from typing import Any
 
 from uavsurv_envs._core.quadtree import MAX_DEPTH, QuadTree
 from uavsurv_envs._core.validation import (
+    as_sequence,
     check_bool,
     check_choice,
     check_float,
     check_int,
     check_render_mode,
+    is_sequence,
 )
 
 START_MODES = ("root", "random_leaves")
@@ -68,12 +70,9 @@ class ObservationConfig:
         Raises:
             ValueError: naming the argument, the value and the allowed range.
         """
-        if (
-            not isinstance(region_size, Sequence)
-            or isinstance(region_size, str)
-            or len(region_size) != 2
-        ):
+        if not is_sequence(region_size) or len(region_size) != 2:
             raise ValueError(f"region_size must be a (width, height) pair, got {region_size!r}")
+        region_size = as_sequence(region_size)
         size = (
             check_float("region_size[0]", region_size[0], 0.0, low_open=True),
             check_float("region_size[1]", region_size[1], 0.0, low_open=True),
@@ -84,7 +83,8 @@ class ObservationConfig:
             start_norm: str | tuple[tuple[int, int, int], ...] = check_choice(
                 "start", start, START_MODES
             )
-        elif isinstance(start, Sequence):
+        elif is_sequence(start):
+            start = as_sequence(start)
             if len(start) != n_uavs:
                 raise ValueError(
                     f"start must give one (depth, row, column) node per UAV ({n_uavs}), "

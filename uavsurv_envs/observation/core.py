@@ -111,20 +111,41 @@ class ObservationCore:
         if config.limited_comm:
             self.uav_z = np.zeros((n, a, b, 2), dtype=np.float64)
             self.uav_t = np.full((n, a, b), -1, dtype=np.int64)
-        else:
-            self.uav_z = np.broadcast_to(self.team_z[:, None], (n, a, b, 2))
-            self.uav_t = np.broadcast_to(self.team_t[:, None], (n, a, b))
         self.in_range = np.ones((n, a, a), dtype=bool)
         self.upsilon = np.zeros(n, dtype=np.float64)
         self.psi = np.zeros(n, dtype=np.float64)
         self.cost = np.zeros(n, dtype=np.int64)
         self.obs_counts = np.zeros((n, b, eps), dtype=np.int64)
         self._uav_depth = np.zeros((n, a, eps), dtype=np.int64)
-        self._uav_depth_flat = self._uav_depth.reshape(-1)
-        self._obs_counts_flat = self.obs_counts.reshape(-1)
+        self._bind_views()
         self._best_uav = np.zeros((n, b), dtype=np.int64)  # index of each target's best observer
         self._normal = np.zeros((n, self._n_normal), dtype=np.float64)
         self._uniform = np.zeros((n, self._n_uniform), dtype=np.float64)
+
+    def _bind_views(self) -> None:
+        """The arrays that are views of others: flat views of the histograms and, with
+        unlimited communication, every UAV's picture as a view of the ground station's."""
+        self._uav_depth_flat = self._uav_depth.reshape(-1)
+        self._obs_counts_flat = self.obs_counts.reshape(-1)
+        if not self.config.limited_comm:
+            n, a, b = self.n_envs, self.n_uavs, self.n_targets
+            self.uav_z = np.broadcast_to(self.team_z[:, None], (n, a, b, 2))
+            self.uav_t = np.broadcast_to(self.team_t[:, None], (n, a, b))
+
+    def __getstate__(self) -> dict[str, Any]:
+        """Everything but the views, which :meth:`__setstate__` binds again to the copied arrays
+        (a plain copy would detach them: ``pickle`` and ``copy.deepcopy`` copy views as arrays)."""
+        state = self.__dict__.copy()
+        views = ["_uav_depth_flat", "_obs_counts_flat"]
+        if not self.config.limited_comm:
+            views += ["uav_z", "uav_t"]
+        for name in views:
+            del state[name]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._bind_views()
 
     # -- episode control ------------------------------------------------------------------------
 

@@ -17,7 +17,7 @@ from pettingzoo import ParallelEnv
 
 from uavsurv_envs._core.quadtree import MOVE_STAY, N_MOVES, QuadTree
 from uavsurv_envs._core.render import HumanWindow
-from uavsurv_envs._core.validation import check_action
+from uavsurv_envs._core.validation import check_action, check_action_dict, check_seed
 from uavsurv_envs.observation.config import ObservationConfig
 from uavsurv_envs.observation.core import ObservationCore
 from uavsurv_envs.observation.observation import observation_space, state_space
@@ -117,6 +117,19 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         self._renderer = None
         self._window: HumanWindow | None = None
 
+    # -- copies ---------------------------------------------------------------------------------
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The whole state, mid-episode included: ``pickle`` and ``copy.deepcopy`` give an env
+        that continues exactly like this one. The constructor arguments stay available as
+        ``_ezpickle_kwargs``; a ``human`` window is not copied (a new one opens on render)."""
+        state = self.__dict__.copy()
+        state["_window"] = None
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+
     # -- spaces ---------------------------------------------------------------------------------
 
     def observation_space(self, agent: str) -> spaces.Space:
@@ -133,7 +146,7 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         self, seed: int | None = None, options: Mapping[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
         """Start an episode; ``seed`` makes the episode's generator (``options`` is unused)."""
-        self._core.reset([seed])
+        self._core.reset([check_seed("seed", seed)])
         self.agents = self.possible_agents[:]
         if self.render_mode is not None:
             self._get_renderer().reset(self._core.targets[0][:, ::2])
@@ -153,7 +166,10 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
             RuntimeError: stepping before ``reset`` or after the episode's end.
         """
         if not self.agents:
-            raise RuntimeError("the episode is over (or reset was never called); call reset()")
+            if any(rng is None for rng in self._core.rngs):
+                raise RuntimeError("step() called before reset(); call reset() first")
+            raise RuntimeError("step() called after the episode ended; call reset() first")
+        check_action_dict(actions)
         acts = np.empty((1, len(self.possible_agents)), dtype=np.int64)
         for i, agent in enumerate(self.possible_agents):
             if agent not in actions:

@@ -6,8 +6,9 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from uavsurv_envs._core.merging import UNVISITED_RULES
+from uavsurv_envs._core.merging import RECEIVER_RULES, UNVISITED_RULES
 from uavsurv_envs._core.validation import (
+    as_sequence,
     check_bool,
     check_cell,
     check_cells,
@@ -73,6 +74,7 @@ class SearchConfig:
     merge: str
     wiog_weight: float
     avg_unvisited: str
+    merge_receivers: str
     comm_topology: str
     packet_loss: float
     termination: str
@@ -121,6 +123,7 @@ class SearchConfig:
         merge: Any = "bu",
         wiog_weight: Any = 0.7,
         avg_unvisited: Any = "ignore",
+        merge_receivers: Any = "all",
         comm_topology: Any = "uav",
         packet_loss: Any = 0.0,
         termination: Any = "any_holder",
@@ -146,7 +149,7 @@ class SearchConfig:
         if ground_station is not None:
             ground_station = check_cell("ground_station", ground_station, grid_shape)
         if isinstance(start, str):
-            check_choice("start", start, STARTS)
+            start = str(check_choice("start", start, STARTS))
             if start == "ground_station" and ground_station is None:
                 raise ValueError("start='ground_station' needs a ground_station cell, got None")
         else:
@@ -155,6 +158,7 @@ class SearchConfig:
         if sensors is None:
             sensors = ((p, q),) * n_uavs
         else:
+            sensors = as_sequence(sensors)
             if not isinstance(sensors, (list, tuple)) or len(sensors) != n_uavs:
                 raise ValueError(
                     f"sensors must be a list of n_uavs={n_uavs} (p, q) pairs, got {sensors!r}"
@@ -175,6 +179,7 @@ class SearchConfig:
         merge = check_choice("merge", merge, MERGES)
         wiog_weight = check_float("wiog_weight", wiog_weight, 0.0, 1.0)
         avg_unvisited = check_choice("avg_unvisited", avg_unvisited, UNVISITED_RULES)
+        merge_receivers = check_choice("merge_receivers", merge_receivers, RECEIVER_RULES)
         comm_topology = check_choice("comm_topology", comm_topology, TOPOLOGIES)
         if comm_topology != "uav" and ground_station is None:
             raise ValueError(
@@ -210,6 +215,7 @@ class SearchConfig:
             merge=merge,
             wiog_weight=wiog_weight,
             avg_unvisited=avg_unvisited,
+            merge_receivers=merge_receivers,
             comm_topology=comm_topology,
             packet_loss=packet_loss,
             termination=termination,

@@ -32,6 +32,9 @@ from uavsurv_envs._core.occupancy import (
 )
 from uavsurv_envs.search.config import N_CHANNELS, SearchConfig
 
+_CHUNK_ELEMENTS = 1 << 21
+"""Work arrays of the limited-range merge are cut into pieces of about this many elements."""
+
 # Action table: 0 stay, 1 north, 2 south, 3 west, 4 east.
 D_ROW = np.array([0, -1, 1, 0, 0], dtype=np.int64)
 D_COL = np.array([0, 0, 0, -1, 1], dtype=np.int64)
@@ -111,6 +114,7 @@ class SearchCore:
         self.links = np.zeros((n, h, h), dtype=bool)
         self.adjacency = np.broadcast_to(np.eye(h, dtype=bool), (n, h, h)).copy()
         self.detection = np.full((n, a), -1, dtype=np.int8)
+        self._obs_llr = np.zeros((n, a))  # log-likelihood ratio of this step's observations
         self.t = np.zeros(n, dtype=np.int64)
         self.terminated = np.zeros(n, dtype=bool)
         self.truncated = np.zeros(n, dtype=bool)
@@ -134,8 +138,8 @@ class SearchCore:
         self._always_full = False
         # A range at least the grid's diagonal links every pair wherever they are (the ground
         # station is a cell of the grid too): such lossless links are the same every step.
-        diagonal = float(np.hypot(self.rows - 1, self.cols - 1))
-        if self.comm_enabled and cfg.comm_range >= diagonal and cfg.packet_loss == 0.0:
+        covers = comms.range_covers_grid(cfg.comm_range, cfg.zero_range, cfg.grid_shape)
+        if self.comm_enabled and covers and cfg.packet_loss == 0.0:
             # Test completeness once.
             self._always_full = bool(
                 (self._adjacency_from_links(self.topology[None]) == self._full_adjacency).all()
@@ -146,7 +150,11 @@ class SearchCore:
         # columns only ("dirty cells"), which is exact and O(H A) instead of O(H C).
         self._dirty_cells = self._always_full and (
             cfg.merge in ("bu", "sdm")
-            or (cfg.merge in ("avg", "wiog") and cfg.avg_unvisited == "ignore")
+            or (
+                cfg.merge in ("avg", "wiog")
+                and cfg.avg_unvisited == "ignore"
+                and cfg.merge_receivers == "all"
+            )
         )
         self._part_idx = np.flatnonzero(self.participants)
         self._pair_i, self._pair_j = np.triu_indices(h, 1)
@@ -223,8 +231,9 @@ class SearchCore:
         self.detection = detect.astype(np.int8)
         # 3. own update (Eq. 4.1 in log-odds); (b, i) pairs are unique, so no index collisions
         pos = self.pos
+        self._obs_llr = llr = np.where(detect, self.l_pos, self.l_neg)  # (N, A)
         if cfg.merge != "sdm":
-            cell = self.logodds[bi, ai, pos] + np.where(detect, self.l_pos, self.l_neg)
+            cell = self.logodds[bi, ai, pos] + llr
             self.logodds[bi, ai, pos] = np.minimum(np.maximum(cell, -LOGODDS_CAP), LOGODDS_CAP)
         self.stamps[bi, ai, pos] = t
         self.log.record(self.t, pos, detect)
@@ -260,49 +269,116 @@ class SearchCore:
             if full is None and self.column_merge:
                 self._merge_differing_columns(adj)
             else:
-                self.logodds, self.stamps = self._merge(self.logodds, self.stamps, adj, full)
+                fresh = np.zeros(self.logodds.shape)
+                fresh[bi, ai, pos] = self._obs_llr
+                self.logodds, self.stamps = self._merge(
+                    self.logodds, self.stamps, adj, full, self.t, fresh
+                )
         if cfg.merge == "sdm":  # stamps were raised by records.learn
             self.logodds = self._logodds_from_records()
         return self._finish_step()
 
     def _merge(
-        self, logodds: np.ndarray, stamps: np.ndarray, adj: np.ndarray, full: np.ndarray | None
+        self,
+        logodds: np.ndarray,
+        stamps: np.ndarray,
+        adj: np.ndarray,
+        full: np.ndarray | None,
+        now: np.ndarray,
+        fresh_llr: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The configured map merge (BU, AVG or WIOG) of ``(N', H, C')`` maps."""
+        """The configured map merge (BU, AVG or WIOG) of ``(N', H, C')`` maps; ``now`` ``(N',)``
+        and ``fresh_llr`` ``(N', H, C')`` describe this step's own observations."""
         cfg = self.config
+        fresh = {"now": now, "fresh_llr": fresh_llr}
         if cfg.merge == "bu":
-            return merging.merge_belief_update(logodds, stamps, adj, full)
+            return merging.merge_belief_update(logodds, stamps, adj, full, **fresh)
+        kw = {**fresh, "receivers": cfg.merge_receivers}
         if cfg.merge == "avg":
-            return merging.merge_average(logodds, stamps, adj, cfg.avg_unvisited, full)
-        return merging.merge_wiog(logodds, stamps, adj, cfg.wiog_weight, cfg.avg_unvisited, full)
+            return merging.merge_average(logodds, stamps, adj, cfg.avg_unvisited, full, **kw)
+        return merging.merge_wiog(
+            logodds, stamps, adj, cfg.wiog_weight, cfg.avg_unvisited, full, **kw
+        )
+
+    def _fresh_columns(self, b: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """``(M, H, K)`` log-likelihood ratios of this step's own observations in the columns
+        ``(b[m], cells[m, k])`` (0 for holders that did not observe that cell)."""
+        a = self.n_uavs
+        out = np.zeros((b.shape[0], self.n_holders, cells.shape[1]))
+        observed = self.pos[b][:, :, None] == cells[:, None, :]  # (M, A, K)
+        out[:, :a] = np.where(observed, self._obs_llr[b][:, :, None], 0.0)
+        return out
 
     def _merge_differing_columns(self, adj: np.ndarray) -> None:
-        """The general merge restricted to the (episode, cell) columns where two linked holders
-        disagree (time stamp or value), in place.
+        """The general merge restricted to the (episode, holder, cell) triples that trigger, in
+        place: holders with a linked neighbour whose time stamp differs from theirs, or that
+        observed the cell in this step together with a linked neighbour.
 
-        Every rule of section 4.3 acts on each cell independently, and a cell where all linked
-        holders agree is left unchanged by all of them (nothing differs, so nothing is touched;
-        BU takes an equal value). Merging only the differing columns is therefore exact, and its
-        cost follows the number of cells on which linked UAVs disagree -- a handful per step once
-        they have met -- instead of ``N H^2 C``. Each column is merged as an episode of one cell
-        with its episode's adjacency.
+        Every rule of section 4.3 acts on each cell independently, and a holder for which
+        nothing triggers keeps its value (:mod:`~uavsurv_envs._core.merging`). Merging only
+        these receivers is therefore exact, and its cost follows the number of cells on which
+        linked UAVs disagree -- a handful per step once they have met -- times their numbers of
+        neighbours, instead of ``N H^2 C``: each receiver's neighbourhood is a list of its links
+        (:class:`~uavsurv_envs._core.merging.Groups`), so memory grows with the links too. The
+        linked pairs are compared in chunks.
         """
         pair_linked = adj[:, self._pair_i, self._pair_j] | adj[:, self._pair_j, self._pair_i]
         pb, pk = np.nonzero(pair_linked)  # linked holder pairs (episode, pair)
         if pb.size == 0:
             return
+        h, c = self.n_holders, self.n_cells
         hi, hj = self._pair_i[pk], self._pair_j[pk]
         lo, st = self.logodds, self.stamps
-        differ = (lo[pb, hi] != lo[pb, hj]) | (st[pb, hi] != st[pb, hj])  # (P, C)
-        p_idx, cells = np.nonzero(differ)
-        if p_idx.size == 0:
+        chunk = max(1, _CHUNK_ELEMENTS // c)
+        found = []
+        for k in range(0, pb.size, chunk):
+            b, i, j = pb[k : k + chunk], hi[k : k + chunk], hj[k : k + chunk]
+            si, sj = st[b, i], st[b, j]  # (P', C)
+            now = self.t[b][:, None]
+            p_idx, cells = np.nonzero((si != sj) | ((si == now) & (sj == now)))
+            base = b[p_idx] * h
+            found += [(base + i[p_idx]) * c + cells, (base + j[p_idx]) * c + cells]
+        receivers = np.unique(np.concatenate(found))
+        if receivers.size == 0:
             return
-        b_sel, c_sel = np.divmod(np.unique(pb[p_idx] * self.n_cells + cells), self.n_cells)
-        new_lo, new_st = self._merge(
-            lo[b_sel, :, c_sel][:, :, None], st[b_sel, :, c_sel][:, :, None], adj[b_sel], None
+        b_g, rest = np.divmod(receivers, h * c)
+        h_g, c_g = np.divmod(rest, c)
+        # Neighbour lists (the receiver included), in ascending holder index.
+        degree = adj.sum(axis=2).reshape(-1)  # (N H,)
+        row_start = np.concatenate([[0], np.cumsum(degree)])
+        neighbours = np.nonzero(adj)[2]
+        key = b_g * h + h_g
+        lengths = degree[key]
+        starts = np.cumsum(lengths) - lengths
+        group = np.repeat(np.arange(receivers.size), lengths)
+        offsets = np.arange(group.size) - starts[group]
+        sender = neighbours[row_start[key][group] + offsets]
+        b_e, c_e = b_g[group], c_g[group]
+        fresh = np.zeros(group.size)
+        uav = sender < self.n_uavs
+        bu, su = b_e[uav], sender[uav]
+        fresh[uav] = np.where(self.pos[bu, su] == c_e[uav], self._obs_llr[bu, su], 0.0)
+        groups = merging.Groups(
+            starts=starts,
+            group=group,
+            sender=sender,
+            logodds=lo[b_e, sender, c_e],
+            stamps=st[b_e, sender, c_e],
+            fresh_llr=fresh,
+            own_logodds=lo[b_g, h_g, c_g],
+            own_stamps=st[b_g, h_g, c_g],
+            now=self.t[b_g],
         )
-        lo[b_sel, :, c_sel] = new_lo[:, :, 0]
-        st[b_sel, :, c_sel] = new_st[:, :, 0]
+        cfg = self.config
+        new_lo, new_st = merging.merge_groups(
+            cfg.merge,
+            groups,
+            weight=cfg.wiog_weight,
+            unvisited=cfg.avg_unvisited,
+            receivers=cfg.merge_receivers,
+        )
+        lo[b_g, h_g, c_g] = new_lo
+        st[b_g, h_g, c_g] = new_st
 
     def _learn_all(self, detect: np.ndarray) -> None:
         """Complete graph: every participant hears every UAV's observation of this step (the
@@ -330,7 +406,8 @@ class SearchCore:
         if cfg.merge == "sdm":  # occupancy from the integer counts of these cells
             lo = self._sdm_logodds(self.cnt_pos[b, h, :, c], self.cnt_neg[b, h, :, c])
         else:
-            lo, st = self._merge(lo, st, adj, self.participants)
+            fresh = self._fresh_columns(np.arange(self.n_envs), self.pos)
+            lo, st = self._merge(lo, st, adj, self.participants, self.t, fresh)
         self.logodds[b, h, c] = lo
         self.stamps[b, h, c] = st
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Any, ClassVar
 
@@ -12,11 +11,12 @@ from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
 from uavsurv_envs._core.occupancy import prob_from_logodds
-from uavsurv_envs._core.validation import check_action
+from uavsurv_envs._core.validation import check_action, check_action_dict, check_seed
 from uavsurv_envs.search.config import N_CHANNELS, SearchConfig
 from uavsurv_envs.search.core import N_ACTIONS, SearchCore
 
 GROUND_STATION = "ground_station"
+_NEIGHBOUR_CACHE_SIZE = 4096
 
 
 class CooperativeSearchEnv(ParallelEnv, EzPickle):
@@ -68,6 +68,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         merge: str = "bu",
         wiog_weight: float = 0.7,
         avg_unvisited: str = "ignore",
+        merge_receivers: str = "all",
         comm_topology: str = "uav",
         packet_loss: float = 0.0,
         termination: str = "any_holder",
@@ -97,6 +98,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
             merge=merge,
             wiog_weight=wiog_weight,
             avg_unvisited=avg_unvisited,
+            merge_receivers=merge_receivers,
             comm_topology=comm_topology,
             packet_loss=packet_loss,
             termination=termination,
@@ -133,18 +135,33 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
             0.0, 1.0, (self.core.state_channels(), rows, cols), np.float32
         )
         self._holders = [*self.possible_agents, GROUND_STATION][: self.config.n_holders]
-        self._bits = (1 << np.arange(self.config.n_holders)).astype(np.int64)
+        # Neighbour sets are looked up by a bit code of their row while the code fits in an
+        # int64 (up to 62 holders); the cache is bounded (it is cleared when full).
+        n_h = self.config.n_holders
+        self._bits = (1 << np.arange(n_h)).astype(np.int64) if n_h <= 62 else None
         self._neighbour_cache: dict[int, tuple[str, ...]] = {}
         self._rng: np.random.Generator | None = None
         self._renderer = None
 
+    # ------------------------------------------------------------------ copies
+    def __getstate__(self) -> dict[str, Any]:
+        """The whole state, mid-episode included: ``pickle`` and ``copy.deepcopy`` give an env
+        that continues exactly like this one (the episode, its generator, the agents). The
+        constructor arguments stay available as ``_ezpickle_kwargs``; a window is not copied."""
+        state = self.__dict__.copy()
+        state["_renderer"] = None
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+
     # ------------------------------------------------------------------ spaces
-    @functools.cache  # noqa: B019 - one space object per agent, as PettingZoo
     def observation_space(self, agent: str) -> spaces.Box | spaces.Dict:
+        """The observation space (one object, shared by every agent)."""
         return self._observation_space
 
-    @functools.cache  # noqa: B019
     def action_space(self, agent: str) -> spaces.Discrete:
+        """``Discrete(5)`` (one object, shared by every agent)."""
         return self._action_space
 
     # ------------------------------------------------------------------ properties
@@ -167,6 +184,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
 
     # ------------------------------------------------------------------ API
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        seed = check_seed("seed", seed)
         if seed is not None or self._rng is None:
             self._rng, _ = seeding.np_random(seed)
         self.core.reset([self._slot], [self._rng])
@@ -189,7 +207,10 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
     def _action_array(self, actions: dict[str, Any]) -> np.ndarray:
         """The validated ``(A,)`` int64 actions of a step."""
         if not self.agents:
+            if self._rng is None:
+                raise RuntimeError("step() called before reset(); call reset() first")
             raise RuntimeError("step() called after the episode ended; call reset() first")
+        check_action_dict(actions)
         missing = [a for a in self.agents if a not in actions]
         if missing:
             raise ValueError(f"actions is missing live agents {missing}")
@@ -239,25 +260,35 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         masks = core.action_masks(b)
         rows, cols = np.divmod(core.pos[b], core.cols)
         rows, cols = rows.tolist(), cols.tolist()
-        # Neighbour sets as bit codes, mapped to name tuples through a cache.
-        codes = (core.links[b, : core.n_uavs] @ self._bits).tolist()
         det = core.detection[b].tolist()
         t = int(core.t[b])
+        neighbours = self._neighbour_names(core.links[b, : core.n_uavs])
         infos = {}
         for i, a in enumerate(self.possible_agents):
-            code = codes[i]
-            neighbours = self._neighbour_cache.get(code)
-            if neighbours is None:
-                neighbours = tuple(h for j, h in enumerate(self._holders) if code >> j & 1)
-                self._neighbour_cache[code] = neighbours
             infos[a] = {
                 "action_mask": masks[i],
                 "cell": (rows[i], cols[i]),
                 "detection": det[i] if detection else None,
-                "neighbours": neighbours,
+                "neighbours": neighbours[i],
                 "step": t,
             }
         return infos
+
+    def _neighbour_names(self, links: np.ndarray) -> list[tuple[str, ...]]:
+        """Each UAV's directly linked holders, as name tuples, from its ``(A, H)`` link rows."""
+        if self._bits is None:
+            return [tuple(self._holders[j] for j in np.flatnonzero(row)) for row in links]
+        cache = self._neighbour_cache
+        if len(cache) > _NEIGHBOUR_CACHE_SIZE:
+            cache.clear()
+        out = []
+        for code in (links @ self._bits).tolist():
+            names = cache.get(code)
+            if names is None:
+                names = tuple(h for j, h in enumerate(self._holders) if code >> j & 1)
+                cache[code] = names
+            out.append(names)
+        return out
 
     def state(self) -> np.ndarray:
         """Global view for centralized critics: ``state_space``-shaped float32 array (one

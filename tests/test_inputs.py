@@ -1,0 +1,114 @@
+"""Bad input gets a clear error; numpy values that are unambiguous are accepted (issue #9)."""
+
+import numpy as np
+import pytest
+
+from uavsurv_envs import observation_v0, search_v0
+from uavsurv_envs.vector import ObservationVectorEnv, SearchVectorEnv, to_sb3
+
+
+def test_search_env_accepts_numpy_shapes_cells_and_flags():
+    plain = search_v0.parallel_env(
+        grid_shape=(6, 7),
+        n_uavs=2,
+        target_cells=[(1, 2)],
+        start=[(0, 0), (5, 6)],
+        ground_station=(0, 1),
+        sensors=[(0.9, 0.2), (0.8, 0.1)],
+        action_mask_in_obs=True,
+    )
+    arrays = search_v0.parallel_env(
+        grid_shape=np.array([6, 7]),
+        n_uavs=np.int64(2),
+        target_cells=np.array([[1, 2]]),
+        start=np.array([[0, 0], [5, 6]]),
+        ground_station=np.array([0, 1]),
+        sensors=np.array([[0.9, 0.2], [0.8, 0.1]]),
+        action_mask_in_obs=np.True_,
+    )
+    assert arrays.config == plain.config
+    obs_a, _ = plain.reset(seed=3)
+    obs_b, _ = arrays.reset(seed=np.int64(3))
+    assert all(np.array_equal(obs_a[a]["observation"], obs_b[a]["observation"]) for a in obs_a)
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"grid_shape": np.array([10.0, 10.0])}, "grid_shape"),
+        ({"grid_shape": np.array([10, 10, 2])}, "grid_shape"),
+        ({"target_cells": np.array([[1, 2, 3]])}, "target_cells"),
+        ({"ground_station": np.array([0, 99])}, "ground_station"),
+        ({"state_targets": np.array([True, False])}, "state_targets"),
+        ({"sensors": np.array([[0.9, 0.2]])}, "sensors"),
+        ({"p": np.True_}, "p"),
+    ],
+)
+def test_search_env_rejects_ambiguous_values(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        search_v0.parallel_env(**kwargs)
+
+
+def test_observation_env_accepts_numpy_region_start_and_shape_one_actions():
+    plain = observation_v0.parallel_env(region_size=(512.0, 256.0), n_uavs=2, start=[(2, 0, 1)] * 2)
+    arrays = observation_v0.parallel_env(
+        region_size=np.array([512.0, 256.0]), n_uavs=2, start=np.array([[2, 0, 1], [2, 0, 1]])
+    )
+    assert arrays.config == plain.config
+    plain.reset(seed=1)
+    arrays.reset(seed=np.int64(1))
+    out_a = plain.step({"uav_0": 3, "uav_1": 4})
+    # the shape-(1,) arrays of the documented action shape, and 0-d arrays
+    out_b = arrays.step({"uav_0": np.array([3]), "uav_1": np.array(4)})
+    assert out_a[1] == out_b[1]
+    with pytest.raises(ValueError, match="uav_0"):
+        arrays.step({"uav_0": np.array([3, 4]), "uav_1": 0})
+    with pytest.raises(ValueError, match="uav_0"):
+        arrays.step({"uav_0": np.array([3.0]), "uav_1": 0})
+
+
+@pytest.mark.parametrize("make", [search_v0.parallel_env, observation_v0.parallel_env])
+def test_step_errors_say_what_is_wrong(make):
+    env = make()
+    with pytest.raises(RuntimeError, match="before reset"):
+        env.step({a: 0 for a in env.possible_agents})
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="dict mapping agent names"):
+        env.step(None)
+    with pytest.raises(ValueError, match="seed"):
+        env.reset(seed=-1)
+    with pytest.raises(ValueError, match="seed"):
+        env.reset(seed=1.5)
+
+
+def test_search_env_accepts_shape_one_actions():
+    env = search_v0.parallel_env(n_uavs=2)
+    env.reset(seed=0)
+    *_, infos = env.step({"uav_0": np.array([4]), "uav_1": np.int8(2)})
+    assert infos["uav_0"]["step"] == 1
+
+
+@pytest.mark.parametrize("cls", [SearchVectorEnv, ObservationVectorEnv])
+def test_vector_env_seed_bounds(cls):
+    with pytest.raises(ValueError, match="seed must be <= "):
+        cls(2, seed=2**63 - 1)
+    with pytest.raises(ValueError, match="seed"):
+        cls(2, seed=-5)
+    with pytest.raises(ValueError, match="n_envs"):
+        cls(np.True_)
+    venv = cls(2, seed=np.int64(2**62))
+    venv.reset()
+    assert venv.episode_seed.tolist() == [2**62, 2**62 + 1]
+
+
+def test_sb3_view_refuses_to_truncate_float_actions():
+    pytest.importorskip("stable_baselines3")
+    view = to_sb3(SearchVectorEnv(1, seed=0, n_uavs=2))
+    view.reset()
+    with pytest.raises(ValueError, match=r"4\.9"):
+        view.step(np.array([4.9, -0.7]))
+    with pytest.raises(ValueError, match="one action per row"):
+        view.step(np.array([1, 2, 3]))
+    # whole-number floats are unambiguous
+    obs = view.step(np.array([4.0, 2.0]))[0]
+    assert obs.shape[0] == 2
