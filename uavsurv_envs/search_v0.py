@@ -34,44 +34,8 @@ Ending
     so far number ``n_targets``. ``max_cycles`` truncates. With ``n_targets=0`` episodes only
     truncate (used for the observation statistics of Fig. 5.7).
 
-Arguments
-    grid_shape=(10, 10)        (L, W) rows and columns.
-    n_uavs=2                   A.
-    n_targets=1                B stationary targets, at most one per cell.
-    target_cells=None          fixed target cells (0-based (row, col)); else uniform per reset.
-    start="random"             "random" (chapter 4), "ground_station" (chapter 5) or a list of
-                               A cells. UAVs may share a cell (section 3.2.3).
-    ground_station=(0, 0)      ground-station cell, or None for none.
-    p=0.9, q=0.2               detection and false-alarm probabilities; informative sensor
-                               required: 0.5 < p <= 1 and 0 <= q < 0.5.
-    sensors=None               per-UAV list of (p, q) for heterogeneous teams (overrides p, q).
-    theta_plus=0.99            declaration threshold.
-    max_cycles=None            truncation; None = 10 * L * W.
-    comm_range=inf             r in cells, Euclidean, ``<=`` is in range; 0 = no communication.
-    zero_range="none"          reading of r = 0: "none" (section 3.2.6, N_i = {U_i}: no links at
-                               all) or "same_cell" (holders in the same cell still link, distance
-                               0 <= r: e.g. a UAV that has returned to the ground station).
-    relay="none"               "connected": information floods a connected component in one step.
-    merge="bu"                 "none" (uncoordinated search UC: no communication at all),
-                               "bu" (belief update, Eq. 4.3), "avg" (Eq. 4.4), "wiog"
-                               (Eq. 4.5-4.9), "sdm" (sensed data merging, section 4.3.4).
-    wiog_weight=0.7            w of Eq. 4.8 (0 = plain IOG).
-    avg_unvisited="ignore"     reading of Eq. 4.4's special case, see below.
-    merge_receivers="all"      which holders take an AVG/WIOG merge: "all" or "outdated",
-                               see below.
-    comm_topology="uav"        "uav" (UAV to UAV), "ground_station" (each UAV only with the
-                               ground station, which keeps its own merged map: DCI, section
-                               5.3.4), or "both".
-    packet_loss=0.0            probability that a link drops in a step (each undirected link).
-    termination="any_holder"   see Ending.
-    reward_correct=1.0         reward per newly declared target cell (team-wide, first time).
-    penalty_false=1.0          penalty per newly declared empty cell.
-    penalty_time=0.01          penalty per step.
-    state_targets=False        include the true target layout in ``state()`` (for critics).
-    action_mask_in_obs=False   observations become ``Dict(observation=Box, action_mask=Box(0,
-                               1, (5,), int8))`` for libraries that read the mask there.
-    render_mode=None           "rgb_array" or "human".
-    render_map="uav_0"         whose map the frame shows ("uav_i" or "ground_station").
+Arguments (keyword-only; each defined once in :data:`uavsurv_envs.search.config.PARAMS`)
+{arguments}
 
 Merging (section 4.3). A holder merges a cell only where some neighbour's time stamp differs
 from its own ("map merging is only performed in those cells that have different time stamps"),
@@ -133,8 +97,11 @@ from __future__ import annotations
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from uavsurv_envs.search.config import SearchConfig
+from uavsurv_envs._core.params import doc_table
+from uavsurv_envs.search.config import PARAMS, SearchConfig
 from uavsurv_envs.search.env import CooperativeSearchEnv
+
+__doc__ = __doc__.replace("{arguments}", doc_table(PARAMS))
 
 __all__ = ["CooperativeSearchEnv", "SearchConfig", "env", "parallel_env", "raw_env"]
 

@@ -200,3 +200,51 @@ def check_action_dict(actions: Any) -> Mapping[str, Any]:
             f"actions must be a dict mapping agent names to actions, got {_fmt(actions)}"
         )
     return actions
+
+
+# -- checks for parameter tables (uavsurv_envs._core.params) -------------------------------------
+# Each factory returns ``check(name, value, ctx) -> value``.
+
+
+def integer(low: int | None = None, high: int | None = None) -> Any:
+    """An integer in ``[low, high]``."""
+    return lambda name, value, ctx: check_int(name, value, low, high)
+
+
+def real(
+    low: float | None = None,
+    high: float | None = None,
+    *,
+    low_open: bool = False,
+    high_open: bool = False,
+    allow_inf: bool = False,
+) -> Any:
+    """A real number within the bounds (see :func:`check_float`)."""
+    return lambda name, value, ctx: check_float(
+        name, value, low, high, low_open=low_open, high_open=high_open, allow_inf=allow_inf
+    )
+
+
+def choice(options: Sequence[Any]) -> Any:
+    """One of ``options`` (returned as given in ``options``, e.g. a numpy string as ``str``)."""
+
+    def check(name: str, value: Any, ctx: Mapping[str, Any]) -> Any:
+        check_choice(name, value, options)
+        return options[list(options).index(value)]
+
+    return check
+
+
+def boolean() -> Any:
+    """``True`` or ``False`` (numpy bools included)."""
+    return lambda name, value, ctx: check_bool(name, value)
+
+
+def optional(check: Any) -> Any:
+    """``None`` or what ``check`` accepts."""
+    return lambda name, value, ctx: None if value is None else check(name, value, ctx)
+
+
+def render_mode(modes: Sequence[str]) -> Any:
+    """``None`` or one of the render ``modes``."""
+    return lambda name, value, ctx: check_render_mode(value, modes)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar
 
 import numpy as np
@@ -10,12 +9,12 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
+from uavsurv_envs._core import params
 from uavsurv_envs._core.occupancy import prob_from_logodds
 from uavsurv_envs._core.validation import check_action, check_action_dict, check_seed
-from uavsurv_envs.search.config import N_CHANNELS, SearchConfig
+from uavsurv_envs.search.config import GROUND_STATION, N_CHANNELS, PARAMS, SearchConfig
 from uavsurv_envs.search.core import N_ACTIONS, SearchCore
 
-GROUND_STATION = "ground_station"
 _NEIGHBOUR_CACHE_SIZE = 4096
 
 
@@ -49,67 +48,9 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         "render_fps": 5,
     }
 
-    def __init__(
-        self,
-        grid_shape: tuple[int, int] = (10, 10),
-        n_uavs: int = 2,
-        n_targets: int = 1,
-        target_cells: list[tuple[int, int]] | None = None,
-        start: str | list[tuple[int, int]] = "random",
-        ground_station: tuple[int, int] | None = (0, 0),
-        p: float = 0.9,
-        q: float = 0.2,
-        sensors: list[tuple[float, float]] | None = None,
-        theta_plus: float = 0.99,
-        max_cycles: int | None = None,
-        comm_range: float = math.inf,
-        zero_range: str = "none",
-        relay: str = "none",
-        merge: str = "bu",
-        wiog_weight: float = 0.7,
-        avg_unvisited: str = "ignore",
-        merge_receivers: str = "all",
-        comm_topology: str = "uav",
-        packet_loss: float = 0.0,
-        termination: str = "any_holder",
-        reward_correct: float = 1.0,
-        penalty_false: float = 1.0,
-        penalty_time: float = 0.01,
-        state_targets: bool = False,
-        action_mask_in_obs: bool = False,
-        render_mode: str | None = None,
-        render_map: str = "uav_0",
-    ) -> None:
-        kwargs = dict(
-            grid_shape=grid_shape,
-            n_uavs=n_uavs,
-            n_targets=n_targets,
-            target_cells=target_cells,
-            start=start,
-            ground_station=ground_station,
-            p=p,
-            q=q,
-            sensors=sensors,
-            theta_plus=theta_plus,
-            max_cycles=max_cycles,
-            comm_range=comm_range,
-            zero_range=zero_range,
-            relay=relay,
-            merge=merge,
-            wiog_weight=wiog_weight,
-            avg_unvisited=avg_unvisited,
-            merge_receivers=merge_receivers,
-            comm_topology=comm_topology,
-            packet_loss=packet_loss,
-            termination=termination,
-            reward_correct=reward_correct,
-            penalty_false=penalty_false,
-            penalty_time=penalty_time,
-            state_targets=state_targets,
-            action_mask_in_obs=action_mask_in_obs,
-            render_mode=render_mode,
-            render_map=render_map,
-        )
+    def __init__(self, **kwargs: Any) -> None:
+        """Build the env; the keyword arguments are :data:`~uavsurv_envs.search.config.PARAMS`
+        (documented in :mod:`uavsurv_envs.search_v0`)."""
         EzPickle.__init__(self, **kwargs)
         self.config = SearchConfig.create(**kwargs)
         self.render_mode = self.config.render_mode
@@ -361,3 +302,6 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+CooperativeSearchEnv.__init__.__signature__ = params.signature(PARAMS)  # type: ignore[attr-defined]
