@@ -78,7 +78,7 @@ import numpy as np
 
 from baselines.base import Policy, available_policies, make_policy
 from baselines.stats import mean_ci, percent_gain, proportion_ci, t_quantile
-from uavsurv_envs._core.validation import check_int
+from uavsurv_envs.validation import check_int
 
 __all__ = [
     "AlgoSpec",

@@ -38,9 +38,9 @@ import numpy as np
 
 from baselines.base import Policy, register_policy
 from baselines.stats import mean_ci
-from uavsurv_envs._core import targets as tgt
-from uavsurv_envs._core.quadtree import MOVE_STAY
-from uavsurv_envs._core.validation import check_float
+from uavsurv_envs.multiscale import targets as tgt
+from uavsurv_envs.multiscale.quadtree import MOVE_STAY
+from uavsurv_envs.validation import check_float
 
 __all__ = [
     "QuadtreeGreedy",
@@ -246,7 +246,7 @@ def run_observation_episode(
             (per-target counts for Fig. 6.4).
         record_paths: also return ``paths``: per step, every UAV's node ``depth`` (E, A) and
             FOV ``centre`` (E, A, 2) and the targets' true positions ``targets`` (E, B, 2),
-            decoded from ``state()`` (layout in :mod:`uavsurv_envs.observation.observation`)
+            decoded from ``state()`` (layout in :mod:`uavsurv_envs.multiscale.views`)
             (Fig. 6.5).
 
     Returns:

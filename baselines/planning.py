@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from uavsurv_envs._core.validation import check_bool, check_choice, check_float, check_int
+from uavsurv_envs.validation import check_bool, check_choice, check_float, check_int
 
 __all__ = [
     "METRICS",

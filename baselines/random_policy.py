@@ -8,7 +8,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from baselines.base import Policy, register_policy, register_policy_factory
-from uavsurv_envs._core.validation import check_bool
+from uavsurv_envs.validation import check_bool
 
 
 @register_policy("random")

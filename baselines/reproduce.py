@@ -86,7 +86,7 @@ from baselines.evaluate import (
     write_csv,
     write_json,
 )
-from uavsurv_envs._core import comms
+from uavsurv_envs.search import comms
 
 __all__ = [
     "CH4_ENV",

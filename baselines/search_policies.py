@@ -164,8 +164,8 @@ from baselines.base import Policy, register_policy
 from baselines.follower import MOVES, Cell, WaypointFollower, action_towards
 from baselines.planning import METRICS, SOLVERS, solve_mtsp, solve_tsp
 from baselines.sweep import LawnmowerSweep
-from uavsurv_envs._core.validation import check_bool, check_choice, check_float, check_int
 from uavsurv_envs.analysis import mean_observations_target, min_observations_target
+from uavsurv_envs.validation import check_bool, check_choice, check_float, check_int
 
 __all__ = [
     "CCTPolicy",

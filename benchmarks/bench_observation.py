@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 from uavsurv_envs import observation_v0
-from uavsurv_envs.observation import ObservationConfig, ObservationCore
+from uavsurv_envs.multiscale import ObservationConfig, ObservationCore
 
 SETTINGS = (
     {"depth": 5, "n_uavs": 3, "n_targets": 8},
@@ -46,7 +46,7 @@ def bench_parallel(kwargs: dict, steps: int) -> float:
 def bench_core(kwargs: dict, steps: int, n_envs: int) -> float:
     """Env steps per second (summed over the batch) of the core, observations included."""
     core = ObservationCore(ObservationConfig.create(max_cycles=steps, **kwargs), n_envs)
-    core.reset(list(range(n_envs)))
+    core.reset(np.arange(n_envs), [np.random.default_rng(i) for i in range(n_envs)])
     rng = np.random.default_rng(0)
     actions = rng.integers(0, 14, size=(steps, n_envs, kwargs["n_uavs"]))
     start = time.perf_counter()

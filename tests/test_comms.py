@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from uavsurv_envs._core import comms
+from uavsurv_envs.search import comms
 
 
 def neighbours(rows, cols, r):

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from uavsurv_envs._core import merging, records
-from uavsurv_envs._core.occupancy import logodds_from_prob, prob_from_logodds
+from uavsurv_envs.search import merging, sensor_log
+from uavsurv_envs.search.occupancy import logodds_from_prob, prob_from_logodds
 
 
 def maps(probs, stamps):
@@ -182,7 +182,7 @@ def test_average_keeps_precision_near_one():
 def test_records_are_never_counted_twice_across_hops():
     # 3 holders in a chain 0-1-2, each also an originating UAV (A = 3), 1 cell, 1 sensor class
     h, a, c = 3, 3, 1
-    log = records.ObservationLog(1, a, capacity=2)
+    log = sensor_log.SensorLog(1, a, capacity=2)
     known = np.zeros((1, h, a), dtype=np.int64)
     pos = np.zeros((1, h, 1, c), dtype=np.int32)
     neg = np.zeros((1, h, 1, c), dtype=np.int32)
@@ -196,8 +196,8 @@ def test_records_are_never_counted_twice_across_hops():
         log.record(np.array([t]), np.zeros((1, a), dtype=np.int64), np.array([detections]))
         new = known.copy()
         new[0, 0, 0] = t  # only UAV 0 observes; the others' logs stay unknown (they hover)
-        new = records.newest_prefixes(new, chain)
-        records.learn(log, known, new, cls, pos, neg, stamps)
+        new = sensor_log.newest_prefixes(new, chain)
+        sensor_log.learn(log, known, new, cls, pos, neg, stamps)
         known = new
 
     step(1, [True, False, False])

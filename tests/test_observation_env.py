@@ -12,9 +12,9 @@ from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 import uavsurv_envs  # noqa: F401  (registers the ids)
 from uavsurv_envs import observation_v0
-from uavsurv_envs._core.quadtree import MOVE_STAY
-from uavsurv_envs.observation import ObservationConfig, ObservationCore
-from uavsurv_envs.observation.observation import observation_slices
+from uavsurv_envs.multiscale import ObservationConfig, ObservationCore
+from uavsurv_envs.multiscale.quadtree import MOVE_STAY
+from uavsurv_envs.multiscale.views import observation_slices
 
 COMBOS = [
     {},
@@ -89,7 +89,7 @@ def test_batched_core_matches_parallel_env(kwargs):
     seeds = [11, 12, 13]
     cfg = ObservationConfig.create(**kwargs)
     core = ObservationCore(cfg, n_envs=len(seeds))
-    core.reset(seeds)
+    core.reset(range(len(seeds)), [np.random.default_rng(s) for s in seeds])
     envs = [observation_v0.parallel_env(**kwargs) for _ in seeds]
     for env, s in zip(envs, seeds, strict=True):
         env.reset(seed=s)
@@ -104,14 +104,14 @@ def test_batched_core_matches_parallel_env(kwargs):
             assert rew["uav_0"] == rewards[i]
             assert trunc["uav_0"] == truncated[i]
             assert np.array_equal(obs["uav_1"], core.observations()[i, 1])
-            assert np.array_equal(env.state(), core.states()[i])
+            assert np.array_equal(env.state(), core.state()[i])
     # Resetting one slot leaves the others untouched and matches a fresh env.
     before = core.targets[[0, 2]].copy()
-    core.reset([99], slots=[1])
+    core.reset([1], [np.random.default_rng(99)])
     assert np.array_equal(core.targets[[0, 2]], before)
     env = observation_v0.parallel_env(**kwargs)
     env.reset(seed=99)
-    assert np.array_equal(env.state(), core.states()[1])
+    assert np.array_equal(env.state(), core.state([1])[0])
 
 
 @pytest.mark.parametrize(("depth", "alpha"), [(5, 1.0), (5, 0.5), (3, 0.2), (1, 0.0), (7, 0.9)])
@@ -179,7 +179,7 @@ def test_root_start_measures_everything_without_noise():
     env.reset(seed=3)
     m = env.measurements()
     assert (m.times == 0).all() and m.t == 0
-    np.testing.assert_array_equal(m.positions, env._core.targets[0][:, ::2])  # true positions
+    np.testing.assert_array_equal(m.positions, env.core.targets[0][:, ::2])  # true positions
     np.testing.assert_allclose(
         m.positions, env.state()[13:33].reshape(5, 4)[:, :2] * 4096.0, rtol=1e-6
     )
@@ -189,7 +189,7 @@ def test_limited_comm_pictures_hold_only_in_range_measurements():
     kwargs = {"depth": 4, "n_uavs": 2, "start": [(4, 0, 0), (4, 7, 7)], "comm_range": 0.0}
     env = observation_v0.parallel_env(**kwargs, n_targets=30, max_cycles=50)
     env.reset(seed=2)
-    core = env._core  # test-only look at the true state
+    core = env.core  # test-only look at the true state
     for _ in range(50):
         env.step({"uav_0": MOVE_STAY, "uav_1": MOVE_STAY})
         for i, agent in enumerate(env.possible_agents):

@@ -14,8 +14,8 @@ from baselines.observation_policies import (
     run_observation_episode,
     summarize_observation,
 )
-from uavsurv_envs._core.quadtree import QuadTree
-from uavsurv_envs.observation import Measurements, ObservationConfig
+from uavsurv_envs.multiscale import Measurements, ObservationConfig
+from uavsurv_envs.multiscale.quadtree import QuadTree
 
 REGION = (800.0, 800.0)  # depth 3: leaves of 200 m, depth-2 nodes of 400 m
 

@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from uavsurv_envs._core import targets as tgt
+from uavsurv_envs.multiscale import targets as tgt
 
 
 def test_constant_velocity_without_noise():

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from uavsurv_envs._core.occupancy import (
+from uavsurv_envs.search.occupancy import (
     LOGODDS_CAP,
     bayes_update_logodds,
     log_likelihood_ratios,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from uavsurv_envs._core.quadtree import (
+from uavsurv_envs.multiscale.quadtree import (
     MOVE_PARENT,
     MOVE_STAY,
     N_MOVES,

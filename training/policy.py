@@ -105,7 +105,7 @@ def coordinator_batch_obs(venv: Any, env: str) -> np.ndarray:
         if venv.config.state_targets:
             state = state[:, :-1]
         return np.ascontiguousarray(state, dtype=np.float32)
-    from uavsurv_envs.observation.core import OWN_FEATURES, TARGET_FEATURES
+    from uavsurv_envs.multiscale.core import OWN_FEATURES, TARGET_FEATURES
 
     n, a, b = venv.n_envs, venv.n_uavs, venv.config.n_targets
     own = state[:, 1 : 1 + OWN_FEATURES * a].reshape(n, a, OWN_FEATURES)

@@ -218,7 +218,7 @@ def env_arguments(env: str) -> list[str]:
     if env == "search":
         from uavsurv_envs.search.env import CooperativeSearchEnv as cls
     else:
-        from uavsurv_envs.observation.env import MultiScaleObservationEnv as cls
+        from uavsurv_envs.multiscale.env import MultiScaleObservationEnv as cls
     return [p for p in inspect.signature(cls.__init__).parameters if p != "self"]
 
 

@@ -69,7 +69,7 @@ from typing import Any
 
 import numpy as np
 
-from uavsurv_envs._core.validation import check_float
+from uavsurv_envs.validation import check_float
 
 __all__ = [
     "COUNT_TOL",

@@ -12,7 +12,7 @@ terminated / truncated              the ParallelEnv's (all agents end together)
 ==================================  ==========================================================
 
 Both wrap the PettingZoo ``ParallelEnv`` (:class:`~uavsurv_envs.search.env.CooperativeSearchEnv`,
-:class:`~uavsurv_envs.observation.env.MultiScaleObservationEnv`); there is no copy of the dynamics,
+:class:`~uavsurv_envs.multiscale.env.MultiScaleObservationEnv`); there is no copy of the dynamics,
 so a coordinator episode is the ParallelEnv episode of the same seed and moves. The wrapped env
 is ``env.unwrapped.parallel_env``.
 
@@ -50,9 +50,9 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from uavsurv_envs._core.quadtree import N_MOVES
-from uavsurv_envs.observation.core import OWN_FEATURES, TARGET_FEATURES
-from uavsurv_envs.observation.env import MultiScaleObservationEnv
+from uavsurv_envs.multiscale.core import OWN_FEATURES, TARGET_FEATURES
+from uavsurv_envs.multiscale.env import MultiScaleObservationEnv
+from uavsurv_envs.multiscale.quadtree import N_MOVES
 from uavsurv_envs.search.env import CooperativeSearchEnv
 
 __all__ = [
@@ -194,7 +194,7 @@ class ObservationCoordinatorEnv(_Coordinator):
     """Centralized coordinator of ``uavsurv/observation-v0`` (documentation: module docstring).
 
     Args:
-        **env_kwargs: arguments of :class:`~uavsurv_envs.observation.env.MultiScaleObservationEnv`.
+        **env_kwargs: arguments of :class:`~uavsurv_envs.multiscale.env.MultiScaleObservationEnv`.
     """
 
     def __init__(self, **env_kwargs: Any) -> None:

@@ -1,137 +1,95 @@
-"""
-# Multi-scale observation of moving targets (observation-v0)
+"""Multi-scale observation of moving targets (``uavsurv/observation-v0``).
 
-| Creation             | `pettingzoo.make("parallel", "uavsurv/observation-v0")`             |
-|----------------------|---------------------------------------------------------------------|
-| Actions              | Discrete                                                            |
-| Parallel API         | Yes (native); AEC through `env()`                                   |
-| Manual Control       | No                                                                  |
-| Agents               | `agents= ['uav_0', 'uav_1', 'uav_2']`                               |
-| Agents               | `n_uavs` (3), fixed through an episode                             |
-| Action Shape         | (1,)                                                                |
-| Action Values        | Discrete(14)                                                        |
-| Observation Shape    | (18 + 4 B + 4 (A - 1),) = (58,) by default                          |
-| Observation Values   | [0, 1], float32                                                     |
-| State Shape          | (1 + 4 A + 8 B,) = (77,) by default                                 |
-| State Values         | [0, 1], except true target velocities (unbounded)                   |
+A team of A UAVs keeps B moving targets under observation over a rectangular region, trading
+field of view for resolution by changing altitude (thesis sections 3.2, 3.3.2 and chapter 6).
+The UAVs fly at the nodes of a complete quad-tree of ``depth`` levels: the root (depth 1) sees
+the whole region at the lowest resolution, each level halves the FOV side and doubles the
+resolution (Eq. 6.1, 6.2), the leaves (depth ε) see a ``2**(ε-1)``-th of the side at
+resolution 1.
 
-A team of `n_uavs` UAVs keeps `n_targets` moving targets under observation over a square
-region, trading field of view for resolution by changing altitude (thesis *Coordinated
-Unmanned Aerial Vehicles for Surveillance of Targets*, sections 3.2, 3.3.2 and chapter 6). The
-UAVs fly at the nodes of a complete quad-tree of `depth` levels: the root (depth 1) sees the
-whole region at the lowest resolution, each level halves the FOV side and doubles the
-resolution (Eq. 6.1, 6.2), the leaves (depth ε) see a `2**(ε-1)`-th of the side at resolution 1.
-Targets move at constant velocity with process noise (Eq. 3.2) and reflect at the border;
-UAVs are faster (one tree move per step). A UAV observes every target inside its FOV
-(Eq. 3.5) and measures its position with Gaussian noise (Eq. 3.7).
+=====================  =========================================================
+Import                 ``from uavsurv_envs import observation_v0``
+Registered id          ``pettingzoo.make("parallel", "uavsurv/observation-v0")`` (and ``"aec"``)
+Actions                ``Discrete(14)``, Algorithm 6's priority order (below)
+Parallel API           yes (AEC derived with ``parallel_to_aec``)
+Agents                 ``uav_0 ... uav_{A-1}`` (fixed during an episode)
+Observation            ``Box(0, 1, (18 + 4B + 4(A - 1),), float32)`` (58 by default)
+State                  ``Box((1 + 4A + 8B,), float32)`` (77 by default)
+Reward                 shared team reward ``g_t`` (Eq. 6.4)
+=====================  =========================================================
 
-### Arguments
+Dynamics (one step, thesis Fig. 6.2)
+    Each UAV moves to the node its action names (an unavailable move leaves it in place;
+    ``infos[a]["action_mask"]`` says which moves are available); the targets move at constant
+    velocity with process noise (Eq. 3.2) and reflect at the border (the UAVs are faster: one
+    tree move per step); every UAV observes the targets inside its FOV (Eq. 3.5) and measures
+    their positions with Gaussian noise (Eq. 3.7); the measurements update the ground station's
+    picture and, with a finite ``comm_range``, each UAV's own picture. The UAVs observe once at
+    reset, at their start nodes (not scored).
 
-```python
-observation_v0.parallel_env(region_size=(4096.0, 4096.0), depth=5, n_uavs=3, n_targets=8,
-    alpha=0.5, max_cycles=1000, start="root", target_speed=5.0, process_noise=0.1,
-    obs_noise=1.0, p_detect=1.0, false_alarm_rate=0.0, comm_range=math.inf,
-    action_mask_in_obs=False, render_mode=None)
-```
+Ending
+    Episodes only truncate, after ``max_cycles`` = E steps; there is no termination.
 
-`region_size`: `(width, height)` of the region in metres (x east, y south; row 0 is north).
-A non-square region gives rectangular FOVs.
+Arguments (keyword-only; each defined once in :data:`uavsurv_envs.multiscale.config.PARAMS`)
+{arguments}
 
-`depth`: ε, levels of the quad-tree, 1 to 10 (K = (4**ε - 1)/3 nodes, 4**(ε-1) leaves; ε = 7
-has 4,096 leaves and 5,461 nodes; the thesis's "21,845 total nodes" for ε = 7 is the count for
-ε = 8).
+    ``depth``: ε = 7 has 4,096 leaves and 5,461 nodes; the thesis's "21,845 total nodes" for
+    ε = 7 is the count for ε = 8. ``p_detect``, ``false_alarm_rate`` (detection errors for moving
+    targets, which the thesis names future work, section 6.4; off by default): a target inside
+    a FOV is detected with probability ``p_detect`` (a missed target counts as unobserved in the
+    reward); with probability ``false_alarm_rate`` per UAV and step, a UAV reports one spurious
+    measurement (a uniformly random target identity at a uniformly random point of its FOV),
+    which replaces that target's last measurement in the pictures it reaches unless the target
+    was truly measured in the same step. ``comm_range`` (horizontal distance between FOV
+    centres; unlimited by default, as in the thesis, section 3.2.6): UAV i's picture is updated
+    each step with its own measurements and those of the teammates within range at that step
+    (no relaying of older pictures), and its observation shows only the teammates in range; the
+    ground station (``env.measurements()``) always has all measurements.
 
-`n_uavs`, `n_targets`: A ≥ 1 and B ≥ 1.
+Actions
+    ``Discrete(14)``, numbered in the priority order of Algorithm 6's ``temp`` array: 0-3 the
+    children NW, NE, SE, SW (one level lower: higher resolution, a quarter of the FOV), 4 stay,
+    5-12 the same-level neighbours anti-clockwise from the east (E, NE, N, NW, W, SW, S, SE),
+    13 the parent. Away from the border a node has 14 moves, the root 5, depth-2 nodes 9, leaves
+    10 (section 6.2); there is no wrap-around. An action that is not an integer in [0, 13] (a
+    Python or numpy integer, or a 0-d or shape-(1,) integer array) raises ``ValueError``.
 
-`alpha`: α in [0, 1], the weight of observation time against resolution (Eq. 3.15, 6.4).
+Observations
+    A flat float32 vector in [0, 1] (:func:`uavsurv_envs.multiscale.views.observation_slices`):
+    ``[0:4]`` own node: ``(d - 1)/(ε - 1)``, FOV centre ``x/width``, ``y/height``, resolution s;
+    ``[4:18]`` the action mask; ``[18:18 + 4B]`` the UAV's picture of the targets, per target:
+    known, last measured ``x/width``, ``y/height`` (clipped), age ``(t - t_meas)/E``, zeros for a
+    target never measured; ``[18 + 4B:]`` per teammate (agent order, self skipped): in range,
+    its ``(d - 1)/(ε - 1)``, ``x/width``, ``y/height``, zeros when out of ``comm_range``.
+    ``state()``: ``t/E``; the own-node features of every UAV; per target the true ``x/width``,
+    ``y/height``, ``ẋ/v``, ``ẏ/v``; the ground station's picture (known, x, y, age) per target.
 
-`max_cycles`: E, steps per episode (truncation; there is no termination).
+Rewards
+    Every UAV receives the team reward of the step (Eq. 6.4 with the OR and max of Eq. 3.6,
+    3.13): ``g_t = (1/B) Σ_j (α [T_j observed] + (1 − α) max_i s_ij)``, in [0, 1]; the E scored
+    observations follow the E moves, so ``Σ_t g_t / E`` is the episode's g (Eq. 3.15).
 
-`start`: `"root"` (all UAVs at the root, as in the thesis), `"random_leaves"` (each UAV at a
-uniformly random leaf, Fig. 6.8), or a sequence of A `(depth, row, column)` nodes.
+Infos
+    ``infos[agent]``: ``action_mask`` (int8, 14), ``node`` ``(depth, row, column)`` (depth 1 is
+    the root), ``t``. On the last step every agent's info has ``episode``: ``g`` (Eq. 3.15),
+    ``upsilon`` Υ/(B·E), ``psi`` Ψ/(B·E), ``cost`` C = Σ_t Σ_i (ε − d_i) (Eq. 6.5, 6.6),
+    ``upsilon_sum``, ``psi_sum``, ``cost_per_uav_step`` C/(A·E), ``length`` E,
+    ``observations_per_depth`` (target observations by the depth of the best observer, ε
+    ints), ``observations_per_target_depth`` (B × ε), ``uav_steps_per_depth`` (ε ints).
 
-`target_speed`: initial speed in metres per step (5), in a uniformly random direction.
+Accessors for scripted policies
+    ``env.config`` (the frozen :class:`ObservationConfig`), ``env.tree`` (the
+    :class:`~uavsurv_envs.multiscale.QuadTree`), ``env.measurements(agent=None)`` (last measured
+    positions and their times: the ground station's, or one UAV's), ``env.uav_nodes()``
+    (flat node indices), ``env.state()``.
 
-`process_noise`: q, process-noise covariance Q = q·I₄ of Eq. 3.2 (0.1 as in section 6.3).
+Many episodes at once
+    :class:`uavsurv_envs.vector.ObservationVectorEnv` (arrays, auto-reset, for learning); the
+    batched core :class:`uavsurv_envs.multiscale.ObservationCore` steps many episodes with
+    identical per-seed trajectories.
 
-`obs_noise`: u, measurement-noise covariance O = u·I₂ of Eq. 3.7, in m² (Fig. 6.9 varies it).
-
-`p_detect`, `false_alarm_rate`: detection errors for moving targets, beyond the thesis (which
-names them future work, section 6.4); off by default. A target inside a FOV is detected with
-probability `p_detect` (a missed target counts as unobserved in the reward). With
-probability `false_alarm_rate` per UAV and step, a UAV reports one spurious measurement: a
-uniformly random target identity at a uniformly random point of its FOV; it replaces that
-target's last measurement in the pictures it reaches unless the target was truly measured in
-the same step.
-
-`comm_range`: metres between the UAVs' FOV centres (horizontal distance) within which a UAV
-receives a teammate's measurements. Unlimited by default, as in the thesis (section 3.2.6).
-With a finite range, UAV i's picture is updated each step with its own measurements and those
-of teammates within range at that step (no relaying of older pictures), and its observation
-shows only the teammates in range. The ground station (`env.measurements()`) always has all
-measurements.
-
-`action_mask_in_obs`: return `{"observation": Box, "action_mask": Box(0, 1, (14,), int8)}`
-observations for libraries that read the mask there (it is always in `infos`).
-
-`render_mode`: `None`, `"rgb_array"` (`render()` returns an `(H, W, 3) uint8` frame of the
-region with target tracks, targets, last measurements and each UAV's FOV shaded by depth) or
-`"human"` (the same frame in a matplotlib window).
-
-### Actions
-
-`Discrete(14)`, numbered in the priority order of Algorithm 6's `temp` array:
-
-| 0 | 1 | 2 | 3 | 4 | 5 | 6 | 7 | 8 | 9 | 10 | 11 | 12 | 13 |
-|---|---|---|---|---|---|---|---|---|---|----|----|----|----|
-| child NW | child NE | child SE | child SW | stay | E | NE | N | NW | W | SW | S | SE | parent |
-
-Children are one level lower (higher resolution, a quarter of the FOV), 5-12 the same-level
-neighbours anti-clockwise from the east, 13 the parent. Away from the region's border a node
-has 14 moves, the root 5, depth-2 nodes 9, leaves 10 (section 6.2); there is no wrap-around.
-`infos[agent]["action_mask"]` (int8) marks the available ones; an unavailable move leaves the
-UAV in place; an action that is not an integer in [0, 13] raises `ValueError`.
-
-### Observations
-
-A flat float32 vector in [0, 1] (`uavsurv_envs.observation.observation.observation_slices`):
-
-* `[0:4]` own node: `(d - 1)/(ε - 1)`, FOV centre `x/width`, `y/height`, resolution s;
-* `[4:18]` the action mask;
-* `[18:18 + 4B]` the UAV's picture of the targets, per target id: known, last measured
-  `x/width`, `y/height` (clipped), age `(t - t_meas)/E`; zeros for a target never measured;
-* `[18 + 4B:]` per teammate (agent order, self skipped): in range, its `(d - 1)/(ε - 1)`,
-  `x/width`, `y/height`; zeros when out of `comm_range`.
-
-`state()`: `t/E`; the own-node features of every UAV; per target the true `x/width`,
-`y/height`, `ẋ/v`, `ẏ/v`; the ground station's picture (known, x, y, age) per target.
-
-### Rewards
-
-Every UAV receives the team reward of the step (Eq. 6.4 with the OR and max of Eq. 3.6, 3.13):
-`g_t = (1/B) Σ_j (α·[T_j observed] + (1 − α)·max_i s_ij)`, in [0, 1]. The observations at
-the start nodes (made at reset, they seed the pictures) are not scored; the E observations
-after the E moves are, so that `Σ_t g_t / E` is the episode's g (Eq. 3.15).
-
-### Infos
-
-Every step: `action_mask` (14 int8), `node` `(depth, row, column)` with depth 1 the root,
-`t`. On the last step, `episode`: `g` (Eq. 3.15), `upsilon` Υ/(B·E), `psi` Ψ/(B·E),
-`cost` C = Σ_t Σ_i (ε − d_i) (Eq. 6.5, 6.6), `upsilon_sum`, `psi_sum`, `cost_per_uav_step`
-C/(A·E), `length` E, `observations_per_depth` (target observations by the depth of the best
-observer, ε ints), `observations_per_target_depth` (B × ε), `uav_steps_per_depth` (ε ints).
-
-### Accessors (for scripted policies)
-
-`env.config` (the validated settings), `env.tree` (`uavsurv_envs._core.quadtree.QuadTree`),
-`env.measurements(agent=None)` (last measured positions and their times: the ground station's,
-or one UAV's), `env.uav_nodes()` (flat node indices), `env.state()`.
-The batched core `uavsurv_envs.observation.ObservationCore(config, n_envs)` steps many
-episodes at once with identical per-seed trajectories.
-
-### Version History
-
-* v0: Initial release (uavsurv 0.1.0).
+Version history
+    v0: initial release (uavsurv 0.1.0). uavsurv 0.2.0: no change of the dynamics.
 """
 
 from __future__ import annotations
@@ -141,9 +99,13 @@ from typing import Any
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec
 
-from uavsurv_envs.observation.env import MultiScaleObservationEnv
+from uavsurv_envs._core.params import doc_table
+from uavsurv_envs.multiscale.config import PARAMS, ObservationConfig
+from uavsurv_envs.multiscale.env import MultiScaleObservationEnv
 
-__all__ = ["MultiScaleObservationEnv", "env", "parallel_env", "raw_env"]
+__doc__ = __doc__.replace("{arguments}", doc_table(PARAMS))
+
+__all__ = ["MultiScaleObservationEnv", "ObservationConfig", "env", "parallel_env", "raw_env"]
 
 
 def parallel_env(**kwargs: Any) -> MultiScaleObservationEnv:

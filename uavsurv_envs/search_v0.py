@@ -46,7 +46,7 @@ and each knows only its own observation; their observations are fused by Bayes' 
 newest value (the lowest-index observer's value plus the others' log-likelihood ratios, Eq. 4.1
 once per observation), which the rules below use as the newest information: no observation is
 dropped and none is fused twice. Details and proofs of these properties:
-:mod:`uavsurv_envs._core.merging`.
+:mod:`uavsurv_envs.search.merging`.
 
 * ``bu``: an outdated holder (older stamp, section 4.3.1) takes the newest value; holders with
   the newest stamp keep theirs. With unlimited range the maps stay identical.
@@ -89,7 +89,11 @@ Many episodes at once
     stepped together; for policies written against the ParallelEnv, as the evaluation does).
 
 Version history
-    v0: initial release.
+    v0: initial release (uavsurv 0.1.0). uavsurv 0.2.0: merging follows the thesis's time-stamp
+    rule (merge only where stamps differ; BU keeps the newest holder's value; simultaneous
+    observations fused once; ``merge_receivers``), ``comm_range=0`` links nobody on a 1 x 1 grid.
+    Results with limited range, AVG and WIOG, and of policies that draw random numbers (their
+    own stream since 0.2.0) differ from 0.1.0's.
 """
 
 from __future__ import annotations

@@ -3,7 +3,7 @@
 ``SearchVectorEnv`` and ``ObservationVectorEnv`` step ``n_envs`` independent episodes of
 ``uavsurv/search-v0`` / ``uavsurv/observation-v0`` in one numpy call (the same
 :class:`~uavsurv_envs.search.core.SearchCore` /
-:class:`~uavsurv_envs.observation.core.ObservationCore` the ParallelEnvs are a batch of one
+:class:`~uavsurv_envs.multiscale.core.ObservationCore` the ParallelEnvs are a batch of one
 of), with automatic reset of finished episodes::
 
     from uavsurv_envs.vector import SearchVectorEnv
@@ -70,13 +70,13 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 
-from uavsurv_envs._core.quadtree import N_MOVES
-from uavsurv_envs._core.validation import MAX_SEED, check_int, check_seed
-from uavsurv_envs.observation.config import ObservationConfig
-from uavsurv_envs.observation.core import ObservationCore
-from uavsurv_envs.observation.observation import observation_size
+from uavsurv_envs.multiscale.config import ObservationConfig
+from uavsurv_envs.multiscale.core import ObservationCore
+from uavsurv_envs.multiscale.quadtree import N_MOVES
+from uavsurv_envs.multiscale.views import observation_size
 from uavsurv_envs.search.config import N_CHANNELS, SearchConfig
 from uavsurv_envs.search.core import N_ACTIONS, SearchCore
+from uavsurv_envs.validation import MAX_SEED, check_int, check_seed
 
 __all__ = [
     "ObservationVectorEnv",
@@ -285,7 +285,7 @@ class ObservationVectorEnv(_BatchedVectorEnv):
         self.core = ObservationCore(self.config, self.n_envs)
 
     def _reset_slots(self, slots: np.ndarray, seeds: np.ndarray) -> None:
-        self.core.reset([int(s) for s in seeds], slots)
+        self.core.reset(slots, [seeding.np_random(int(s))[0] for s in seeds])
 
     def _step_core(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return self.core.step(actions)
@@ -301,7 +301,7 @@ class ObservationVectorEnv(_BatchedVectorEnv):
         return self.core.action_masks()
 
     def state(self) -> np.ndarray:
-        return self.core.states()
+        return self.core.state()
 
 
 VECTOR_ENVS: dict[str, type[_BatchedVectorEnv]] = {

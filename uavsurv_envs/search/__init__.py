@@ -1,9 +1,11 @@
-"""The cooperative search environment: config, batched core, renderer, the ParallelEnv and
-the batch of ParallelEnvs on one core."""
+"""The cooperative search env (``uavsurv/search-v0``): config (its parameters), grid moves,
+the occupancy maps (Eq. 4.1), communication graphs, merging rules, sensor logs, the batched
+core, the RL observation and state (``views``), rewards, the renderer, the ParallelEnv and the
+batch of ParallelEnvs on one core."""
 
 from uavsurv_envs.search.batch import SearchEpisodeBatch
-from uavsurv_envs.search.config import SearchConfig
+from uavsurv_envs.search.config import PARAMS, SearchConfig
 from uavsurv_envs.search.core import SearchCore
 from uavsurv_envs.search.env import CooperativeSearchEnv
 
-__all__ = ["CooperativeSearchEnv", "SearchConfig", "SearchCore", "SearchEpisodeBatch"]
+__all__ = ["PARAMS", "CooperativeSearchEnv", "SearchConfig", "SearchCore", "SearchEpisodeBatch"]

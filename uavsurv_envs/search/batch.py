@@ -32,9 +32,9 @@ from typing import Any
 
 import numpy as np
 
-from uavsurv_envs._core.validation import check_int
 from uavsurv_envs.search.core import SearchCore
 from uavsurv_envs.search.env import CooperativeSearchEnv
+from uavsurv_envs.validation import check_int
 
 
 class SearchEpisodeBatch:

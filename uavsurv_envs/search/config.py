@@ -14,9 +14,9 @@ from collections.abc import Mapping
 from typing import Any
 
 from uavsurv_envs._core import params as _params
-from uavsurv_envs._core.merging import RECEIVER_RULES, UNVISITED_RULES
 from uavsurv_envs._core.params import Param
-from uavsurv_envs._core.validation import (
+from uavsurv_envs.search.merging import RECEIVER_RULES, UNVISITED_RULES
+from uavsurv_envs.validation import (
     as_sequence,
     boolean,
     check_cell,

@@ -22,15 +22,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from uavsurv_envs._core import comms, merging, records
-from uavsurv_envs._core.occupancy import (
+from uavsurv_envs.search import comms, merging, sensor_log
+from uavsurv_envs.search.config import N_CHANNELS, SearchConfig
+from uavsurv_envs.search.occupancy import (
     DECLARE_TOL,
     LOGODDS_CAP,
     log_likelihood_ratios,
     prob_from_logodds,
     threshold_logodds,
 )
-from uavsurv_envs.search.config import N_CHANNELS, SearchConfig
 
 _CHUNK_ELEMENTS = 1 << 21
 """Work arrays of the limited-range merge are cut into pieces of about this many elements."""
@@ -53,7 +53,7 @@ class SearchCore:
         targets: ``(N, C)`` bool, the true target layout.
         logodds: ``(N, H, C)`` float64 search maps of the holders (UAVs, then ground station).
         stamps: ``(N, H, C)`` int64 time stamps (0 = never updated).
-        log: every UAV's observation log (:class:`~uavsurv_envs._core.records.ObservationLog`).
+        log: every UAV's observation log (:class:`~uavsurv_envs.search.sensor_log.SensorLog`).
         known: ``(N, H, A)`` int64, the step up to which holder h knows origin o's observations.
         cnt_pos, cnt_neg: ``(N, H, K, C)`` int32 observations of each cell known to each holder,
             per sensor class (UAVs with equal ``(p, q)`` form a class; K = 1 for a homogeneous
@@ -106,7 +106,7 @@ class SearchCore:
         self.targets = np.zeros((n, c), dtype=bool)
         self.logodds = np.zeros((n, h, c), dtype=np.float64)
         self.stamps = np.zeros((n, h, c), dtype=np.int64)
-        self.log = records.ObservationLog(n, a, min(cfg.max_cycles, 1024))
+        self.log = sensor_log.SensorLog(n, a, min(cfg.max_cycles, 1024))
         self.known = np.zeros((n, h, a), dtype=np.int64)
         self.cnt_pos = np.zeros((n, h, k, c), dtype=np.int32)
         self.cnt_neg = np.zeros((n, h, k, c), dtype=np.int32)
@@ -254,8 +254,8 @@ class SearchCore:
             self.adjacency = adj = self._adjacency_from_links(self.links)
             full = self.participants if (adj == self._full_adjacency).all() else None
             if self.comm_enabled:
-                known = records.newest_prefixes(known, adj)
-            records.learn(
+                known = sensor_log.newest_prefixes(known, adj)
+            sensor_log.learn(
                 self.log,
                 self.known,
                 known,
@@ -274,7 +274,7 @@ class SearchCore:
                 self.logodds, self.stamps = self._merge(
                     self.logodds, self.stamps, adj, full, self.t, fresh
                 )
-        if cfg.merge == "sdm":  # stamps were raised by records.learn
+        if cfg.merge == "sdm":  # stamps were raised by sensor_log.learn
             self.logodds = self._logodds_from_records()
         return self._finish_step()
 
@@ -315,11 +315,11 @@ class SearchCore:
         observed the cell in this step together with a linked neighbour.
 
         Every rule of section 4.3 acts on each cell independently, and a holder for which
-        nothing triggers keeps its value (:mod:`~uavsurv_envs._core.merging`). Merging only
+        nothing triggers keeps its value (:mod:`~uavsurv_envs.search.merging`). Merging only
         these receivers is therefore exact, and its cost follows the number of cells on which
         linked UAVs disagree -- a handful per step once they have met -- times their numbers of
         neighbours, instead of ``N H^2 C``: each receiver's neighbourhood is a list of its links
-        (:class:`~uavsurv_envs._core.merging.Groups`), so memory grows with the links too. The
+        (:class:`~uavsurv_envs.search.merging.Groups`), so memory grows with the links too. The
         linked pairs are compared in chunks.
         """
         pair_linked = adj[:, self._pair_i, self._pair_j] | adj[:, self._pair_j, self._pair_i]

@@ -10,10 +10,10 @@ from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
 from uavsurv_envs._core import params
-from uavsurv_envs._core.occupancy import prob_from_logodds
-from uavsurv_envs._core.validation import check_action, check_action_dict, check_seed
 from uavsurv_envs.search.config import GROUND_STATION, N_CHANNELS, PARAMS, SearchConfig
 from uavsurv_envs.search.core import N_ACTIONS, SearchCore
+from uavsurv_envs.search.occupancy import prob_from_logodds
+from uavsurv_envs.validation import check_action, check_action_dict, check_seed
 
 _NEIGHBOUR_CACHE_SIZE = 4096
 

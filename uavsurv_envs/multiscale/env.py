@@ -5,22 +5,22 @@ Documentation of the environment: :mod:`uavsurv_envs.observation_v0`.
 
 from __future__ import annotations
 
-import math
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from gymnasium import spaces
-from gymnasium.utils import EzPickle
+from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
-from uavsurv_envs._core.quadtree import MOVE_STAY, N_MOVES, QuadTree
+from uavsurv_envs._core import params
 from uavsurv_envs._core.render import HumanWindow
-from uavsurv_envs._core.validation import check_action, check_action_dict, check_seed
-from uavsurv_envs.observation.config import ObservationConfig
-from uavsurv_envs.observation.core import ObservationCore
-from uavsurv_envs.observation.observation import observation_space, state_space
+from uavsurv_envs.multiscale.config import PARAMS, ObservationConfig
+from uavsurv_envs.multiscale.core import ObservationCore
+from uavsurv_envs.multiscale.quadtree import MOVE_STAY, N_MOVES, QuadTree
+from uavsurv_envs.multiscale.views import observation_space, state_space
+from uavsurv_envs.validation import check_action, check_action_dict, check_seed
 
 
 class Measurements(NamedTuple):
@@ -58,46 +58,15 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         "render_fps": 10,
     }
 
-    def __init__(
-        self,
-        region_size: Sequence[float] = (4096.0, 4096.0),
-        depth: int = 5,
-        n_uavs: int = 3,
-        n_targets: int = 8,
-        alpha: float = 0.5,
-        max_cycles: int = 1000,
-        start: str | Sequence[Sequence[int]] = "root",
-        target_speed: float = 5.0,
-        process_noise: float = 0.1,
-        obs_noise: float = 1.0,
-        p_detect: float = 1.0,
-        false_alarm_rate: float = 0.0,
-        comm_range: float = math.inf,
-        action_mask_in_obs: bool = False,
-        render_mode: str | None = None,
-    ) -> None:
-        kwargs = dict(
-            region_size=region_size,
-            depth=depth,
-            n_uavs=n_uavs,
-            n_targets=n_targets,
-            alpha=alpha,
-            max_cycles=max_cycles,
-            start=start,
-            target_speed=target_speed,
-            process_noise=process_noise,
-            obs_noise=obs_noise,
-            p_detect=p_detect,
-            false_alarm_rate=false_alarm_rate,
-            comm_range=comm_range,
-            action_mask_in_obs=action_mask_in_obs,
-            render_mode=render_mode,
-        )
+    def __init__(self, **kwargs: Any) -> None:
+        """Build the env; the keyword arguments are
+        :data:`~uavsurv_envs.multiscale.config.PARAMS` (documented in
+        :mod:`uavsurv_envs.observation_v0`)."""
         EzPickle.__init__(self, **kwargs)
         self.config = ObservationConfig.create(**kwargs)
         self.render_mode = self.config.render_mode
-        self._core = ObservationCore(self.config, n_envs=1)
-        self.tree: QuadTree = self._core.tree
+        self.core = ObservationCore(self.config, n_envs=1)
+        self.tree: QuadTree = self.core.tree
         self.possible_agents = [f"uav_{i}" for i in range(self.config.n_uavs)]
         self.agents: list[str] = []
         obs_space = observation_space(self.config)
@@ -114,6 +83,7 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
                 strict=True,
             )
         )
+        self._rng: np.random.Generator | None = None
         self._renderer = None
         self._window: HumanWindow | None = None
 
@@ -133,11 +103,11 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
     # -- spaces ---------------------------------------------------------------------------------
 
     def observation_space(self, agent: str) -> spaces.Space:
-        """The (shared) observation space; see :mod:`uavsurv_envs.observation.observation`."""
+        """The (shared) observation space; see :mod:`uavsurv_envs.multiscale.views`."""
         return self.observation_spaces[agent]
 
     def action_space(self, agent: str) -> spaces.Discrete:
-        """``Discrete(14)``, moves in the order of :mod:`uavsurv_envs._core.quadtree`."""
+        """``Discrete(14)``, moves in the order of :mod:`uavsurv_envs.multiscale.quadtree`."""
         return self.action_spaces[agent]
 
     # -- API ------------------------------------------------------------------------------------
@@ -146,10 +116,13 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         self, seed: int | None = None, options: Mapping[str, Any] | None = None
     ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
         """Start an episode; ``seed`` makes the episode's generator (``options`` is unused)."""
-        self._core.reset([check_seed("seed", seed)])
+        seed = check_seed("seed", seed)
+        if seed is not None or self._rng is None:
+            self._rng, _ = seeding.np_random(seed)
+        self.core.reset([0], [self._rng])
         self.agents = self.possible_agents[:]
         if self.render_mode is not None:
-            self._get_renderer().reset(self._core.targets[0][:, ::2])
+            self._get_renderer().reset(self.core.targets[0][:, ::2])
         obs, infos = self._observe()
         if self.render_mode == "human":
             self.render()
@@ -166,7 +139,7 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
             RuntimeError: stepping before ``reset`` or after the episode's end.
         """
         if not self.agents:
-            if any(rng is None for rng in self._core.rngs):
+            if self._rng is None:
                 raise RuntimeError("step() called before reset(); call reset() first")
             raise RuntimeError("step() called after the episode ended; call reset() first")
         check_action_dict(actions)
@@ -181,9 +154,9 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         if len(actions) != len(self.possible_agents):
             unknown = sorted(set(actions) - set(self.possible_agents))
             raise ValueError(f"actions given for unknown agents {unknown}")
-        rewards, _terminated, truncated = self._core._advance(acts)  # actions checked above
+        rewards, _terminated, truncated = self.core._advance(acts)  # actions checked above
         if self.render_mode is not None:
-            self._get_renderer().record(self._core.targets[0][:, ::2])
+            self._get_renderer().record(self.core.targets[0][:, ::2])
         obs, infos = self._observe()
         reward = float(rewards[0])
         done = bool(truncated[0])
@@ -192,7 +165,7 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         terms = dict.fromkeys(agents, False)
         truncs = dict.fromkeys(agents, done)
         if done:
-            episode = self._core.episode_stats(0)
+            episode = self.core.episode_stats(0)
             for agent in agents:
                 infos[agent]["episode"] = dict(episode)
             self.agents = []
@@ -201,7 +174,7 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         return obs, rews, terms, truncs, infos
 
     def _observe(self) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
-        core = self._core
+        core = self.core
         obs_all = core.observations()[0]  # (A, obs_dim)
         masks = core.action_masks()[0]  # (A, 14) int8
         t = int(core.t[0])
@@ -217,8 +190,8 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         return obs, infos
 
     def state(self) -> np.ndarray:
-        """The global state (layout in :mod:`uavsurv_envs.observation.observation`)."""
-        return self._core.states()[0]
+        """The global state (layout in :mod:`uavsurv_envs.multiscale.views`)."""
+        return self.core.state([0])[0]
 
     # -- documented accessors for policies ------------------------------------------------------
 
@@ -227,7 +200,7 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         centralized setting), or, with ``agent``, that UAV's own picture (with finite
         ``comm_range``: its own and in-range teammates' measurements). Arrays are copies.
         """
-        core = self._core
+        core = self.core
         if agent is None:
             z, times = core.team_z[0], core.team_t[0]
         elif agent in self.possible_agents:
@@ -240,13 +213,13 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
 
     def uav_nodes(self) -> np.ndarray:
         """``(A,)`` int64 flat node index of each UAV (``env.tree.node(k)`` gives the triple)."""
-        return self._core.uav_node[0].copy()
+        return self.core.uav_node[0].copy()
 
     # -- rendering ------------------------------------------------------------------------------
 
     def _get_renderer(self):
         if self._renderer is None:
-            from uavsurv_envs.observation.renderer import ObservationRenderer
+            from uavsurv_envs.multiscale.renderer import ObservationRenderer
 
             self._renderer = ObservationRenderer(self.tree)
         return self._renderer
@@ -256,7 +229,7 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         if self.render_mode is None:
             warnings.warn("render() called without render_mode; nothing to do", stacklevel=2)
             return None
-        core = self._core
+        core = self.core
         frame = self._get_renderer().frame(
             core.uav_node[0], core.targets[0][:, ::2], core.observed[0], self.measurements()[0]
         )
@@ -272,3 +245,6 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         if self._window is not None:
             self._window.close()
             self._window = None
+
+
+MultiScaleObservationEnv.__init__.__signature__ = params.signature(PARAMS)  # type: ignore[attr-defined]

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from uavsurv_envs._core import render as rd
-from uavsurv_envs._core.quadtree import QuadTree
+from uavsurv_envs.multiscale.quadtree import QuadTree
 
 
 class ObservationRenderer:

@@ -29,9 +29,9 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-from uavsurv_envs._core.quadtree import N_MOVES
-from uavsurv_envs.observation.config import ObservationConfig
-from uavsurv_envs.observation.core import OWN_FEATURES, TARGET_FEATURES, TEAMMATE_FEATURES
+from uavsurv_envs.multiscale.config import ObservationConfig
+from uavsurv_envs.multiscale.core import OWN_FEATURES, TARGET_FEATURES, TEAMMATE_FEATURES
+from uavsurv_envs.multiscale.quadtree import N_MOVES
 
 
 def observation_size(config: ObservationConfig) -> int:

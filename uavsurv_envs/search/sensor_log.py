@@ -1,4 +1,4 @@
-"""Observation records: who has heard of which observations (sensed data merging, section 4.3.4).
+"""Sensor logs: who has heard of which sensor readings (sensed data merging, section 4.3.4).
 
 Every UAV's observations form a log, one event per step: ``log_cell[b, o, t - 1]`` is the cell
 UAV ``o`` observed at step ``t`` and ``log_det[b, o, t - 1]`` the outcome. A UAV's log only grows,
@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 
-class ObservationLog:
+class SensorLog:
     """Growable per-episode logs of every UAV's observations.
 
     Args:
@@ -69,7 +69,7 @@ def newest_prefixes(known: np.ndarray, adjacency: np.ndarray) -> np.ndarray:
 
 
 def learn(
-    log: ObservationLog,
+    log: SensorLog,
     old: np.ndarray,
     new: np.ndarray,
     origin_class: np.ndarray,

@@ -28,11 +28,10 @@ from typing import Any
 
 import numpy as np
 
-from uavsurv_envs._core import targets as tgt
-from uavsurv_envs._core.quadtree import N_MOVES, QuadTree
-from uavsurv_envs.observation.config import ObservationConfig
+from uavsurv_envs.multiscale import targets as tgt
+from uavsurv_envs.multiscale.config import ObservationConfig
+from uavsurv_envs.multiscale.quadtree import N_MOVES, QuadTree
 
-SeedLike = int | None | np.random.Generator
 OWN_FEATURES = 4  # normalised depth, x, y of the FOV centre, resolution s
 TARGET_FEATURES = 4  # known, x, y, age
 TEAMMATE_FEATURES = 4  # in range, normalised depth, x, y
@@ -149,47 +148,19 @@ class ObservationCore:
 
     # -- episode control ------------------------------------------------------------------------
 
-    def reset(
-        self, seeds: Sequence[SeedLike] | None = None, slots: Sequence[int] | None = None
-    ) -> None:
-        """Start new episodes in ``slots`` (default: all).
-
-        Args:
-            seeds: one per slot: an ``int`` makes ``np.random.default_rng(seed)``, a Generator is
-                used as given, ``None`` keeps the slot's generator (a fresh unseeded one the
-                first time), as ``gymnasium.Env.reset(seed=None)`` does.
-            slots: slot indices to reset.
-        """
-        slots_arr = np.arange(self.n_envs) if slots is None else np.asarray(slots, dtype=np.int64)
-        if slots_arr.ndim != 1 or (
-            slots_arr.size and (slots_arr.min() < 0 or slots_arr.max() >= self.n_envs)
-        ):
+    def reset(self, slots: Sequence[int] | np.ndarray, rngs: Sequence[np.random.Generator]) -> None:
+        """Start new episodes in ``slots``; ``rngs[k]`` becomes the generator of ``slots[k]``
+        (as :meth:`uavsurv_envs.search.core.SearchCore.reset`)."""
+        slots_arr = np.asarray(slots, dtype=np.int64).reshape(-1)
+        if slots_arr.size and (slots_arr.min() < 0 or slots_arr.max() >= self.n_envs):
             raise ValueError(f"slots must be indices in [0, {self.n_envs - 1}], got {slots!r}")
-        if seeds is None:
-            seeds = [None] * len(slots_arr)
-        if len(seeds) != len(slots_arr):
-            raise ValueError(
-                f"seeds must give one seed per slot ({len(slots_arr)}), got {len(seeds)}"
-            )
         cfg, tree = self.config, self.tree
         a, b = self.n_uavs, self.n_targets
         n_reset_uniform = 3 * b + (2 * a if cfg.start == "random_leaves" else 0)
         uni_init = np.empty((len(slots_arr), n_reset_uniform))
         normal = np.empty((len(slots_arr), 2 * a * b))
         uni_sense = np.empty((len(slots_arr), self._n_uniform))
-        for i, (slot, seed) in enumerate(zip(slots_arr, seeds, strict=True)):
-            if isinstance(seed, np.random.Generator):
-                rng = seed
-            elif seed is None and self.rngs[slot] is not None:
-                rng = self.rngs[slot]
-            else:
-                if seed is not None and (
-                    isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
-                ):
-                    raise ValueError(
-                        f"seed must be a non-negative integer, a Generator or None, got {seed!r}"
-                    )
-                rng = np.random.default_rng(seed)
+        for i, (slot, rng) in enumerate(zip(slots_arr, rngs, strict=True)):
             self.rngs[slot] = rng
             rng.random(out=uni_init[i])
             rng.standard_normal(out=normal[i])
@@ -363,9 +334,10 @@ class ObservationCore:
 
     # -- views ----------------------------------------------------------------------------------
 
-    def action_masks(self) -> np.ndarray:
-        """``(n_envs, A, 14)`` int8, 1 where a move is available (:attr:`QuadTree.masks`)."""
-        return self.tree.masks[self.uav_node]
+    def action_masks(self, slot: int | None = None) -> np.ndarray:
+        """``(n_envs, A, 14)`` int8, 1 where a move is available (:attr:`QuadTree.masks`);
+        with ``slot``, episode ``slot``'s ``(A, 14)`` only."""
+        return self.tree.masks[self.uav_node if slot is None else self.uav_node[slot]]
 
     def _picture(self, z: np.ndarray, times: np.ndarray) -> np.ndarray:
         """Features ``(..., B, 4)`` float32 of a picture: known, x/width, y/height, age/E.
@@ -396,8 +368,11 @@ class ObservationCore:
         team = self._picture(self.team_z, self.team_t)
         return np.broadcast_to(team[:, None], (self.n_envs, self.n_uavs, *team.shape[1:]))
 
-    def observations(self) -> np.ndarray:
-        """``(n_envs, A, obs_dim)`` float32 in [0, 1]; layout in :mod:`.observation`."""
+    def observations(self, slots: Sequence[int] | np.ndarray | None = None) -> np.ndarray:
+        """``(n_envs, A, obs_dim)`` float32 in [0, 1] (layout in :mod:`.views`); with
+        ``slots``, of those episodes only."""
+        if slots is not None:
+            return self.observations()[np.asarray(slots, dtype=np.int64)]
         n, a, b = self.n_envs, self.n_uavs, self.n_targets
         out = np.empty((n, a, self.obs_dim), dtype=np.float32)
         t0 = OWN_FEATURES + N_MOVES
@@ -416,8 +391,11 @@ class ObservationCore:
             out[..., t1:] = mates.reshape(n, a, TEAMMATE_FEATURES * (a - 1))
         return out
 
-    def states(self) -> np.ndarray:
-        """``(n_envs, state_dim)`` float32 global state; layout in :mod:`.observation`."""
+    def state(self, slots: Sequence[int] | np.ndarray | None = None) -> np.ndarray:
+        """``(n_envs, state_dim)`` float32 global state (layout in :mod:`.views`); with
+        ``slots``, of those episodes only."""
+        if slots is not None:
+            return self.state()[np.asarray(slots, dtype=np.int64)]
         n, b = self.n_envs, self.n_targets
         cfg = self.config
         inv_v = 1.0 / cfg.target_speed if cfg.target_speed > 0 else 1.0

@@ -2,7 +2,7 @@
 
 Every rule takes the maps *before* this step's merge, ``logodds`` and ``stamps`` of shape
 ``(N, H, C)`` (episodes, holders, flattened cells), the ``(N, H, H)`` adjacency with True
-diagonal (:mod:`uavsurv_envs._core.comms`; ``adjacency[b, h]`` is the neighbour set
+diagonal (:mod:`uavsurv_envs.search.comms`; ``adjacency[b, h]`` is the neighbour set
 ``N_h`` of holder ``h``, itself included) and what was observed in this step (``now``, ``(N,)``
 the current step, and ``fresh_llr``, ``(N, H, C)`` the log-likelihood ratio of each holder's own
 observation of a cell in this step, read only where ``stamps == now``), and returns the merged
@@ -57,7 +57,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from uavsurv_envs._core.occupancy import LOGODDS_CAP, log_sigmoid
+from uavsurv_envs.search.occupancy import LOGODDS_CAP, log_sigmoid
 
 UNVISITED_RULES = ("ignore", "literal")
 RECEIVER_RULES = ("all", "outdated")
