@@ -78,6 +78,7 @@ import numpy as np
 
 from baselines.base import Policy, available_policies, make_policy
 from baselines.stats import mean_ci, percent_gain, proportion_ci, t_quantile
+from uavsurv_envs.search.occupancy import bayes_update
 from uavsurv_envs.validation import check_int
 
 __all__ = [
@@ -485,10 +486,8 @@ class _PreMerge:
             return
         for agent, belief in self._beliefs.items():
             cell = tuple(infos[agent]["cell"])
-            prior = float(belief[cell])
             p, q = self.sensors[agent]
-            like_t, like_e = (p, q) if infos[agent]["detection"] else (1.0 - p, 1.0 - q)
-            post = like_t * prior / (like_t * prior + like_e * (1.0 - prior))  # Eq. 4.1
+            post = bayes_update(float(belief[cell]), bool(infos[agent]["detection"]), p, q)
             if post >= self.theta:
                 self.cells.append((int(cell[0]), int(cell[1])))
         if self.cells:

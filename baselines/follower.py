@@ -6,8 +6,9 @@ moves, and every cell entered on the way is observed once.
 
 Conventions (shared by all planners in :mod:`baselines.search_policies`):
 
-* Cells are ``(row, col)`` tuples, 0-based; actions are those of ``uavsurv/search-v0``:
-  0 stay, 1 north (row - 1), 2 south (row + 1), 3 west (col - 1), 4 east (col + 1).
+* Cells are ``(row, col)`` tuples, 0-based; actions are those of ``uavsurv/search-v0``
+  (:mod:`uavsurv_envs.search.actions`): 0 stay, 1 north (row - 1), 2 south (row + 1), 3 west
+  (col - 1), 4 east (col + 1).
 * Between two waypoints the UAV follows the shortest 4-neighbour route that first moves along the
   row (east/west, changing the column) and then along the column (north/south, changing the row).
   Every such route has the Manhattan length, so the traversal time of a path is the sum of the
@@ -26,35 +27,30 @@ from __future__ import annotations
 from collections import deque
 from collections.abc import Callable, Iterable
 
-Cell = tuple[int, int]
+from uavsurv_envs.search.actions import (
+    EAST,
+    NORTH,
+    SOUTH,
+    STAY,
+    WEST,
+    Cell,
+    action_towards,
+    apply_action,
+)
 
-STAY, NORTH, SOUTH, WEST, EAST = 0, 1, 2, 3, 4
-
-#: (d_row, d_col) of every action.
-MOVES: dict[int, Cell] = {STAY: (0, 0), NORTH: (-1, 0), SOUTH: (1, 0), WEST: (0, -1), EAST: (0, 1)}
-_ACTION_OF_DELTA: dict[Cell, int] = {delta: action for action, delta in MOVES.items()}
-
-
-def action_towards(cell: Cell, target: Cell) -> int:
-    """The action that takes a UAV from ``cell`` to the neighbouring (or same) cell ``target``.
-
-    Raises:
-        ValueError: if ``target`` is neither ``cell`` nor one of its four neighbours.
-    """
-    delta = (target[0] - cell[0], target[1] - cell[1])
-    try:
-        return _ACTION_OF_DELTA[delta]
-    except KeyError:
-        raise ValueError(f"cell {target} is not a 4-neighbour of {cell}") from None
-
-
-def apply_action(cell: Cell, action: int, grid_shape: tuple[int, int]) -> Cell:
-    """The cell reached from ``cell`` by ``action``; off-grid moves leave the UAV in place."""
-    d_row, d_col = MOVES[action]
-    row, col = cell[0] + d_row, cell[1] + d_col
-    if 0 <= row < grid_shape[0] and 0 <= col < grid_shape[1]:
-        return (row, col)
-    return cell
+__all__ = [
+    "EAST",
+    "NORTH",
+    "SOUTH",
+    "STAY",
+    "WEST",
+    "Cell",
+    "WaypointFollower",
+    "action_towards",
+    "apply_action",
+    "manhattan_route",
+    "path_length",
+]
 
 
 def manhattan_route(start: Cell, goal: Cell) -> list[Cell]:

@@ -161,10 +161,12 @@ from typing import Any, ClassVar
 import numpy as np
 
 from baselines.base import Policy, register_policy
-from baselines.follower import MOVES, Cell, WaypointFollower, action_towards
+from baselines.follower import Cell, WaypointFollower, action_towards
 from baselines.planning import METRICS, SOLVERS, solve_mtsp, solve_tsp
 from baselines.sweep import LawnmowerSweep
 from uavsurv_envs.analysis import mean_observations_target, min_observations_target
+from uavsurv_envs.search.actions import D_COL, D_ROW
+from uavsurv_envs.search.occupancy import bayes_posterior
 from uavsurv_envs.validation import check_bool, check_choice, check_float, check_int
 
 __all__ = [
@@ -241,9 +243,7 @@ def entropy_reduction_table(prob: Any, k_max: int, p: float, q: float) -> np.nda
     """
     prob = np.asarray(prob, dtype=np.float64).ravel()
     comb, like_t, like_e, k_arr = _outcome_terms(int(k_max), p, q)
-    joint_t = like_t[:, None] * prob[None, :]  # (pairs, n)
-    evidence = joint_t + like_e[:, None] * (1.0 - prob)[None, :]
-    post = np.where(evidence > 0.0, joint_t / np.maximum(evidence, 1e-300), prob[None, :])
+    post, evidence = bayes_posterior(prob[None, :], like_t[:, None], like_e[:, None])  # (pairs, n)
     terms = comb[:, None] * evidence * _entropy(post)
     starts = np.searchsorted(k_arr, np.arange(int(k_max) + 1))
     expected = np.add.reduceat(terms, starts, axis=0)  # (k_max + 1, n)
@@ -745,7 +745,7 @@ class DCSPolicy(_SearchPolicy):
     def _reset(self) -> None:
         h = self.horizon
         sequences = np.array(list(itertools.product(range(5), repeat=h)), dtype=np.int64)
-        deltas = np.array([MOVES[a] for a in range(5)], dtype=np.int64)
+        deltas = np.stack([D_ROW, D_COL], axis=1)  # (5, 2)
         self._first_action = sequences[:, 0]  # (N,)
         self._offsets = np.cumsum(deltas[sequences], axis=1)  # (N, h, 2)
         same = np.all(self._offsets[:, :, None, :] == self._offsets[:, None, :, :], axis=-1)

@@ -82,3 +82,25 @@ def test_prob_logodds_round_trip_and_extremes():
 def test_threshold_logodds():
     assert threshold_logodds(0.5) == 0.0
     assert threshold_logodds(0.99) == pytest.approx(np.log(99.0))
+
+
+def test_the_forms_of_eq_4_1_agree():
+    # probability form, log-odds form and the k-reading posterior are one equation
+    from uavsurv_envs.search import occupancy as occ
+
+    rng = np.random.default_rng(0)
+    prior = rng.uniform(0.01, 0.99, 200)
+    obs = rng.random(200) < 0.5
+    p, q = 0.9, 0.2
+    prob = occ.bayes_update(prior, obs, p, q)
+    l_pos, l_neg = occ.log_likelihood_ratios(p, q)
+    lo = occ.bayes_update_logodds(occ.logodds_from_prob(prior), obs, l_pos, l_neg)
+    np.testing.assert_allclose(occ.prob_from_logodds(lo), prob, rtol=1e-12)
+    # hand value: 0.5 -> positive -> 0.9 / 1.1
+    assert occ.bayes_update(0.5, True, p, q) == pytest.approx(0.9 / 1.1)
+    # two positives and a negative in one go equal three single updates
+    post, evidence = occ.bayes_posterior(0.3, p * p * (1 - p), q * q * (1 - q))
+    one = occ.bayes_update(occ.bayes_update(occ.bayes_update(0.3, True, p, q), True, p, q),
+                           False, p, q)  # fmt: skip
+    assert float(post) == pytest.approx(float(one), rel=1e-12)
+    assert float(evidence) == pytest.approx(0.3 * 0.081 + 0.7 * 0.032)

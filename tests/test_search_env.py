@@ -344,11 +344,11 @@ def test_unlimited_range_fast_path_equals_general_path(merge, topology):
     )
     fast = search_v0.parallel_env(comm_range=math.inf, **kw)
     slow = search_v0.parallel_env(comm_range=math.inf, **kw)
-    slow.core._always_full = slow.core._dirty_cells = False
-    assert fast.core._dirty_cells
+    slow.core.comm.always_full = slow.core.comm.observed_cells_only = False
+    assert fast.core.comm.observed_cells_only
     # a range covering the grid's diagonal (here sqrt(3^2 + 4^2) = 5) is unlimited too
-    assert search_v0.parallel_env(comm_range=5.0, **kw).core._dirty_cells
-    assert not search_v0.parallel_env(comm_range=4.99, **kw).core._always_full
+    assert search_v0.parallel_env(comm_range=5.0, **kw).core.comm.observed_cells_only
+    assert not search_v0.parallel_env(comm_range=4.99, **kw).core.comm.always_full
     for seed in range(3):
         fast.reset(seed=seed)
         slow.reset(seed=seed)

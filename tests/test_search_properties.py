@@ -99,7 +99,7 @@ def test_column_merge_equals_dense_merge(kw, unvisited, receivers, seed):
     # state, step by step (starting at the ground station: many simultaneous observations).
     kw.update(avg_unvisited=unvisited, merge_receivers=receivers, start="ground_station")
     fast, dense = search_v0.parallel_env(**kw), search_v0.parallel_env(**kw)
-    dense.core.column_merge = False
+    dense.core.comm.column_merge = False
     fast.reset(seed=seed)
     dense.reset(seed=seed)
     rng = np.random.default_rng(seed)

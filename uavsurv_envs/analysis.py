@@ -69,6 +69,7 @@ from typing import Any
 
 import numpy as np
 
+from uavsurv_envs.search import occupancy
 from uavsurv_envs.validation import check_float
 
 __all__ = [
@@ -187,13 +188,7 @@ def bayes_update(prior: Any, observation: Any, p: Any, q: Any) -> ArrayOrFloat:
     obs = np.asarray(observation)
     if obs.dtype.kind not in "biuf" or not np.all((obs == 0) | (obs == 1)):
         raise ValueError(f"observation must be 0 or 1 (or an array of them), got {observation!r}")
-    positive = obs.astype(bool)
-    like_target = np.where(positive, p_arr, 1.0 - p_arr)  # P(O | X = 1)
-    like_empty = np.where(positive, q_arr, 1.0 - q_arr)  # P(O | X = 0)
-    num = like_target * prior_arr
-    den = num + like_empty * (1.0 - prior_arr)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        post = np.where(den > 0.0, num / den, prior_arr)
+    post = occupancy.bayes_update(prior_arr, obs.astype(bool), p_arr, q_arr)
     return float(post) if scalar else post.astype(np.float64)
 
 

@@ -356,44 +356,48 @@ class Groups(NamedTuple):
     now: np.ndarray
 
 
-def merge_groups(
-    rule: str,
-    groups: Groups,
-    *,
-    weight: float = 0.7,
-    unvisited: str = "ignore",
-    receivers: str = "all",
-) -> tuple[np.ndarray, np.ndarray]:
-    """One rule (``"bu"``, ``"avg"``, ``"wiog"``) for every group: ``(new_logodds, new_stamps)``
-    of the receivers, ``(G,)`` each, bit for bit what the dense functions above give for the
-    same neighbourhoods (a property test compares them over whole episodes)."""
-    g = groups
-    n_groups = g.starts.size
+class _GroupHood(NamedTuple):
+    """Per group ``(G,)``: as :class:`_Neighbourhood`, over neighbour lists."""
+
+    tmax: np.ndarray
+    tmin: np.ndarray
+    newest: np.ndarray
+    simultaneous: np.ndarray
+    fresh: np.ndarray  # (T,)
+    first: np.ndarray  # entry index of the first simultaneous observer (big where none)
+
+
+def _group_hood(g: Groups) -> _GroupHood:
     reduce_at = g.starts
     tmax = np.maximum.reduceat(g.stamps, reduce_at)
     tmin = np.minimum.reduceat(g.stamps, reduce_at)
     fresh = g.stamps == g.now[g.group]
-    n_fresh = np.add.reduceat(fresh.astype(np.int64), reduce_at)
-    simultaneous = n_fresh >= 2
+    simultaneous = np.add.reduceat(fresh.astype(np.int64), reduce_at) >= 2
     entry = np.arange(g.group.size)
     big = np.iinfo(np.int64).max
-    first = np.minimum.reduceat(np.where(fresh, entry, big), reduce_at)  # first fresh entry
+    first = np.minimum.reduceat(np.where(fresh, entry, big), reduce_at)
     newest_entry = np.minimum.reduceat(np.where(g.stamps == tmax[g.group], entry, big), reduce_at)
-    others = np.zeros(n_groups)
+    others = np.zeros(g.starts.size)
     extra = fresh & (entry != first[g.group])
     np.add.at(others, g.group[extra], g.fresh_llr[extra])
     base = g.logodds[np.where(simultaneous, first, newest_entry)]
     fused = np.clip(base + others, -LOGODDS_CAP, LOGODDS_CAP)
     newest = np.where(simultaneous, fused, g.logodds[newest_entry])
-    if rule == "bu":
-        take = (g.own_stamps < tmax) | simultaneous
-        return np.where(take, newest, g.own_logodds), tmax
+    return _GroupHood(tmax, tmin, newest, simultaneous, fresh, first)
 
-    # Members of P: a group of simultaneous observers is one member carrying the fused value.
-    sim_entry = simultaneous[g.group]
-    stand_in = fresh & sim_entry & (entry == first[g.group])
-    member = ~(fresh & sim_entry) | stand_in
-    values = np.where(stand_in, newest[g.group], g.logodds)
+
+def _group_members(
+    g: Groups, hood: _GroupHood, unvisited: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The distinct member values of every group: ``(group, value)`` of each member, sorted by
+    group then ascending value, and the number of members per group."""
+    n_groups = g.starts.size
+    entry = np.arange(g.group.size)
+    sim_entry = hood.simultaneous[g.group]
+    # A group of simultaneous observers is one member carrying the fused value.
+    stand_in = hood.fresh & sim_entry & (entry == hood.first[g.group])
+    member = ~(hood.fresh & sim_entry) | stand_in
+    values = np.where(stand_in, hood.newest[g.group], g.logodds)
     if unvisited == "ignore":
         informed = g.stamps > 0
         any_informed = np.zeros(n_groups, dtype=bool)
@@ -405,35 +409,161 @@ def merge_groups(
     distinct = np.ones(order.size, dtype=bool)
     distinct[1:] = (grp[1:] != grp[:-1]) | (val[1:] != val[:-1])
     grp, val = grp[distinct], val[distinct]
-    n = np.bincount(grp, minlength=n_groups)
-    log_n = _log_counts(n)
-    log_p = np.full(n_groups, -np.inf)
-    log_q = np.full(n_groups, -np.inf)
+    return grp, val, np.bincount(grp, minlength=n_groups)
+
+
+def _group_log_mean(grp: np.ndarray, val: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Per group ``log(mean P)``, ``log(1 - mean P)`` (log-sum-exp in ascending value order)
+    and the sum of the members' log-odds (the IOG product, Eq. 4.6)."""
+    log_p = np.full(n.size, -np.inf)
+    log_q = np.full(n.size, -np.inf)
     np.logaddexp.at(log_p, grp, log_sigmoid(val))
     np.logaddexp.at(log_q, grp, log_sigmoid(-val))
-    log_p -= log_n
-    log_q -= log_n
-    total = np.zeros(n_groups)
+    log_n = _log_counts(n)
+    total = np.zeros(n.size)
     np.add.at(total, grp, val)
-    if rule == "avg":
-        merged = log_p - log_q
-        if unvisited == "literal":
-            merged = np.where((n == 2) & (g.own_logodds == 0.0), total, merged)
-    elif rule == "wiog":
-        iog = np.clip(total, -LOGODDS_CAP, LOGODDS_CAP)
-        with np.errstate(divide="ignore"):
-            log_w, log_1w = np.log(weight), np.log1p(-weight)
-        merged = np.logaddexp(log_w + log_p, log_1w + log_sigmoid(iog)) - np.logaddexp(
-            log_w + log_q, log_1w + log_sigmoid(-iog)
-        )
-    else:
-        raise ValueError(f"rule must be 'bu', 'avg' or 'wiog', got {rule!r}")
+    return log_p - log_n, log_q - log_n, total
+
+
+def _group_take(g: Groups, hood: _GroupHood, merged: np.ndarray, receivers: str) -> np.ndarray:
     merged = np.clip(merged, -LOGODDS_CAP, LOGODDS_CAP)
     if receivers == "all":
-        trigger = (g.own_stamps != tmax) | (g.own_stamps != tmin) | simultaneous
-        new = np.where(trigger, merged, g.own_logodds)
-    elif receivers == "outdated":
-        new = np.where(g.own_stamps < tmax, merged, np.where(simultaneous, newest, g.own_logodds))
-    else:
-        raise ValueError(f"receivers must be one of {RECEIVER_RULES}, got {receivers!r}")
-    return new, tmax
+        trigger = (g.own_stamps != hood.tmax) | (g.own_stamps != hood.tmin) | hood.simultaneous
+        return np.where(trigger, merged, g.own_logodds)
+    return np.where(
+        g.own_stamps < hood.tmax, merged, np.where(hood.simultaneous, hood.newest, g.own_logodds)
+    )
+
+
+# -- the rules as strategies ----------------------------------------------------------------------
+
+
+class MergeRule:
+    """A merging rule of section 4.3 with its two implementations: :meth:`dense` over whole
+    ``(N, H, C)`` maps (the reference) and :meth:`groups` over the neighbour lists of the
+    receivers for which something triggers (:class:`Groups`; the general fast path). They agree
+    bit for bit.
+
+    Attributes:
+        name: the env's ``merge`` value.
+        merges_values: False for SDM, whose maps are computed from the sensor logs.
+        identical_under_full_graph: with a complete communication graph every step, every
+            participant ends each merge with the same map (which permits the core's
+            "observed cells only" fast path).
+    """
+
+    name = ""
+    merges_values = True
+    identical_under_full_graph = True
+
+    def dense(
+        self,
+        logodds: np.ndarray,
+        stamps: np.ndarray,
+        adjacency: np.ndarray,
+        full: np.ndarray | None,
+        now: np.ndarray,
+        fresh_llr: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Merged ``(logodds, stamps)`` of ``(N, H, C)`` maps (module docstring)."""
+        raise NotImplementedError
+
+    def groups(self, groups: Groups) -> tuple[np.ndarray, np.ndarray]:
+        """Merged ``(logodds, stamps)`` of the receivers of ``groups``, ``(G,)`` each."""
+        raise NotImplementedError
+
+
+class BeliefUpdate(MergeRule):
+    """BU (Eq. 4.3): an outdated holder takes the newest value."""
+
+    name = "bu"
+
+    def dense(self, logodds, stamps, adjacency, full, now, fresh_llr):
+        return merge_belief_update(logodds, stamps, adjacency, full, now=now, fresh_llr=fresh_llr)
+
+    def groups(self, groups: Groups) -> tuple[np.ndarray, np.ndarray]:
+        hood = _group_hood(groups)
+        take = (groups.own_stamps < hood.tmax) | hood.simultaneous
+        return np.where(take, hood.newest, groups.own_logodds), hood.tmax
+
+
+class Average(MergeRule):
+    """AVG (Eq. 4.4): the mean of the distinct neighbour probabilities.
+
+    Args:
+        unvisited: ``"ignore"`` or ``"literal"`` (:func:`merge_average`).
+        receivers: ``"all"`` or ``"outdated"`` (module docstring).
+    """
+
+    name = "avg"
+
+    def __init__(self, unvisited: str = "ignore", receivers: str = "all") -> None:
+        self.unvisited, self.receivers = unvisited, receivers
+        self.identical_under_full_graph = unvisited == "ignore" and receivers == "all"
+
+    def dense(self, logodds, stamps, adjacency, full, now, fresh_llr):
+        return merge_average(logodds, stamps, adjacency, self.unvisited, full,
+                             receivers=self.receivers, now=now, fresh_llr=fresh_llr)  # fmt: skip
+
+    def groups(self, groups: Groups) -> tuple[np.ndarray, np.ndarray]:
+        hood = _group_hood(groups)
+        grp, val, n = _group_members(groups, hood, self.unvisited)
+        log_p, log_q, total = _group_log_mean(grp, val, n)
+        merged = log_p - log_q
+        if self.unvisited == "literal":
+            merged = np.where((n == 2) & (groups.own_logodds == 0.0), total, merged)
+        return _group_take(groups, hood, merged, self.receivers), hood.tmax
+
+
+class WeightedIOG(MergeRule):
+    """WIOG (Eq. 4.5-4.9): ``w P_avg + (1 - w) P_iog`` over the distinct neighbour values.
+
+    Args:
+        weight: ``w`` of Eq. 4.8 (0 is plain IOG).
+        unvisited, receivers: as :class:`Average`.
+    """
+
+    name = "wiog"
+
+    def __init__(self, weight: float, unvisited: str = "ignore", receivers: str = "all") -> None:
+        self.weight, self.unvisited, self.receivers = weight, unvisited, receivers
+        self.identical_under_full_graph = unvisited == "ignore" and receivers == "all"
+
+    def dense(self, logodds, stamps, adjacency, full, now, fresh_llr):
+        return merge_wiog(logodds, stamps, adjacency, self.weight, self.unvisited, full,
+                          receivers=self.receivers, now=now, fresh_llr=fresh_llr)  # fmt: skip
+
+    def groups(self, groups: Groups) -> tuple[np.ndarray, np.ndarray]:
+        hood = _group_hood(groups)
+        grp, val, n = _group_members(groups, hood, self.unvisited)
+        log_pa, log_qa, total = _group_log_mean(grp, val, n)
+        iog = np.clip(total, -LOGODDS_CAP, LOGODDS_CAP)
+        with np.errstate(divide="ignore"):
+            log_w, log_1w = np.log(self.weight), np.log1p(-self.weight)
+        merged = np.logaddexp(log_w + log_pa, log_1w + log_sigmoid(iog)) - np.logaddexp(
+            log_w + log_qa, log_1w + log_sigmoid(-iog)
+        )
+        return _group_take(groups, hood, merged, self.receivers), hood.tmax
+
+
+class SensedDataMerging(MergeRule):
+    """SDM (section 4.3.4): the holders exchange sensor logs
+    (:mod:`~uavsurv_envs.search.sensor_log`) and compute P from every reading they know of, so
+    no map values are merged."""
+
+    name = "sdm"
+    merges_values = False
+
+
+def rule_for(merge: str, weight: float, unvisited: str, receivers: str) -> MergeRule | None:
+    """The rule of the env's ``merge`` setting (``None`` for ``"none"``: no communication)."""
+    rules = {
+        "none": None,
+        "bu": BeliefUpdate(),
+        "avg": Average(unvisited, receivers),
+        "wiog": WeightedIOG(weight, unvisited, receivers),
+        "sdm": SensedDataMerging(),
+    }
+    if merge not in rules:
+        raise ValueError(f"merge must be one of {tuple(rules)}, got {merge!r}")
+    return rules[merge]

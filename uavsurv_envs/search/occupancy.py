@@ -1,4 +1,10 @@
-"""Occupancy probabilities in log-odds form: the Bayes update of Eq. 4.1 and conversions.
+"""Occupancy probabilities: the Bayes update of Eq. 4.1, in probability and log-odds form.
+
+This module is the one place where Eq. 4.1 is written: :func:`bayes_posterior` (probability
+form, for any likelihoods: one reading, or ``j`` positives among ``k`` readings),
+:func:`bayes_update` (one reading), and :func:`bayes_update_logodds` with
+:func:`log_likelihood_ratios` (the form the env's maps use). A test checks that the forms
+agree.
 
 The search maps are stored as log-odds ``l = log(P / (1 - P))``. Eq. 4.1 then becomes an
 addition of the observation's log-likelihood ratio,
@@ -87,3 +93,32 @@ def bayes_update_logodds(
 def threshold_logodds(theta: float) -> float:
     """Log-odds of a probability threshold, for tests like ``P >= theta``."""
     return float(logodds_from_prob(theta))
+
+
+def bayes_posterior(
+    prior: np.ndarray | float, like_target: np.ndarray | float, like_empty: np.ndarray | float
+) -> tuple[np.ndarray, np.ndarray]:
+    """Eq. 4.1 for readings of likelihood ``P(O | X = 1) = like_target`` and
+    ``P(O | X = 0) = like_empty``: ``(posterior, evidence)`` with ``evidence = like_target P +
+    like_empty (1 - P)`` and ``posterior = like_target P / evidence``. Where the evidence is 0 (a
+    reading impossible under a certain prior) the prior is returned: certainty stays certainty,
+    as the thesis notes after Eq. 4.1. All arguments broadcast."""
+    prior = np.asarray(prior, dtype=np.float64)
+    joint = like_target * prior
+    evidence = joint + like_empty * (1.0 - prior)
+    posterior = np.where(evidence > 0.0, joint / np.maximum(evidence, 1e-300), prior)
+    return posterior, evidence
+
+
+def bayes_update(
+    prior: np.ndarray | float,
+    observation: np.ndarray | bool,
+    p: np.ndarray | float,
+    q: np.ndarray | float,
+) -> np.ndarray:
+    """Eq. 4.1 for one binary reading: ``P' = p P / (p P + q (1 - P))`` after a positive one,
+    ``(1 - p) P / ((1 - p) P + (1 - q) (1 - P))`` after a negative one (arrays broadcast)."""
+    positive = np.asarray(observation, dtype=bool)
+    like_target = np.where(positive, p, 1.0 - np.asarray(p, dtype=np.float64))
+    like_empty = np.where(positive, q, 1.0 - np.asarray(q, dtype=np.float64))
+    return bayes_posterior(prior, like_target, like_empty)[0]

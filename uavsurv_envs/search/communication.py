@@ -1,0 +1,266 @@
+"""Step 4 of a search step: who hears whom (section 3.2.6) and the merge of section 4.3.
+
+:class:`Communication` belongs to one :class:`~uavsurv_envs.search.core.SearchCore` and updates
+its arrays in place: the links and neighbour sets of the step, the sensor logs every holder has
+heard of (they travel with every strategy but ``"none"``, so ``observation_counts`` works for
+all), and the maps through the configured :class:`~uavsurv_envs.search.merging.MergeRule`.
+
+Three exact paths, chosen per step, that give identical maps (tests compare them):
+
+* **observed cells only**: a range covering the grid and no packet loss make the graph
+  complete every step; for rules under which every participant ends each merge with the same
+  map, the maps then differ before a merge only in the cells observed in this step, and the
+  merge runs on those ``A`` columns (``O(H A)``);
+* **triggered receivers** (any other step): the receivers for which a cell triggers are found
+  by comparing linked pairs, and merged over their neighbour lists
+  (:class:`~uavsurv_envs.search.merging.Groups`; memory grows with the links);
+* **dense** (``column_merge = False``, or a complete graph in a step): the rule's reference
+  implementation over whole maps.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from uavsurv_envs.search import comms, merging, sensor_log
+from uavsurv_envs.search.config import SearchConfig
+from uavsurv_envs.search.occupancy import LOGODDS_CAP
+
+if TYPE_CHECKING:
+    from uavsurv_envs.search.core import SearchCore
+
+_CHUNK_ELEMENTS = 1 << 21
+"""Pair comparisons are cut into pieces of about this many elements."""
+
+
+class Communication:
+    """Links, neighbour sets and merging of ``n_envs`` episodes of one config.
+
+    Attributes:
+        rule: the merge rule (``None`` for ``merge="none"``: no communication at all).
+        topology: ``(H, H)`` holder pairs that may ever talk.
+        participants: ``(H,)`` holders that communicate at all.
+        always_full: the graph among the participants is complete in every step.
+        observed_cells_only: the "observed cells only" fast path is exact and used.
+        column_merge: merge only the triggered receivers (``False``: the dense reference).
+    """
+
+    def __init__(self, config: SearchConfig, n_envs: int) -> None:
+        cfg = config
+        self.config = cfg
+        self.n_envs = n = n_envs
+        a, h = cfg.n_uavs, cfg.n_holders
+        self.rule = merging.rule_for(cfg.merge, cfg.wiog_weight, cfg.avg_unvisited,
+                                     cfg.merge_receivers)  # fmt: skip
+        self.enabled = self.rule is not None
+        self.topology = comms.topology_mask(a, cfg.ground_station is not None, cfg.comm_topology)
+        self._eye = np.broadcast_to(np.eye(h, dtype=bool), (n, h, h))
+        self.participants = np.zeros(h, dtype=bool)
+        if self.enabled:
+            self.participants[:a] = cfg.comm_topology in ("uav", "both") or a == 1
+            if cfg.ground_station_links:
+                self.participants[a] = True
+                if cfg.comm_topology == "ground_station" and a > 1:
+                    self.participants[:a] = False  # UAVs never talk to each other directly
+        self.full_adjacency = np.eye(h, dtype=bool) | np.outer(self.participants, self.participants)
+        self.always_full = False
+        # A range covering the grid links every pair wherever they are (the ground station is a
+        # cell of the grid too): such lossless links are the same every step.
+        covers = comms.range_covers_grid(cfg.comm_range, cfg.zero_range, cfg.grid_shape)
+        if self.enabled and covers and cfg.packet_loss == 0.0:
+            adjacency = self.adjacency(self.topology[None])
+            self.always_full = bool((adjacency == self.full_adjacency).all())
+        self.observed_cells_only = self.always_full and self.rule.identical_under_full_graph
+        self.column_merge = True
+        self._part_idx = np.flatnonzero(self.participants)
+        self._pair_i, self._pair_j = np.triu_indices(h, 1)
+        if self.always_full:
+            self._const_links = np.broadcast_to(self.topology, (n, h, h)).copy()
+            self._const_adj = np.broadcast_to(self.full_adjacency, (n, h, h)).copy()
+
+    # -- the graph --------------------------------------------------------------------------------
+
+    def links(self, core: SearchCore, draw_losses: bool) -> np.ndarray:
+        """``(N, H, H)`` direct links of this step (no diagonal): in range (section 3.2.6),
+        allowed by the topology, and not dropped (``packet_loss``, one draw per link from each
+        episode's generator, when ``draw_losses``)."""
+        cfg = self.config
+        n, h = core.n_envs, cfg.n_holders
+        if not self.enabled:
+            return np.zeros((n, h, h), dtype=bool)
+        hpos = core.pos
+        if cfg.ground_station is not None:
+            gs = np.full((n, 1), core.gs_cell, dtype=np.int64)
+            hpos = np.concatenate([core.pos, gs], axis=1)
+        rows, cols = np.divmod(hpos, core.cols)
+        links = comms.in_range(rows, cols, cfg.comm_range, cfg.zero_range == "same_cell")
+        links &= self.topology
+        if draw_losses and cfg.packet_loss > 0.0:
+            links = comms.drop_links(links, cfg.packet_loss, core.rngs)
+        return links
+
+    def adjacency(self, links: np.ndarray) -> np.ndarray:
+        """Neighbour sets ``N_i`` (diagonal True; the closure with ``relay="connected"``)."""
+        adj = links | np.eye(links.shape[-1], dtype=bool)
+        if self.config.relay == "connected":
+            adj = comms.connected_closure(adj)
+        return adj
+
+    def reset(self, core: SearchCore, slots: np.ndarray) -> None:
+        """The links of freshly reset episodes (no losses are drawn at reset)."""
+        links = self.links(core, draw_losses=False)
+        core.links[slots] = links[slots]
+        core.adjacency[slots] = self.adjacency(links)[slots]
+
+    # -- the step ---------------------------------------------------------------------------------
+
+    def run(self, core: SearchCore, detect: np.ndarray) -> None:
+        """Exchange and merge after this step's observations ``detect`` ``(N, A)``, in place."""
+        if self.always_full:
+            core.adjacency, core.links = self._const_adj, self._const_links
+            self._learn_all(core, detect)
+            if self.observed_cells_only:
+                self._merge_observed_cells(core)
+                return
+            full: np.ndarray | None = self.participants
+        else:
+            known = core.known.copy()
+            known[core._bi, core._ai, core._ai] = core.t[:, None]
+            core.links = self.links(core, draw_losses=True)
+            core.adjacency = adj = self.adjacency(core.links)
+            full = self.participants if (adj == self.full_adjacency).all() else None
+            if self.enabled:
+                known = sensor_log.newest_prefixes(known, adj)
+            stamps = core.stamps if self.rule is not None and not self.rule.merges_values else None
+            sensor_log.learn(core.log, core.known, known, core.origin_class, core.cnt_pos,
+                             core.cnt_neg, stamps=stamps)  # fmt: skip
+            core.known = known
+        if self.rule is None:
+            return
+        if not self.rule.merges_values:  # SDM: stamps were raised by sensor_log.learn
+            core.logodds = self.sdm_logodds(
+                core, np.moveaxis(core.cnt_pos, 2, -1), np.moveaxis(core.cnt_neg, 2, -1)
+            )
+        elif full is None and self.column_merge:
+            self._merge_triggered(core)
+        else:
+            fresh = np.zeros(core.logodds.shape)
+            fresh[core._bi, core._ai, core.pos] = core.obs_llr
+            core.logodds, core.stamps = self.rule.dense(
+                core.logodds, core.stamps, core.adjacency, full, core.t, fresh
+            )
+
+    def sdm_logodds(self, core: SearchCore, pos: np.ndarray, neg: np.ndarray) -> np.ndarray:
+        """Sensed data merging: repeated Eq. 4.1 is a sum of log-likelihood ratios,
+        ``sum_k n_pos[k] l_pos[k] + n_neg[k] l_neg[k]`` over sensor classes (last axis),
+        accumulated in a fixed order so that equal counts give bit-identical maps whichever
+        path computed them."""
+        lo = np.zeros(pos.shape[:-1])
+        for k in range(pos.shape[-1]):
+            lo += pos[..., k] * core.class_l_pos[k]
+            lo += neg[..., k] * core.class_l_neg[k]
+        return np.minimum(np.maximum(lo, -LOGODDS_CAP), LOGODDS_CAP)
+
+    def _fresh_columns(self, core: SearchCore, b: np.ndarray, cells: np.ndarray) -> np.ndarray:
+        """``(M, H, K)`` log-likelihood ratios of this step's own observations in the columns
+        ``(b[m], cells[m, k])`` (0 for holders that did not observe that cell)."""
+        a = core.n_uavs
+        out = np.zeros((b.shape[0], core.n_holders, cells.shape[1]))
+        observed = core.pos[b][:, :, None] == cells[:, None, :]  # (M, A, K)
+        out[:, :a] = np.where(observed, core.obs_llr[b][:, :, None], 0.0)
+        return out
+
+    def _learn_all(self, core: SearchCore, detect: np.ndarray) -> None:
+        """Complete graph: every participant hears every UAV's reading of this step (the log
+        windows are all one event long)."""
+        t = core.t[:, None, None]
+        b = core._bi[:, :, None]  # (N, 1, 1)
+        h = self._part_idx[None, :, None]  # (1, P, 1)
+        k = core.origin_class[None, None, :]  # (1, 1, A)
+        c = core.pos[:, None, :]  # (N, 1, A)
+        d = np.broadcast_to(detect[:, None, :], (core.n_envs, h.shape[1], core.n_uavs))
+        np.add.at(core.cnt_pos, (b, h, k, c), d)
+        np.add.at(core.cnt_neg, (b, h, k, c), ~d)
+        core.known[:, self._part_idx, :] = t
+        if self.rule is not None and not self.rule.merges_values:
+            core.stamps[b, h, c] = t
+
+    def _merge_observed_cells(self, core: SearchCore) -> None:
+        """The merge restricted to the columns of the cells observed this step (exact under the
+        complete-graph invariant, see :attr:`observed_cells_only`); duplicate columns merge
+        alike."""
+        b = core._bi[:, :, None]  # (N, 1, 1)
+        h = np.arange(core.n_holders)[None, :, None]  # (1, H, 1)
+        c = core.pos[:, None, :]  # (N, 1, A)
+        lo, st = core.logodds[b, h, c], core.stamps[b, h, c]  # (N, H, A)
+        if not self.rule.merges_values:  # occupancy from the integer counts of these cells
+            lo = self.sdm_logodds(core, core.cnt_pos[b, h, :, c], core.cnt_neg[b, h, :, c])
+        else:
+            fresh = self._fresh_columns(core, np.arange(core.n_envs), core.pos)
+            lo, st = self.rule.dense(lo, st, core.adjacency, self.participants, core.t, fresh)
+        core.logodds[b, h, c] = lo
+        core.stamps[b, h, c] = st
+
+    def _merge_triggered(self, core: SearchCore) -> None:
+        """The merge restricted to the (episode, holder, cell) triples that trigger, in place:
+        holders with a linked neighbour whose time stamp differs from theirs, or that observed
+        the cell in this step together with a linked neighbour.
+
+        Every rule of section 4.3 acts on each cell independently, and a holder for which
+        nothing triggers keeps its value (:mod:`~uavsurv_envs.search.merging`). Merging only
+        these receivers is therefore exact; its cost follows the number of cells on which
+        linked UAVs disagree times their numbers of neighbours, instead of ``N H^2 C``.
+        """
+        adj = core.adjacency
+        pair_linked = adj[:, self._pair_i, self._pair_j] | adj[:, self._pair_j, self._pair_i]
+        pb, pk = np.nonzero(pair_linked)  # linked holder pairs (episode, pair)
+        if pb.size == 0:
+            return
+        h, c = core.n_holders, core.n_cells
+        hi, hj = self._pair_i[pk], self._pair_j[pk]
+        lo, st = core.logodds, core.stamps
+        chunk = max(1, _CHUNK_ELEMENTS // c)
+        found = []
+        for k in range(0, pb.size, chunk):
+            b, i, j = pb[k : k + chunk], hi[k : k + chunk], hj[k : k + chunk]
+            si, sj = st[b, i], st[b, j]  # (P', C)
+            now = core.t[b][:, None]
+            p_idx, cells = np.nonzero((si != sj) | ((si == now) & (sj == now)))
+            base = b[p_idx] * h
+            found += [(base + i[p_idx]) * c + cells, (base + j[p_idx]) * c + cells]
+        receivers = np.unique(np.concatenate(found))
+        if receivers.size == 0:
+            return
+        b_g, rest = np.divmod(receivers, h * c)
+        h_g, c_g = np.divmod(rest, c)
+        # Neighbour lists (the receiver included), in ascending holder index.
+        degree = adj.sum(axis=2).reshape(-1)  # (N H,)
+        row_start = np.concatenate([[0], np.cumsum(degree)])
+        neighbours = np.nonzero(adj)[2]
+        key = b_g * h + h_g
+        lengths = degree[key]
+        starts = np.cumsum(lengths) - lengths
+        group = np.repeat(np.arange(receivers.size), lengths)
+        offsets = np.arange(group.size) - starts[group]
+        sender = neighbours[row_start[key][group] + offsets]
+        b_e, c_e = b_g[group], c_g[group]
+        fresh = np.zeros(group.size)
+        uav = sender < core.n_uavs
+        bu, su = b_e[uav], sender[uav]
+        fresh[uav] = np.where(core.pos[bu, su] == c_e[uav], core.obs_llr[bu, su], 0.0)
+        groups = merging.Groups(
+            starts=starts,
+            group=group,
+            sender=sender,
+            logodds=lo[b_e, sender, c_e],
+            stamps=st[b_e, sender, c_e],
+            fresh_llr=fresh,
+            own_logodds=lo[b_g, h_g, c_g],
+            own_stamps=st[b_g, h_g, c_g],
+            now=core.t[b_g],
+        )
+        new_lo, new_st = self.rule.groups(groups)
+        lo[b_g, h_g, c_g] = new_lo
+        st[b_g, h_g, c_g] = new_st

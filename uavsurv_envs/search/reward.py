@@ -1,0 +1,84 @@
+"""Declarations, the end of the search and the team reward (Eq. 3.8, 3.9; section 5.4.1)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+if TYPE_CHECKING:
+    from uavsurv_envs.search.core import SearchCore
+
+
+def declare(core: SearchCore) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Step 5: cells with ``P >= theta_plus`` are declared (Eq. 3.9) and the episode ends when
+    a holder (``termination="any_holder"``, Eq. 3.8) or the team together has declared
+    ``n_targets`` cells; updates ``team_declared``, ``terminated``, ``truncated`` in place.
+
+    Returns:
+        ``(rewards, terminated, truncated)``, each ``(N,)``: ``reward_correct`` per newly
+        declared target cell, ``- penalty_false`` per newly declared empty cell,
+        ``- penalty_time`` per step.
+    """
+    cfg = core.config
+    declared = core.logodds[:, : core.n_active] >= core.theta_logodds  # (N, Ha, C)
+    new = declared.any(axis=1) & ~core.team_declared
+    n_true = (new & core.targets).sum(axis=1)
+    n_false = new.sum(axis=1) - n_true
+    core.team_declared |= new
+    if cfg.n_targets == 0:
+        finished = np.zeros(core.n_envs, dtype=bool)
+    elif cfg.termination == "any_holder":
+        finished = (declared.sum(axis=2) >= cfg.n_targets).any(axis=1)
+    else:
+        finished = core.team_declared.sum(axis=1) >= cfg.n_targets
+    rewards = cfg.reward_correct * n_true - cfg.penalty_false * n_false - cfg.penalty_time
+    core.terminated = finished
+    core.truncated = ~finished & (core.t >= cfg.max_cycles)
+    return rewards.astype(np.float64), core.terminated.copy(), core.truncated.copy()
+
+
+def declared_by(core: SearchCore, b: int) -> np.ndarray:
+    """``(Ha, C)`` bool cells each active holder of episode ``b`` currently declares."""
+    return core.logodds[b, : core.n_active] >= core.theta_logodds
+
+
+def episode_stats(core: SearchCore, b: int) -> dict[str, Any]:
+    """Metrics of episode ``b`` (call when it has ended), as in section 5.4.1.
+
+    ``declared_cells`` are those of the first holder that reached ``n_targets`` declared
+    cells (``termination="any_holder"``), else the team's declared cells.
+    """
+    cfg = core.config
+    declared_holder = None
+    if core.terminated[b] and cfg.termination == "any_holder" and cfg.n_targets > 0:
+        per_holder = declared_by(core, b)
+        counts = per_holder.sum(axis=1)
+        declared_holder = int(np.argmax(counts >= cfg.n_targets))
+        cells = np.flatnonzero(per_holder[declared_holder])
+    else:
+        cells = np.flatnonzero(core.team_declared[b])
+    targets = np.flatnonzero(core.targets[b])
+    false = np.setdiff1d(cells, targets)
+    missed = np.setdiff1d(targets, cells)
+    true_counts = core.log.cell_counts(b, int(core.t[b]), core.n_cells)
+    holder_names = [f"uav_{i}" for i in range(core.n_uavs)] + ["ground_station"]
+
+    def as_cells(flat: np.ndarray) -> list[tuple[int, int]]:
+        return [tuple(int(x) for x in divmod(int(k), core.cols)) for k in flat]
+
+    return {
+        "search_time": int(core.t[b]),
+        "terminated": bool(core.terminated[b]),
+        "truncated": bool(core.truncated[b]),
+        "declared_by": None if declared_holder is None else holder_names[declared_holder],
+        "declared_cells": as_cells(cells),
+        "n_declared": int(cells.size),
+        "false_declarations": int(false.size),
+        "missed_targets": int(missed.size),
+        "error": bool(false.size > 0),
+        "fdr": float(false.size / cfg.n_targets) if cfg.n_targets > 0 else 0.0,
+        "target_cells": as_cells(targets),
+        "obs_std": float(true_counts.std()),
+        "obs_mean": float(true_counts.mean()),
+    }

@@ -1,0 +1,77 @@
+"""What the agents and a centralized critic see of a :class:`~uavsurv_envs.search.core.SearchCore`:
+the RL observation of each UAV and the global state (the channels are documented on the env's
+page, :mod:`uavsurv_envs.search_v0`)."""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from uavsurv_envs.search.config import N_CHANNELS, SearchConfig
+from uavsurv_envs.search.occupancy import prob_from_logodds
+
+if TYPE_CHECKING:
+    from uavsurv_envs.search.core import SearchCore
+
+
+def staleness(t: np.ndarray, stamps: np.ndarray, max_cycles: int) -> np.ndarray:
+    """``(N, H, C)`` float32 normalised age of each cell's information in [0, 1]:
+    ``(t - stamp) / max_cycles``, and 1 for never-updated cells (``t <= max_cycles``)."""
+    age = (t[:, None, None] - stamps).astype(np.float32)
+    age *= np.float32(1.0 / max_cycles)
+    age[stamps == 0] = 1.0
+    return age
+
+
+def _select(slots: np.ndarray | list[int] | None, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
+    if slots is None:
+        return arrays
+    slots = np.asarray(slots, dtype=np.int64)
+    return tuple(a[slots] for a in arrays)
+
+
+def observations(core: SearchCore, slots: np.ndarray | list[int] | None = None) -> np.ndarray:
+    """``(N, A, 5, L, W)`` float32 observations of all UAVs, or of the episodes in ``slots``:
+    own map P, own position, linked teammates, staleness, ground-station cell."""
+    a, c = core.n_uavs, core.n_cells
+    lo, pos, links, t, stamps = _select(
+        slots, core.logodds, core.pos, core.links, core.t, core.stamps
+    )
+    n = pos.shape[0]
+    obs = np.zeros((n, a, N_CHANNELS, c), dtype=np.float32)
+    # float32 output: P = (1 + tanh(l / 2)) / 2 is exact to float32 precision and cheap.
+    np.tanh(lo[:, :a] * 0.5, out=obs[:, :, 0], casting="same_kind")
+    obs[:, :, 0] += 1.0
+    obs[:, :, 0] *= 0.5
+    obs[np.arange(n)[:, None], np.arange(a)[None, :], 1, pos] = 1.0
+    b, i, j = np.nonzero(links[:, :a, :a])  # teammates (no diagonal)
+    obs[b, i, 2, pos[b, j]] = 1.0
+    obs[:, :, 3] = staleness(t, stamps[:, :a], core.config.max_cycles)
+    if core.gs_cell >= 0:
+        obs[:, :, 4, core.gs_cell] = 1.0
+    return obs.reshape(n, a, N_CHANNELS, core.rows, core.cols)
+
+
+def state_channels(config: SearchConfig) -> int:
+    """Channels of :func:`state`: ``A + 2H + 1`` (+1 with ``state_targets``)."""
+    return config.n_uavs + 2 * config.n_holders + 1 + int(config.state_targets)
+
+
+def state(core: SearchCore, slots: np.ndarray | list[int] | None = None) -> np.ndarray:
+    """``(N, S, L, W)`` float32 global view: one position channel per UAV, the occupancy map
+    and the staleness of every holder, the ground-station cell, and (with
+    ``state_targets=True``) the true target layout; with ``slots``, of those episodes only."""
+    pos, lo, t, stamps, targets = _select(
+        slots, core.pos, core.logodds, core.t, core.stamps, core.targets
+    )
+    n, a, h, c = pos.shape[0], core.n_uavs, core.n_holders, core.n_cells
+    out = np.zeros((n, state_channels(core.config), c), dtype=np.float32)
+    out[np.arange(n)[:, None], np.arange(a)[None, :], pos] = 1.0
+    prob_from_logodds(lo, out=out[:, a : a + h])
+    out[:, a + h : a + 2 * h] = staleness(t, stamps, core.config.max_cycles)
+    if core.gs_cell >= 0:
+        out[:, a + 2 * h, core.gs_cell] = 1.0
+    if core.config.state_targets:
+        out[:, a + 2 * h + 1] = targets
+    return out.reshape(n, -1, core.rows, core.cols)
