@@ -137,9 +137,7 @@ def _load_builtin() -> None:
     import importlib
 
     for module in (
-        "baselines.random_policy",
-        "baselines.search_policies",
-        "baselines.observation_policies",
+        "baselines.policies",
     ):
         try:
             importlib.import_module(module)

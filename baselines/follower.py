@@ -4,7 +4,7 @@ A UAV moves one cell per time step to one of its four neighbours (no diagonals) 
 cell it is in after every step, so a path of waypoints is executed as a sequence of single-cell
 moves, and every cell entered on the way is observed once.
 
-Conventions (shared by all planners in :mod:`baselines.search_policies`):
+Conventions (shared by all planners in :mod:`baselines.policies.planners`):
 
 * Cells are ``(row, col)`` tuples, 0-based; actions are those of ``uavsurv/search-v0``
   (:mod:`uavsurv_envs.search.actions`): 0 stay, 1 north (row - 1), 2 south (row + 1), 3 west

@@ -78,14 +78,14 @@ import numpy as np
 
 from baselines.evaluate import (
     Setting,
-    _jsonable,
-    _pyplot,
     evaluate_settings,
     format_table,
+    jsonable,
     percent_gain,
     write_csv,
     write_json,
 )
+from baselines.evaluation.plots import pyplot
 from uavsurv_envs.search import comms
 
 __all__ = [
@@ -187,7 +187,7 @@ def _cache_key(setting: Setting, runs: int, seed: int) -> str:
         env_kwargs["comm_range"] = INF
     data = [setting.algo, env_kwargs, dict(setting.policy_kwargs), setting.env]
     data += [setting.trace, setting.premerge]
-    return json.dumps(_jsonable([data, runs, seed]), sort_keys=True)
+    return json.dumps(jsonable([data, runs, seed]), sort_keys=True)
 
 
 def _run(
@@ -381,7 +381,7 @@ def _line_figure(
     x_of: Callable[[Mapping[str, Any]], float] | None = None,
 ) -> None:
     """One panel per ``(key, ci_key, ylabel, scale)``, one line with CI bars per group."""
-    plt = _pyplot()
+    plt = pyplot()
     fig, axes = plt.subplots(1, len(panels), figsize=(4.4 * len(panels), 3.6), squeeze=False)
     for ax, (key, ci_key, ylabel, scale) in zip(axes[0], panels, strict=True):
         for label, items in groups.items():
@@ -594,7 +594,7 @@ def plot_table4_2(
 ) -> None:
     """Table 4.2 as bars (ours) and white circles (thesis), one panel per range;
     ``gains[r][A][m]``."""
-    plt = _pyplot()
+    plt = pyplot()
     ranges = sorted(gains)
     team = sorted(gains[ranges[0]])
     merged = list(next(iter(gains[ranges[0]].values())))
@@ -744,7 +744,7 @@ def table4_2_outdated(
     title = "Table 4.2, AVG and WIOG: who merges, every triggered holder or only outdated ones"
 
     def figure(path: str) -> None:
-        plt = _pyplot()
+        plt = pyplot()
         fig, axes = plt.subplots(1, len(ranges), figsize=(4.2 * len(ranges), 3.6), sharey=True)
         for ax, r in zip(np.atleast_1d(axes), ranges, strict=True):
             for k, strategy in enumerate(strategies):
@@ -824,7 +824,7 @@ def table4_2_premerge(
     title = "Table 4.2 diagnostic: declaring on the own map before the merge (r = 14)"
 
     def figure(path: str) -> None:
-        plt = _pyplot()
+        plt = pyplot()
         fig, axes = plt.subplots(1, len(strategies), figsize=(9, 3.6), sharey=True)
         for ax, strategy in zip(axes, strategies, strict=True):
             mine = [s for s in summaries[len(TEAM) :] if s["strategy"] == strategy]
@@ -918,7 +918,7 @@ def fig5_4(
 
     def figure(summaries: list[dict[str, Any]]) -> Callable[[str], None]:
         def draw(path: str) -> None:
-            plt = _pyplot()
+            plt = pyplot()
             fig, axes = plt.subplots(2, 3, figsize=(13, 7))
             for col, algo in enumerate(("CCT", "CDI", "DDI")):
                 mine = [s for s in summaries if s["algo"] == algo]
@@ -1081,7 +1081,7 @@ def fig5_7(
     ]
 
     def figure(path: str) -> None:
-        plt = _pyplot()
+        plt = pyplot()
         fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), sharey=True)
         t = np.arange(1, steps + 1)
         for label in sigma_mean:
@@ -1180,7 +1180,7 @@ def fig5_9(
 
     def figure(summaries: list[dict[str, Any]]) -> Callable[[str], None]:
         def draw(path: str) -> None:
-            plt = _pyplot()
+            plt = pyplot()
             fig, axes = plt.subplots(3, 2, figsize=(10, 10))
             halves = (
                 (summaries[:n_first], "n_uavs", "number of UAVs A (B = 3)", TEAM),

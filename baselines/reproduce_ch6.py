@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 from baselines.base import make_policy
-from baselines.observation_policies import run_observation_episode, summarize_observation
-from baselines.stats import t_quantile
+from baselines.evaluation.runner import run_observation_episode
+from baselines.evaluation.stats import summarize_observation, t_quantile
 
 __all__ = ["fig6_4", "fig6_5", "fig6_6", "fig6_7", "fig6_8", "fig6_9", "run_settings"]
 

@@ -13,8 +13,8 @@ import pytest
 
 from baselines import evaluate as ev
 from baselines import reproduce as rp
-from baselines import stats
-from baselines.observation_policies import summarize_observation
+from baselines.evaluation import stats
+from baselines.evaluation.stats import summarize_observation
 
 SMALL = {"grid_shape": (4, 5), "n_uavs": 2}
 
@@ -174,7 +174,9 @@ def test_invalid_settings_fail_before_any_episode(
     def no_episodes(*args, **kwargs):
         raise AssertionError("an episode ran before validation")
 
-    monkeypatch.setattr(ev, "_run_chunk", no_episodes)
+    from baselines.evaluation import backends
+
+    monkeypatch.setattr(backends, "run_chunk", no_episodes)
     with pytest.raises(ValueError, match=match):
         ev.evaluate(algo, env_kwargs, runs=2, env=env, policy_kwargs=policy_kwargs)
 

@@ -9,11 +9,9 @@ import numpy as np
 import pytest
 
 from baselines import available_policies, make_policy
-from baselines.observation_policies import (
-    QuadtreeGreedy,
-    run_observation_episode,
-    summarize_observation,
-)
+from baselines.evaluation.runner import run_observation_episode
+from baselines.evaluation.stats import summarize_observation
+from baselines.policies.quadtree import QuadtreeGreedy
 from uavsurv_envs.multiscale import Measurements, ObservationConfig
 from uavsurv_envs.multiscale.quadtree import QuadTree
 

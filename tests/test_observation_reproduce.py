@@ -45,7 +45,7 @@ def test_fig6_5_paths_are_the_first_runs_nodes(tmp_path):
     out = reproduce_ch6.fig6_5(runs=3, out_dir=str(tmp_path), max_cycles=12, early=6,
                                alphas=(0.5, 0.1))  # fmt: skip
     from baselines import make_policy
-    from baselines.observation_policies import run_observation_episode
+    from baselines.evaluation.runner import run_observation_episode
 
     for alpha, run0, share in zip((0.5, 0.1), out["run0"], out["leaf_share_early"], strict=True):
         env_kwargs = {**reproduce_ch6.BASE_ENV, "alpha": alpha, "max_cycles": 12}

@@ -1,4 +1,4 @@
-"""Behaviour of the scripted search baselines (baselines.search_policies) on search-v0."""
+"""Behaviour of the scripted search baselines (baselines.policies) on search-v0."""
 
 from __future__ import annotations
 
@@ -8,11 +8,8 @@ import numpy as np
 import pytest
 
 from baselines import available_policies, make_policy
-from baselines.search_policies import (
-    entropy_reduction_table,
-    expected_entropy_reduction,
-    observations_on_visit,
-)
+from baselines.policies.entropy import entropy_reduction_table, expected_entropy_reduction
+from baselines.policies.planners import observations_on_visit
 from uavsurv_envs import search_v0
 from uavsurv_envs.analysis import (
     bayes_update,
@@ -98,7 +95,8 @@ def test_solver_is_exposed():
         ("CDI", {"theta_minus": 1.5}, "theta_minus must be <= 1"),
         ("DCI", {"count_prior": "uniform"}, "count_prior must be one of"),
         ("DDI", {"solver": "gurobi"}, "solver must be one of"),
-        ("US", {"solver": "gurobi"}, "solver must be one of"),
+        ("US", {"solver": "builtin"}, "invalid arguments"),  # the sweep does not plan
+        ("DCS", {"solver": "builtin"}, "invalid arguments"),
         ("DDI", {"metric": "chebyshev"}, "metric must be one of"),
         ("CCT", {"time_limit": 0}, "time_limit must be > 0"),
         ("DCS", {"horizon": 0}, "horizon must be >= 1"),

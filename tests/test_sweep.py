@@ -9,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from baselines.follower import action_towards
-from baselines.sweep import LawnmowerSweep
+from baselines.policies.sweep import LawnmowerSweep
 
 
 def walk(shape, start, seed, steps):

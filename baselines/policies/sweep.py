@@ -1,4 +1,5 @@
-"""The lawnmower (sweep) mobility model with the thesis's initial randomness.
+"""The sweep baselines: the lawnmower mobility model with the thesis's initial randomness and
+the policies ``sweep``, ``US`` (uncoordinated sweep) and ``CS`` (coordinated sweep).
 
 Thesis section 3.2.5 defines the sweep: a UAV traverses a row from one boundary to the other,
 steps to the next row and traverses it in the reverse order, and so on until every cell has been
@@ -30,9 +31,16 @@ L x 1) is swept back and forth along its lane; a 1 x 1 grid is observed by stayi
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any, ClassVar
+
 import numpy as np
 
-from baselines.follower import Cell
+from baselines.base import register_policy
+from baselines.policies.common import SearchPolicy
+from uavsurv_envs.search.actions import Cell, action_towards
+
+__all__ = ["CSPolicy", "LawnmowerSweep", "SweepPolicy", "USPolicy"]
 
 
 class LawnmowerSweep:
@@ -114,3 +122,46 @@ class LawnmowerSweep:
                 self.lane_dir = -self.lane_dir
         self.cell = self._cell(along, across)
         return self.cell
+
+
+@register_policy("sweep")
+class SweepPolicy(SearchPolicy):
+    """Lawnmower sweep with the thesis's initial randomness (sections 3.2.5 and 5.4.1).
+
+    Each UAV runs its own :class:`LawnmowerSweep` from the cell it is in at the first step; the
+    sweep is repeated back and forth until the episode ends. ``sweep`` works with any merge
+    strategy (chapter 4); ``US`` and ``CS`` fix it.
+    """
+
+    name = "sweep"
+
+    def _reset(self) -> None:
+        self._sweeps: dict[str, LawnmowerSweep] = {}
+
+    def act(
+        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, int]:
+        """The next sweep move of every live UAV."""
+        actions = {}
+        for agent in self._live(observations):
+            cell = self._cell(infos, agent)
+            if agent not in self._sweeps:
+                self._sweeps[agent] = LawnmowerSweep(self._shape, cell, self._rng)
+            actions[agent] = action_towards(cell, self._sweeps[agent].next_cell())
+        return actions
+
+
+@register_policy("US")
+class USPolicy(SweepPolicy):
+    """Uncoordinated sweep search (section 5.4.1): the sweep without information sharing."""
+
+    name = "US"
+    required_env_kwargs: ClassVar[Mapping[str, Any]] = {"merge": "none"}
+
+
+@register_policy("CS")
+class CSPolicy(SweepPolicy):
+    """Coordinated sweep search (section 5.4.1): the sweep with belief-update merging."""
+
+    name = "CS"
+    required_env_kwargs: ClassVar[Mapping[str, Any]] = {"merge": "bu", "comm_topology": "uav"}

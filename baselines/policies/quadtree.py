@@ -1,14 +1,12 @@
-"""Scripted policies for the multi-scale observation env (``uavsurv/observation-v0``).
+"""The multi-scale observation env's baselines (``uavsurv/observation-v0``): Algorithm 6.
 
 * ``quadtree-greedy``: Algorithm 6 of the thesis as written (centralized ground station).
 * ``quadtree-greedy-marginal``: the same sequential loop, scoring a node by what it adds beyond
   the UAVs assigned before it (our variant; the reproduction measures whether it helps).
 * ``static-root``: every UAV stays at the root (needs ``start="root"``).
-* ``random`` (:mod:`baselines.random_policy`, also registered as ``quadtree-random``): a
-  uniformly random available move; the same policy serves the search env.
-
-Also :func:`run_observation_episode` and :func:`summarize_observation`, used by the evaluation
-and reproduction scripts.
+* ``random`` (:mod:`baselines.policies.random_policy`, also registered as
+  ``quadtree-random``): a uniformly random available move; the same policy serves the search
+  env.
 
 How Algorithm 6 is read here (the thesis is ambiguous on these points):
 
@@ -31,13 +29,12 @@ How Algorithm 6 is read here (the thesis is ambiguous on these points):
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any, ClassVar
 
 import numpy as np
 
 from baselines.base import Policy, register_policy
-from baselines.stats import mean_ci
 from uavsurv_envs.multiscale import targets as tgt
 from uavsurv_envs.multiscale.quadtree import MOVE_STAY
 from uavsurv_envs.validation import check_float
@@ -46,8 +43,6 @@ __all__ = [
     "QuadtreeGreedy",
     "QuadtreeGreedyMarginal",
     "StaticRoot",
-    "run_observation_episode",
-    "summarize_observation",
 ]
 
 
@@ -222,97 +217,3 @@ class QuadtreeGreedyMarginal(QuadtreeGreedy):
 
 
 # -- episodes and summaries ----------------------------------------------------------------------
-
-
-def run_observation_episode(
-    policy: Policy,
-    env_kwargs: Mapping[str, Any],
-    seed: int,
-    record_rewards: bool = False,
-    record_episode: bool = False,
-    record_paths: bool = False,
-) -> dict[str, Any]:
-    """Run one episode of ``policy`` on ``observation_v0.parallel_env``.
-
-    The env is built with ``policy.env_kwargs(env_kwargs)``; env and policy are reset with
-    ``seed`` (the policy derives its own, independent stream from it).
-
-    Args:
-        policy: an observation-env policy (:func:`baselines.make_policy`).
-        env_kwargs: arguments of the env.
-        seed: episode seed.
-        record_rewards: also return ``g_t``, the list of per-step team rewards (Fig. 6.8).
-        record_episode: also return ``episode``, the env's full final ``infos[...]["episode"]``
-            (per-target counts for Fig. 6.4).
-        record_paths: also return ``paths``: per step, every UAV's node ``depth`` (E, A) and
-            FOV ``centre`` (E, A, 2) and the targets' true positions ``targets`` (E, B, 2),
-            decoded from ``state()`` (layout in :mod:`uavsurv_envs.multiscale.views`)
-            (Fig. 6.5).
-
-    Returns:
-        A flat row: ``seed``, ``g``, ``upsilon`` = Υ/(B·E), ``psi`` = Ψ/(B·E), ``cost`` = C
-        (Eq. 6.6), ``cost_per_uav_step``, ``obs_depth_1 .. obs_depth_ε`` (target observations
-        by the best observer's depth), ``uav_depth_1 .. uav_depth_ε`` (UAV-steps per depth),
-        ``steps``, and ``g_t`` / ``episode`` when asked.
-    """
-    from uavsurv_envs import observation_v0
-
-    env = observation_v0.parallel_env(**policy.env_kwargs(env_kwargs))
-    obs, infos = env.reset(seed=seed)
-    policy.reset(env, seed=seed)
-    rewards = []
-    paths: dict[str, list] = {"depth": [], "centre": [], "targets": []}
-    tree, cfg = env.tree, env.config
-    truth = slice(1 + 4 * cfg.n_uavs, 1 + 4 * cfg.n_uavs + 4 * cfg.n_targets)
-    while env.agents:
-        obs, rew, _terms, _truncs, infos = env.step(policy.act(obs, infos))
-        rewards.append(next(iter(rew.values())))
-        if record_paths:
-            nodes = env.uav_nodes()
-            paths["depth"].append(tree.node_depth[nodes].tolist())
-            paths["centre"].append(tree.centre[nodes].tolist())
-            xy = env.state()[truth].reshape(cfg.n_targets, 4)[:, :2] * cfg.region_size
-            paths["targets"].append(xy.tolist())
-    episode = next(iter(infos.values()))["episode"]
-    env.close()
-    row: dict[str, Any] = {
-        "seed": seed,
-        "g": episode["g"],
-        "upsilon": episode["upsilon"],
-        "psi": episode["psi"],
-        "cost": episode["cost"],
-        "cost_per_uav_step": episode["cost_per_uav_step"],
-        "steps": episode["length"],
-    }
-    for d, count in enumerate(episode["observations_per_depth"], start=1):
-        row[f"obs_depth_{d}"] = count
-    for d, count in enumerate(episode["uav_steps_per_depth"], start=1):
-        row[f"uav_depth_{d}"] = count
-    if record_rewards:
-        row["g_t"] = rewards
-    if record_episode:
-        row["episode"] = episode
-    if record_paths:
-        row["paths"] = paths
-    return row
-
-
-def summarize_observation(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """Means and 95% confidence half-widths of the rows of :func:`run_observation_episode`.
-
-    Returns:
-        ``runs`` and, for ``g``, ``upsilon``, ``psi``, ``cost``, ``cost_per_uav_step`` and every
-        ``obs_depth_*`` / ``uav_depth_*`` key, the mean under the key and the half-width of a
-        Student-t 95% interval under ``<key>_ci`` (NaN with fewer than two runs).
-    """
-    if not rows:
-        raise ValueError("rows must contain at least one episode")
-    keys = ["g", "upsilon", "psi", "cost", "cost_per_uav_step"]
-    keys += sorted(
-        (k for k in rows[0] if k.startswith(("obs_depth_", "uav_depth_"))),
-        key=lambda k: (k.split("_depth_")[0], int(k.rsplit("_", 1)[1])),
-    )
-    out: dict[str, Any] = {"runs": len(rows)}
-    for key in keys:
-        out[key], _, out[f"{key}_ci"] = mean_ci([float(r[key]) for r in rows])
-    return out

@@ -1,0 +1,398 @@
+"""Episodes: one adapter per env (a search episode on a ParallelEnv or a batch slot, an
+observation episode) and the batch scheduler that steps the episodes of a scripted search
+setting together on one :class:`~uavsurv_envs.search.SearchEpisodeBatch`.
+
+Every row depends on its setting and seed only: env and policy are reset with the episode's
+seed (the policy draws from its own stream, :func:`baselines.base.policy_rng`).
+"""
+
+from __future__ import annotations
+
+import collections
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from baselines.base import Policy, make_policy
+from uavsurv_envs.search.occupancy import bayes_update
+from uavsurv_envs.validation import check_int
+
+__all__ = [
+    "BATCH_SLOTS",
+    "ENVS",
+    "SEARCH_ROW_KEYS",
+    "Setting",
+    "run_chunk",
+    "run_episode",
+    "run_observation_episode",
+    "run_search_batch",
+]
+
+ENVS = ("search", "observation")
+
+#: Columns of a search-env row, in CSV order (after the setting's tags).
+SEARCH_ROW_KEYS = (
+    "run",
+    "seed",
+    "search_time",
+    "terminated",
+    "truncated",
+    "error",
+    "fdr",
+    "false_declarations",
+    "missed_targets",
+    "n_declared",
+    "declared_by",
+    "declared_cells",
+    "target_cells",
+    "obs_std",
+    "obs_mean",
+)
+
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One configuration to run ``runs`` episodes of.
+
+    Attributes:
+        algo: :func:`~baselines.make_policy` name.
+        env_kwargs: the user's environment arguments (the policy's requirements are added).
+        policy_kwargs: the policy's keyword arguments.
+        env: ``"search"`` or ``"observation"``.
+        tags: columns put in front of every row of this setting (e.g. label, team size).
+        trace: also record ``obs_std_trace``, the standard deviation over cells of the number of
+            observations after every step (search env, Fig. 5.7).
+        premerge: also record ``premerge_time`` and ``premerge_error`` (see :func:`run_episode`).
+    """
+
+    algo: str
+    env_kwargs: Mapping[str, Any]
+    policy_kwargs: Mapping[str, Any] = field(default_factory=dict)
+    env: str = "search"
+    tags: Mapping[str, Any] = field(default_factory=dict)
+    trace: bool = False
+    premerge: bool = False
+
+
+_LEARNED_CACHE: dict[tuple[str, str], Policy] = {}
+
+
+def _build_policy(algo: str, policy_kwargs: Mapping[str, Any]) -> Policy:
+    """A fresh scripted policy per episode; learned models are loaded once per process."""
+    if ":" not in algo:
+        return make_policy(algo, **policy_kwargs)
+    key = (algo, repr(sorted(policy_kwargs.items())))
+    if key not in _LEARNED_CACHE:
+        _LEARNED_CACHE[key] = make_policy(algo, **policy_kwargs)
+    return _LEARNED_CACHE[key]
+
+
+def _cells_text(cells: Iterable[Sequence[int]]) -> str:
+    return ";".join(f"{int(r)},{int(c)}" for r, c in cells)
+
+
+def run_episode(
+    algo: str,
+    env_kwargs: Mapping[str, Any],
+    seed: int,
+    *,
+    env: str = "search",
+    policy_kwargs: Mapping[str, Any] | None = None,
+    trace: bool = False,
+    premerge: bool = False,
+) -> dict[str, Any]:
+    """Run one episode of ``algo`` and return its row.
+
+    The environment is built with ``policy.env_kwargs(env_kwargs)``; env and policy are reset
+    with ``seed``.
+
+    Args:
+        algo: policy name (:func:`~baselines.make_policy`).
+        env_kwargs: environment arguments.
+        seed: the episode's seed.
+        env: ``"search"`` or ``"observation"`` (delegates to
+            :func:`run_observation_episode`).
+        policy_kwargs: the policy's keyword arguments.
+        trace: search env: add ``obs_std_trace``, the standard deviation over cells of the total
+            number of observations (all UAVs) after each step, read from ``infos[a]["cell"]``.
+        premerge: search env with B = 1: add ``premerge_time`` and ``premerge_error``, the
+            search time and error had the declaration threshold also been checked on each UAV's
+            own map right after its own Bayes update, before the merge (the env checks after
+            the merge). Computed from ``env.belief`` before the step and ``infos[a]
+            ["detection"]``; exact for policies whose moves do not depend on the maps (the
+            sweeps), whose run is the same in both readings up to that time.
+
+    Returns:
+        Search env: the keys of :data:`SEARCH_ROW_KEYS` but ``run`` (cells as ``"r,c;r,c"``).
+        Observation env: the row of ``run_observation_episode``.
+    """
+    policy = _build_policy(algo, policy_kwargs or {})
+    if env == "observation":
+        return run_observation_episode(policy, env_kwargs, seed)
+    if env != "search":
+        raise ValueError(f"env must be one of {ENVS}, got {env!r}")
+    from uavsurv_envs import search_v0
+
+    search_env = search_v0.parallel_env(**policy.env_kwargs(env_kwargs))
+    episode = _SearchEpisode(policy, search_env, seed, trace, premerge)
+    while not episode.done:
+        episode.observe(search_env.step(episode.act()))
+    search_env.close()
+    return episode.row()
+
+
+class _SearchEpisode:
+    """One search episode of a policy on a ParallelEnv (standalone or a batch slot): resets
+    both with ``seed``, then alternates :meth:`act` and :meth:`observe` until :attr:`done`."""
+
+    def __init__(self, policy: Policy, env: Any, seed: int, trace: bool, premerge: bool) -> None:
+        self.policy, self.env, self.seed = policy, env, seed
+        self.obs, self.infos = env.reset(seed=seed)
+        policy.reset(env, seed=seed)
+        self.counts = np.zeros(env.grid_shape, dtype=np.int64) if trace else None
+        self.stds: list[float] = []
+        self.check = _PreMerge(env) if premerge else None
+        self.done = False
+
+    def act(self) -> dict[str, int]:
+        if self.check is not None:
+            self.check.before()
+        return self.policy.act(self.obs, self.infos)
+
+    def observe(self, step: tuple[dict, dict, dict, dict, dict]) -> None:
+        self.obs, _rewards, _terms, _truncs, self.infos = step
+        if self.check is not None:
+            self.check.after(self.infos)
+        if self.counts is not None:
+            for info in self.infos.values():
+                self.counts[info["cell"]] += 1  # every UAV observes the cell it is in, once a step
+            self.stds.append(float(self.counts.std()))
+        self.done = not self.env.agents
+
+    def row(self) -> dict[str, Any]:
+        episode = next(iter(self.infos.values()))["episode"]
+        row: dict[str, Any] = {"seed": self.seed}
+        for key in SEARCH_ROW_KEYS[2:]:
+            value = episode[key]
+            row[key] = _cells_text(value) if key in ("declared_cells", "target_cells") else value
+        if self.counts is not None:
+            row["obs_std_trace"] = self.stds
+        if self.check is not None:
+            row.update(self.check.result(episode))
+        return row
+
+
+BATCH_SLOTS = 16
+"""Episodes stepped together by :func:`run_search_batch` (one batched core)."""
+CHUNK_EPISODES = 100
+"""At most this many episodes form one unit of work of a worker process."""
+
+
+def run_search_batch(
+    setting: Setting, seeds: Sequence[int], slots: int = BATCH_SLOTS
+) -> list[tuple[dict[str, Any], float]]:
+    """Run the search episodes of ``setting`` with ``seeds`` on one
+    :class:`~uavsurv_envs.search.SearchEpisodeBatch` of ``slots`` episodes.
+
+    Each episode is the one :func:`run_episode` gives for its seed (same env, same policy
+    construction and seeding; a slot is a ParallelEnv): the batch only saves the per-step
+    overhead. A slot whose episode ends takes the next seed at once.
+
+    Returns:
+        ``(row, cpu_seconds)`` per seed, in order; the batch's CPU time is shared out in
+        proportion to the episodes' numbers of steps.
+    """
+    from uavsurv_envs.search import SearchEpisodeBatch
+
+    if not seeds:
+        return []
+    check_int("slots", slots, 1)
+    start = time.process_time()
+    env_kwargs = _build_policy(setting.algo, setting.policy_kwargs).env_kwargs(setting.env_kwargs)
+    batch = SearchEpisodeBatch(min(slots, len(seeds)), **env_kwargs)
+    queue = collections.deque(enumerate(seeds))
+    running: dict[int, tuple[int, _SearchEpisode]] = {}
+    rows: list[dict[str, Any] | None] = [None] * len(seeds)
+
+    def start_next(slot: int) -> None:
+        if queue:
+            index, seed = queue.popleft()
+            policy = _build_policy(setting.algo, setting.policy_kwargs)  # fresh, as run_episode
+            episode = _SearchEpisode(
+                policy, batch.envs[slot], seed, setting.trace, setting.premerge
+            )
+            running[slot] = (index, episode)
+
+    for slot in range(batch.n_envs):
+        start_next(slot)
+    while running:
+        out = batch.step({slot: episode.act() for slot, (_, episode) in running.items()})
+        for slot, step in out.items():
+            index, episode = running[slot]
+            episode.observe(step)
+            if episode.done:
+                rows[index] = episode.row()
+                del running[slot]
+                start_next(slot)
+    cpu = time.process_time() - start
+    steps = [max(1, int(row["search_time"])) for row in rows]
+    return [(row, cpu * n / sum(steps)) for row, n in zip(rows, steps, strict=True)]
+
+
+class _PreMerge:
+    """The declaration check on every UAV's own map between its Bayes update and the merge."""
+
+    def __init__(self, env: Any) -> None:
+        config = env.config
+        if config.n_targets != 1:
+            raise ValueError(f"premerge needs n_targets=1, got {config.n_targets}")
+        self.env = env
+        self.agents = list(env.possible_agents)
+        self.sensors = dict(zip(self.agents, config.sensors, strict=True))
+        self.theta = float(config.theta_plus)
+        self.time: int | None = None
+        self.cells: list[tuple[int, int]] = []
+        self._beliefs: dict[str, np.ndarray] = {}
+
+    def before(self) -> None:
+        if self.time is None:
+            self._beliefs = {a: self.env.belief(a) for a in self.env.agents}
+
+    def after(self, infos: Mapping[str, Mapping[str, Any]]) -> None:
+        if self.time is not None:
+            return
+        for agent, belief in self._beliefs.items():
+            cell = tuple(infos[agent]["cell"])
+            p, q = self.sensors[agent]
+            post = bayes_update(float(belief[cell]), bool(infos[agent]["detection"]), p, q)
+            if post >= self.theta:
+                self.cells.append((int(cell[0]), int(cell[1])))
+        if self.cells:
+            self.time = int(infos[self.agents[0]]["step"])
+
+    def result(self, episode: Mapping[str, Any]) -> dict[str, Any]:
+        targets = {tuple(c) for c in episode["target_cells"]}
+        pre_error = any(c not in targets for c in self.cells)
+        if self.time is None or self.time > episode["search_time"]:
+            return {"premerge_time": episode["search_time"], "premerge_error": episode["error"]}
+        if self.time == episode["search_time"]:  # both checks fire in the same step
+            pre_error = pre_error or bool(episode["error"])
+        return {"premerge_time": self.time, "premerge_error": pre_error}
+
+
+_Task = tuple[int, int, Setting, int]  # (setting index, run, setting, seed)
+
+
+def run_chunk(chunk: Sequence[_Task]) -> list[tuple[int, int, dict[str, Any], float]]:
+    """Run the chunk's episodes; each with its row and the CPU seconds it took.
+
+    Consecutive search episodes of one scripted setting run together on a
+    :class:`~uavsurv_envs.search.SearchEpisodeBatch` (:func:`run_search_batch`); learned
+    policies and the observation env run one episode at a time. Either way an episode's row
+    depends on its setting and seed only.
+    """
+    out = []
+    k = 0
+    while k < len(chunk):
+        index, _, setting, _ = chunk[k]
+        end = k
+        while end < len(chunk) and chunk[end][0] == index:
+            end += 1
+        group, k = chunk[k:end], end
+        if setting.env == "search" and ":" not in setting.algo and len(group) > 1:
+            results = run_search_batch(setting, [seed for *_, seed in group])
+        else:
+            results = []
+            for *_, seed in group:
+                start = time.process_time()
+                row = run_episode(
+                    setting.algo,
+                    setting.env_kwargs,
+                    seed,
+                    env=setting.env,
+                    policy_kwargs=setting.policy_kwargs,
+                    trace=setting.trace,
+                    premerge=setting.premerge,
+                )
+                results.append((row, time.process_time() - start))
+        for (_, run, _, _), (row, cpu) in zip(group, results, strict=True):
+            out.append((index, run, {**setting.tags, "run": run, **row}, cpu))
+    return out
+
+
+
+def run_observation_episode(
+    policy: Policy,
+    env_kwargs: Mapping[str, Any],
+    seed: int,
+    record_rewards: bool = False,
+    record_episode: bool = False,
+    record_paths: bool = False,
+) -> dict[str, Any]:
+    """Run one episode of ``policy`` on ``observation_v0.parallel_env``.
+
+    The env is built with ``policy.env_kwargs(env_kwargs)``; env and policy are reset with
+    ``seed`` (the policy derives its own, independent stream from it).
+
+    Args:
+        policy: an observation-env policy (:func:`baselines.make_policy`).
+        env_kwargs: arguments of the env.
+        seed: episode seed.
+        record_rewards: also return ``g_t``, the list of per-step team rewards (Fig. 6.8).
+        record_episode: also return ``episode``, the env's full final ``infos[...]["episode"]``
+            (per-target counts for Fig. 6.4).
+        record_paths: also return ``paths``: per step, every UAV's node ``depth`` (E, A) and
+            FOV ``centre`` (E, A, 2) and the targets' true positions ``targets`` (E, B, 2),
+            decoded from ``state()`` (layout in :mod:`uavsurv_envs.multiscale.views`)
+            (Fig. 6.5).
+
+    Returns:
+        A flat row: ``seed``, ``g``, ``upsilon`` = Υ/(B·E), ``psi`` = Ψ/(B·E), ``cost`` = C
+        (Eq. 6.6), ``cost_per_uav_step``, ``obs_depth_1 .. obs_depth_ε`` (target observations
+        by the best observer's depth), ``uav_depth_1 .. uav_depth_ε`` (UAV-steps per depth),
+        ``steps``, and ``g_t`` / ``episode`` when asked.
+    """
+    from uavsurv_envs import observation_v0
+
+    env = observation_v0.parallel_env(**policy.env_kwargs(env_kwargs))
+    obs, infos = env.reset(seed=seed)
+    policy.reset(env, seed=seed)
+    rewards = []
+    paths: dict[str, list] = {"depth": [], "centre": [], "targets": []}
+    tree, cfg = env.tree, env.config
+    truth = slice(1 + 4 * cfg.n_uavs, 1 + 4 * cfg.n_uavs + 4 * cfg.n_targets)
+    while env.agents:
+        obs, rew, _terms, _truncs, infos = env.step(policy.act(obs, infos))
+        rewards.append(next(iter(rew.values())))
+        if record_paths:
+            nodes = env.uav_nodes()
+            paths["depth"].append(tree.node_depth[nodes].tolist())
+            paths["centre"].append(tree.centre[nodes].tolist())
+            xy = env.state()[truth].reshape(cfg.n_targets, 4)[:, :2] * cfg.region_size
+            paths["targets"].append(xy.tolist())
+    episode = next(iter(infos.values()))["episode"]
+    env.close()
+    row: dict[str, Any] = {
+        "seed": seed,
+        "g": episode["g"],
+        "upsilon": episode["upsilon"],
+        "psi": episode["psi"],
+        "cost": episode["cost"],
+        "cost_per_uav_step": episode["cost_per_uav_step"],
+        "steps": episode["length"],
+    }
+    for d, count in enumerate(episode["observations_per_depth"], start=1):
+        row[f"obs_depth_{d}"] = count
+    for d, count in enumerate(episode["uav_steps_per_depth"], start=1):
+        row[f"uav_depth_{d}"] = count
+    if record_rewards:
+        row["g_t"] = rewards
+    if record_episode:
+        row["episode"] = episode
+    if record_paths:
+        row["paths"] = paths
+    return row
