@@ -136,9 +136,7 @@ def _load_builtin() -> None:
     # Importing the modules registers their policies.
     import importlib
 
-    for module in (
-        "baselines.policies",
-    ):
+    for module in ("baselines.policies",):
         try:
             importlib.import_module(module)
         except ModuleNotFoundError as exc:

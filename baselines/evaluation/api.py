@@ -1,7 +1,7 @@
 """The evaluation in Python: validate settings, run them, summarize each.
 
-    from baselines.evaluate import evaluate
-    summary = evaluate("DDI", {"n_uavs": 3}, runs=200, seed=0, jobs=2)
+from baselines.evaluate import evaluate
+summary = evaluate("DDI", {"n_uavs": 3}, runs=200, seed=0, jobs=2)
 """
 
 from __future__ import annotations
@@ -46,7 +46,6 @@ def check_setting(setting: Setting, seed: int) -> dict[str, Any]:
     policy.reset(env, seed=seed)
     env.close()
     return {"env_kwargs": env_kwargs, "solver": getattr(policy, "solver", None)}
-
 
 
 def evaluate_settings(
@@ -147,4 +146,3 @@ def evaluate(
     if return_rows:
         summary["rows"] = rows[0]
     return summary
-

@@ -12,11 +12,9 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
-from baselines.evaluation.runner import CHUNK_EPISODES, Setting, run_chunk
+from baselines.evaluation.runner import CHUNK_EPISODES, Setting, Task, run_chunk
 
 __all__ = ["run_episodes"]
-
-_Task = tuple[int, int, Setting, int]  # (setting index, run, setting, seed)
 
 
 def _progress_bar(total: int, desc: str, enabled: bool) -> Any:
@@ -59,7 +57,7 @@ def _execute(
         raise ValueError(f"runs must be >= 1, got {runs}")
     if jobs < 1:
         raise ValueError(f"jobs must be >= 1, got {jobs}")
-    tasks: list[_Task] = [
+    tasks: list[Task] = [
         (index, run, setting, seed + run)
         for index, setting in enumerate(settings)
         for run in range(runs)
@@ -90,4 +88,3 @@ def _execute(
         if bar is not None:
             bar.close()
     return [[row for row in rows if row is not None] for rows in results], cpu
-

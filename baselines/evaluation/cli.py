@@ -251,5 +251,3 @@ def main(argv: Sequence[str] | None = None) -> int:
                 "matplotlib is not installed (pip install -e '.[eval]'): no figure", file=sys.stderr
             )
     return 0
-
-

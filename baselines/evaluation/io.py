@@ -52,4 +52,3 @@ def write_json(path: str, data: Any) -> None:
     with open(path, "w") as handle:
         json.dump(jsonable(data), handle, indent=2)
         handle.write("\n")
-

@@ -62,4 +62,3 @@ def plot_comparison(
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
-

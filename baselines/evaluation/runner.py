@@ -32,6 +32,7 @@ __all__ = [
 ]
 
 ENVS = ("search", "observation")
+RECORDS = ("rewards", "episode", "paths")
 
 #: Columns of a search-env row, in CSV order (after the setting's tags).
 SEARCH_ROW_KEYS = (
@@ -53,7 +54,6 @@ SEARCH_ROW_KEYS = (
 )
 
 
-
 @dataclass(frozen=True)
 class Setting:
     """One configuration to run ``runs`` episodes of.
@@ -67,6 +67,8 @@ class Setting:
         trace: also record ``obs_std_trace``, the standard deviation over cells of the number of
             observations after every step (search env, Fig. 5.7).
         premerge: also record ``premerge_time`` and ``premerge_error`` (see :func:`run_episode`).
+        record: observation env: also record any of ``"rewards"`` (``g_t``), ``"episode"``,
+            ``"paths"`` (see :func:`run_observation_episode`).
     """
 
     algo: str
@@ -76,6 +78,7 @@ class Setting:
     tags: Mapping[str, Any] = field(default_factory=dict)
     trace: bool = False
     premerge: bool = False
+    record: tuple[str, ...] = ()
 
 
 _LEARNED_CACHE: dict[tuple[str, str], Policy] = {}
@@ -104,6 +107,7 @@ def run_episode(
     policy_kwargs: Mapping[str, Any] | None = None,
     trace: bool = False,
     premerge: bool = False,
+    record: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Run one episode of ``algo`` and return its row.
 
@@ -125,6 +129,8 @@ def run_episode(
             the merge). Computed from ``env.belief`` before the step and ``infos[a]
             ["detection"]``; exact for policies whose moves do not depend on the maps (the
             sweeps), whose run is the same in both readings up to that time.
+        record: observation env: ``"rewards"``, ``"episode"``, ``"paths"`` to add (see
+            :func:`run_observation_episode`).
 
     Returns:
         Search env: the keys of :data:`SEARCH_ROW_KEYS` but ``run`` (cells as ``"r,c;r,c"``).
@@ -132,7 +138,11 @@ def run_episode(
     """
     policy = _build_policy(algo, policy_kwargs or {})
     if env == "observation":
-        return run_observation_episode(policy, env_kwargs, seed)
+        unknown = sorted(set(record) - set(RECORDS))
+        if unknown:
+            raise ValueError(f"record must be a subset of {RECORDS}, got {unknown}")
+        flags = {f"record_{name}": name in record for name in RECORDS}
+        return run_observation_episode(policy, env_kwargs, seed, **flags)
     if env != "search":
         raise ValueError(f"env must be one of {ENVS}, got {env!r}")
     from uavsurv_envs import search_v0
@@ -284,10 +294,11 @@ class _PreMerge:
         return {"premerge_time": self.time, "premerge_error": pre_error}
 
 
-_Task = tuple[int, int, Setting, int]  # (setting index, run, setting, seed)
+Task = tuple[int, int, Setting, int]
+"""A unit of work: (setting index, run, setting, seed)."""
 
 
-def run_chunk(chunk: Sequence[_Task]) -> list[tuple[int, int, dict[str, Any], float]]:
+def run_chunk(chunk: Sequence[Task]) -> list[tuple[int, int, dict[str, Any], float]]:
     """Run the chunk's episodes; each with its row and the CPU seconds it took.
 
     Consecutive search episodes of one scripted setting run together on a
@@ -317,12 +328,12 @@ def run_chunk(chunk: Sequence[_Task]) -> list[tuple[int, int, dict[str, Any], fl
                     policy_kwargs=setting.policy_kwargs,
                     trace=setting.trace,
                     premerge=setting.premerge,
+                    record=setting.record,
                 )
                 results.append((row, time.process_time() - start))
         for (_, run, _, _), (row, cpu) in zip(group, results, strict=True):
             out.append((index, run, {**setting.tags, "run": run, **row}, cpu))
     return out
-
 
 
 def run_observation_episode(

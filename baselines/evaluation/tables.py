@@ -76,4 +76,3 @@ def observation_table(summaries: Sequence[Mapping[str, Any]]) -> str:
         for s in summaries
     ]
     return format_table(rows, ["algorithm", "A", "g", "Υ/(B·E)", "Ψ/(B·E)", "C"])
-

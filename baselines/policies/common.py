@@ -73,4 +73,3 @@ class SearchPolicy(Policy):
     def _cell(infos: Mapping[str, Mapping[str, Any]], agent: str) -> Cell:
         row, col = infos[agent]["cell"]
         return (int(row), int(col))
-

@@ -74,7 +74,6 @@ def expected_entropy_reduction(prob: Any, k: Any, p: float, q: float) -> np.ndar
     return table[k.ravel(), np.arange(prob.size)].reshape(prob.shape)
 
 
-
 @register_policy("DCS")
 class DCSPolicy(SearchPolicy):
     """Distributed cooperative search, receding-horizon entropy reduction (refs [132, 92]).

@@ -15,6 +15,7 @@ from typing import Any
 
 from uavsurv_envs._core import params as _params
 from uavsurv_envs._core.params import Param
+from uavsurv_envs.search import comms
 from uavsurv_envs.search.merging import RECEIVER_RULES, UNVISITED_RULES
 from uavsurv_envs.validation import (
     as_sequence,
@@ -211,6 +212,8 @@ class _SearchConfigBase:
     n_uavs: int
     ground_station: tuple[int, int] | None
     comm_topology: str
+    comm_range: float
+    zero_range: str
     merge: str
 
     @classmethod
@@ -241,6 +244,12 @@ class _SearchConfigBase:
         return (
             self.ground_station is not None and self.comm_topology != "uav" and self.merge != "none"
         )
+
+    @property
+    def range_covers_grid(self) -> bool:
+        """Whether ``comm_range`` links every pair of holders wherever they are (at least the
+        grid's diagonal; ``r = 0`` links nobody under ``zero_range="none"``, even on one cell)."""
+        return comms.range_covers_grid(self.comm_range, self.zero_range, self.grid_shape)
 
     @property
     def holders(self) -> list[str]:

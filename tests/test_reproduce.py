@@ -1,0 +1,176 @@
+"""The reproduction (baselines/reproduction, baselines/reproduce.py) on shrunken sweeps."""
+
+from __future__ import annotations
+
+import csv
+import gzip
+import json
+
+import numpy as np
+import pytest
+
+from baselines import reproduce as rp
+from baselines.evaluation.stats import percent_gain
+from baselines.reproduction import common
+
+# Every sweep shrunk so that all experiments run in seconds, on smaller grids.
+TINY = {
+    "table4_2": {"team": (2,), "ranges": (2, 14)},
+    "table4_2_outdated": {"team": (2,), "ranges": (2,)},
+    "table4_2_premerge": {"team": (2,)},
+    "fig4_5": {"q": (0.2,)},
+    "fig4_6": {"q": (0.2,), "n_uavs": 2},
+    "fig4_7": {"team": (2,), "ticks": (1, 2)},
+    "fig4_8": {"ranges": (0, 14)},
+    "fig4_9": {"ranges": (2,), "n_uavs": 2},
+    "fig5_4": {"team": (2,), "M": (1,), "theta_minus": (0.5,)},
+    "fig5_5": {"ranges": (0, 14)},
+    "fig5_6": {"team": (2,)},
+    "fig5_7": {"steps": 12},
+    "fig5_8": {"sizes": (4,)},
+    "fig5_9": {"team": (2,), "targets": (2,)},
+    "fig5_10": {"team": (2,), "ranges": (2,)},
+    "fig6_4": {},
+    "fig6_5": {"early": 5},
+    "fig6_6": {"n_uavs": (1, 2), "n_targets": (2, 4), "alphas": (0.1, 0.9)},
+    "fig6_7": {"depths": (1, 3), "alphas": (0.5, 1.0)},
+    "fig6_8": {},
+    "fig6_9": {"noises": (0.0, 1e4)},
+}
+ENV = {4: {"grid_shape": (6, 7)}, 5: {"grid_shape": (5, 4)}, 6: {"max_cycles": 15}}
+
+
+def chapter(name: str) -> int:
+    return int(name[3] if name.startswith("fig") else name[5])
+
+
+@pytest.fixture(autouse=True)
+def fresh_cache():
+    common.clear_cache()
+    yield
+    common.clear_cache()
+
+
+def run(name, tmp_path, runs=2, **kw):
+    return rp.run_experiment(name, runs=runs, jobs=1, out_dir=str(tmp_path), sweep=TINY[name],
+                             env=ENV[chapter(name)], **kw)  # fmt: skip
+
+
+def test_tiny_sweeps_cover_every_experiment():
+    assert set(TINY) == set(rp.EXPERIMENTS)
+
+
+@pytest.mark.parametrize("name", sorted(rp.EXPERIMENTS))
+def test_every_experiment_writes_consistent_results(name, tmp_path, capsys):
+    result = run(name, tmp_path)
+    data = json.loads((tmp_path / f"{name}.json").read_text())
+    assert data["runs"] == 2 and data["name"] == name
+    summaries = data["summaries"]
+    assert summaries and all(s["runs"] == 2 for s in summaries)
+    with open(tmp_path / f"{name}.csv") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(rows) == len(summaries)  # one CSV row per setting, in the same order
+    key = "g" if chapter(name) == 6 else "mean_time"
+    for row, s in zip(rows, summaries, strict=True):
+        assert float(row[key]) == pytest.approx(s[key])
+    md = (tmp_path / f"{name}.md").read_text().splitlines()
+    table_rows = [line for line in md if line.startswith("| ") and "---" not in line][1:]
+    assert len(table_rows) == len(result["table"].splitlines()) - 2
+    png = (tmp_path / f"{name}.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
+    assert result["table"] in capsys.readouterr().out
+
+
+def test_table4_2_gains_are_computed_from_the_summaries(tmp_path):
+    result = run("table4_2", tmp_path)
+    uc = {s["n_uavs"]: s["mean_time"] for s in result["summaries"] if s["strategy"] == "UC"}
+    for s in result["summaries"]:
+        if s["strategy"] == "UC":
+            continue
+        assert s["gain"] == pytest.approx(percent_gain(uc[s["n_uavs"]], s["mean_time"]))
+        r = int(s["comm_range"])
+        assert result["gains"][r][2][s["strategy"]] == s["gain"]
+        assert (
+            s["thesis_gain"]
+            == rp.THESIS_TABLE4_2[r][2][["BU", "AVG", "WIOG", "SDS"].index(s["strategy"])]
+        )
+    assert result["thesis"][14][2]["BU"] == 39.8
+
+
+def test_table4_2_outdated_runs_both_readings(tmp_path):
+    result = run("table4_2_outdated", tmp_path, runs=3)
+    assert set(result["gains"]) == {"all", "outdated"}
+    readings = {(s["merge_receivers"], s["strategy"]) for s in result["summaries"][1:]}
+    assert readings == {(m, s) for m in ("all", "outdated") for s in ("AVG", "WIOG")}
+    for s in result["summaries"][1:]:
+        assert s["env_kwargs"].get("merge_receivers", "all") == s["merge_receivers"]
+
+
+def test_settings_shared_by_experiments_run_once(tmp_path, monkeypatch):
+    calls = []
+    real = common.evaluate_settings
+
+    def counting(settings, *args, **kwargs):
+        calls.append(len(settings))
+        return real(settings, *args, **kwargs)
+
+    monkeypatch.setattr(common, "evaluate_settings", counting)
+    run("table4_2", tmp_path)
+    run("fig4_7", tmp_path)
+    # Fig. 4.7 needs only the single-UAV run: Table 4.2's r = 14 is r = inf on 6 x 7
+    assert calls == [1 + 4 * 2, 1]
+    assert not any(
+        s["reused"] for s in json.loads((tmp_path / "table4_2.json").read_text())["summaries"]
+    )
+    reused = [s["reused"] for s in json.loads((tmp_path / "fig4_7.json").read_text())["summaries"]]
+    assert reused == [False] + [True] * 5
+
+
+def test_cli_runs_groups_and_saves_every_episode(tmp_path):
+    argv = ["table4_2_premerge", "--runs", "2", "--out", str(tmp_path), "--no-progress"]
+    assert rp.main([*argv, "--save-runs"]) == 0
+    with gzip.open(tmp_path / "table4_2_premerge_runs.csv.gz", "rt") as handle:
+        episodes = list(csv.DictReader(handle))
+    assert len(episodes) == 2 * (4 + 2 * 4)  # UC and AVG/WIOG for A = 2 ... 5, two runs each
+    assert {e["seed"] for e in episodes} == {"0", "1"}
+
+
+def test_chapter_6_summaries_agree_with_their_rows(tmp_path):
+    result = run("fig6_4", tmp_path, runs=3)
+    for s, per_depth in zip(result["summaries"], result["per_depth"], strict=True):
+        means = [s[f"obs_depth_{d}"] for d in range(1, len(per_depth) + 1)]
+        np.testing.assert_allclose(per_depth, means)
+    g = run("fig6_7", tmp_path)["g"]
+    assert g[1] == [1.0, 1.0]  # α = 1: a UAV at the root sees everything, whatever the depth
+
+
+def test_fig6_5_paths_are_the_first_runs_nodes(tmp_path):
+    from baselines import make_policy
+    from baselines.evaluation.runner import run_observation_episode
+
+    result = run("fig6_5", tmp_path, runs=3)
+    for alpha, run0, share in zip((0.5, 0.1), result["run0"], result["leaf_share_early"],
+                                  strict=True):  # fmt: skip
+        env_kwargs = {**rp.CH6_ENV, "alpha": alpha, "max_cycles": 15}
+        row = run_observation_episode(make_policy("quadtree-greedy"), env_kwargs, 0,
+                                      record_paths=True)  # fmt: skip
+        assert run0["depth"] == row["paths"]["depth"]
+        assert len(run0["depth"]) == 15 and len(run0["depth"][0]) == 3
+        assert all(0.0 <= v <= 1.0 for v in share) and len(share) == 3
+
+
+def test_results_do_not_depend_on_jobs(tmp_path):
+    kw = {"sweep": TINY["fig6_9"], "env": ENV[6], "runs": 3, "seed": 5}
+    one = rp.run_experiment("fig6_9", jobs=1, out_dir=str(tmp_path / "a"), **kw)
+    common.clear_cache()
+    two = rp.run_experiment("fig6_9", jobs=2, out_dir=str(tmp_path / "b"), **kw)
+    assert one["g"] == two["g"] and one["cost"] == two["cost"]
+
+
+def test_unknown_experiments_and_sweep_keys_are_refused(capsys):
+    with pytest.raises(ValueError, match="unknown experiment"):
+        rp.run_experiment("fig9_9")
+    with pytest.raises(ValueError, match="unknown sweep keys"):
+        rp.run_experiment("fig5_6", sweep={"teams": (2,)})
+    with pytest.raises(SystemExit):
+        rp.main(["fig9_9"])
