@@ -144,6 +144,39 @@ def _load_builtin() -> None:
                 raise
 
 
+LOADER_GROUP = "uavsurv.policy_loaders"
+"""Entry-point group of the loaders of saved policies (``NAME:PATH`` in :func:`make_policy`)."""
+
+_LOADERS: dict[str, Callable[..., Policy]] = {}
+_LOADERS_FROM_ENTRY_POINTS = False
+
+
+def register_policy_loader(prefix: str, loader: Callable[..., Policy]) -> None:
+    """Register ``loader(path, algo=prefix, **kwargs) -> Policy`` for ``make_policy(
+    "prefix:path")``. The training package registers its loaders through the entry-point group
+    :data:`LOADER_GROUP` (``pyproject.toml``), so that the baselines never import it."""
+    key = prefix.lower()
+    if key in _LOADERS and _LOADERS[key] is not loader:
+        raise ValueError(f"a policy loader for {prefix!r} is already registered")
+    _LOADERS[key] = loader
+
+
+def policy_loaders() -> dict[str, Callable[..., Policy]]:
+    """The loaders by prefix: those registered and those of the installed entry points."""
+    global _LOADERS_FROM_ENTRY_POINTS
+    if not _LOADERS_FROM_ENTRY_POINTS:
+        from importlib.metadata import entry_points
+
+        for ep in entry_points(group=LOADER_GROUP):
+            if ep.name.lower() not in _LOADERS:
+                try:
+                    _LOADERS[ep.name.lower()] = ep.load()
+                except ImportError:  # the loader's package (e.g. the train extra) is missing
+                    continue
+        _LOADERS_FROM_ENTRY_POINTS = True
+    return dict(_LOADERS)
+
+
 def available_policies() -> list[str]:
     """Names accepted by :func:`make_policy`."""
     _load_builtin()
@@ -153,18 +186,23 @@ def available_policies() -> list[str]:
 def make_policy(name: str, **kwargs: Any) -> Policy:
     """Build the policy registered as ``name`` with its keyword arguments.
 
-    ``name`` may also be ``"ppo:PATH"`` (any SB3 algorithm name) to load a model trained with
-    ``python -m training.train`` (see :mod:`training.policy`).
+    ``name`` may also be ``"PREFIX:PATH"`` to load a saved policy with the loader registered
+    for ``PREFIX`` (:func:`register_policy_loader`): ``ppo:``, ``a2c:``, ``dqn:`` load models
+    trained with ``python -m training.train`` (the ``train`` extra).
 
     Raises:
-        ValueError: unknown name, or invalid keyword arguments for that policy.
+        ValueError: unknown name or loader, or invalid keyword arguments for that policy.
     """
     _load_builtin()
     if ":" in name:
-        algo, path = name.split(":", 1)
-        from training.policy import load_policy  # local: training needs the train extra
-
-        return load_policy(path, algo=algo, **kwargs)
+        prefix, path = name.split(":", 1)
+        loaders = policy_loaders()
+        if prefix.lower() not in loaders:
+            raise ValueError(
+                f"no loader for saved policies {prefix!r} ({name!r}); available: "
+                f"{sorted(loaders) or 'none (install the train extra)'}"
+            )
+        return loaders[prefix.lower()](path, algo=prefix.lower(), **kwargs)
     if name not in _REGISTRY:
         raise ValueError(f"unknown policy {name!r}; available: {sorted(_REGISTRY)}")
     try:

@@ -35,7 +35,19 @@ from typing import Any
 
 import numpy as np
 
+from uavsurv_envs.search.views import (
+    BELIEF,
+    GROUND_STATION_CELL,
+    N_CHANNELS,
+    POSITION,
+    STALENESS,
+    TEAMMATES,
+)
+
 FEATURES = ("flat", "ego")
+# The ego window's channels: P, teammates, staleness, ground station, inside the grid (the
+# position channel's slot, see ObsFeatures._ego).
+EGO_CHANNELS = [BELIEF, TEAMMATES, STALENESS, GROUND_STATION_CELL, POSITION]
 
 
 class ObsFeatures:
@@ -66,8 +78,8 @@ class ObsFeatures:
             self._wr, self._wc = 2 * rows - 1, 2 * cols - 1
             self._ar = np.arange(self._wr)[None, None, :, None]
             self._ac = np.arange(self._wc)[None, None, None, :]
-            self._ch = np.arange(5)[None, :, None, None]
-            self.dim = 5 * self._wr * self._wc + 2
+            self._ch = np.arange(N_CHANNELS)[None, :, None, None]
+            self.dim = N_CHANNELS * self._wr * self._wc + 2
         else:
             self.dim = self.raw_dim
         self.dim += self.n_uavs if self.agent_id else 0
@@ -94,19 +106,19 @@ class ObsFeatures:
     def _ego(self, raw: np.ndarray) -> np.ndarray:
         m = raw.shape[0]
         rows, cols = self._rows, self._cols
-        maps = raw.reshape(m, 5, rows, cols)
-        pos = maps[:, 1].reshape(m, -1).argmax(axis=1)
+        maps = raw.reshape(m, N_CHANNELS, rows, cols)
+        pos = maps[:, POSITION].reshape(m, -1).argmax(axis=1)
         r, c = np.divmod(pos, cols)
-        # Grid placed at offset (L-1, W-1) of a zero canvas; channel 1 becomes "inside".
-        canvas = np.zeros((m, 5, 3 * rows - 2, 3 * cols - 2), dtype=np.float32)
+        # Grid placed at offset (L-1, W-1) of a zero canvas; the position channel, no longer
+        # needed in the UAV's own frame, becomes "inside the grid".
+        canvas = np.zeros((m, N_CHANNELS, 3 * rows - 2, 3 * cols - 2), dtype=np.float32)
         inner = canvas[:, :, rows - 1 : 2 * rows - 1, cols - 1 : 2 * cols - 1]
         inner[:] = maps
-        inner[:, 1] = 1.0
+        inner[:, POSITION] = 1.0
         idx_r = r[:, None, None, None] + self._ar
         idx_c = c[:, None, None, None] + self._ac
         window = canvas[np.arange(m)[:, None, None, None], self._ch, idx_r, idx_c]
-        # Channel order: P, teammates, staleness, ground station, inside.
-        window = window[:, [0, 2, 3, 4, 1]]
+        window = window[:, EGO_CHANNELS]
         own = np.stack([r / max(rows - 1, 1), c / max(cols - 1, 1)], axis=1).astype(np.float32)
         return np.concatenate([window.reshape(m, -1), own], axis=1)
 

@@ -97,22 +97,16 @@ def features_for(cfg: Mapping[str, Any]) -> ObsFeatures | None:
 
 
 def coordinator_batch_obs(venv: Any, env: str) -> np.ndarray:
-    """Coordinator observations of every episode of a vector env, ``(N, *obs_shape)``; the same
-    arrays as :func:`uavsurv_envs.coordinator.search_coordinator_obs` /
-    :func:`~uavsurv_envs.coordinator.observation_coordinator_obs` give one episode at a time."""
-    state = venv.state()
-    if env == "search":
-        if venv.config.state_targets:
-            state = state[:, :-1]
-        return np.ascontiguousarray(state, dtype=np.float32)
-    from uavsurv_envs.multiscale.core import OWN_FEATURES, TARGET_FEATURES
+    """Coordinator observations of every episode of a vector env, ``(N, *obs_shape)``
+    (:func:`uavsurv_envs.coordinator.search_coordinator_batch` /
+    :func:`~uavsurv_envs.coordinator.observation_coordinator_batch`)."""
+    from uavsurv_envs import coordinator
 
-    n, a, b = venv.n_envs, venv.n_uavs, venv.config.n_targets
-    own = state[:, 1 : 1 + OWN_FEATURES * a].reshape(n, a, OWN_FEATURES)
-    masks = venv.action_masks().astype(np.float32)
-    per_uav = np.concatenate([own, masks], axis=2).reshape(n, -1)
-    picture = state[:, state.shape[1] - TARGET_FEATURES * b :]
-    return np.concatenate([state[:, :1], per_uav, picture], axis=1).astype(np.float32)
+    if env == "search":
+        return coordinator.search_coordinator_batch(venv.state(), venv.config.state_targets)
+    return coordinator.observation_coordinator_batch(
+        venv.state(), venv.action_masks(), venv.n_uavs, venv.config.n_targets
+    )
 
 
 class LearnedPolicy(Policy):

@@ -58,9 +58,32 @@ from uavsurv_envs.search.env import CooperativeSearchEnv
 __all__ = [
     "ObservationCoordinatorEnv",
     "SearchCoordinatorEnv",
+    "observation_coordinator_batch",
     "observation_coordinator_obs",
+    "search_coordinator_batch",
     "search_coordinator_obs",
 ]
+
+
+def search_coordinator_batch(state: np.ndarray, state_targets: bool) -> np.ndarray:
+    """The search coordinator's observations of ``N`` episodes from their ``(N, S, L, W)``
+    states: the state without the true-target channel (the one definition of the layout)."""
+    if state_targets:
+        state = state[:, :-1]
+    return np.ascontiguousarray(state, dtype=np.float32)
+
+
+def observation_coordinator_batch(
+    state: np.ndarray, masks: np.ndarray, n_uavs: int, n_targets: int
+) -> np.ndarray:
+    """The observation coordinator's observations of ``N`` episodes from their ``(N, D)`` states
+    and ``(N, A, 14)`` action masks: ``t / E``, per UAV its node features and mask, the ground
+    station's picture (the one definition of the layout)."""
+    n = state.shape[0]
+    own = state[:, 1 : 1 + OWN_FEATURES * n_uavs].reshape(n, n_uavs, OWN_FEATURES)
+    per_uav = np.concatenate([own, masks.astype(np.float32)], axis=2).reshape(n, -1)
+    picture = state[:, state.shape[1] - TARGET_FEATURES * n_targets :]
+    return np.concatenate([state[:, :1], per_uav, picture], axis=1).astype(np.float32)
 
 
 def search_coordinator_obs(env: CooperativeSearchEnv) -> np.ndarray:
@@ -69,10 +92,7 @@ def search_coordinator_obs(env: CooperativeSearchEnv) -> np.ndarray:
     Returns:
         ``(A + 2H + 1, L, W)`` float32: ``env.state()`` without the true-target channel.
     """
-    state = env.state()
-    if env.config.state_targets:
-        state = state[:-1]
-    return np.ascontiguousarray(state, dtype=np.float32)
+    return search_coordinator_batch(env.state()[None], env.config.state_targets)[0]
 
 
 def observation_coordinator_obs(
@@ -88,13 +108,10 @@ def observation_coordinator_obs(
         ``(1 + 18 A + 4 B,)`` float32 (layout in the module docstring).
     """
     cfg = env.config
-    a, b = cfg.n_uavs, cfg.n_targets
-    state = env.state()
-    own = state[1 : 1 + OWN_FEATURES * a].reshape(a, OWN_FEATURES)
     masks = np.stack([infos[agent]["action_mask"] for agent in env.possible_agents])
-    per_uav = np.concatenate([own, masks.astype(np.float32)], axis=1).reshape(-1)
-    picture = state[len(state) - TARGET_FEATURES * b :]
-    return np.concatenate([state[:1], per_uav, picture]).astype(np.float32)
+    return observation_coordinator_batch(
+        env.state()[None], masks[None], cfg.n_uavs, cfg.n_targets
+    )[0]
 
 
 class _Coordinator(gymnasium.Env):

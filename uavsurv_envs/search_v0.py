@@ -68,6 +68,15 @@ dropped and none is fused twice. Details and proofs of these properties:
 Observation records travel with every strategy but ``none``, so ``env.observation_counts``
 reports what each holder has heard of.
 
+Observations
+    ``Box(0, 1, (5, L, W), float32)`` per UAV, channels (:data:`uavsurv_envs.search.views.
+    CHANNELS`): 0 its own occupancy map P (Eq. 4.1, after this step's merge), 1 its position
+    (one-hot), 2 the teammates directly linked to it this step (1 at their cells), 3 staleness
+    ``(t - time stamp) / max_cycles`` of each cell (1 if never updated), 4 the ground-station
+    cell (one-hot; all zero without a ground station). ``state()``: one position channel per
+    UAV, the occupancy map and the staleness of every holder, the ground-station cell, and
+    (``state_targets=True``) the true targets.
+
 Infos
     ``infos[agent]``: ``action_mask`` (int8, 5), ``cell`` (row, col), ``detection`` (0/1 outcome
     of this step, None at reset), ``neighbours`` (holders directly linked this step), ``step``.

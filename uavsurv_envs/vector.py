@@ -74,8 +74,9 @@ from uavsurv_envs.multiscale.config import ObservationConfig
 from uavsurv_envs.multiscale.core import ObservationCore
 from uavsurv_envs.multiscale.quadtree import N_MOVES
 from uavsurv_envs.multiscale.views import observation_size
-from uavsurv_envs.search.config import N_CHANNELS, SearchConfig
+from uavsurv_envs.search.config import SearchConfig
 from uavsurv_envs.search.core import N_ACTIONS, SearchCore
+from uavsurv_envs.search.views import N_CHANNELS
 from uavsurv_envs.validation import MAX_SEED, check_int, check_seed
 
 __all__ = [

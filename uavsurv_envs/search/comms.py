@@ -94,11 +94,3 @@ def connected_closure(adjacency: np.ndarray) -> np.ndarray:
         reach = np.matmul(reach.astype(np.int32), reach.astype(np.int32)) > 0
         steps *= 2
     return reach
-
-
-def neighbour_adjacency(links: np.ndarray) -> np.ndarray:
-    """Add the diagonal: the thesis's ``N_i`` contains ``U_i`` itself."""
-    out = links.copy()
-    idx = np.arange(links.shape[-1])
-    out[:, idx, idx] = True
-    return out

@@ -40,7 +40,6 @@ ZERO_RANGES = ("none", "same_cell")
 TERMINATIONS = ("any_holder", "team")
 STARTS = ("random", "ground_station")
 RENDER_MODES = ("human", "rgb_array")
-N_CHANNELS = 5
 GROUND_STATION = "ground_station"
 
 

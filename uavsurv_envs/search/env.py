@@ -10,9 +10,10 @@ from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
 from uavsurv_envs._core import params
-from uavsurv_envs.search.config import GROUND_STATION, N_CHANNELS, PARAMS, SearchConfig
+from uavsurv_envs.search.config import GROUND_STATION, PARAMS, SearchConfig
 from uavsurv_envs.search.core import N_ACTIONS, SearchCore
 from uavsurv_envs.search.occupancy import prob_from_logodds
+from uavsurv_envs.search.views import N_CHANNELS
 from uavsurv_envs.validation import check_action, check_action_dict, check_seed
 
 _NEIGHBOUR_CACHE_SIZE = 4096
@@ -24,15 +25,8 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
     See :mod:`uavsurv_envs.search_v0` for the full documentation of arguments, spaces, rewards
     and infos.
 
-    Observation of each UAV: ``Box(0, 1, (5, L, W), float32)`` with channels
-
-    ====  ==========================================================================
-    0     own occupancy map P (Eq. 4.1, after this step's merge)
-    1     own position (one-hot)
-    2     teammates directly linked to this UAV this step (1 at their cells)
-    3     staleness: ``(t - time stamp) / max_cycles`` of each cell, 1 if never updated
-    4     ground-station cell (one-hot; all zero without a ground station)
-    ====  ==========================================================================
+    Observation of each UAV: ``Box(0, 1, (5, L, W), float32)``, the channels of
+    :data:`uavsurv_envs.search.views.CHANNELS`.
 
     Read access for scripted planners (documented, public): :meth:`belief`, :meth:`timestamps`,
     :meth:`observation_counts`, :attr:`config`, :attr:`t`.

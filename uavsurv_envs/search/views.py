@@ -8,11 +8,19 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from uavsurv_envs.search.config import N_CHANNELS, SearchConfig
+from uavsurv_envs.search.config import SearchConfig
 from uavsurv_envs.search.occupancy import prob_from_logodds
 
 if TYPE_CHECKING:
     from uavsurv_envs.search.core import SearchCore
+
+CHANNELS = ("belief", "position", "teammates", "staleness", "ground_station")
+"""The channels of a UAV's observation, in order: its own occupancy map P (Eq. 4.1, after this
+step's merge), its position (one-hot), the teammates directly linked to it this step (1 at
+their cells), the staleness ``(t - stamp) / max_cycles`` of each cell (1 if never updated) and
+the ground-station cell (one-hot; zeros without a ground station)."""
+N_CHANNELS = len(CHANNELS)
+BELIEF, POSITION, TEAMMATES, STALENESS, GROUND_STATION_CELL = range(N_CHANNELS)
 
 
 def staleness(t: np.ndarray, stamps: np.ndarray, max_cycles: int) -> np.ndarray:
@@ -41,15 +49,15 @@ def observations(core: SearchCore, slots: np.ndarray | list[int] | None = None) 
     n = pos.shape[0]
     obs = np.zeros((n, a, N_CHANNELS, c), dtype=np.float32)
     # float32 output: P = (1 + tanh(l / 2)) / 2 is exact to float32 precision and cheap.
-    np.tanh(lo[:, :a] * 0.5, out=obs[:, :, 0], casting="same_kind")
-    obs[:, :, 0] += 1.0
-    obs[:, :, 0] *= 0.5
-    obs[np.arange(n)[:, None], np.arange(a)[None, :], 1, pos] = 1.0
+    np.tanh(lo[:, :a] * 0.5, out=obs[:, :, BELIEF], casting="same_kind")
+    obs[:, :, BELIEF] += 1.0
+    obs[:, :, BELIEF] *= 0.5
+    obs[np.arange(n)[:, None], np.arange(a)[None, :], POSITION, pos] = 1.0
     b, i, j = np.nonzero(links[:, :a, :a])  # teammates (no diagonal)
-    obs[b, i, 2, pos[b, j]] = 1.0
-    obs[:, :, 3] = staleness(t, stamps[:, :a], core.config.max_cycles)
+    obs[b, i, TEAMMATES, pos[b, j]] = 1.0
+    obs[:, :, STALENESS] = staleness(t, stamps[:, :a], core.config.max_cycles)
     if core.gs_cell >= 0:
-        obs[:, :, 4, core.gs_cell] = 1.0
+        obs[:, :, GROUND_STATION_CELL, core.gs_cell] = 1.0
     return obs.reshape(n, a, N_CHANNELS, core.rows, core.cols)
 
 
