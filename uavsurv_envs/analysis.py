@@ -131,6 +131,15 @@ def _is_scalar(*values: Any) -> bool:
     return all(np.ndim(v) == 0 and not isinstance(v, np.ndarray) for v in values)
 
 
+def _count_args(p: Any, q: Any, theta_name: str, theta: Any, prior: Any) -> tuple[Any, ...]:
+    """The checked arguments of the observation counts: ``(scalar, p, q, theta, prior)``."""
+    scalar = _is_scalar(p, q, theta, prior)
+    p, q = _check_sensor(p, q)
+    theta = _check_real(theta_name, theta, 0.0, 1.0, low_open=True, high_open=True)
+    prior = _check_real("prior", prior, 0.0, 1.0, low_open=True, high_open=True)
+    return scalar, p, q, theta, prior
+
+
 def _logodds(prob: np.ndarray) -> np.ndarray:
     """Log-odds of probabilities in (0, 1)."""
     return np.log(prob) - np.log1p(-prob)
@@ -211,10 +220,7 @@ def min_observations_target(p: Any, q: Any, theta_plus: Any, prior: Any = 0.5) -
     Raises:
         ValueError: if an argument is out of range.
     """
-    scalar = _is_scalar(p, q, theta_plus, prior)
-    p, q = _check_sensor(p, q)
-    theta = _check_real("theta_plus", theta_plus, 0.0, 1.0, low_open=True, high_open=True)
-    prior = _check_real("prior", prior, 0.0, 1.0, low_open=True, high_open=True)
+    scalar, p, q, theta, prior = _count_args(p, q, "theta_plus", theta_plus, prior)
     excess = _logodds(theta) - _logodds(prior)
     a, _ = _log_ratios(p, q)
     return _result(_count_reached(excess, a, excess <= COUNT_TOL), scalar)
@@ -239,10 +245,7 @@ def mean_observations_target(p: Any, q: Any, theta_plus: Any, prior: Any = 0.5) 
     Raises:
         ValueError: if an argument is out of range.
     """
-    scalar = _is_scalar(p, q, theta_plus, prior)
-    p, q = _check_sensor(p, q)
-    theta = _check_real("theta_plus", theta_plus, 0.0, 1.0, low_open=True, high_open=True)
-    prior = _check_real("prior", prior, 0.0, 1.0, low_open=True, high_open=True)
+    scalar, p, q, theta, prior = _count_args(p, q, "theta_plus", theta_plus, prior)
     excess = _logodds(theta) - _logodds(prior)
     a, b = _log_ratios(p, q)
     with np.errstate(invalid="ignore"):
@@ -272,10 +275,7 @@ def min_observations_empty(p: Any, q: Any, theta_minus: Any, prior: Any = 0.5) -
     Raises:
         ValueError: if an argument is out of range.
     """
-    scalar = _is_scalar(p, q, theta_minus, prior)
-    p, q = _check_sensor(p, q)
-    theta = _check_real("theta_minus", theta_minus, 0.0, 1.0, low_open=True, high_open=True)
-    prior = _check_real("prior", prior, 0.0, 1.0, low_open=True, high_open=True)
+    scalar, p, q, theta, prior = _count_args(p, q, "theta_minus", theta_minus, prior)
     excess = _logodds(prior) - _logodds(theta)
     _, b = _log_ratios(p, q)
     return _result(_count_below(excess, -b, excess < -COUNT_TOL), scalar)
@@ -300,10 +300,7 @@ def mean_observations_empty(p: Any, q: Any, theta_minus: Any, prior: Any = 0.5) 
     Raises:
         ValueError: if an argument is out of range.
     """
-    scalar = _is_scalar(p, q, theta_minus, prior)
-    p, q = _check_sensor(p, q)
-    theta = _check_real("theta_minus", theta_minus, 0.0, 1.0, low_open=True, high_open=True)
-    prior = _check_real("prior", prior, 0.0, 1.0, low_open=True, high_open=True)
+    scalar, p, q, theta, prior = _count_args(p, q, "theta_minus", theta_minus, prior)
     excess = _logodds(prior) - _logodds(theta)
     a, b = _log_ratios(p, q)
     with np.errstate(invalid="ignore"):

@@ -69,6 +69,7 @@ def check_float(
     low_open: bool = False,
     high_open: bool = False,
     allow_inf: bool = False,
+    why: str = "",
 ) -> float:
     """Return ``value`` as ``float`` if it is a real number within the given bounds.
 
@@ -78,6 +79,7 @@ def check_float(
         low, high: bounds (``None`` for unbounded).
         low_open, high_open: whether the bound itself is excluded.
         allow_inf: accept ``float("inf")`` (checked against the bounds like any value).
+        why: the reason of the bounds, added to the message (``"informative sensor"``).
     """
     value = _scalar(value)
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
@@ -87,16 +89,11 @@ def check_float(
         raise ValueError(f"{name} must not be NaN")
     if math.isinf(value) and not allow_inf:
         raise ValueError(f"{name} must be finite, got {value}")
-    if low is not None:
-        if low_open and not value > low:
-            raise ValueError(f"{name} must be > {low}, got {value}")
-        if not low_open and not value >= low:
-            raise ValueError(f"{name} must be >= {low}, got {value}")
-    if high is not None:
-        if high_open and not value < high:
-            raise ValueError(f"{name} must be < {high}, got {value}")
-        if not high_open and not value <= high:
-            raise ValueError(f"{name} must be <= {high}, got {value}")
+    reason = f" ({why})" if why else ""
+    if low is not None and not (value > low if low_open else value >= low):
+        raise ValueError(f"{name} must be {'>' if low_open else '>='} {low}{reason}, got {value}")
+    if high is not None and not (value < high if high_open else value <= high):
+        raise ValueError(f"{name} must be {'<' if high_open else '<='} {high}{reason}, got {value}")
     return value
 
 

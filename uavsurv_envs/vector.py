@@ -96,17 +96,26 @@ def _base_seed(seed: int | None) -> int:
 
 
 class _BatchedVectorEnv:
-    """Common auto-reset, seeding and bookkeeping; subclasses bind one core."""
+    """Common auto-reset, seeding and bookkeeping over one batched core; subclasses name the
+    env's config and core classes (the two cores share their method names and signatures)."""
 
     env_name: str = ""
     n_actions: int = 0
+    config_class: Any = None
+    core_class: Any = None
 
-    def __init__(self, n_envs: int, seed: int | None, n_uavs: int, obs_shape: tuple[int, ...]):
+    def __init__(self, n_envs: int = 1, seed: int | None = None, **env_kwargs: Any) -> None:
+        if env_kwargs.get("render_mode") is not None:
+            raise ValueError(
+                f"render_mode is not supported by the vector env, got {env_kwargs['render_mode']!r}"
+            )
+        self.config = self.config_class.create(**env_kwargs)
         self.n_envs = check_int("n_envs", n_envs, 1)
-        self.n_uavs = int(n_uavs)
+        self.n_uavs = int(self.config.n_uavs)
         self.possible_agents = [f"uav_{i}" for i in range(self.n_uavs)]
         self.render_mode: str | None = None
-        self.single_observation_space = spaces.Box(0.0, 1.0, obs_shape, np.float32)
+        shape = self._obs_shape(self.config)
+        self.single_observation_space = spaces.Box(0.0, 1.0, shape, np.float32)
         self.single_action_space = spaces.Discrete(self.n_actions)
         self.seed_base = _base_seed(seed)
         self.episode_index = np.zeros(self.n_envs, dtype=np.int64)  # episodes started per slot
@@ -114,27 +123,19 @@ class _BatchedVectorEnv:
         self.episode_return = np.zeros(self.n_envs, dtype=np.float64)
         self.episode_length = np.zeros(self.n_envs, dtype=np.int64)
         self._needs_reset = True
+        self.core = self.core_class(self.config, self.n_envs)
 
-    # -- to implement -----------------------------------------------------------------------------
-    def _reset_slots(self, slots: np.ndarray, seeds: np.ndarray) -> None:
-        raise NotImplementedError
-
-    def _step_core(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        raise NotImplementedError
-
-    def _observations(self, slots: np.ndarray | None = None) -> np.ndarray:
-        raise NotImplementedError
-
-    def _episode_stats(self, slot: int) -> dict[str, Any]:
+    @staticmethod
+    def _obs_shape(config: Any) -> tuple[int, ...]:
         raise NotImplementedError
 
     def action_masks(self) -> np.ndarray:
         """``(N, A, n_actions)`` int8, 1 where a move is available."""
-        raise NotImplementedError
+        return self.core.action_masks()
 
     def state(self) -> np.ndarray:
         """``(N, ...)`` float32 global state of every episode (the ParallelEnv's ``state()``)."""
-        raise NotImplementedError
+        return self.core.state()
 
     # -- API --------------------------------------------------------------------------------------
     def seeds_of(self, slots: np.ndarray) -> np.ndarray:
@@ -157,11 +158,11 @@ class _BatchedVectorEnv:
         self.episode_index[:] = 0
         self._start(slots)
         self._needs_reset = False
-        return self._observations(), self._infos()
+        return self.core.observations(), self._infos()
 
     def _start(self, slots: np.ndarray) -> None:
         seeds = self.seeds_of(slots)
-        self._reset_slots(slots, seeds)
+        self.core.reset(slots, [seeding.np_random(int(s))[0] for s in seeds])
         self.episode_seed[slots] = seeds
         self.episode_index[slots] += 1
         self.episode_return[slots] = 0.0
@@ -194,20 +195,20 @@ class _BatchedVectorEnv:
             raise ValueError(
                 f"actions must be in [0, {self.n_actions - 1}], got {acts.min()}..{acts.max()}"
             )
-        rewards, terminated, truncated = self._step_core(acts.astype(np.int64, copy=False))
+        rewards, terminated, truncated = self.core.step(acts.astype(np.int64, copy=False))
         self.episode_return += rewards
         self.episode_length += 1
         done = terminated | truncated
-        obs = self._observations()
+        obs = self.core.observations()
         if not done.any():
             return obs, rewards, terminated, truncated, self._infos()
         slots = np.flatnonzero(done)
         final_obs = obs[slots].copy()
-        final_info = [self._episode_stats(int(k)) for k in slots]
+        final_info = [self.core.episode_stats(int(k)) for k in slots]
         final_return = self.episode_return[slots].copy()
         final_length = self.episode_length[slots].copy()
         self._start(slots)
-        obs[slots] = self._observations(slots)  # only the restarted episodes changed
+        obs[slots] = self.core.observations(slots)  # only the restarted episodes changed
         infos = self._infos()
         infos.update(
             done_slots=slots,
@@ -234,34 +235,12 @@ class SearchVectorEnv(_BatchedVectorEnv):
 
     env_name = "search"
     n_actions = N_ACTIONS
+    config_class = SearchConfig
+    core_class = SearchCore
 
-    def __init__(self, n_envs: int = 1, seed: int | None = None, **env_kwargs: Any) -> None:
-        if env_kwargs.get("render_mode") is not None:
-            raise ValueError(
-                f"render_mode is not supported by the vector env, got {env_kwargs['render_mode']!r}"
-            )
-        self.config = SearchConfig.create(**env_kwargs)
-        rows, cols = self.config.grid_shape
-        super().__init__(n_envs, seed, self.config.n_uavs, (N_CHANNELS, rows, cols))
-        self.core = SearchCore(self.config, self.n_envs)
-
-    def _reset_slots(self, slots: np.ndarray, seeds: np.ndarray) -> None:
-        self.core.reset(slots, [seeding.np_random(int(s))[0] for s in seeds])
-
-    def _step_core(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.core.step(actions)
-
-    def _observations(self, slots: np.ndarray | None = None) -> np.ndarray:
-        return self.core.observations(slots)
-
-    def _episode_stats(self, slot: int) -> dict[str, Any]:
-        return self.core.episode_stats(slot)
-
-    def action_masks(self) -> np.ndarray:
-        return self.core.action_masks()
-
-    def state(self) -> np.ndarray:
-        return self.core.state()
+    @staticmethod
+    def _obs_shape(config: Any) -> tuple[int, ...]:
+        return (N_CHANNELS, *config.grid_shape)
 
 
 class ObservationVectorEnv(_BatchedVectorEnv):
@@ -275,34 +254,12 @@ class ObservationVectorEnv(_BatchedVectorEnv):
 
     env_name = "observation"
     n_actions = N_MOVES
+    config_class = ObservationConfig
+    core_class = ObservationCore
 
-    def __init__(self, n_envs: int = 1, seed: int | None = None, **env_kwargs: Any) -> None:
-        if env_kwargs.get("render_mode") is not None:
-            raise ValueError(
-                f"render_mode is not supported by the vector env, got {env_kwargs['render_mode']!r}"
-            )
-        self.config = ObservationConfig.create(**env_kwargs)
-        super().__init__(n_envs, seed, self.config.n_uavs, (observation_size(self.config),))
-        self.core = ObservationCore(self.config, self.n_envs)
-
-    def _reset_slots(self, slots: np.ndarray, seeds: np.ndarray) -> None:
-        self.core.reset(slots, [seeding.np_random(int(s))[0] for s in seeds])
-
-    def _step_core(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        return self.core.step(actions)
-
-    def _observations(self, slots: np.ndarray | None = None) -> np.ndarray:
-        obs = self.core.observations()
-        return obs if slots is None else obs[slots]
-
-    def _episode_stats(self, slot: int) -> dict[str, Any]:
-        return self.core.episode_stats(slot)
-
-    def action_masks(self) -> np.ndarray:
-        return self.core.action_masks()
-
-    def state(self) -> np.ndarray:
-        return self.core.state()
+    @staticmethod
+    def _obs_shape(config: Any) -> tuple[int, ...]:
+        return (observation_size(config),)
 
 
 VECTOR_ENVS: dict[str, type[_BatchedVectorEnv]] = {

@@ -19,7 +19,7 @@ import numpy as np
 from baselines.evaluation.plots import pyplot
 from baselines.evaluation.runner import Setting
 from baselines.evaluation.stats import percent_gain
-from baselines.reproduction.common import Experiment, Lines, Point, Result, fmt_t
+from baselines.reproduction.common import Experiment, Lines, Point, Result, fmt_t, save_figure
 
 __all__ = ["CH4_ENV", "EXPERIMENTS", "STRATEGIES", "THESIS_TABLE4_2", "plot_table4_2"]
 
@@ -82,6 +82,17 @@ def point(env: Mapping[str, Any], n_uavs: int, strategy: str, **overrides: Any) 
     return tags, Setting("sweep", env_kwargs)
 
 
+def _gain_axes(axes: Any, titles: Sequence[str], team: Sequence[int]) -> None:
+    """The common frame of the gain panels: zero line, titles, team-size ticks, labels."""
+    for ax, title in zip(axes, titles, strict=True):
+        ax.axhline(0, color="black", lw=0.8)
+        ax.set_title(title)
+        ax.set_xticks(list(team))
+        ax.set_xlabel("number of UAVs A")
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].set_ylabel("gain over UC (%)")
+
+
 def _thesis_gain(r: int, a: int, strategy: str) -> float:
     return THESIS_TABLE4_2[r][a][MERGED.index(strategy)]
 
@@ -118,12 +129,7 @@ def plot_table4_2(
                 zorder=3,
                 label="thesis" if k == 0 else None,
             )
-        ax.axhline(0, color="black", lw=0.8)
-        ax.set_title(f"r = {r}")
-        ax.set_xticks(team)
-        ax.set_xlabel("number of UAVs A")
-        ax.grid(alpha=0.3, axis="y")
-    axes[0].set_ylabel("gain over UC (%)")
+    _gain_axes(axes, [f"r = {r}" for r in ranges], team)
     handles, labels = axes[0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="center right", fontsize=8)
     fig.suptitle("Table 4.2: percent gain in T over uncoordinated search (p = 0.9, q = 0.2)")
@@ -259,17 +265,9 @@ def _outdated_figure(path: str, title: str, summaries: list, result: Result, swe
                 mew=2,
                 label=f"{strategy} thesis",
             )
-        ax.axhline(0, color="black", lw=0.8)
-        ax.set_title(f"r = {r}")
-        ax.set_xticks(team)
-        ax.set_xlabel("number of UAVs A")
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("gain over UC (%)")
+    _gain_axes(axes, [f"r = {r}" for r in ranges], team)
     axes[0].legend(fontsize=7)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, title)
 
 
 TABLE4_2_OUTDATED = Experiment(
@@ -348,17 +346,9 @@ def _premerge_figure(path: str, title: str, summaries: list, result: Result, swe
             ("thesis_gain", "thesis (Table 4.2)", "x"),
         ):
             ax.plot(team, [s[key] for s in mine], marker=marker, label=label)
-        ax.axhline(0, color="black", lw=0.8)
-        ax.set_title(f"{strategy}, r = 14")
-        ax.set_xticks(team)
-        ax.set_xlabel("number of UAVs A")
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("gain over UC (%)")
+    _gain_axes(axes, [f"{strategy}, r = 14" for strategy in ("AVG", "WIOG")], team)
     axes[0].legend(fontsize=7)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, title)
 
 
 TABLE4_2_PREMERGE = Experiment(

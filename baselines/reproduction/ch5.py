@@ -25,6 +25,7 @@ from baselines.reproduction.common import (
     Point,
     Result,
     group_by,
+    save_figure,
 )
 
 __all__ = ["CH5_ENV", "CH5_POLICY", "EXPERIMENTS"]
@@ -114,10 +115,7 @@ def _panel_grid(
             axes[0][col].legend(fontsize=8)
     if not legend_all:
         axes[0][0].legend(fontsize=8)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, title)
 
 
 # -- Fig. 5.4 -----------------------------------------------------------------------------------
@@ -289,10 +287,7 @@ def _fig5_7_figure(path: str, title: str, summaries: list, result: Result, sweep
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("σ of observations per cell")
     axes[0].legend(fontsize=8)
-    fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    save_figure(fig, path, title)
 
 
 FIG5_7 = Experiment(

@@ -16,7 +16,7 @@ import numpy as np
 from baselines.evaluation.plots import pyplot
 from baselines.evaluation.runner import Setting
 from baselines.evaluation.stats import t_quantile
-from baselines.reproduction.common import Experiment, Point, Result
+from baselines.reproduction.common import Experiment, Point, Result, save_figure
 
 __all__ = ["CH6_ENV", "EXPERIMENTS"]
 
@@ -36,11 +36,6 @@ def point(env: Mapping[str, Any], policy: str, record: tuple[str, ...] = (), **o
     env_kwargs = {**env, **over}
     tags = {k: env_kwargs[k] for k in ("alpha", "n_uavs", "n_targets", "depth")} | over
     return tags, Setting(policy, env_kwargs, env="observation", record=record)
-
-
-def _save(fig: Any, path: str) -> None:
-    fig.savefig(path, dpi=120, bbox_inches="tight")
-    pyplot().close(fig)
 
 
 def _g_table(summaries: list[dict], params: list[str]) -> tuple[list[str], list[list[Any]]]:
@@ -98,8 +93,7 @@ def _fig6_4_figure(path: str, title: str, summaries: list, result: Result, sweep
         ax.set_xticks(targets)
     axes[0].set_ylabel(f"observations (mean of {summaries[0]['runs']} runs)")
     axes[-1].legend(title="depth", fontsize=8)
-    fig.suptitle(title)
-    _save(fig, path)
+    save_figure(fig, path, title)
 
 
 FIG6_4 = Experiment(
@@ -184,9 +178,7 @@ def _fig6_5_figure(path: str, title: str, summaries: list, result: Result, sweep
         ax.set_ylabel("z / z0 (Eq. 6.1)")
         ax.set_title(f"α = {alpha}: altitude over time")
         ax.legend(fontsize=8)
-    fig.subplots_adjust(wspace=0.3, hspace=0.3)
-    fig.suptitle(title)
-    _save(fig, path)
+    save_figure(fig, path, title)
 
 
 FIG6_5 = Experiment(
@@ -258,8 +250,7 @@ def _fig6_6_figure(path: str, title: str, summaries: list, result: Result, sweep
         ax.set_xlabel("A / B")
     axes[0].set_ylabel("g (Eq. 3.15)")
     axes[-1].legend(fontsize=8)
-    fig.suptitle(title)
-    _save(fig, path)
+    save_figure(fig, path, title)
 
 
 FIG6_6 = Experiment(
@@ -310,7 +301,7 @@ def _fig6_7_figure(path: str, title: str, summaries: list, result: Result, sweep
     ax.set_ylabel("g (Eq. 3.15)")
     ax.legend(fontsize=8)
     ax.set_title(title)
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 FIG6_7 = Experiment(
@@ -368,8 +359,7 @@ def _fig6_8_figure(path: str, title: str, summaries: list, result: Result, sweep
         ax.set_title(f"start = {start}")
         ax.set_xlabel("time step t")
     axes[0].set_ylabel("g_t (Eq. 6.4)")
-    fig.suptitle(title)
-    _save(fig, path)
+    save_figure(fig, path, title)
 
 
 FIG6_8 = Experiment(
@@ -411,8 +401,7 @@ def _fig6_9_figure(path: str, title: str, summaries: list, result: Result, sweep
         ax.set_xticks(x, [f"{u:g}" for u in sweep["noises"]])
         ax.set_xlabel("u (m²)")
         ax.set_ylabel(label)
-    fig.suptitle(title)
-    _save(fig, path)
+    save_figure(fig, path, title)
 
 
 FIG6_9 = Experiment(

@@ -43,6 +43,7 @@ __all__ = [
     "group_by",
     "markdown",
     "run_points",
+    "save_figure",
     "setting_table",
 ]
 
@@ -191,6 +192,15 @@ def group_by(
     return groups
 
 
+def save_figure(fig: Any, path: str, title: str | None = None) -> None:
+    """Give ``fig`` its title, lay it out, write it to ``path`` (120 dpi) and close it."""
+    if title is not None:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120, bbox_inches="tight")
+    pyplot().close(fig)
+
+
 @dataclass(frozen=True)
 class Lines:
     """A figure of lines with CI bars: one line per ``group``, ``x`` on the abscissa, one panel
@@ -233,10 +243,7 @@ class Lines:
                 ax.set_xticks(list(sweep[self.xticks]))
             ax.grid(alpha=0.3)
         axes[0][0].legend(fontsize=8)
-        fig.suptitle(title, fontsize=10)
-        fig.tight_layout()
-        fig.savefig(path, dpi=120)
-        plt.close(fig)
+        save_figure(fig, path, title)
 
 
 # -- the experiment -----------------------------------------------------------------------------

@@ -15,7 +15,6 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
-import math
 import sys
 import tempfile
 from pathlib import Path
@@ -26,6 +25,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[2]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
+
+from baselines.evaluation.io import jsonable  # noqa: E402
 
 GOLDEN = Path(__file__).with_name("golden.json")
 SEEDS = 3
@@ -75,18 +76,6 @@ OBSERVATION_SETTINGS: dict[str, dict[str, Any]] = {
 OBSERVATION_ALGOS = ("quadtree-greedy", "quadtree-greedy-marginal", "static-root", "random")
 
 
-def _jsonable(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return repr(value)
-    return value
-
-
 def evaluation_rows() -> dict[str, Any]:
     from baselines.evaluate import Setting, run_episodes
 
@@ -100,7 +89,7 @@ def evaluation_rows() -> dict[str, Any]:
         for algo in OBSERVATION_ALGOS:
             settings[f"observation/{name}/{algo}"] = Setting(algo, kw, env="observation")
     rows = run_episodes(list(settings.values()), SEEDS, seed=11, jobs=1)
-    return {key: _jsonable(group) for key, group in zip(settings, rows, strict=True)}
+    return {key: jsonable(group) for key, group in zip(settings, rows, strict=True)}
 
 
 def _digest(*arrays: Any) -> str:
@@ -140,7 +129,7 @@ def vector_trajectories() -> dict[str, Any]:
             parts += [obs, rewards, terminated, truncated, infos["action_mask"], venv.state()]
             if "done_slots" in infos:
                 parts += [infos["done_slots"], infos["final_observation"], infos["final_return"]]
-                finals += _jsonable(infos["final_info"])
+                finals += jsonable(infos["final_info"])
         out[name] = {"digest": _digest(*parts), "final_info": finals}
     return out
 
@@ -171,7 +160,7 @@ def training_run() -> dict[str, Any]:
         model = PPO.load(Path(tmp) / "model.zip", device="cpu")
         params = [p.detach().numpy() for p in model.policy.parameters()]
     final = {k: v for k, v in result["final_eval"].items() if k != "wall_seconds"}
-    return {"parameters": _digest(*params), "final_eval": _jsonable(final)}
+    return {"parameters": _digest(*params), "final_eval": jsonable(final)}
 
 
 def record() -> dict[str, Any]:

@@ -50,22 +50,12 @@ def check_sensor(name: str, p: Any, q: Any) -> tuple[float, float]:
     )
 
 
-def _check_p(name: str, p: Any, ctx: Mapping[str, Any] | None = None) -> float:
-    p = check_float(name, p)
-    if not 0.5 < p:
-        raise ValueError(f"{name} must be > 0.5 (informative sensor), got {p}")
-    if not p <= 1.0:
-        raise ValueError(f"{name} must be <= 1, got {p}")
-    return p
+def _check_p(name: str, p: Any) -> float:
+    return check_float(name, p, 0.5, 1.0, low_open=True, why="informative sensor")
 
 
-def _check_q(name: str, q: Any, ctx: Mapping[str, Any] | None = None) -> float:
-    q = check_float(name, q)
-    if not 0.0 <= q:
-        raise ValueError(f"{name} must be >= 0, got {q}")
-    if not q < 0.5:
-        raise ValueError(f"{name} must be < 0.5 (informative sensor), got {q}")
-    return q
+def _check_q(name: str, q: Any) -> float:
+    return check_float(name, q, 0.0, 0.5, high_open=True, why="informative sensor")
 
 
 def _n_cells(ctx: Mapping[str, Any]) -> int:
