@@ -109,9 +109,9 @@ def observation_coordinator_obs(
     """
     cfg = env.config
     masks = np.stack([infos[agent]["action_mask"] for agent in env.possible_agents])
-    return observation_coordinator_batch(
-        env.state()[None], masks[None], cfg.n_uavs, cfg.n_targets
-    )[0]
+    return observation_coordinator_batch(env.state()[None], masks[None], cfg.n_uavs, cfg.n_targets)[
+        0
+    ]
 
 
 class _Coordinator(gymnasium.Env):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -17,6 +18,10 @@ from baselines.evaluation.plots import plot_comparison
 from baselines.evaluation.runner import ENVS, Setting
 from baselines.evaluation.specs import accepts, parse_algos
 from baselines.evaluation.tables import observation_table, search_table
+from uavsurv_envs.multiscale.config import PARAMS as OBSERVATION_PARAMS
+from uavsurv_envs.search.config import PARAMS as SEARCH_PARAMS
+
+SEARCH_PARAMS_BY_NAME = {p.name: p for p in SEARCH_PARAMS}
 
 __all__ = [
     "DEFAULT_OBSERVATION_ALGOS",
@@ -27,6 +32,39 @@ __all__ = [
 ]
 
 DEFAULT_SEARCH_ALGOS = ("random", "US", "CS", "CCT", "CDI", "DDI", "DCI", "DCS")
+
+# (flag, env parameter, type): the env options of the command line. ``--start`` defaults to
+# "ground_station" for the search env here (the chapter-5 set-up, which the planners need).
+ENV_FLAGS: tuple[tuple[str, str, Any], ...] = (
+    ("--n-targets", "n_targets", int),
+    ("--grid", "grid_shape", None),
+    ("--p", "p", float),
+    ("--q", "q", float),
+    ("--theta-plus", "theta_plus", float),
+    ("--comm-range", "comm_range", float),
+    ("--merge", "merge", str),
+    ("--comm-topology", "comm_topology", str),
+    ("--start", "start", str),
+    ("--max-cycles", "max_cycles", int),
+)
+
+
+def _param_help(name: str) -> str:
+    """Help of an env option from the parameter tables (search env first)."""
+    texts = []
+    for env, table in (("search", SEARCH_PARAMS), ("observation", OBSERVATION_PARAMS)):
+        for p in table:
+            if p.name == name:
+                default = "inf" if p.default == math.inf else repr(p.default)
+                texts.append(f"{env}: {p.doc} (default {default})")
+    if name == "start":
+        start = SEARCH_PARAMS_BY_NAME["start"].doc
+        texts[0] = f"search: {start} (default here: ground_station)"
+    if name == "grid_shape":
+        texts[0] = "search grid LxW, e.g. 10x10; " + texts[0]
+    return "; ".join(texts)
+
+
 DEFAULT_OBSERVATION_ALGOS = ("quadtree-greedy", "quadtree-greedy-marginal", "quadtree-random")
 
 
@@ -73,22 +111,20 @@ def build_parser() -> argparse.ArgumentParser:
     add("--env", choices=ENVS, default="search", help="environment (default: search)")
     add("--algos", nargs="+", default=None, help="algorithms (default: all search baselines)")
     add("--n-uavs", nargs="+", default=["3"], help="team sizes A: 3 | 2 3 5 | 2-5 (default 3)")
-    add("--n-targets", type=int, default=None, help="B (env default 1; observation env 8)")
-    add("--grid", type=_grid, default=None, help="search grid LxW, e.g. 10x10 (default 10x10)")
-    add("--p", type=float, default=None, help="detection probability (default 0.9)")
-    add("--q", type=float, default=None, help="false-alarm probability (default 0.2)")
-    add("--theta-plus", type=float, default=None, help="declaration threshold (default 0.99)")
-    add("--theta-minus", type=float, default=None, help="theta_minus of CDI/DDI/DCI")
-    add("--comm-range", type=float, default=None, help="r in cells, 'inf' allowed (default inf)")
-    add("--merge", default=None, help="merge strategy: none, bu, avg, wiog, sdm")
-    add("--comm-topology", default=None, help="uav, ground_station or both")
+    # The env options' help comes from the env's parameter table (one source of truth).
+    for flag, name, kind in ENV_FLAGS:
+        add(
+            flag, type=_grid if name == "grid_shape" else kind, default=None, help=_param_help(name)
+        )
     add(
-        "--start",
+        "--env-kwargs",
         default=None,
-        help="search env: ground_station (default here) or random; observation env: root, ...",
+        help="JSON object of further environment arguments; search env: "
+        + ", ".join(p.name for p in SEARCH_PARAMS)
+        + "; observation env: "
+        + ", ".join(p.name for p in OBSERVATION_PARAMS),
     )
-    add("--max-cycles", type=int, default=None, help="truncation (default 10*L*W / 1000)")
-    add("--env-kwargs", default=None, help="JSON object of further environment arguments")
+    add("--theta-minus", type=float, default=None, help="theta_minus of CDI/DDI/DCI")
     add("--solver", choices=("builtin", "ortools"), default=None, help="TSP/MTSP solver")
     add("--runs", type=int, default=100, help="episodes per algorithm and team size (100)")
     add("--seed", type=int, default=0, help="seed of the first episode (0)")

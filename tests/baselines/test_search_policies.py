@@ -51,28 +51,48 @@ def test_all_names_registered():
     assert set(ALGORITHMS) <= set(available_policies())
 
 
-def test_required_env_settings():
-    expected = {
-        "random": {},
-        "sweep": {},
-        "US": {"merge": "none"},
-        "CS": {"merge": "bu", "comm_topology": "uav"},
-        "CCT": {"start": "ground_station", "comm_topology": "ground_station", "merge": "bu"},
-        "CDI": {"start": "ground_station", "comm_topology": "uav", "merge": "bu"},
-        "DDI": {"start": "ground_station", "comm_topology": "uav", "merge": "bu"},
-        "DCI": {
-            "start": "ground_station",
-            "comm_topology": "ground_station",
-            "relay": "connected",
-            "merge": "bu",
-        },
-        "DCS": {"merge": "bu", "comm_topology": "uav"},
-    }
-    for name, settings in expected.items():
+def _documented_requirements() -> dict[str, dict[str, object]]:
+    """The "required env settings" column of the table on baselines.policies' page."""
+    import ast
+    import re
+
+    import baselines.policies as page
+
+    lines = page.__doc__.splitlines()
+    rules = [i for i, line in enumerate(lines) if line.startswith("=========  ===")]
+    columns = [m.start() for m in re.finditer(r"=+", lines[rules[0]])]
+    table: dict[str, str] = {}
+    name = None
+    for line in lines[rules[1] + 1 : rules[2]]:
+        if line[: columns[1]].strip():
+            name = line[: columns[1]].strip()
+            table[name] = ""
+        table[name] += " " + line[columns[3] :]
+    out: dict[str, dict[str, object]] = {}
+    for name, text in table.items():
+        pairs = re.findall(r"``(\w+)=(\"[^\"]*\")``", text)
+        same_as = re.fullmatch(r"\s*as (\w+)\s*", text)  # "as CDI"
+        out[name] = (
+            dict(out[same_as.group(1)])
+            if same_as
+            else {key: ast.literal_eval(value) for key, value in pairs}
+        )
+    return out
+
+
+def test_required_env_settings_are_the_documented_ones_and_enforced():
+    documented = _documented_requirements()
+    assert set(documented) == set(ALGORITHMS) | {"random"}
+    for name, settings in documented.items():
         policy = make_policy(name)
         assert dict(policy.required_env_kwargs) == settings, name
         assert policy.name == name
         assert policy.centralized == (name == "CCT")
+        for key, value in settings.items():  # a conflicting setting is refused, naming it
+            other = "both" if value != "both" else "uav"
+            with pytest.raises(ValueError, match=key):
+                policy.env_kwargs({key: other})
+        assert policy.env_kwargs({"n_uavs": 2}) == {"n_uavs": 2, **settings}
 
 
 def test_solver_is_exposed():

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -12,7 +13,7 @@ pytest.importorskip("yaml")
 
 from training.train import Args, check_args, load_args, main, parse_args
 
-CONFIGS = Path(__file__).resolve().parent.parent / "training" / "configs"
+CONFIGS = Path(__file__).resolve().parents[2] / "training" / "configs"
 # Small settings so that each run takes a few seconds.
 TINY_ENV = {
     "search": {"max_cycles": 40},
@@ -55,8 +56,12 @@ def test_train_save_reload_evaluate(tmp_path, env, mode):
                  "evaluations.csv", "timing.json"):  # fmt: skip
         assert (out / name).exists(), name
     assert list((out / "checkpoints").glob("*.zip"))
-    assert result["timing"]["fps"] > 0
-    assert 0.0 < result["timing"]["env_step_share"] < 1.0
+    timing = json.loads((out / "timing.json").read_text())
+    assert timing == result["timing"]
+    assert timing["timesteps"] >= 2048 and timing["num_envs"] > 0
+    assert not timing["stopped_by_time_limit"]
+    # the env's share is a part of the training time (a consistency check, not a speed test)
+    assert timing["env_step_seconds"] <= timing["wall_seconds"] - timing["eval_seconds"]
 
     policy = make_policy(f"ppo:{out / 'model.zip'}")
     assert policy.env_name == env

@@ -11,6 +11,8 @@ import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 import uavsurv_envs  # noqa: F401  (registers the ids)
+from tests.helpers import deep_equal as same
+from tests.helpers import play, random_actions
 from uavsurv_envs import observation_v0
 from uavsurv_envs.multiscale import ObservationConfig, ObservationCore
 from uavsurv_envs.multiscale.quadtree import MOVE_STAY
@@ -24,10 +26,6 @@ COMBOS = [
     {"depth": 3, "region_size": (300.0, 200.0), "start": "random_leaves", "obs_noise": 0.0},
     {"depth": 4, "start": [(4, 0, 0), (2, 1, 1)], "n_uavs": 2, "alpha": 1.0, "comm_range": 0.0},
 ]
-
-
-def random_actions(env, rng, infos):
-    return {a: int(rng.choice(np.flatnonzero(infos[a]["action_mask"]))) for a in env.agents}
 
 
 @pytest.mark.parametrize("kwargs", COMBOS)
@@ -49,37 +47,16 @@ def test_registered_ids():
     assert aec.agents == ["uav_0", "uav_1", "uav_2"]
 
 
-def run_episode(env, seed, action_seed):
-    rng = np.random.default_rng(action_seed)
-    obs, infos = env.reset(seed=seed)
-    trace = [(obs, infos)]
-    while env.agents:
-        out = env.step(random_actions(env, rng, infos))
-        obs, infos = out[0], out[4]
-        trace.append(out)
-    return trace
-
-
-def same(a, b):
-    if isinstance(a, dict):
-        return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
-    if isinstance(a, (tuple, list)):
-        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))
-    if isinstance(a, np.ndarray):
-        return a.dtype == b.dtype and np.array_equal(a, b)
-    return a == b
-
-
 @pytest.mark.parametrize("kwargs", [COMBOS[0], COMBOS[2], COMBOS[4]])
 def test_whole_episode_determinism(kwargs):
     kwargs = {"max_cycles": 80, **kwargs}
-    t1 = run_episode(observation_v0.parallel_env(**kwargs), 7, 1)
-    t2 = run_episode(observation_v0.parallel_env(**kwargs), 7, 1)
+    t1 = play(observation_v0.parallel_env(**kwargs), 7, 1)
+    t2 = play(observation_v0.parallel_env(**kwargs), 7, 1)
     assert same(t1, t2)
     env = observation_v0.parallel_env(**kwargs)
-    run_episode(env, 3, 2)
-    assert same(run_episode(env, 7, 1), t1)  # reset(seed) fully reseeds a used env
-    t3 = run_episode(observation_v0.parallel_env(**kwargs), 8, 1)
+    play(env, 3, 2)
+    assert same(play(env, 7, 1), t1)  # reset(seed) fully reseeds a used env
+    t3 = play(observation_v0.parallel_env(**kwargs), 8, 1)
     assert not same(t1, t3)
 
 

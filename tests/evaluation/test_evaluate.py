@@ -6,7 +6,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import os
 
 import numpy as np
 import pytest
@@ -265,7 +264,14 @@ def test_cli_writes_table_csv_json_and_plot(tmp_path, capsys):
     cct = [s for s in data["summaries"] if s["label"] == "CCT[M=2]"]
     assert all(s["policy_kwargs"] == {"M": 2} and s["env_kwargs"]["q"] == 0.1 for s in cct)
     assert data["summaries"][0]["env_kwargs"]["comm_range"] == "inf"
-    assert os.path.getsize(tmp_path / "evaluate.png") > 0
+    # the CSV rows and the JSON summaries tell the same story
+    for s in data["summaries"]:
+        mine = [r for r in rows if r["label"] == s["label"] and int(r["n_uavs"]) == s["n_uavs"]]
+        assert [int(r["seed"]) for r in mine] == [0, 1]
+        assert s["mean_time"] == pytest.approx(np.mean([int(r["search_time"]) for r in mine]))
+        assert s["error_rate"] == pytest.approx(np.mean([r["error"] == "True" for r in mine]))
+    png = (tmp_path / "evaluate.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and len(png) > 5000
 
 
 def test_cli_global_theta_minus_applies_to_takers_only(tmp_path):

@@ -7,6 +7,7 @@ import pickle
 import numpy as np
 import pytest
 
+from tests.helpers import deep_equal as same
 from uavsurv_envs import observation_v0, search_v0
 from uavsurv_envs.vector import ObservationVectorEnv, SearchVectorEnv
 
@@ -18,17 +19,6 @@ SEARCH = [
     {"n_uavs": 3, "merge": "wiog", "comm_range": 2.5, "action_mask_in_obs": True},
 ]
 OBSERVATION = [{"n_uavs": 2, "n_targets": 4, "max_cycles": 60}, {"comm_range": 1500.0}]
-
-
-def same(a, b) -> bool:
-    """Deep equality of nested dicts, tuples and arrays."""
-    if isinstance(a, dict):
-        return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)
-    if isinstance(a, (list, tuple)):
-        return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))
-    if isinstance(a, np.ndarray):
-        return np.array_equal(a, b)
-    return a == b
 
 
 def continue_both(original, clone, n_actions, rng):

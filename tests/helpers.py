@@ -1,0 +1,46 @@
+"""Helpers shared by the tests (the fixtures in conftest.py wrap them)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+def deep_equal(a: Any, b: Any) -> bool:
+    """Equality of nested dicts, lists, tuples and numpy arrays (same dtype, same values)."""
+    if isinstance(a, dict):
+        return (
+            isinstance(b, dict) and a.keys() == b.keys() and all(deep_equal(a[k], b[k]) for k in a)
+        )
+    if isinstance(a, (list, tuple)):
+        return len(a) == len(b) and all(deep_equal(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, np.ndarray):
+        return isinstance(b, np.ndarray) and a.dtype == b.dtype and np.array_equal(a, b)
+    return a == b
+
+
+def random_actions(env: Any, rng: np.random.Generator, infos: dict | None = None) -> dict:
+    """A uniformly random action per live agent, among the available moves when ``infos``
+    carries the masks."""
+    actions = {}
+    for agent in env.agents:
+        if infos is not None and "action_mask" in infos.get(agent, {}):
+            allowed = np.flatnonzero(infos[agent]["action_mask"])
+            actions[agent] = int(rng.choice(allowed))
+        else:
+            actions[agent] = int(rng.integers(env.action_space(agent).n))
+    return actions
+
+
+def play(env: Any, seed: int, action_seed: int) -> list:
+    """The whole trajectory of an episode under random actions: ``[(obs, infos), step outputs
+    ...]``."""
+    rng = np.random.default_rng(action_seed)
+    obs, infos = env.reset(seed=seed)
+    trace: list = [(obs, infos)]
+    while env.agents:
+        out = env.step(random_actions(env, rng, infos))
+        infos = out[4]
+        trace.append(out)
+    return trace
