@@ -44,3 +44,18 @@ def play(env: Any, seed: int, action_seed: int) -> list:
         infos = out[4]
         trace.append(out)
     return trace
+
+
+def lockstep(a: Any, b: Any, seed: int, names: tuple[str, ...]) -> None:
+    """Reset two search envs with ``seed``, step both with the same random actions until the
+    episode ends, and check after every step that their cores' arrays ``names`` are equal."""
+    a.reset(seed=seed)
+    b.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    while a.agents:
+        actions = {agent: int(rng.integers(5)) for agent in a.agents}
+        a.step(actions)
+        b.step(dict(actions))
+        for name in names:
+            assert np.array_equal(getattr(a.core, name), getattr(b.core, name)), name
+    assert not b.agents

@@ -373,11 +373,7 @@ class DDIPolicy(_IndividualPlanPolicy):
 
     name = "DDI"
     scope = "grid"
-    required_env_kwargs: ClassVar[Mapping[str, Any]] = {
-        "start": "ground_station",
-        "comm_topology": "uav",
-        "merge": "bu",
-    }
+    required_env_kwargs = CDIPolicy.required_env_kwargs  # the same information merging
 
 
 @register_policy("DCI")
@@ -395,8 +391,7 @@ class DCIPolicy(_IndividualPlanPolicy):
     name = "DCI"
     scope = "grid"
     required_env_kwargs: ClassVar[Mapping[str, Any]] = {
-        "start": "ground_station",
+        **CDIPolicy.required_env_kwargs,
         "comm_topology": "ground_station",
         "relay": "connected",
-        "merge": "bu",
     }

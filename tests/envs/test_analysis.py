@@ -249,13 +249,11 @@ def test_min_empty_matches_iteration(p, q, theta, prior):
     assert iterate(prior, 0, m - 1, p, q) >= theta
 
 
+mixed = dict(p=st.floats(0.55, 0.999), q=st.floats(0.001, 0.45), prior=st.floats(0.05, 0.95))
+
+
 @settings(max_examples=150, deadline=None)
-@given(
-    theta=st.floats(0.5, 0.999),
-    p=st.floats(0.55, 0.999),
-    q=st.floats(0.001, 0.45),
-    prior=st.floats(0.05, 0.95),
-)
+@given(theta=st.floats(0.5, 0.999), **mixed)
 def test_mean_target_matches_eq_5_6(p, q, theta, prior):
     assume(theta > prior + 1e-3)
     m = mean_observations_target(p, q, theta, prior=prior)
@@ -268,12 +266,7 @@ def test_mean_target_matches_eq_5_6(p, q, theta, prior):
 
 
 @settings(max_examples=150, deadline=None)
-@given(
-    theta=st.floats(0.001, 0.5),
-    p=st.floats(0.55, 0.999),
-    q=st.floats(0.001, 0.45),
-    prior=st.floats(0.05, 0.95),
-)
+@given(theta=st.floats(0.001, 0.5), **mixed)
 def test_mean_empty_matches_eq_5_6(p, q, theta, prior):
     assume(theta < prior - 1e-3)
     m = mean_observations_empty(p, q, theta, prior=prior)

@@ -13,58 +13,35 @@ from uavsurv_envs.vector import ObservationVectorEnv, SearchVectorEnv
 
 COPIES = {"deepcopy": copy.deepcopy, "pickle": lambda env: pickle.loads(pickle.dumps(env))}
 
-SEARCH = [
-    {"n_uavs": 3, "merge": "bu", "comm_range": 3, "packet_loss": 0.3},
-    {"n_uavs": 2, "merge": "sdm", "comm_topology": "both", "max_cycles": 80},
-    {"n_uavs": 3, "merge": "wiog", "comm_range": 2.5, "action_mask_in_obs": True},
+ENVS = [
+    (search_v0, {"n_uavs": 3, "merge": "bu", "comm_range": 3, "packet_loss": 0.3}),
+    (search_v0, {"n_uavs": 2, "merge": "sdm", "comm_topology": "both", "max_cycles": 80}),
+    (search_v0, {"n_uavs": 3, "merge": "wiog", "comm_range": 2.5, "action_mask_in_obs": True}),
+    (observation_v0, {"n_uavs": 2, "n_targets": 4, "max_cycles": 60}),
+    (observation_v0, {"comm_range": 1500.0, "max_cycles": 80}),
 ]
-OBSERVATION = [{"n_uavs": 2, "n_targets": 4, "max_cycles": 60}, {"comm_range": 1500.0}]
-
-
-def continue_both(original, clone, n_actions, rng):
-    steps = 0
-    while original.agents:
-        actions = {a: int(rng.integers(n_actions)) for a in original.agents}
-        out_a, out_b = original.step(actions), clone.step(dict(actions))
-        assert same(out_a, out_b)
-        assert np.array_equal(original.state(), clone.state())
-        steps += 1
-    assert not clone.agents
-    return steps
 
 
 @pytest.mark.parametrize("how", COPIES)
-@pytest.mark.parametrize("kwargs", SEARCH)
-def test_search_env_copy_mid_episode_continues_identically(how, kwargs):
-    env = search_v0.parallel_env(**kwargs)
+@pytest.mark.parametrize("module, kwargs", ENVS)
+def test_parallel_env_copy_mid_episode_continues_identically(how, module, kwargs):
+    env = module.parallel_env(**kwargs)
+    n_actions = env.action_space(env.possible_agents[0]).n
     env.reset(seed=5)
     rng = np.random.default_rng(0)
     for _ in range(12):
-        env.step({a: int(rng.integers(5)) for a in env.agents})
+        env.step({a: int(rng.integers(n_actions)) for a in env.agents})
     clone = COPIES[how](env)
-    assert clone.t == env.t == 12 and clone.agents == env.agents
-    assert continue_both(env, clone, 5, rng) > 0
+    assert clone.agents == env.agents and clone.agents
+    assert np.array_equal(clone.state(), env.state())
+    while env.agents:
+        actions = {a: int(rng.integers(n_actions)) for a in env.agents}
+        assert same(env.step(actions), clone.step(dict(actions)))
+        assert np.array_equal(env.state(), clone.state())
+    assert not clone.agents
     # the copy is independent: resetting it leaves the original alone
     clone.reset(seed=1)
     assert not env.agents and clone.agents
-
-
-@pytest.mark.parametrize("how", COPIES)
-@pytest.mark.parametrize("kwargs", OBSERVATION)
-def test_observation_env_copy_mid_episode_continues_identically(how, kwargs):
-    env = observation_v0.parallel_env(**kwargs)
-    env.reset(seed=3)
-    rng = np.random.default_rng(1)
-    for _ in range(10):
-        env.step({a: int(rng.integers(14)) for a in env.agents})
-    clone = COPIES[how](env)
-    assert same(clone.measurements(), env.measurements())
-    original_rng, clone_rng = np.random.default_rng(2), np.random.default_rng(2)
-    while env.agents:
-        actions = {a: int(original_rng.integers(14)) for a in env.agents}
-        out_a = env.step(actions)
-        out_b = clone.step({a: int(clone_rng.integers(14)) for a in clone.agents})
-        assert same(out_a, out_b)
 
 
 @pytest.mark.parametrize("how", COPIES)

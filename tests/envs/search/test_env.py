@@ -10,6 +10,7 @@ import pytest
 from pettingzoo.test import api_test, parallel_api_test, parallel_seed_test
 
 import uavsurv_envs  # noqa: F401  (registers the ids)
+from tests.helpers import lockstep
 from uavsurv_envs import search_v0
 
 MERGES = ["none", "bu", "avg", "wiog", "sdm"]
@@ -350,16 +351,8 @@ def test_unlimited_range_fast_path_equals_general_path(merge, topology):
     assert search_v0.parallel_env(comm_range=5.0, **kw).core.comm.observed_cells_only
     assert not search_v0.parallel_env(comm_range=4.99, **kw).core.comm.always_full
     for seed in range(3):
-        fast.reset(seed=seed)
-        slow.reset(seed=seed)
-        rng = np.random.default_rng(seed)
-        while fast.agents:
-            actions = {a: int(rng.integers(5)) for a in fast.agents}
-            fast.step(actions)
-            slow.step(actions)
-            for name in ("logodds", "stamps", "cnt_pos", "cnt_neg", "known", "team_declared"):
-                assert np.array_equal(getattr(fast.core, name), getattr(slow.core, name)), name
-        assert not slow.agents
+        lockstep(fast, slow, seed, ("logodds", "stamps", "cnt_pos", "cnt_neg", "known",
+                                    "team_declared"))  # fmt: skip
 
 
 def test_zero_range_same_cell_links_only_colocated_holders():

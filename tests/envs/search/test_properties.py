@@ -6,6 +6,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from tests.helpers import lockstep
 from uavsurv_envs import search_v0
 
 sensor = st.tuples(st.floats(0.51, 1.0), st.floats(0.0, 0.49))
@@ -100,13 +101,4 @@ def test_column_merge_equals_dense_merge(kw, unvisited, receivers, seed):
     kw.update(avg_unvisited=unvisited, merge_receivers=receivers, start="ground_station")
     fast, dense = search_v0.parallel_env(**kw), search_v0.parallel_env(**kw)
     dense.core.comm.column_merge = False
-    fast.reset(seed=seed)
-    dense.reset(seed=seed)
-    rng = np.random.default_rng(seed)
-    while fast.agents:
-        actions = {a: int(rng.integers(5)) for a in fast.agents}
-        fast.step(actions)
-        dense.step(actions)
-        for name in ("logodds", "stamps", "team_declared", "terminated"):
-            assert np.array_equal(getattr(fast.core, name), getattr(dense.core, name)), name
-    assert not dense.agents
+    lockstep(fast, dense, seed, ("logodds", "stamps", "team_declared", "terminated"))
