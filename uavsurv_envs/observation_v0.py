@@ -75,7 +75,10 @@ Infos
     ``upsilon`` Υ/(B·E), ``psi`` Ψ/(B·E), ``cost`` C = Σ_t Σ_i (ε − d_i) (Eq. 6.5, 6.6),
     ``upsilon_sum``, ``psi_sum``, ``cost_per_uav_step`` C/(A·E), ``length`` E,
     ``observations_per_depth`` (target observations by the depth of the best observer, ε
-    ints), ``observations_per_target_depth`` (B × ε), ``uav_steps_per_depth`` (ε ints).
+    ints), ``observations_per_target_depth`` (B × ε), ``uav_steps_per_depth`` (ε ints); the
+    same dict is ``env.last_episode``. ``info_format="arrays"`` (for array libraries such as
+    TorchRL): ``action_mask`` int8 (14,), ``node`` int64 (3,), ``t`` int64 at every step, and
+    the episode statistics only in ``env.last_episode``.
 
 Accessors for scripted policies
     ``env.config`` (the frozen :class:`ObservationConfig`), ``env.tree`` (the

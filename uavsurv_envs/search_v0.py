@@ -85,7 +85,13 @@ Infos
     ``false_declarations``, ``missed_targets``, ``error`` (some declared cell is empty, section
     5.4.1), ``fdr`` (false declarations / B, the thesis's definition), ``target_cells``,
     ``obs_std`` (standard deviation over cells of the number of observations, Fig. 5.7),
-    ``obs_mean``.
+    ``obs_mean``; the same dict is ``env.last_episode``.
+    ``info_format="arrays"`` (for array libraries such as TorchRL, whose ``PettingZooWrapper``
+    stacks every info value into a tensor): every value is a numpy array of a fixed dtype and
+    shape at every step -- ``action_mask`` int8 (5,), ``cell`` int64 (2,), ``detection`` int8
+    (-1 at reset), ``neighbours`` int8 (H,), 1 for each holder (UAVs, then the ground station)
+    directly linked, ``step`` int64 -- and the episode statistics are only in
+    ``env.last_episode``.
 
 Accessors for scripted planners
     ``env.belief(name)``, ``env.logodds(name)``, ``env.timestamps(name)``,

@@ -19,6 +19,7 @@ from uavsurv_envs.validation import (
     boolean,
     check_choice,
     check_float,
+    choice,
     integer,
     is_sequence,
     real,
@@ -27,6 +28,7 @@ from uavsurv_envs.validation import (
 
 START_MODES = ("root", "random_leaves")
 RENDER_MODES = ("human", "rgb_array")
+INFO_FORMATS = ("python", "arrays")
 
 
 def _region_size(name: str, value: Any, ctx: Mapping[str, Any]) -> tuple[float, float]:
@@ -91,6 +93,9 @@ PARAMS: tuple[Param, ...] = (
     Param("action_mask_in_obs", False, "bool",
           "observations become Dict(observation=Box, action_mask=Box(0, 1, (14,), int8)).",
           boolean()),
+    Param("info_format", "python", "str",
+          'infos as Python values ("python") or fixed-shape arrays for TorchRL ("arrays").',
+          choice(INFO_FORMATS)),
     Param("render_mode", None, "str | None", '"rgb_array" or "human".',
           render_mode(RENDER_MODES)),
 )  # fmt: skip

@@ -84,6 +84,9 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
             )
         )
         self._rng: np.random.Generator | None = None
+        self.last_episode: dict[str, Any] | None = None
+        """The ``episode`` statistics of the last finished episode (with ``info_format=
+        "arrays"`` the only place they are given)."""
         self._renderer = None
         self._window: HumanWindow | None = None
 
@@ -165,9 +168,10 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         terms = dict.fromkeys(agents, False)
         truncs = dict.fromkeys(agents, done)
         if done:
-            episode = self.core.episode_stats(0)
-            for agent in agents:
-                infos[agent]["episode"] = dict(episode)
+            self.last_episode = self.core.episode_stats(0)
+            if self.config.info_format == "python":
+                for agent in agents:
+                    infos[agent]["episode"] = dict(self.last_episode)
             self.agents = []
         if self.render_mode == "human":
             self.render()
@@ -186,7 +190,12 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
                 obs[agent] = {"observation": obs_all[i], "action_mask": masks[i].copy()}
             else:
                 obs[agent] = obs_all[i]
-            infos[agent] = {"action_mask": masks[i], "node": self._node_tuples[nodes[i]], "t": t}
+            if self.config.info_format == "arrays":
+                node = np.array(self._node_tuples[nodes[i]], dtype=np.int64)
+                infos[agent] = {"action_mask": masks[i], "node": node, "t": np.int64(t)}
+            else:
+                infos[agent] = {"action_mask": masks[i], "node": self._node_tuples[nodes[i]],
+                                "t": t}  # fmt: skip
         return obs, infos
 
     def state(self) -> np.ndarray:

@@ -40,6 +40,7 @@ ZERO_RANGES = ("none", "same_cell")
 TERMINATIONS = ("any_holder", "team")
 STARTS = ("random", "ground_station")
 RENDER_MODES = ("human", "rgb_array")
+INFO_FORMATS = ("python", "arrays")
 GROUND_STATION = "ground_station"
 
 
@@ -177,6 +178,9 @@ PARAMS: tuple[Param, ...] = (
     Param("action_mask_in_obs", False, "bool",
           "observations become Dict(observation=Box, action_mask=Box(0, 1, (5,), int8)).",
           boolean()),
+    Param("info_format", "python", "str",
+          'infos as Python values ("python") or fixed-shape arrays for TorchRL ("arrays").',
+          choice(INFO_FORMATS)),
     Param("render_mode", None, "str | None", '"rgb_array" or "human".',
           render_mode(RENDER_MODES)),
     Param("render_map", "uav_0", "str", 'whose map the frame shows ("uav_i" or "ground_station").',

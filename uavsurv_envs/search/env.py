@@ -76,6 +76,9 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         self._bits = (1 << np.arange(n_h)).astype(np.int64) if n_h <= 62 else None
         self._neighbour_cache: dict[int, tuple[str, ...]] = {}
         self._rng: np.random.Generator | None = None
+        self.last_episode: dict[str, Any] | None = None
+        """The ``episode`` statistics of the last finished episode (with ``info_format=
+        "arrays"`` the only place they are given)."""
         self._renderer = None
 
     # ------------------------------------------------------------------ copies
@@ -166,9 +169,10 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         obs = self._observations(obs_array)
         infos = self._infos(detection=True)
         if term or trunc:
-            episode = self.core.episode_stats(self._slot)
-            for a in self.agents:
-                infos[a]["episode"] = dict(episode)
+            self.last_episode = self.core.episode_stats(self._slot)
+            if self.config.info_format == "python":
+                for a in self.agents:
+                    infos[a]["episode"] = dict(self.last_episode)
         rewards = {a: reward for a in self.agents}
         terminations = {a: term for a in self.agents}
         truncations = {a: trunc for a in self.agents}
@@ -197,6 +201,8 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         rows, cols = rows.tolist(), cols.tolist()
         det = core.detection[b].tolist()
         t = int(core.t[b])
+        if self.config.info_format == "arrays":
+            return self._array_infos(masks, rows, cols, detection)
         neighbours = self._neighbour_names(core.links[b, : core.n_uavs])
         infos = {}
         for i, a in enumerate(self.possible_agents):
@@ -208,6 +214,26 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
                 "step": t,
             }
         return infos
+
+    def _array_infos(
+        self, masks: np.ndarray, rows: list[int], cols: list[int], detection: bool
+    ) -> dict[str, dict]:
+        """``info_format="arrays"``: the same infos, each a numpy array of a fixed dtype and
+        shape at every step (``detection`` -1 at reset, ``neighbours`` a 0/1 row per holder)."""
+        core, b = self.core, self._slot
+        det = core.detection[b] if detection else np.full(core.n_uavs, -1, dtype=np.int8)
+        links = core.links[b, : core.n_uavs].astype(np.int8)  # (A, H)
+        step = np.int64(core.t[b])
+        return {
+            a: {
+                "action_mask": masks[i],
+                "cell": np.array([rows[i], cols[i]], dtype=np.int64),
+                "detection": np.int8(det[i]),
+                "neighbours": links[i],
+                "step": step,
+            }
+            for i, a in enumerate(self.possible_agents)
+        }
 
     def _neighbour_names(self, links: np.ndarray) -> list[tuple[str, ...]]:
         """Each UAV's directly linked holders, as name tuples, from its ``(A, H)`` link rows."""

@@ -1,0 +1,50 @@
+"""TorchRL wraps both envs (info_format="arrays") and rolls out with action masks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("torchrl")
+
+from torchrl.envs import PettingZooWrapper
+
+from uavsurv_envs import observation_v0, search_v0
+
+ENVS = {
+    "search": lambda: search_v0.parallel_env(
+        n_uavs=2, grid_shape=(5, 4), comm_range=2.0, info_format="arrays", max_cycles=30
+    ),
+    "observation": lambda: observation_v0.parallel_env(
+        n_uavs=2, n_targets=3, depth=3, info_format="arrays", max_cycles=30
+    ),
+}
+
+
+@pytest.mark.parametrize("name", sorted(ENVS))
+def test_rollout_of_100_steps_with_masks(name):
+    env = PettingZooWrapper(env=ENVS[name](), use_mask=True, seed=0)
+    td = env.rollout(100, break_when_any_done=False)
+    assert td.batch_size[0] == 100
+    masks, actions = td["uav", "action_mask"], td["uav", "action"]
+    assert masks.dtype.is_floating_point is False and masks.shape[:2] == (100, 2)
+    assert bool(masks.gather(-1, actions.unsqueeze(-1)).all())  # sampled within the masks
+    assert bool(td["next", "done"].any())  # episodes ended and were reset within the rollout
+    if name == "search":
+        assert td["uav", "info", "neighbours"].shape == (100, 2, 3)  # 2 UAVs + ground station
+
+
+@pytest.mark.parametrize("name", sorted(ENVS))
+def test_array_infos_have_fixed_dtypes_and_shapes(name):
+    env = ENVS[name]()
+    _, first = env.reset(seed=1)
+    shapes = {a: {k: (np.asarray(v).dtype, np.shape(v)) for k, v in i.items()}
+              for a, i in first.items()}  # fmt: skip
+    rng = np.random.default_rng(0)
+    while env.agents:
+        *_, infos = env.step({a: int(rng.choice(np.flatnonzero(first[a]["action_mask"])))
+                              for a in env.agents})  # fmt: skip
+        first = infos
+        for agent, info in infos.items():
+            assert {k: (np.asarray(v).dtype, np.shape(v)) for k, v in info.items()} == shapes[agent]
+    assert env.last_episode is not None and "episode" not in infos["uav_0"]
