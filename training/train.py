@@ -12,7 +12,7 @@ Modes
     the batched vector env (:mod:`uavsurv_envs.vector`); each (episode, UAV) is one SB3 row, so
     ``--n-envs`` counts episodes (rows = n_envs * A) and timesteps are agent-steps. Inputs and
     optional reward shaping: :mod:`training.features`.
-    ``coordinator``: the registered single-agent env (``uavsurv_envs/SearchCoordinator-v0`` /
+    ``coordinator``: the registered single-agent env (``uavsurv/SearchCoordinator-v0`` /
     ``ObservationCoordinator-v0``) in an SB3 ``DummyVecEnv`` of ``--n-envs`` copies; timesteps are
     env steps. DQN needs a ``Discrete`` action space, so it is refused here.
 
@@ -53,8 +53,8 @@ import numpy as np
 ENVS = ("search", "observation")
 MODES = ("shared", "coordinator")
 COORDINATOR_IDS = {
-    "search": "uavsurv_envs/SearchCoordinator-v0",
-    "observation": "uavsurv_envs/ObservationCoordinator-v0",
+    "search": "uavsurv/SearchCoordinator-v0",
+    "observation": "uavsurv/ObservationCoordinator-v0",
 }
 SHAPING_KEYS = ("entropy", "confirm")
 # Sections of a config file applied by the chosen algorithm / mode, in this order.

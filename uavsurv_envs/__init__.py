@@ -7,7 +7,8 @@ Importing the package registers:
   ``uavsurv/search-v0`` (cooperative search of stationary targets, chapters 3-5) and
   ``uavsurv/observation-v0`` (multi-scale observation of moving targets, chapters 3 and 6).
 * Gymnasium ids for single-agent centralized coordinators (``gymnasium.make(id, **kwargs)``):
-  ``uavsurv_envs/SearchCoordinator-v0`` and ``uavsurv_envs/ObservationCoordinator-v0``.
+  ``uavsurv/SearchCoordinator-v0`` and ``uavsurv/ObservationCoordinator-v0`` (aliases:
+  ``uavsurv_envs/SearchCoordinator-v0``, ``uavsurv_envs/ObservationCoordinator-v0``).
 
 No environment module is imported here; entry points are strings resolved on ``make``.
 """
@@ -34,14 +35,14 @@ def _register() -> None:
             pettingzoo.register("aec", env_id, entry_point=f"{module}:env")
 
     coordinators = {
-        "uavsurv_envs/SearchCoordinator-v0": "uavsurv_envs.coordinator:SearchCoordinatorEnv",
-        "uavsurv_envs/ObservationCoordinator-v0": (
-            "uavsurv_envs.coordinator:ObservationCoordinatorEnv"
-        ),
+        "SearchCoordinator-v0": "uavsurv_envs.coordinator:SearchCoordinatorEnv",
+        "ObservationCoordinator-v0": "uavsurv_envs.coordinator:ObservationCoordinatorEnv",
     }
-    for env_id, entry_point in coordinators.items():
-        if env_id not in gymnasium.registry:
-            gymnasium.register(id=env_id, entry_point=entry_point)
+    # One namespace, "uavsurv", for every id; the first Gymnasium ids stay as aliases.
+    for name, entry_point in coordinators.items():
+        for namespace in ("uavsurv", "uavsurv_envs"):
+            if f"{namespace}/{name}" not in gymnasium.registry:
+                gymnasium.register(id=f"{namespace}/{name}", entry_point=entry_point)
 
 
 _register()

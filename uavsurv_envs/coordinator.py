@@ -1,8 +1,9 @@
 """Single-agent centralized coordinators: one Gymnasium agent moves every UAV at once.
 
 ==================================  ==========================================================
-Ids                                 ``uavsurv_envs/SearchCoordinator-v0``,
-                                    ``uavsurv_envs/ObservationCoordinator-v0``
+Ids                                 ``uavsurv/SearchCoordinator-v0``,
+                                    ``uavsurv/ObservationCoordinator-v0`` (the old
+                                    ``uavsurv_envs/...`` ids are aliases)
 Creation                            ``gymnasium.make(id, **env_kwargs)`` (the kwargs are the
                                     ParallelEnv's, passed through unchanged)
 Actions                             ``MultiDiscrete([n_actions] * A)``: entry ``i`` is the move
@@ -29,9 +30,11 @@ Observations: the global picture at the ground station
 
 Invalid moves
     As in the ParallelEnv, a move that is not available (off the grid, beyond the tree) leaves
-    that UAV in place; it is not an error. Masks: ``info["action_mask"]`` ``(A, n_actions)``
-    int8 (each UAV's ParallelEnv mask) and :meth:`action_masks`, the flat ``(A * n_actions,)``
-    bool concatenation that sb3-contrib's ``MaskablePPO`` expects for ``MultiDiscrete``.
+    that UAV in place; it is not an error. Masks: ``info["action_mask"]``, a tuple of ``A``
+    int8 arrays ``(n_actions,)`` (each UAV's ParallelEnv mask; the form
+    ``env.action_space.sample(mask=info["action_mask"])`` takes), and :meth:`action_masks`,
+    the flat ``(A * n_actions,)`` bool concatenation that sb3-contrib's ``MaskablePPO``
+    expects for ``MultiDiscrete``.
 
 Infos
     ``action_mask``, ``agent_infos`` (the ParallelEnv's per-agent infos) and, on the last step,
@@ -134,7 +137,9 @@ class _Coordinator(gymnasium.Env):
 
     def _info(self, infos: dict[str, dict[str, Any]]) -> dict[str, Any]:
         self._masks = np.stack([np.asarray(infos[a]["action_mask"]) for a in self.agents])
-        info: dict[str, Any] = {"action_mask": self._masks.copy(), "agent_infos": infos}
+        # One int8 mask per UAV, as MultiDiscrete.sample(mask=...) takes them.
+        masks = tuple(row.astype(np.int8) for row in self._masks)
+        info: dict[str, Any] = {"action_mask": masks, "agent_infos": infos}
         episode = infos[self.agents[0]].get("episode")
         if episode is not None:
             info["episode_stats"] = episode

@@ -13,8 +13,8 @@ from gymnasium.utils.env_checker import check_env
 import uavsurv_envs  # noqa: F401  (registers the ids)
 from uavsurv_envs import observation_v0, search_v0
 
-SEARCH_ID = "uavsurv_envs/SearchCoordinator-v0"
-OBS_ID = "uavsurv_envs/ObservationCoordinator-v0"
+SEARCH_ID = "uavsurv/SearchCoordinator-v0"
+OBS_ID = "uavsurv/ObservationCoordinator-v0"
 
 CASES = [
     (SEARCH_ID, {"grid_shape": (3, 5), "n_uavs": 3, "max_cycles": 30}),
@@ -89,7 +89,11 @@ def test_same_episode_as_parallel_env(env_id, module, kwargs, n_actions):
 def test_masks_and_invalid_moves():
     env = gymnasium.make(SEARCH_ID, grid_shape=(3, 4), n_uavs=2, start=[(0, 0), (2, 3)]).unwrapped
     _, info = env.reset(seed=0)
-    assert info["action_mask"].shape == (2, 5)
+    assert len(info["action_mask"]) == 2 and all(m.shape == (5,) for m in info["action_mask"])
+    # the documented mask is what the space's own sample takes
+    for _ in range(50):
+        a = env.action_space.sample(mask=info["action_mask"])
+        assert all(info["action_mask"][i][a[i]] for i in range(2))
     flat = env.action_masks()
     assert flat.shape == (10,) and flat.dtype == bool
     assert not flat[1] and not flat[3]  # uav_0 at (0, 0): no north, no west
@@ -107,3 +111,10 @@ def test_no_target_truth_in_search_observation():
     obs, _ = env.reset(seed=0)
     assert obs.shape[0] == env.state().shape[0] - 1
     assert np.array_equal(obs, env.state()[:-1])
+
+
+def test_the_old_ids_are_aliases():
+    for name in ("SearchCoordinator-v0", "ObservationCoordinator-v0"):
+        new = gymnasium.spec(f"uavsurv/{name}")
+        old = gymnasium.spec(f"uavsurv_envs/{name}")
+        assert new.entry_point == old.entry_point

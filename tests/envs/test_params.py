@@ -20,9 +20,9 @@ from uavsurv_envs.search import SearchConfig
 from uavsurv_envs.vector import make_vector_env
 
 CASES = [
-    ("search", search_v0, SEARCH_PARAMS, SearchConfig, "uavsurv_envs/SearchCoordinator-v0"),
+    ("search", search_v0, SEARCH_PARAMS, SearchConfig, "uavsurv/SearchCoordinator-v0"),
     ("observation", observation_v0, OBSERVATION_PARAMS, ObservationConfig,
-     "uavsurv_envs/ObservationCoordinator-v0"),
+     "uavsurv/ObservationCoordinator-v0"),
 ]  # fmt: skip
 
 

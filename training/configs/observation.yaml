@@ -45,4 +45,4 @@ eval_episodes: 32
 checkpoint_freq: 500000
 modes:                # overrides by --mode
   coordinator:
-    n_envs: 8           # DummyVecEnv copies of uavsurv_envs/ObservationCoordinator-v0
+    n_envs: 8           # DummyVecEnv copies of uavsurv/ObservationCoordinator-v0

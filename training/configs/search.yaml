@@ -58,7 +58,7 @@ eval_deterministic: false   # the sampled policy is the one to select (docs/trai
 checkpoint_freq: 500000
 modes:                # overrides by --mode
   coordinator:
-    n_envs: 16          # DummyVecEnv copies of uavsurv_envs/SearchCoordinator-v0
+    n_envs: 16          # DummyVecEnv copies of uavsurv/SearchCoordinator-v0
     shaping:            # shaping is implemented for the shared mode only
       entropy: 0.0
       confirm: 0.0
