@@ -5,7 +5,13 @@ Run from the repository root: ``python -m baselines.evaluate``, ``python -m base
 Policies are built by name with :func:`make_policy`; see :mod:`baselines.base` for the interface.
 """
 
-from baselines.base import (
+if __name__ == "baselines":  # imported from a checkout's root: be the installed package
+    from baselines._alias import alias_to_installed
+
+    alias_to_installed("baselines", "uavsurv.baselines")
+
+
+from .base import (
     Policy,
     available_policies,
     make_policy,

@@ -133,15 +133,8 @@ def register_policy_factory(name: str, factory: Callable[..., Policy]) -> None:
 
 
 def _load_builtin() -> None:
-    # Importing the modules registers their policies.
-    import importlib
-
-    for module in ("baselines.policies",):
-        try:
-            importlib.import_module(module)
-        except ModuleNotFoundError as exc:
-            if exc.name != module:
-                raise
+    """Import the scripted policies (importing them registers them)."""
+    from . import policies  # noqa: F401
 
 
 LOADER_GROUP = "uavsurv.policy_loaders"

@@ -10,7 +10,7 @@ Run from the repository root::
 
 or from Python::
 
-    from baselines.evaluate import evaluate
+    from .evaluate import evaluate
     summary = evaluate("DDI", {"n_uavs": 3}, runs=200, seed=0, jobs=2)
     summary["mean_time"], summary["time_ci95"], summary["error_rate"], summary["fdr"]
 
@@ -60,18 +60,18 @@ Metrics (search env, thesis section 5.4.1, from ``infos[agent]["episode"]``)
 
 from __future__ import annotations
 
-from baselines.evaluation.api import check_setting, evaluate, evaluate_settings
-from baselines.evaluation.backends import run_episodes
-from baselines.evaluation.cli import (
+from .evaluation.api import check_setting, evaluate, evaluate_settings
+from .evaluation.backends import run_episodes
+from .evaluation.cli import (
     DEFAULT_OBSERVATION_ALGOS,
     DEFAULT_SEARCH_ALGOS,
     build_parser,
     build_settings,
     main,
 )
-from baselines.evaluation.io import jsonable, write_csv, write_json
-from baselines.evaluation.plots import plot_comparison
-from baselines.evaluation.runner import (
+from .evaluation.io import jsonable, write_csv, write_json
+from .evaluation.plots import plot_comparison
+from .evaluation.runner import (
     BATCH_SLOTS,
     ENVS,
     SEARCH_ROW_KEYS,
@@ -80,15 +80,15 @@ from baselines.evaluation.runner import (
     run_observation_episode,
     run_search_batch,
 )
-from baselines.evaluation.specs import AlgoSpec, parse_algo, parse_algos
-from baselines.evaluation.stats import (
+from .evaluation.specs import AlgoSpec, parse_algo, parse_algos
+from .evaluation.stats import (
     mean_ci,
     percent_gain,
     summarize_observation,
     summarize_search,
     t_quantile,
 )
-from baselines.evaluation.tables import format_table, observation_table, search_table
+from .evaluation.tables import format_table, observation_table, search_table
 
 __all__ = [
     "BATCH_SLOTS", "DEFAULT_OBSERVATION_ALGOS", "DEFAULT_SEARCH_ALGOS", "ENVS", "SEARCH_ROW_KEYS",

@@ -69,7 +69,7 @@ Each experiment is described as data in :mod:`baselines.reproduction` (``ch4``, 
 ``ch6``): its settings, its sweep and its figure. From Python, an experiment's sweep and the
 chapter's env arguments can be overridden for a quick look::
 
-    from baselines.reproduce import run_experiment
+    from .reproduce import run_experiment
     run_experiment("table4_2", runs=50, sweep={"team": (2, 3)}, out_dir="/tmp/figures")
 """
 
@@ -82,11 +82,11 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from baselines.reproduction import ch4, ch5, ch6
-from baselines.reproduction.ch4 import CH4_ENV, STRATEGIES, THESIS_TABLE4_2, plot_table4_2
-from baselines.reproduction.ch5 import CH5_ENV, CH5_POLICY
-from baselines.reproduction.ch6 import CH6_ENV
-from baselines.reproduction.common import Experiment, clear_cache
+from .reproduction import ch4, ch5, ch6
+from .reproduction.ch4 import CH4_ENV, STRATEGIES, THESIS_TABLE4_2, plot_table4_2
+from .reproduction.ch5 import CH5_ENV, CH5_POLICY
+from .reproduction.ch6 import CH6_ENV
+from .reproduction.common import Experiment, clear_cache
 
 __all__ = [
     "CH4_ENV",

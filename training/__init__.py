@@ -7,3 +7,11 @@
 
 Needs the ``train`` extra (stable-baselines3, torch, tqdm, rich, pyyaml).
 """
+
+if __name__ == "training":  # imported from a checkout's root: be the installed package
+    try:
+        from uavsurv.baselines._alias import alias_to_installed
+    except ImportError:  # not installed: the top-level packages work on their own
+        pass
+    else:
+        alias_to_installed("training", "uavsurv.training")

@@ -33,7 +33,7 @@ def evaluate_checkpoints(
     import json
     import re
 
-    from training.policy import algo_class, evaluate_batched, read_run, summarize
+    from .policy import algo_class, evaluate_batched, read_run, summarize
 
     run = Path(run)
     _, cfg = read_run(run)

@@ -2,7 +2,7 @@
 
 ::
 
-    from baselines.base import make_policy
+    from ..baselines.base import make_policy
 
     policy = make_policy("ppo:runs/search_ppo/model.zip")      # or load_policy(path, "ppo")
     env = search_v0.parallel_env(**policy.env_kwargs())        # the env the model was trained on
@@ -31,8 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from baselines.base import Policy
-from training.features import ObsFeatures
+from ..baselines.base import Policy
+from .features import ObsFeatures
 
 ALGOS = {"ppo": "PPO", "a2c": "A2C", "dqn": "DQN"}
 

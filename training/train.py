@@ -228,7 +228,7 @@ def check_args(args: Args) -> None:
     Raises:
         ValueError: with a message naming the bad value and what is allowed.
     """
-    from training.policy import ALGOS, algo_class
+    from .policy import ALGOS, algo_class
 
     if args.env not in ENVS:
         raise ValueError(f"env must be one of {list(ENVS)}, got {args.env!r}")
@@ -267,7 +267,7 @@ def check_args(args: Args) -> None:
     bad = sorted(set(args.algo_kwargs) - set(accepted))
     if bad:
         raise ValueError(f"unknown algo_kwargs {bad} for {cls.__name__}; allowed: {accepted}")
-    from training.features import FEATURES
+    from .features import FEATURES
 
     if args.obs_features not in FEATURES:
         raise ValueError(f"obs_features must be one of {FEATURES}, got {args.obs_features!r}")
@@ -319,9 +319,10 @@ class _TimedVecEnv:
 def make_train_env(args: Args) -> Any:
     """The SB3 ``VecEnv`` of a run (timed; see :class:`_TimedVecEnv`)."""
     if args.mode == "shared":
-        from training.features import make_training_vec_env
-        from training.policy import features_for
         from uavsurv_envs.vector import make_vector_env, to_sb3
+
+        from .features import make_training_vec_env
+        from .policy import features_for
 
         venv = make_vector_env(args.env, args.n_envs, args.seed, **args.env_kwargs)
         features = features_for(dataclasses.asdict(args))
@@ -350,7 +351,7 @@ def make_train_env(args: Args) -> Any:
 def _make_eval_callback(args: Args, out: Path) -> Any:
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from training.policy import evaluate_batched, summarize
+    from .policy import evaluate_batched, summarize
 
     class PeriodicEval(BaseCallback):
         """Evaluates on the fixed seeds ``eval_seed ...`` every ``eval_freq`` timesteps (batched,
@@ -475,7 +476,7 @@ def main(args: Args) -> dict[str, Any]:
     import yaml
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
 
-    from training.policy import algo_class
+    from .policy import algo_class
 
     torch.set_num_threads(args.torch_threads)
     out = Path(args.out)

@@ -1,6 +1,6 @@
 """The evaluation in Python: validate settings, run them, summarize each.
 
-from baselines.evaluate import evaluate
+from ..evaluate import evaluate
 summary = evaluate("DDI", {"n_uavs": 3}, runs=200, seed=0, jobs=2)
 """
 
@@ -10,10 +10,10 @@ import time
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from baselines.base import make_policy
-from baselines.evaluation.backends import _execute
-from baselines.evaluation.runner import ENVS, Setting
-from baselines.evaluation.stats import summarize_observation, summarize_search
+from ..base import make_policy
+from .backends import _execute
+from .runner import ENVS, Setting
+from .stats import summarize_observation, summarize_search
 
 __all__ = ["check_setting", "evaluate", "evaluate_settings"]
 

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
 
-from baselines.evaluation.runner import CHUNK_EPISODES, Setting, Task, run_chunk
+from .runner import CHUNK_EPISODES, Setting, Task, run_chunk
 
 __all__ = ["run_episodes"]
 

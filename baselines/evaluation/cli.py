@@ -11,15 +11,16 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from baselines.base import available_policies
-from baselines.evaluation.api import evaluate_settings
-from baselines.evaluation.io import write_csv, write_json
-from baselines.evaluation.plots import plot_comparison
-from baselines.evaluation.runner import ENVS, Setting
-from baselines.evaluation.specs import accepts, parse_algos
-from baselines.evaluation.tables import observation_table, search_table
 from uavsurv_envs.multiscale.config import PARAMS as OBSERVATION_PARAMS
 from uavsurv_envs.search.config import PARAMS as SEARCH_PARAMS
+
+from ..base import available_policies
+from .api import evaluate_settings
+from .io import write_csv, write_json
+from .plots import plot_comparison
+from .runner import ENVS, Setting
+from .specs import accepts, parse_algos
+from .tables import observation_table, search_table
 
 SEARCH_PARAMS_BY_NAME = {p.name: p for p in SEARCH_PARAMS}
 

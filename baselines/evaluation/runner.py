@@ -16,9 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from baselines.base import Policy, make_policy
 from uavsurv_envs.search.occupancy import bayes_update
 from uavsurv_envs.validation import check_int
+
+from ..base import Policy, make_policy
 
 __all__ = [
     "BATCH_SLOTS",

@@ -9,7 +9,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from baselines.base import make_policy
+from ..base import make_policy
 
 __all__ = ["AlgoSpec", "accepts", "parse_algo", "parse_algos"]
 

@@ -6,7 +6,7 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from baselines.evaluation.stats import percent_gain
+from .stats import percent_gain
 
 __all__ = ["format_table", "observation_table", "search_table"]
 

@@ -165,12 +165,12 @@ Random
 
 from __future__ import annotations
 
-from baselines.policies import entropy, planners, quadtree, random_policy, sweep
-from baselines.policies.entropy import DCSPolicy
-from baselines.policies.planners import CCTPolicy, CDIPolicy, DCIPolicy, DDIPolicy
-from baselines.policies.quadtree import QuadtreeGreedy, QuadtreeGreedyMarginal, StaticRoot
-from baselines.policies.random_policy import RandomPolicy
-from baselines.policies.sweep import CSPolicy, LawnmowerSweep, SweepPolicy, USPolicy
+from . import entropy, planners, quadtree, random_policy, sweep
+from .entropy import DCSPolicy
+from .planners import CCTPolicy, CDIPolicy, DCIPolicy, DDIPolicy
+from .quadtree import QuadtreeGreedy, QuadtreeGreedyMarginal, StaticRoot
+from .random_policy import RandomPolicy
+from .sweep import CSPolicy, LawnmowerSweep, SweepPolicy, USPolicy
 
 __all__ = [
     "CCTPolicy", "CDIPolicy", "CSPolicy", "DCIPolicy", "DCSPolicy", "DDIPolicy", "LawnmowerSweep",

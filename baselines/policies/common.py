@@ -9,8 +9,9 @@ from typing import Any
 
 import numpy as np
 
-from baselines.base import Policy
 from uavsurv_envs.search.actions import Cell
+
+from ..base import Policy
 
 GROUND_STATION = "ground_station"
 

@@ -11,11 +11,12 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from baselines.base import register_policy
-from baselines.policies.common import SearchPolicy
 from uavsurv_envs.search.actions import D_COL, D_ROW, Cell
 from uavsurv_envs.search.occupancy import bayes_posterior
 from uavsurv_envs.validation import check_float, check_int
+
+from ..base import register_policy
+from .common import SearchPolicy
 
 __all__ = ["DCSPolicy", "entropy_reduction_table", "expected_entropy_reduction"]
 

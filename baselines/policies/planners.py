@@ -10,13 +10,14 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from baselines.base import register_policy
-from baselines.follower import WaypointFollower
-from baselines.planning import METRICS, SOLVERS, solve_mtsp, solve_tsp
-from baselines.policies.common import GROUND_STATION, SearchPolicy, all_cells, cells_of
 from uavsurv_envs.analysis import mean_observations_target, min_observations_target
 from uavsurv_envs.search.actions import Cell
 from uavsurv_envs.validation import check_bool, check_choice, check_float, check_int
+
+from ..base import register_policy
+from ..follower import WaypointFollower
+from ..planning import METRICS, SOLVERS, solve_mtsp, solve_tsp
+from .common import GROUND_STATION, SearchPolicy, all_cells, cells_of
 
 __all__ = ["CCTPolicy", "CDIPolicy", "DCIPolicy", "DDIPolicy", "observations_on_visit"]
 

@@ -34,10 +34,11 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from baselines.base import Policy, register_policy
 from uavsurv_envs.multiscale import targets as tgt
 from uavsurv_envs.multiscale.quadtree import MOVE_STAY
 from uavsurv_envs.validation import check_float
+
+from ..base import Policy, register_policy
 
 __all__ = [
     "QuadtreeGreedy",

@@ -7,8 +7,9 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from baselines.base import Policy, register_policy, register_policy_factory
 from uavsurv_envs.validation import check_bool
+
+from ..base import Policy, register_policy, register_policy_factory
 
 
 @register_policy("random")

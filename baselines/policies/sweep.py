@@ -36,9 +36,10 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from baselines.base import register_policy
-from baselines.policies.common import SearchPolicy
 from uavsurv_envs.search.actions import Cell, action_towards
+
+from ..base import register_policy
+from .common import SearchPolicy
 
 __all__ = ["CSPolicy", "LawnmowerSweep", "SweepPolicy", "USPolicy"]
 

@@ -16,10 +16,10 @@ from typing import Any
 
 import numpy as np
 
-from baselines.evaluation.plots import pyplot
-from baselines.evaluation.runner import Setting
-from baselines.evaluation.stats import percent_gain
-from baselines.reproduction.common import Experiment, Lines, Point, Result, fmt_t, save_figure
+from ..evaluation.plots import pyplot
+from ..evaluation.runner import Setting
+from ..evaluation.stats import percent_gain
+from .common import Experiment, Lines, Point, Result, fmt_t, save_figure
 
 __all__ = ["CH4_ENV", "EXPERIMENTS", "STRATEGIES", "THESIS_TABLE4_2", "plot_table4_2"]
 

@@ -14,9 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from baselines.evaluation.plots import pyplot
-from baselines.evaluation.runner import Setting
-from baselines.reproduction.common import (
+from ..evaluation.plots import pyplot
+from ..evaluation.runner import Setting
+from .common import (
     E_PANEL,
     FDR_PANEL,
     T_PANEL,

@@ -13,10 +13,10 @@ from typing import Any
 
 import numpy as np
 
-from baselines.evaluation.plots import pyplot
-from baselines.evaluation.runner import Setting
-from baselines.evaluation.stats import t_quantile
-from baselines.reproduction.common import Experiment, Point, Result, save_figure
+from ..evaluation.plots import pyplot
+from ..evaluation.runner import Setting
+from ..evaluation.stats import t_quantile
+from .common import Experiment, Point, Result, save_figure
 
 __all__ = ["CH6_ENV", "EXPERIMENTS"]
 

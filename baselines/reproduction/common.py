@@ -22,12 +22,13 @@ from typing import Any
 
 import numpy as np
 
-from baselines.evaluation.api import evaluate_settings
-from baselines.evaluation.io import jsonable, write_csv, write_json
-from baselines.evaluation.plots import pyplot
-from baselines.evaluation.runner import Setting
-from baselines.evaluation.tables import format_table
 from uavsurv_envs.search import SearchConfig
+
+from ..evaluation.api import evaluate_settings
+from ..evaluation.io import jsonable, write_csv, write_json
+from ..evaluation.plots import pyplot
+from ..evaluation.runner import Setting
+from ..evaluation.tables import format_table
 
 __all__ = [
     "E_PANEL",

@@ -1,0 +1,66 @@
+"""One set of modules under two names: ``baselines`` (a checkout's root) and
+``uavsurv.baselines`` (installed).
+
+The toolkit is installed as ``uavsurv.baselines`` and ``uavsurv.training`` so that a wheel
+never puts a top-level ``baselines`` or ``training`` package into site-packages (other
+projects use those names). From a checkout's root, ``python -m baselines.evaluate`` and
+``import baselines`` find the same files as the top-level package ``baselines``; the package
+then replaces itself by the installed one and :class:`Alias` makes every ``baselines.X`` the
+module ``uavsurv.baselines.X``, so each file is one module (one policy registry) under both
+names. Without an installation (no ``uavsurv.baselines``) nothing is aliased and the
+top-level package works on its own.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.abc
+import importlib.util
+import sys
+from types import ModuleType
+from typing import Any
+
+
+class Alias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
+    """Import ``alias.X`` as the existing module ``target.X``."""
+
+    def __init__(self, alias: str, target: str) -> None:
+        self.alias, self.target = alias, target
+
+    def _real(self, fullname: str) -> str:
+        return self.target + fullname[len(self.alias) :]
+
+    def find_spec(self, fullname: str, path: Any = None, target: Any = None) -> Any:
+        if not fullname.startswith(self.alias + "."):
+            return None
+        real = importlib.util.find_spec(self._real(fullname))
+        if real is None:
+            return None
+        return importlib.util.spec_from_loader(
+            fullname, self, is_package=real.submodule_search_locations is not None
+        )
+
+    def create_module(self, spec: Any) -> ModuleType:
+        return importlib.import_module(self._real(spec.name))
+
+    def exec_module(self, module: ModuleType) -> None:
+        """Nothing: the module is the target's, already executed."""
+
+    def get_code(self, fullname: str) -> Any:
+        """The target's code (``python -m alias.X`` runs it)."""
+        real = self._real(fullname)
+        return importlib.util.find_spec(real).loader.get_code(real)
+
+    def is_package(self, fullname: str) -> bool:
+        return importlib.util.find_spec(self._real(fullname)).submodule_search_locations is not None
+
+
+def alias_to_installed(alias: str, target: str) -> None:
+    """If ``target`` is installed, make ``alias`` (being imported) and its submodules be it."""
+    try:
+        installed = importlib.import_module(target)
+    except ImportError:
+        return
+    if not any(isinstance(f, Alias) and f.alias == alias for f in sys.meta_path):
+        sys.meta_path.insert(0, Alias(alias, target))
+    sys.modules[alias] = installed

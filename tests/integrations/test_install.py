@@ -1,0 +1,44 @@
+"""The toolkit installs from a wheel and works outside the repository, in a fresh venv,
+without putting a top-level ``baselines`` or ``training`` package into site-packages."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import venv
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def run(cmd: list[str], cwd: Path, timeout: int = 600) -> subprocess.CompletedProcess:
+    return subprocess.run(cmd, cwd=cwd, capture_output=True, text=True, timeout=timeout)
+
+
+def test_wheel_in_a_fresh_venv(tmp_path):
+    wheels = tmp_path / "wheels"
+    built = run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps", "-w", str(wheels),
+                 str(ROOT)], tmp_path)  # fmt: skip
+    assert built.returncode == 0, built.stderr
+    (wheel,) = wheels.glob("uavsurv-*.whl")
+    env = tmp_path / "venv"
+    venv.create(env, with_pip=True)
+    bin_dir = env / "bin"
+    installed = run([str(bin_dir / "pip"), "install", "-q", f"{wheel}[eval]"], tmp_path)
+    assert installed.returncode == 0, installed.stderr
+    work = tmp_path / "elsewhere"
+    work.mkdir()
+    argv = ["--algos", "random,US", "--runs", "2", "--grid", "4x5", "--out", "results"]
+    out = run([str(bin_dir / "uavsurv-evaluate"), *argv, "--no-progress", "--no-plot"], work)
+    assert out.returncode == 0, out.stderr
+    summary = json.loads((work / "results" / "evaluate.json").read_text())
+    assert [s["label"] for s in summary["summaries"]] == ["random", "US"]
+    assert run([str(bin_dir / "uavsurv-reproduce"), "--help"], work).returncode == 0
+    # no top-level `baselines`/`training` in site-packages: other projects use those names
+    for name in ("baselines", "training"):
+        probe = run([str(bin_dir / "python"), "-c", f"import {name}"], work)
+        assert probe.returncode != 0 and "No module named" in probe.stderr
+    api = run([str(bin_dir / "python"), "-c", "from uavsurv.baselines import make_policy; "
+               "print(make_policy('DDI').name)"], work)  # fmt: skip
+    assert api.stdout.strip() == "DDI", api.stderr
