@@ -12,6 +12,7 @@ if __name__ == "baselines":  # imported from a checkout's root: be the installed
 
 
 from .base import (
+    EnvShiftWarning,
     Policy,
     available_policies,
     make_policy,
@@ -19,4 +20,11 @@ from .base import (
     register_policy,
 )
 
-__all__ = ["Policy", "available_policies", "make_policy", "policy_rng", "register_policy"]
+__all__ = [
+    "EnvShiftWarning",
+    "Policy",
+    "available_policies",
+    "make_policy",
+    "policy_rng",
+    "register_policy",
+]

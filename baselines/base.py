@@ -33,6 +33,12 @@ import numpy as np
 
 _REGISTRY: dict[str, Callable[..., Policy]] = {}
 
+
+class EnvShiftWarning(UserWarning):
+    """A policy is evaluated on other env settings than it was made for (a learned policy off
+    its training env): legitimate for robustness studies, and said once per setting."""
+
+
 POLICY_STREAM = 0x0B5E
 """Key that separates every policy's random stream from the env's (see :func:`policy_rng`)."""
 
@@ -168,6 +174,13 @@ def policy_loaders() -> dict[str, Callable[..., Policy]]:
                     continue
         _LOADERS_FROM_ENTRY_POINTS = True
     return dict(_LOADERS)
+
+
+def describe_policies() -> dict[str, str]:
+    """Every registered name with the first line of its documentation."""
+    _load_builtin()
+    return {name: (_REGISTRY[name].__doc__ or "").strip().splitlines()[0] if _REGISTRY[name].__doc__
+            else "" for name in sorted(_REGISTRY)}  # fmt: skip
 
 
 def available_policies() -> list[str]:

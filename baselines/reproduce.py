@@ -6,6 +6,7 @@ Run from the repository root::
     python -m baselines.reproduce fig5_6 --runs 200 --jobs 2 --out /tmp/figures
     python -m baselines.reproduce ch4                          # all of chapter 4
     python -m baselines.reproduce all                          # everything, in sequence
+    python -m baselines.reproduce all --backend ray --ray-address auto   # on a Ray cluster
 
 Each experiment runs ``--runs`` episodes per setting (default 1000 for chapters 4-5, 100 for
 chapter 6); episode ``i`` of every setting uses seed ``seed + i`` (common random numbers across
@@ -140,6 +141,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0, help="seed of the first run (0)")
     parser.add_argument("--out", default="docs/figures", help="output folder (docs/figures)")
     parser.add_argument("--save-runs", action="store_true", help="also <name>_runs.csv.gz")
+    parser.add_argument(
+        "--backend", choices=("local", "ray"), default="local", help="local processes or Ray tasks"
+    )
+    parser.add_argument(
+        "--ray-address", default=None, help="join a Ray cluster ('auto' or host:port)"
+    )
     parser.add_argument("--progress", action=argparse.BooleanOptionalAction, default=True)
     args = parser.parse_args(argv)
     names: list[str] = []
@@ -149,20 +156,43 @@ def main(argv: Sequence[str] | None = None) -> int:
         names.extend(n for n in GROUPS.get(item, [item]) if n not in names)
     if (args.runs is not None and args.runs < 1) or args.jobs < 1:
         parser.error("--runs and --jobs must be >= 1")
+    if args.ray_address is not None and args.backend != "ray":
+        parser.error("--ray-address needs --backend ray")
+    ray = _start_ray(parser, args) if args.backend == "ray" else None
     total = time.perf_counter()
-    for name in names:
-        run_experiment(
-            name,
-            args.runs,
-            jobs=args.jobs,
-            seed=args.seed,
-            out_dir=args.out,
-            progress=args.progress and sys.stderr.isatty(),
-            save_runs=args.save_runs,
-        )
+    try:
+        for name in names:
+            run_experiment(
+                name,
+                args.runs,
+                jobs=args.jobs,
+                seed=args.seed,
+                out_dir=args.out,
+                progress=args.progress and sys.stderr.isatty(),
+                save_runs=args.save_runs,
+                backend=args.backend,
+                ray_address=args.ray_address,
+            )
+    finally:
+        if ray is not None:
+            ray.shutdown()
     if len(names) > 1:
         print(f"\n{len(names)} experiments, total wall time {time.perf_counter() - total:.1f} s")
     return 0
+
+
+def _start_ray(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Any:
+    """One Ray session for all the experiments (a local Ray of ``--jobs`` CPUs, or the
+    cluster at ``--ray-address``), so that Ray is not started again for each."""
+    try:
+        import ray
+    except ImportError:
+        parser.error("--backend ray needs Ray: pip install 'uavsurv[ray]'")
+    if args.ray_address is None:
+        ray.init(num_cpus=args.jobs, include_dashboard=False, log_to_driver=False)
+    else:
+        ray.init(address=args.ray_address, log_to_driver=False)
+    return ray
 
 
 if __name__ == "__main__":

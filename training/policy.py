@@ -25,16 +25,24 @@ training's periodic evaluation uses it.
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ..baselines.base import Policy
+from ..baselines.base import EnvShiftWarning, Policy
 from .features import ObsFeatures
 
 ALGOS = {"ppo": "PPO", "a2c": "A2C", "dqn": "DQN"}
+
+SHAPE_KEYS = {
+    "search": ("grid_shape", "n_uavs", "ground_station"),
+    "observation": ("n_uavs", "n_targets"),
+}
+"""The env arguments that fix a learned policy's input shape (per env); a coordinator on the
+search env also needs ``state_targets`` (it adds an input channel)."""
 
 
 def _tuples(value: Any) -> Any:
@@ -75,9 +83,39 @@ def read_run(path: str | Path) -> tuple[Path, dict[str, Any]]:
     config = model.parent / "config.yaml"
     if not config.exists():
         raise FileNotFoundError(f"no config.yaml beside {model} (written by training.train)")
-    with open(config) as fh:
-        cfg = yaml.safe_load(fh)
+    try:
+        with open(config) as fh:
+            cfg = yaml.safe_load(fh)
+    except yaml.YAMLError as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ValueError(f"{config} is not valid YAML: {first}") from None
+    keys = ("env", "mode", "env_kwargs")
+    missing = [k for k in keys if not isinstance(cfg, dict) or k not in cfg]
+    if missing:
+        raise ValueError(f"{config} is not a training config: no {', '.join(missing)}")
     return model, cfg
+
+
+def training_env_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """The run's env arguments, every one resolved by the env's config (defaults filled in)."""
+    import dataclasses
+
+    if cfg["env"] == "search":
+        from uavsurv_envs.search.config import SearchConfig as config
+    else:
+        from uavsurv_envs.multiscale.config import ObservationConfig as config
+    kwargs = {k: _tuples(v) for k, v in cfg["env_kwargs"].items()}
+    resolved = dataclasses.asdict(config.create(**kwargs))
+    resolved.pop("render_mode", None)
+    return {k: _tuples(v) for k, v in resolved.items()}
+
+
+def shape_keys(cfg: Mapping[str, Any]) -> tuple[str, ...]:
+    """:data:`SHAPE_KEYS` of the run's env (with ``state_targets`` for a search coordinator)."""
+    keys = SHAPE_KEYS[cfg["env"]]
+    if cfg["env"] == "search" and cfg["mode"] == "coordinator":
+        keys = (*keys, "state_targets")
+    return keys
 
 
 def features_for(cfg: Mapping[str, Any]) -> ObsFeatures | None:
@@ -127,7 +165,10 @@ class LearnedPolicy(Policy):
         self.cfg = dict(cfg)
         self.env_name = cfg["env"]  # type: ignore[misc]  # per instance, not per class
         self.centralized = cfg["mode"] == "coordinator"  # type: ignore[misc]
-        self.required_env_kwargs = {k: _tuples(v) for k, v in cfg["env_kwargs"].items()}  # type: ignore[misc]
+        self.training_env_kwargs = training_env_kwargs(cfg)
+        self.required_env_kwargs = {  # type: ignore[misc]
+            k: self.training_env_kwargs[k] for k in shape_keys(cfg)
+        }
         self.deterministic = bool(deterministic)
         self.features = features_for(cfg)
         self.solver = None
@@ -136,6 +177,28 @@ class LearnedPolicy(Policy):
         space = model.action_space
         self._n_dims = len(space.nvec) if isinstance(space, spaces.MultiDiscrete) else 1
         self._n_actions = int(space.nvec[0]) if self._n_dims > 1 else int(getattr(space, "n", 0))
+
+    def env_kwargs(self, user_kwargs: Mapping[str, Any] | None = None) -> dict[str, Any]:
+        """The training env's arguments, overridden by ``user_kwargs``.
+
+        Warns:
+            EnvShiftWarning: arguments that differ from training (besides the shape keys).
+
+        Raises:
+            ValueError: a shape key (:data:`SHAPE_KEYS`) differs from training.
+        """
+        kwargs = super().env_kwargs(user_kwargs)
+        trained = self.training_env_kwargs
+        resolved = training_env_kwargs({**self.cfg, "env_kwargs": kwargs})
+        shifted = {k: (trained[k], v) for k, v in resolved.items()
+                   if k in trained and v != trained[k] and k != "info_format"}  # fmt: skip
+        if shifted:
+            text = ", ".join(f"{k}={new!r} (trained with {old!r})"
+                             for k, (old, new) in shifted.items())  # fmt: skip
+            warnings.warn(f"{self.name} evaluated off its training env: {text}", EnvShiftWarning,
+                          stacklevel=2)  # fmt: skip
+        given = {k: _tuples(v) for k, v in self.cfg["env_kwargs"].items()}
+        return {**{k: v for k, v in given.items() if k not in kwargs}, **kwargs}
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         """Start an episode on ``env``; ``seed`` seeds the policy's own generator (used to sample
@@ -229,7 +292,9 @@ def load_policy(
 
         torch.set_num_threads(int(threads))
     model = cls.load(model_path, device=device)
-    return LearnedPolicy(model, cfg, deterministic=deterministic)
+    policy = LearnedPolicy(model, cfg, deterministic=deterministic)
+    policy.name = f"{algo.lower()}:{path}"  # type: ignore[misc]  # per instance
+    return policy
 
 
 def evaluate_batched(

@@ -83,7 +83,9 @@ class Args:
     n_envs: int = 16
     """Parallel episodes."""
     out: str = "runs/default"
-    """Output folder."""
+    """Output folder; it must be empty or new unless ``overwrite``."""
+    overwrite: bool = False
+    """Train into a non-empty ``out`` (its files are replaced)."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
     """Arguments of the ParallelEnv (``search_v0.parallel_env(**env_kwargs)``)."""
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
@@ -252,6 +254,14 @@ def check_args(args: Args) -> None:
         value = getattr(args, name)
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:
             raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise ValueError(f"out {args.out!r} is a file, not a folder")
+    if out.is_dir() and any(out.iterdir()) and not args.overwrite:
+        raise ValueError(
+            f"out {args.out!r} is not empty (an earlier run?); choose another --out or pass "
+            "--overwrite to replace its files"
+        )
     allowed = env_arguments(args.env)
     unknown = sorted(set(args.env_kwargs) - set(allowed))
     if unknown:
@@ -490,8 +500,12 @@ def main(args: Args) -> dict[str, Any]:
     env = make_train_env(args)
     cls = algo_class(args.algo)
     tb = None
-    if args.tensorboard and importlib.util.find_spec("tensorboard") is not None:
-        tb = str(out / "tb")
+    if args.tensorboard:
+        if importlib.util.find_spec("tensorboard") is not None:
+            tb = str(out / "tb")
+        else:
+            print("TensorBoard logging skipped: tensorboard is not installed "
+                  "(pip install 'uavsurv[train]')", file=sys.stderr)  # fmt: skip
     model = cls(
         "MlpPolicy",
         env,
@@ -550,7 +564,17 @@ def parse_args(argv: list[str] | None = None) -> Args:
     parser.add_argument("--total-timesteps", type=int, dest="total_timesteps")
     parser.add_argument("--seed", type=int)
     parser.add_argument("--n-envs", type=int, dest="n_envs", help="parallel episodes")
-    parser.add_argument("--out", help="output folder")
+    parser.add_argument("--out", help="output folder (new or empty, unless --overwrite)")
+    parser.add_argument(
+        "--overwrite", action="store_true", default=None, help="train into a non-empty --out"
+    )
+    parser.add_argument(
+        "--no-tensorboard",
+        dest="tensorboard",
+        action="store_false",
+        default=None,
+        help="no TensorBoard logs (default: written to <out>/tb)",
+    )
     parser.add_argument("--eval-freq", type=int, dest="eval_freq")
     parser.add_argument("--eval-episodes", type=int, dest="eval_episodes")
     parser.add_argument("--checkpoint-freq", type=int, dest="checkpoint_freq")

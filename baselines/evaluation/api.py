@@ -1,7 +1,8 @@
 """The evaluation in Python: validate settings, run them, summarize each.
 
-from ..evaluate import evaluate
+from baselines.evaluate import evaluate
 summary = evaluate("DDI", {"n_uavs": 3}, runs=200, seed=0, jobs=2)
+summary = evaluate("DDI", {"n_uavs": 3}, runs=200, backend="ray")   # the same numbers
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 from ..base import make_policy
-from .backends import _execute
+from .backends import Journal, execute
 from .runner import ENVS, Setting
 from .stats import summarize_observation, summarize_search
 
@@ -27,7 +28,10 @@ def check_setting(setting: Setting, seed: int) -> dict[str, Any]:
     """
     if setting.env not in ENVS:
         raise ValueError(f"env must be one of {ENVS}, got {setting.env!r}")
-    policy = make_policy(setting.algo, **setting.policy_kwargs)
+    try:
+        policy = make_policy(setting.algo, **setting.policy_kwargs)
+    except (OSError, ImportError) as exc:  # a saved policy's missing file or library
+        raise ValueError(f"{setting.algo}: {exc}") from None
     policy_env = getattr(policy, "env_name", setting.env)
     if policy_env not in (setting.env, "any"):
         raise ValueError(
@@ -56,8 +60,20 @@ def evaluate_settings(
     *,
     progress: bool = False,
     desc: str = "episodes",
+    backend: str = "local",
+    ray_address: str | None = None,
+    journal: Journal | None = None,
+    resume: bool = False,
 ) -> tuple[list[dict[str, Any]], list[list[dict[str, Any]]]]:
-    """Validate every setting, run them all in one process pool and summarize each.
+    """Validate every setting, run them all on one backend and summarize each.
+
+    Args:
+        settings, runs, seed, jobs: what to run (episode ``i`` of a setting has seed
+            ``seed + i``) and on how many workers.
+        progress, desc: a progress bar and its label.
+        backend, ray_address: ``"local"`` processes or ``"ray"`` tasks
+            (:mod:`~baselines.evaluation.backends`); the numbers do not depend on them.
+        journal, resume: rows are saved as they arrive; ``resume`` skips the saved ones.
 
     Returns:
         ``(summaries, rows)``: per setting, the summary (as :func:`evaluate`) and its rows.
@@ -71,7 +87,9 @@ def evaluate_settings(
         raise ValueError(f"jobs must be >= 1, got {jobs}")
     checked = [check_setting(s, seed) for s in settings]
     start = time.perf_counter()
-    all_rows, cpu = _execute(settings, runs, seed, jobs, progress, desc)
+    all_rows, cpu = execute(settings, runs, seed, jobs, progress=progress, desc=desc,
+                            backend=backend, ray_address=ray_address, journal=journal,
+                            resume=resume)  # fmt: skip
     wall = time.perf_counter() - start
     summaries = []
     for setting, info, rows, seconds in zip(settings, checked, all_rows, cpu, strict=True):
@@ -107,6 +125,8 @@ def evaluate(
     policy_kwargs: Mapping[str, Any] | None = None,
     progress: bool = False,
     return_rows: bool = False,
+    backend: str = "local",
+    ray_address: str | None = None,
 ) -> dict[str, Any]:
     """Run ``runs`` episodes of ``algo`` and summarize them.
 
@@ -124,6 +144,8 @@ def evaluate(
         policy_kwargs: the policy's keyword arguments (e.g. ``{"theta_minus": 0.1111}``).
         progress: show a tqdm progress bar (if tqdm is installed).
         return_rows: also return the per-episode rows under ``"rows"``.
+        backend: ``"local"`` (processes) or ``"ray"`` (tasks on a local Ray or, with
+            ``ray_address``, on a cluster); the numbers are the same.
 
     Returns:
         Always ``algo``, ``env``, ``env_kwargs`` (as used, with the policy's requirements),
@@ -140,7 +162,8 @@ def evaluate(
         ValueError: unknown ``algo`` or ``env``, invalid arguments or conflicting settings.
     """
     setting = Setting(algo, dict(env_kwargs or {}), dict(policy_kwargs or {}), env)
-    summaries, rows = evaluate_settings([setting], runs, seed, jobs, progress=progress, desc=algo)
+    summaries, rows = evaluate_settings([setting], runs, seed, jobs, progress=progress, desc=algo,
+                                        backend=backend, ray_address=ray_address)  # fmt: skip
     summary = summaries[0]
     summary["wall_time"] = summary.pop("wall_time_all_settings")
     if return_rows:

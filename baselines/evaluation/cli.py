@@ -9,17 +9,20 @@ import os
 import sys
 import time
 from collections.abc import Sequence
+from pathlib import Path
 from typing import Any
 
 from uavsurv_envs.multiscale.config import PARAMS as OBSERVATION_PARAMS
 from uavsurv_envs.search.config import PARAMS as SEARCH_PARAMS
 
 from ..base import available_policies
-from .api import evaluate_settings
-from .io import write_csv, write_json
+from .api import check_setting, evaluate_settings
+from .backends import BACKENDS, Journal, WorkerDied
+from .io import file_digest, write_csv, write_json
 from .plots import plot_comparison
 from .runner import ENVS, Setting
-from .specs import accepts, parse_algos
+from .scenario import common, resolve, scenario_line, scenario_title
+from .specs import accepts, check_names, parse_algos
 from .tables import observation_table, search_table
 
 SEARCH_PARAMS_BY_NAME = {p.name: p for p in SEARCH_PARAMS}
@@ -48,6 +51,29 @@ ENV_FLAGS: tuple[tuple[str, str, Any], ...] = (
     ("--start", "start", str),
     ("--max-cycles", "max_cycles", int),
 )
+
+
+ABBREVIATIONS = {
+    "US": "uncoordinated sweep search",
+    "CS": "coordinated sweep search (belief update)",
+    "CCT": "centralized decisions and information merging, team movement plans (Alg. 1-2)",
+    "CDI": "centralized decisions, distributed information merging, individual plans (Alg. 3-4)",
+    "DDI": "distributed decisions and information merging, individual plans (Alg. 5)",
+    "DCI": "distributed decisions, centralized information merging, individual plans (5.3.4)",
+    "DCS": "distributed cooperative search by expected entropy reduction",
+}
+
+
+def _algorithms_help() -> str:
+    from ..base import describe_policies
+
+    lines = ["algorithms (--algos NAME or 'NAME[key=value,...,label=...]'):"]
+    for name, doc in describe_policies().items():
+        lines.append(f"  {name:<26} {ABBREVIATIONS.get(name, doc)}")
+    lines.append("  ppo:PATH, a2c:PATH, dqn:PATH   a model saved by python -m training.train")
+    lines.append("  rllib:PATH                 an RLlib checkpoint of python -m training.rllib")
+    lines.append("more: python -c 'import baselines.evaluate as e; help(e)'")
+    return "\n".join(lines)
 
 
 def _param_help(name: str) -> str:
@@ -105,13 +131,18 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="python -m baselines.evaluate",
         description="Compare search (or observation) policies over many seeded episodes.",
-        epilog="Algorithms: NAME or 'NAME[key=value,...]' (e.g. 'CCT[M=2]'); see the module "
-        "docstring (python -c 'import baselines.evaluate as e; help(e)').",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=_algorithms_help(),
     )
     add = parser.add_argument
     add("--env", choices=ENVS, default="search", help="environment (default: search)")
     add("--algos", nargs="+", default=None, help="algorithms (default: all search baselines)")
-    add("--n-uavs", nargs="+", default=["3"], help="team sizes A: 3 | 2 3 5 | 2-5 (default 3)")
+    add(
+        "--n-uavs",
+        nargs="+",
+        default=None,
+        help="team sizes A: 3 | 2 3 5 | 2-5 (default 3, or a listed learned policy's)",
+    )
     # The env options' help comes from the env's parameter table (one source of truth).
     for flag, name, kind in ENV_FLAGS:
         add(
@@ -130,6 +161,13 @@ def build_parser() -> argparse.ArgumentParser:
     add("--runs", type=int, default=100, help="episodes per algorithm and team size (100)")
     add("--seed", type=int, default=0, help="seed of the first episode (0)")
     add("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes (2)")
+    add("--backend", choices=BACKENDS, default="local", help="local processes or Ray tasks")
+    add("--ray-address", default=None, help="join a Ray cluster ('auto' or host:port)")
+    add(
+        "--resume",
+        action="store_true",
+        help="continue a killed run from its journal (<name>.journal.jsonl in --out)",
+    )
     add("--reference", default=None, help="label of the algorithm for the gain column")
     add("--out", default="results", help="output folder (default results/)")
     add("--name", default="evaluate", help="file stem of the outputs (default evaluate)")
@@ -143,8 +181,9 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _user_env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
-    """Environment arguments the user gave (plus the search env's ground-station start)."""
+def _user_env_kwargs(args: argparse.Namespace, learned: bool = False) -> dict[str, Any]:
+    """Environment arguments the user gave (plus the search env's ground-station start, unless
+    a learned policy is listed: it brings its training values)."""
     search_only = {
         "grid_shape": args.grid,
         "p": args.p,
@@ -156,7 +195,8 @@ def _user_env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     kwargs: dict[str, Any] = {}
     if args.env == "search":
         kwargs.update({k: v for k, v in search_only.items() if v is not None})
-        kwargs["start"] = args.start if args.start is not None else "ground_station"
+        if args.start is not None or not learned:
+            kwargs["start"] = args.start if args.start is not None else "ground_station"
     else:
         given = [k for k, v in search_only.items() if v is not None]
         if given:
@@ -187,15 +227,17 @@ def _user_env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
 def build_settings(args: argparse.Namespace) -> list[Setting]:
     """The settings (algorithm x team size) of a command line, validated for names.
 
+    When a learned policy (``PREFIX:PATH``) is listed, an unspecified ``--n-uavs`` and
+    ``--grid`` default to its (the first listed one's) training values, for every algorithm
+    listed; the learned policy also brings its training values for every other env argument
+    the command line leaves unspecified (see :class:`training.policy.LearnedPolicy`).
+
     Raises:
         ValueError: unknown algorithms, malformed items, unusable global options.
     """
     default_algos = DEFAULT_SEARCH_ALGOS if args.env == "search" else DEFAULT_OBSERVATION_ALGOS
     specs = parse_algos(args.algos or default_algos)
-    known = available_policies()
-    unknown = [s.name for s in specs if ":" not in s.name and s.name not in known]
-    if unknown:
-        raise ValueError(f"unknown algorithms {unknown}; available: {known}")
+    check_names(specs, available_policies())
     globals_ = {"theta_minus": args.theta_minus, "solver": args.solver}
     policy_kwargs: dict[str, dict[str, Any]] = {s.label: dict(s.kwargs) for s in specs}
     for key, value in globals_.items():
@@ -207,7 +249,15 @@ def build_settings(args: argparse.Namespace) -> list[Setting]:
             raise ValueError(f"{option} is not an argument of any of {[s.label for s in specs]}")
         for spec in takers:
             policy_kwargs[spec.label].setdefault(key, value)
-    env_kwargs = _user_env_kwargs(args)
+    learned = [s for s in specs if ":" in s.name]
+    env_kwargs = _user_env_kwargs(args, learned=bool(learned))
+    trained = _load_learned(learned[0]).required_env_kwargs if learned else {}
+    if args.n_uavs is not None:
+        team_sizes = _team_sizes(args.n_uavs)
+    else:
+        team_sizes = [int(trained.get("n_uavs", 3))]
+    if "grid_shape" in trained and "grid_shape" not in env_kwargs:
+        env_kwargs["grid_shape"] = tuple(trained["grid_shape"])  # every row on one grid
     return [
         Setting(
             spec.name,
@@ -217,21 +267,60 @@ def build_settings(args: argparse.Namespace) -> list[Setting]:
             tags={"label": spec.label, "n_uavs": n_uavs},
         )
         for spec in specs
-        for n_uavs in _team_sizes(args.n_uavs)
+        for n_uavs in team_sizes
     ]
+
+
+def _load_learned(spec: Any) -> Any:
+    """A listed learned policy (a missing file or a malformed config is a one-line error)."""
+    from ..base import make_policy
+
+    try:
+        return make_policy(spec.name, **spec.kwargs)
+    except (OSError, ImportError) as exc:
+        raise ValueError(f"{spec.name}: {exc}") from None
+
+
+def _check_out(out: str, name: str) -> Path:
+    """``<out>/<name>``, after checking that ``out`` is (or can be made) a writable folder;
+    nothing is created here, so a command refused for another reason leaves no trace."""
+    if not name or "/" in name or name.startswith("."):
+        raise ValueError(f"--name must be a plain file stem, got {name!r}")
+    path = Path(out)
+    existing = path
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ValueError(f"--out {out!r}: {str(existing)!r} is a file, not a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ValueError(f"--out {out!r}: {str(existing)!r} is not writable")
+    return path / name
+
+
+def _remove(paths: Sequence[Path]) -> None:
+    for path in paths:
+        path.unlink(missing_ok=True)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``python -m baselines.evaluate`` (see the module docstring).
 
+    Every argument is checked before any episode runs. Finished episodes go to a journal
+    (``<name>.journal.jsonl``) as they arrive; the outputs of an earlier run with the same name
+    are removed first, and written atomically at the end (CSV and figure, then the JSON that
+    names the CSV's digest), so what is on disk is either this run's whole result or nothing.
+
     Returns:
-        0 on success. Invalid arguments exit with status 2 and a message, before any episode.
+        0 on success; 3 when workers died and the run could not finish (the journal keeps the
+        finished episodes: rerun with ``--resume``); 130 on Ctrl-C. Invalid arguments exit with
+        status 2 and a one-line message, before any episode.
     """
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
         if args.runs < 1 or args.jobs < 1:
             raise ValueError(f"--runs and --jobs must be >= 1, got {args.runs} and {args.jobs}")
+        stem = _check_out(args.out, args.name)
         settings = build_settings(args)
         labels = list(dict.fromkeys(s.tags["label"] for s in settings))
         reference = args.reference
@@ -239,52 +328,102 @@ def main(argv: Sequence[str] | None = None) -> int:
             reference = "US" if "US" in labels else labels[0]
         if reference is not None and reference not in labels:
             raise ValueError(f"--reference {reference!r} is not one of the algorithms {labels}")
-        start = time.perf_counter()
+        for setting in settings:
+            check_setting(setting, args.seed)
+        journal = Journal(f"{stem}.journal.jsonl", settings, args.runs, args.seed)
+        if journal.exists() and not args.resume:
+            raise ValueError(
+                f"{journal.path} holds the episodes of an unfinished run: continue it with "
+                "--resume, or remove the file"
+            )
+        if args.resume:
+            journal.done()  # a journal of another run is refused here, before anything runs
+        if args.ray_address is not None and args.backend != "ray":
+            raise ValueError("--ray-address needs --backend ray")
+        if args.backend == "ray":
+            import importlib.util
+
+            if importlib.util.find_spec("ray") is None:
+                raise ValueError("--backend ray needs Ray: pip install 'uavsurv[ray]'")
+    except ValueError as exc:
+        parser.error(str(exc))
+    stem.parent.mkdir(parents=True, exist_ok=True)
+    outputs = [Path(f"{stem}.{ext}") for ext in ("csv", "json", "png")]
+    _remove(outputs)  # never leave an earlier run's results beside a new run's journal
+    start = time.perf_counter()
+    try:
         summaries, rows = evaluate_settings(
             settings,
             args.runs,
             args.seed,
             args.jobs,
             progress=args.progress and sys.stderr.isatty(),
+            backend=args.backend,
+            ray_address=args.ray_address,
+            journal=journal,
+            resume=args.resume,
         )
-    except ValueError as exc:
-        parser.error(str(exc))
+    except WorkerDied as exc:
+        saved = len(journal.done())
+        print(f"error: {exc}\n{saved} finished episodes are saved in {journal.path}; "
+              "continue with the same command and --resume", file=sys.stderr)  # fmt: skip
+        return 3
+    except KeyboardInterrupt:
+        saved = len(journal.done())
+        print(f"\ninterrupted: {saved} finished episodes are saved in {journal.path}; "
+              "continue with the same command and --resume", file=sys.stderr)  # fmt: skip
+        return 130
     wall = time.perf_counter() - start
     for summary in summaries:
         summary.pop("wall_time_all_settings", None)
-    os.makedirs(args.out, exist_ok=True)
-    stem = os.path.join(args.out, args.name)
-    write_csv(stem + ".csv", [row for group in rows for row in group])
+        summary["scenario"] = resolve(args.env, summary["env_kwargs"])
+    scenarios = [s["scenario"] for s in summaries]
+    shared = common(args.env, scenarios)
+    varied = [k for k in scenarios[0] if k not in shared]
+    csv_path, json_path, png_path = outputs
+    write_csv(str(csv_path), [row for group in rows for row in group])
+    figure = None
+    if args.plot:
+        try:
+            figure = plot_comparison(summaries, str(png_path), args.env,
+                                     title=scenario_title(args.env, shared))  # fmt: skip
+        except ImportError:
+            print("matplotlib is not installed (pip install 'uavsurv[eval]'): no figure",
+                  file=sys.stderr)  # fmt: skip
+    command = "python -m baselines.evaluate " + " ".join(sys.argv[1:] if argv is None else argv)
     write_json(
-        stem + ".json",
+        str(json_path),
         {
-            "command": "python -m baselines.evaluate " + " ".join(argv or sys.argv[1:]),
+            "command": command,
             "env": args.env,
             "runs": args.runs,
             "seed": args.seed,
             "jobs": args.jobs,
+            "backend": args.backend,
             "reference": reference,
             "wall_time": wall,
+            "scenario": shared,
+            "varied": varied,
+            "csv": csv_path.name,
+            "csv_sha256": file_digest(csv_path),
+            "rows": sum(len(group) for group in rows),
             "summaries": summaries,
         },
     )
+    journal.close(remove=True)
     if args.env == "search":
         table = search_table(summaries, reference)
     else:
         table = observation_table(summaries)
+    print(scenario_line(args.env, shared, varied))
     print(table)
     if args.env == "search":
         print(f"gain % = ((T_ref - T) / T_ref) * 100 with T_ref the mean T of {reference}")
     print(
         f"\n{args.runs} runs per row, seeds {args.seed}..{args.seed + args.runs - 1}, "
-        f"{args.jobs} jobs, {wall:.1f} s; rows in {stem}.csv, summaries in {stem}.json"
+        f"{args.jobs} jobs ({args.backend}), {wall:.1f} s; rows in {csv_path}, "
+        f"summaries in {json_path}"
     )
-    if args.plot:
-        try:
-            path = plot_comparison(summaries, stem + ".png", args.env)
-            print(f"figure: {path}")
-        except ImportError:
-            print(
-                "matplotlib is not installed (pip install -e '.[eval]'): no figure", file=sys.stderr
-            )
+    if figure is not None:
+        print(f"figure: {figure}")
     return 0

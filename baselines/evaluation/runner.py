@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import collections
 import time
+import warnings
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -19,7 +20,7 @@ import numpy as np
 from uavsurv_envs.search.occupancy import bayes_update
 from uavsurv_envs.validation import check_int
 
-from ..base import Policy, make_policy
+from ..base import EnvShiftWarning, Policy, make_policy
 
 __all__ = [
     "BATCH_SLOTS",
@@ -307,6 +308,12 @@ def run_chunk(chunk: Sequence[Task]) -> list[tuple[int, int, dict[str, Any], flo
     policies and the observation env run one episode at a time. Either way an episode's row
     depends on its setting and seed only.
     """
+    with warnings.catch_warnings():  # said once, by check_setting, not by every chunk
+        warnings.simplefilter("ignore", EnvShiftWarning)
+        return _run_chunk(chunk)
+
+
+def _run_chunk(chunk: Sequence[Task]) -> list[tuple[int, int, dict[str, Any], float]]:
     out = []
     k = 0
     while k < len(chunk):

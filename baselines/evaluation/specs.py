@@ -11,7 +11,7 @@ from typing import Any
 
 from ..base import make_policy
 
-__all__ = ["AlgoSpec", "accepts", "parse_algo", "parse_algos"]
+__all__ = ["AlgoSpec", "accepts", "check_names", "parse_algo", "parse_algos"]
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,9 @@ def _split_top_level(text: str) -> list[str]:
 
 
 def parse_algo(item: str) -> AlgoSpec:
-    """Parse ``NAME`` or ``NAME[key=value,...]`` (see the module docstring).
+    """Parse ``NAME`` or ``NAME[key=value,...]`` (see the module docstring); the keyword
+    ``label`` names the row instead of the item as written (``DDI[theta_minus=0.1,label=DDI
+    low]``).
 
     Raises:
         ValueError: malformed brackets or keyword arguments.
@@ -88,7 +90,8 @@ def parse_algo(item: str) -> AlgoSpec:
         if key in kwargs:
             raise ValueError(f"keyword argument {key!r} given twice in {item!r}")
         kwargs[key] = _literal(value)
-    return AlgoSpec(item, name.strip(), kwargs)
+    label = kwargs.pop("label", None)  # NAME[label=...] names the row; it is no argument
+    return AlgoSpec(item if label is None else str(label), name.strip(), kwargs)
 
 
 def parse_algos(items: Iterable[str]) -> list[AlgoSpec]:
@@ -113,3 +116,26 @@ def accepts(name: str, parameter: str) -> bool:
         return False
     policy = make_policy(name)
     return parameter in inspect.signature(type(policy).__init__).parameters
+
+
+def check_names(specs: Iterable[AlgoSpec], known: Iterable[str]) -> None:
+    """Refuse unknown algorithm names (saved policies ``PREFIX:PATH`` are checked by their
+    loader), suggesting the closest known one, whatever its case.
+
+    Raises:
+        ValueError: one line naming the unknown algorithm and the closest names.
+    """
+    import difflib
+
+    known = list(known)
+    lower = {k.lower(): k for k in known}
+    for spec in specs:
+        if ":" in spec.name or spec.name in known:
+            continue
+        hint = lower.get(spec.name.lower())
+        if hint is None:
+            close = difflib.get_close_matches(spec.name.lower(), list(lower), n=1)
+            hint = lower[close[0]] if close else None
+        text = f"unknown algorithm {spec.name!r}"
+        text += f" (did you mean {hint!r}?)" if hint else ""
+        raise ValueError(f"{text}; available: {', '.join(known)}")

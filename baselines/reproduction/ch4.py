@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..evaluation.io import atomic_write
 from ..evaluation.plots import pyplot
 from ..evaluation.runner import Setting
 from ..evaluation.stats import percent_gain
@@ -134,7 +135,8 @@ def plot_table4_2(
     fig.legend(handles, labels, loc="center right", fontsize=8)
     fig.suptitle("Table 4.2: percent gain in T over uncoordinated search (p = 0.9, q = 0.2)")
     fig.tight_layout(rect=(0, 0, 1 - 1.3 / (4.2 * len(ranges) + 1.4), 1))
-    fig.savefig(path, dpi=120)
+    with atomic_write(path, "wb") as handle:
+        fig.savefig(handle, format="png", dpi=120)
     plt.close(fig)
 
 

@@ -25,7 +25,7 @@ import numpy as np
 from uavsurv_envs.search import SearchConfig
 
 from ..evaluation.api import evaluate_settings
-from ..evaluation.io import jsonable, write_csv, write_json
+from ..evaluation.io import atomic_write, jsonable, write_csv, write_json
 from ..evaluation.plots import pyplot
 from ..evaluation.runner import Setting
 from ..evaluation.tables import format_table
@@ -80,7 +80,9 @@ SUMMARY_COLUMNS = (
 
 @dataclass(frozen=True)
 class Options:
-    """How an experiment is run: runs per setting, worker processes, first seed, output."""
+    """How an experiment is run: runs per setting, worker processes, first seed, output, and
+    where the episodes run (``backend``: ``"local"`` processes or ``"ray"`` tasks; the numbers
+    do not depend on it)."""
 
     runs: int
     jobs: int = 1
@@ -88,6 +90,8 @@ class Options:
     out_dir: str = "docs/figures"
     progress: bool = False
     save_runs: bool = False
+    backend: str = "local"
+    ray_address: str | None = None
 
 
 # -- running, with a per-process cache of shared settings -------------------------------------
@@ -125,7 +129,14 @@ def run_points(
             todo.setdefault(key, Setting(**{**setting.__dict__, "tags": {}}))
     if todo:
         summaries, rows = evaluate_settings(
-            list(todo.values()), opts.runs, opts.seed, opts.jobs, progress=opts.progress, desc=desc
+            list(todo.values()),
+            opts.runs,
+            opts.seed,
+            opts.jobs,
+            progress=opts.progress,
+            desc=desc,
+            backend=opts.backend,
+            ray_address=opts.ray_address,
         )
         for key, summary, group in zip(todo, summaries, rows, strict=True):
             summary.pop("wall_time_all_settings", None)
@@ -198,7 +209,8 @@ def save_figure(fig: Any, path: str, title: str | None = None) -> None:
     if title is not None:
         fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    fig.savefig(path, dpi=120, bbox_inches="tight")
+    with atomic_write(path, "wb") as handle:
+        fig.savefig(handle, format="png", dpi=120, bbox_inches="tight")
     pyplot().close(fig)
 
 
@@ -311,12 +323,15 @@ class Experiment:
         save_runs: bool = False,
         sweep: Mapping[str, Any] | None = None,
         env: Mapping[str, Any] | None = None,
+        backend: str = "local",
+        ray_address: str | None = None,
     ) -> dict[str, Any]:
         """Run the experiment and write its results (see :func:`finish`).
 
         Args:
             runs: runs per setting (``default_runs`` if None).
-            jobs, seed, out_dir, progress, save_runs: see :class:`Options`.
+            jobs, seed, out_dir, progress, save_runs, backend, ray_address: see
+                :class:`Options`.
             sweep: overrides of the swept values (e.g. ``{"team": (2,)}``).
             env: overrides of the chapter's env arguments (e.g. a smaller grid).
 
@@ -327,7 +342,14 @@ class Experiment:
         if unknown:
             raise ValueError(f"{self.name}: unknown sweep keys {unknown}; known {list(self.sweep)}")
         opts = Options(
-            self.default_runs if runs is None else runs, jobs, seed, out_dir, progress, save_runs
+            self.default_runs if runs is None else runs,
+            jobs,
+            seed,
+            out_dir,
+            progress,
+            save_runs,
+            backend,
+            ray_address,
         )
         values = {**self.sweep, **(sweep or {})}
         start = time.perf_counter()
@@ -400,7 +422,7 @@ def finish(
         ],
     )
     text = format_table(table, header)
-    with open(stem + ".md", "w") as handle:
+    with atomic_write(stem + ".md") as handle:
         handle.write(
             f"{title}\n\n{markdown(table, header)}\n\n{opts.runs} runs per setting, "
             f"seed {opts.seed}.\n"
@@ -411,7 +433,10 @@ def finish(
         keys: list[str] = []
         for row in flat:
             keys.extend(k for k in row if k not in keys)
-        with gzip.open(stem + "_runs.csv.gz", "wt", newline="") as handle:
+        with (
+            atomic_write(stem + "_runs.csv.gz", "wb") as raw,
+            gzip.open(raw, "wt", newline="") as handle,
+        ):
             writer = csv.DictWriter(handle, fieldnames=keys)
             writer.writeheader()
             writer.writerows(flat)

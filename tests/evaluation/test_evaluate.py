@@ -268,7 +268,7 @@ def test_cli_global_theta_minus_applies_to_takers_only(tmp_path):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["--algos", "nope"], "unknown algorithms"),
+        (["--algos", "nope"], "unknown algorithm"),
         (["--algos", "US", "--merge", "avg"], "merge"),
         (["--algos", "US", "--theta-minus", "0.3"], "--theta-minus"),
         (["--algos", "US", "--reference", "CS"], "--reference"),

@@ -56,6 +56,7 @@ def test_train_save_reload_evaluate(tmp_path, env, mode):
                  "evaluations.csv", "timing.json"):  # fmt: skip
         assert (out / name).exists(), name
     assert list((out / "checkpoints").glob("*.zip"))
+    assert list((out / "tb").rglob("events.out.tfevents.*"))  # TensorBoard from the train extra
     timing = json.loads((out / "timing.json").read_text())
     assert timing == result["timing"]
     assert timing["timesteps"] >= 2048 and timing["num_envs"] > 0
@@ -65,7 +66,12 @@ def test_train_save_reload_evaluate(tmp_path, env, mode):
 
     policy = make_policy(f"ppo:{out / 'model.zip'}")
     assert policy.env_name == env
-    assert policy.required_env_kwargs["max_cycles"] == 40
+    assert policy.env_kwargs()["max_cycles"] == 40  # the training values are the defaults
+    shape = {"search": {"grid_shape", "n_uavs", "ground_station"},
+             "observation": {"n_uavs", "n_targets"}}[env]  # fmt: skip
+    if env == "search" and mode == "coordinator":
+        shape.add("state_targets")
+    assert set(policy.required_env_kwargs) == shape
     summary = evaluate(
         f"ppo:{out / 'model.zip'}", {"n_uavs": 2}, runs=2, seed=0, env=env, return_rows=True
     )
@@ -78,6 +84,22 @@ def test_train_save_reload_evaluate(tmp_path, env, mode):
     key = "search_time" if env == "search" else "g"
     batch_key = "search_time" if env == "search" else "g"
     assert [r[batch_key] for r in rows] == pytest.approx([r[key] for r in summary["rows"]])
+    # listed with scripted policies, its team size and grid are the command line's defaults
+    from baselines.evaluation import cli
+
+    args = cli.build_parser().parse_args(["--env", env, "--algos", f"ppo:{out}", "random"])
+    for setting in cli.build_settings(args):
+        assert setting.env_kwargs["n_uavs"] == 2
+        if env == "search":
+            assert setting.env_kwargs["grid_shape"] == policy.required_env_kwargs["grid_shape"]
+    # off the training env: other shapes fail, other settings run with a warning
+    from baselines.base import EnvShiftWarning
+
+    with pytest.raises(ValueError, match="n_uavs"):
+        evaluate(f"ppo:{out}", {"n_uavs": 3}, runs=1, env=env)
+    with pytest.warns(EnvShiftWarning, match=r"comm_range=2\.0 \(trained with inf\)"):
+        shifted = evaluate(f"ppo:{out}", {"n_uavs": 2, "comm_range": 2.0}, runs=2, env=env)
+    assert shifted["env_kwargs"]["comm_range"] == 2.0
 
 
 @pytest.mark.parametrize(
@@ -139,6 +161,34 @@ def test_bad_key_in_config_file(tmp_path):
     bad.write_text("env: search\nlearning_rate: 0.1\n")
     with pytest.raises(ValueError, match="unknown configuration key 'learning_rate'"):
         load_args(bad)
+
+
+def test_a_non_empty_out_is_refused_unless_overwrite(tmp_path):
+    out = tmp_path / "run"
+    out.mkdir()
+    (out / "model.zip").write_text("an earlier run")
+    args = _tiny("search", "shared", "ppo", out)
+    with pytest.raises(ValueError, match=r"not empty.*--overwrite"):
+        check_args(args)
+    check_args(_tiny("search", "shared", "ppo", out, overwrite=True))
+    assert parse_args(["--config", str(CONFIGS / "search.yaml"), "--overwrite"]).overwrite
+
+
+def test_a_malformed_run_config_is_a_one_line_error(tmp_path, capsys):
+    from baselines.base import make_policy
+    from baselines.evaluate import main as evaluate_main
+
+    (tmp_path / "model.zip").write_text("")
+    (tmp_path / "config.yaml").write_text("env: search\nmode: [shared\n")
+    with pytest.raises(ValueError, match="not valid YAML"):
+        make_policy(f"ppo:{tmp_path / 'model.zip'}")
+    (tmp_path / "config.yaml").write_text("just a string\n")
+    with pytest.raises(ValueError, match="not a training config"):
+        make_policy(f"ppo:{tmp_path}")
+    with pytest.raises(SystemExit) as info:
+        evaluate_main(["--algos", f"ppo:{tmp_path}", "--out", str(tmp_path / "o"), "--runs", "1"])
+    err = capsys.readouterr().err
+    assert info.value.code == 2 and "not a training config" in err and "Traceback" not in err
 
 
 def test_cli_exit_code_on_error(capsys):
