@@ -184,15 +184,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _start_ray(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Any:
     """One Ray session for all the experiments (a local Ray of ``--jobs`` CPUs, or the
     cluster at ``--ray-address``), so that Ray is not started again for each."""
+    from .evaluation.backends import init_ray
+
     try:
-        import ray
-    except ImportError:
-        parser.error("--backend ray needs Ray: pip install 'uavsurv[ray]'")
-    if args.ray_address is None:
-        ray.init(num_cpus=args.jobs, include_dashboard=False, log_to_driver=False)
-    else:
-        ray.init(address=args.ray_address, log_to_driver=False)
-    return ray
+        return init_ray(args.jobs, args.ray_address)
+    except ValueError as exc:
+        parser.error(str(exc))
 
 
 if __name__ == "__main__":

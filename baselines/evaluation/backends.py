@@ -10,7 +10,8 @@ and run order, so every number is the same whatever ``jobs`` and the backend are
   again on a new pool, up to :data:`RESTARTS` times, then :class:`WorkerDied` says what was
   saved. Workers exit by themselves when the parent process is gone, so they never outlive it.
 * ``"ray"``: every chunk is a Ray task, retried by Ray (``max_retries``) when its worker dies.
-  Without an address a local Ray with ``jobs`` CPUs is started (and stopped at the end);
+  Without an address a local Ray with ``jobs`` CPUs, listening on 127.0.0.1 only, is started
+  (and stopped at the end);
   ``ray_address="auto"`` or an address joins a running cluster.
 
 A :class:`Journal` (optional) receives the rows of every finished chunk as they arrive, so a
@@ -36,7 +37,7 @@ from typing import Any
 from .io import jsonable
 from .runner import CHUNK_EPISODES, Setting, Task, run_chunk
 
-__all__ = ["BACKENDS", "RESTARTS", "Journal", "WorkerDied", "run_episodes"]
+__all__ = ["BACKENDS", "RESTARTS", "Journal", "WorkerDied", "init_ray", "run_episodes"]
 
 BACKENDS = ("local", "ray")
 RESTARTS = 2
@@ -280,22 +281,47 @@ def _run_local(chunks: list[list[Task]], jobs: int, collect: Callable[[Done], No
 # -- Ray ----------------------------------------------------------------------------------------
 
 
+def init_ray(jobs: int, address: str | None) -> Any:
+    """``ray.init``: a local Ray of ``jobs`` CPUs that listens on the loopback interface only
+    (``address=None``), or the cluster at ``address`` (``"auto"`` or ``host:port``).
+
+    Ray would otherwise bind its servers on every interface even when started for one machine;
+    its switch for a loopback-only node is ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``, set here
+    while the node starts (the processes it starts keep it) and restored afterwards.
+    """
+    try:
+        import ray
+        from ray._private import ray_constants
+    except ImportError:
+        raise ValueError("backend 'ray' needs Ray: pip install 'uavsurv[ray]'") from None
+    if address is not None:
+        ray.init(address=address, log_to_driver=False)
+        return ray
+    key = ray_constants.ENABLE_RAY_CLUSTERS_ENV_VAR
+    before_env, before = os.environ.get(key), ray_constants.ENABLE_RAY_CLUSTER
+    os.environ[key], ray_constants.ENABLE_RAY_CLUSTER = "0", False
+    try:
+        ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
+    finally:
+        ray_constants.ENABLE_RAY_CLUSTER = before
+        if before_env is None:
+            os.environ.pop(key, None)
+        else:
+            os.environ[key] = before_env
+    return ray
+
+
 @contextlib.contextmanager
 def _ray_session(jobs: int, address: str | None) -> Iterator[tuple[Any, int]]:
-    """Ray, initialised here unless it already is (a local Ray of ``jobs`` CPUs, or the cluster
-    at ``address``), and the number of CPUs the tasks can use; shut down at the end only if
-    started here."""
+    """Ray, initialised here unless it already is (:func:`init_ray`), and the number of CPUs
+    the tasks can use; shut down at the end only if started here."""
     try:
         import ray
     except ImportError:
         raise ValueError("backend 'ray' needs Ray: pip install 'uavsurv[ray]'") from None
-    started = False
-    if not ray.is_initialized():
-        if address is None:
-            ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
-        else:
-            ray.init(address=address, log_to_driver=False)
-        started = True
+    started = not ray.is_initialized()
+    if started:
+        init_ray(jobs, address)
     try:
         workers = max(1, int(ray.cluster_resources().get("CPU", jobs)))
         yield ray, workers
