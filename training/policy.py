@@ -147,21 +147,15 @@ def coordinator_batch_obs(venv: Any, env: str) -> np.ndarray:
     )
 
 
-class LearnedPolicy(Policy):
-    """A trained SB3 model acting through the baselines' interface.
-
-    Args:
-        model: the loaded SB3 model.
-        cfg: the run config (``config.yaml``).
-        deterministic: greedy actions (default) or samples from the policy.
-    """
+class TrainedPolicy(Policy):
+    """A policy trained on one env configuration (``cfg``: ``env``, ``mode``, ``env_kwargs``):
+    it requires only its shape keys (:func:`shape_keys`) and takes its training values as the
+    defaults of every other env argument; different values are allowed, with an
+    :class:`~baselines.base.EnvShiftWarning` (module docstring)."""
 
     name = "learned"
 
-    def __init__(self, model: Any, cfg: Mapping[str, Any], deterministic: bool = True) -> None:
-        from gymnasium import spaces
-
-        self.model = model
+    def __init__(self, cfg: Mapping[str, Any]) -> None:
         self.cfg = dict(cfg)
         self.env_name = cfg["env"]  # type: ignore[misc]  # per instance, not per class
         self.centralized = cfg["mode"] == "coordinator"  # type: ignore[misc]
@@ -169,14 +163,7 @@ class LearnedPolicy(Policy):
         self.required_env_kwargs = {  # type: ignore[misc]
             k: self.training_env_kwargs[k] for k in shape_keys(cfg)
         }
-        self.deterministic = bool(deterministic)
-        self.features = features_for(cfg)
         self.solver = None
-        self._env: Any = None
-        self._rng = np.random.default_rng()
-        space = model.action_space
-        self._n_dims = len(space.nvec) if isinstance(space, spaces.MultiDiscrete) else 1
-        self._n_actions = int(space.nvec[0]) if self._n_dims > 1 else int(getattr(space, "n", 0))
 
     def env_kwargs(self, user_kwargs: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """The training env's arguments, overridden by ``user_kwargs``.
@@ -199,6 +186,29 @@ class LearnedPolicy(Policy):
                           stacklevel=2)  # fmt: skip
         given = {k: _tuples(v) for k, v in self.cfg["env_kwargs"].items()}
         return {**{k: v for k, v in given.items() if k not in kwargs}, **kwargs}
+
+
+class LearnedPolicy(TrainedPolicy):
+    """A trained SB3 model acting through the baselines' interface.
+
+    Args:
+        model: the loaded SB3 model.
+        cfg: the run config (``config.yaml``).
+        deterministic: greedy actions (default) or samples from the policy.
+    """
+
+    def __init__(self, model: Any, cfg: Mapping[str, Any], deterministic: bool = True) -> None:
+        from gymnasium import spaces
+
+        super().__init__(cfg)
+        self.model = model
+        self.deterministic = bool(deterministic)
+        self.features = features_for(cfg)
+        self._env: Any = None
+        self._rng = np.random.default_rng()
+        space = model.action_space
+        self._n_dims = len(space.nvec) if isinstance(space, spaces.MultiDiscrete) else 1
+        self._n_actions = int(space.nvec[0]) if self._n_dims > 1 else int(getattr(space, "n", 0))
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         """Start an episode on ``env``; ``seed`` seeds the policy's own generator (used to sample
