@@ -109,15 +109,14 @@ def test_resume_gives_the_numbers_of_an_uninterrupted_run(tmp_path, monkeypatch,
 
 
 def _dies_in_a_worker(chunk):
-    if os.getpid() != PARENT:
+    # the parent's pid from the environment: workers inherit it whatever the start method
+    if str(os.getpid()) != os.environ["UAVSURV_TEST_PARENT"]:
         os._exit(9)
     return backends.run_chunk(chunk)
 
 
-PARENT = os.getpid()
-
-
 def test_worker_death_is_reported_with_what_was_saved(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("UAVSURV_TEST_PARENT", str(os.getpid()))
     monkeypatch.setattr(backends, "RESTARTS", 0)
     monkeypatch.setattr(backends, "run_chunk", _dies_in_a_worker)
     assert run_cli(tmp_path, "--jobs", "2", runs=20) == 3

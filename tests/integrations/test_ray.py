@@ -152,6 +152,22 @@ class TestOnALocalRay:
         assert marker.exists()
         assert rows == local_rows
 
+    def test_the_reproduction_on_ray_gives_the_local_numbers(self, tmp_path):
+        from baselines.reproduce import clear_cache, run_experiment
+
+        small = {"runs": 4, "sweep": {"team": (2,), "ranges": (2,)}, "progress": False}
+        clear_cache()
+        local = run_experiment("table4_2", out_dir=str(tmp_path / "local"), **small)
+        clear_cache()  # run again, on Ray, not from the cache of this process
+        on_ray = run_experiment("table4_2", out_dir=str(tmp_path / "ray"), backend="ray", **small)
+        clear_cache()
+        assert not any(s["reused"] for s in on_ray["summaries"])
+        assert on_ray["table"] == local["table"]
+        drop = ("cpu_ms_per_episode",)
+        assert [{k: v for k, v in s.items() if k not in drop} for s in on_ray["summaries"]] == [
+            {k: v for k, v in s.items() if k not in drop} for s in local["summaries"]
+        ]
+
     @pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
     def test_sigkill_of_a_ray_worker_loses_no_episode(self):
         many = SETTINGS[:2]
