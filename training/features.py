@@ -73,13 +73,15 @@ class ObsFeatures:
         self.n_uavs = int(n_uavs)
         self.raw_dim = int(np.prod(self.obs_shape))
         if kind == "ego":
-            _, rows, cols = self.obs_shape
+            n_channels, rows, cols = self.obs_shape
+            self._n_channels = n_channels  # 5, more with the env's extra channels
+            self._ego_channels = EGO_CHANNELS + list(range(N_CHANNELS, n_channels))
             self._rows, self._cols = rows, cols
             self._wr, self._wc = 2 * rows - 1, 2 * cols - 1
             self._ar = np.arange(self._wr)[None, None, :, None]
             self._ac = np.arange(self._wc)[None, None, None, :]
-            self._ch = np.arange(N_CHANNELS)[None, :, None, None]
-            self.dim = N_CHANNELS * self._wr * self._wc + 2
+            self._ch = np.arange(n_channels)[None, :, None, None]
+            self.dim = n_channels * self._wr * self._wc + 2
         else:
             self.dim = self.raw_dim
         self.dim += self.n_uavs if self.agent_id else 0
@@ -106,19 +108,19 @@ class ObsFeatures:
     def _ego(self, raw: np.ndarray) -> np.ndarray:
         m = raw.shape[0]
         rows, cols = self._rows, self._cols
-        maps = raw.reshape(m, N_CHANNELS, rows, cols)
+        maps = raw.reshape(m, self._n_channels, rows, cols)
         pos = maps[:, POSITION].reshape(m, -1).argmax(axis=1)
         r, c = np.divmod(pos, cols)
         # Grid placed at offset (L-1, W-1) of a zero canvas; the position channel, no longer
         # needed in the UAV's own frame, becomes "inside the grid".
-        canvas = np.zeros((m, N_CHANNELS, 3 * rows - 2, 3 * cols - 2), dtype=np.float32)
+        canvas = np.zeros((m, self._n_channels, 3 * rows - 2, 3 * cols - 2), dtype=np.float32)
         inner = canvas[:, :, rows - 1 : 2 * rows - 1, cols - 1 : 2 * cols - 1]
         inner[:] = maps
         inner[:, POSITION] = 1.0
         idx_r = r[:, None, None, None] + self._ar
         idx_c = c[:, None, None, None] + self._ac
         window = canvas[np.arange(m)[:, None, None, None], self._ch, idx_r, idx_c]
-        window = window[:, EGO_CHANNELS]
+        window = window[:, self._ego_channels]
         own = np.stack([r / max(rows - 1, 1), c / max(cols - 1, 1)], axis=1).astype(np.float32)
         return np.concatenate([window.reshape(m, -1), own], axis=1)
 

@@ -76,7 +76,7 @@ from uavsurv_envs.multiscale.quadtree import N_MOVES
 from uavsurv_envs.multiscale.views import observation_size
 from uavsurv_envs.search.config import SearchConfig
 from uavsurv_envs.search.core import N_ACTIONS, SearchCore
-from uavsurv_envs.search.views import N_CHANNELS
+from uavsurv_envs.search.views import channels
 from uavsurv_envs.validation import MAX_SEED, check_int, check_seed
 
 __all__ = [
@@ -240,7 +240,7 @@ class SearchVectorEnv(_BatchedVectorEnv):
 
     @staticmethod
     def _obs_shape(config: Any) -> tuple[int, ...]:
-        return (N_CHANNELS, *config.grid_shape)
+        return (len(channels(config)), *config.grid_shape)
 
 
 class ObservationVectorEnv(_BatchedVectorEnv):

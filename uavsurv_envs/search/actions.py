@@ -25,24 +25,33 @@ _ACTION_OF_DELTA: dict[Cell, int] = {
 }
 
 
-def move_table(grid_shape: tuple[int, int]) -> np.ndarray:
-    """``(C, 5)`` int64: the flat cell ``row * W + col`` each action leads to from each cell
-    (the cell itself for a move off the grid)."""
+def _allowed(grid_shape: tuple[int, int], enterable: np.ndarray | None) -> np.ndarray:
+    """``(C, 5)`` bool: the action keeps the UAV on the grid and in an enterable cell."""
     rows, cols = grid_shape
     row, col = np.divmod(np.arange(rows * cols), cols)
     new_row, new_col = row[:, None] + D_ROW, col[:, None] + D_COL
     inside = (new_row >= 0) & (new_row < rows) & (new_col >= 0) & (new_col < cols)
-    return np.where(inside, new_row * cols + new_col, np.arange(rows * cols)[:, None])
+    if enterable is not None:
+        target = np.where(inside, new_row * cols + new_col, 0)
+        inside &= np.asarray(enterable, dtype=bool)[target]
+    inside[:, STAY] = True
+    return inside
 
 
-def mask_table(grid_shape: tuple[int, int]) -> np.ndarray:
-    """``(C, 5)`` int8: 1 where the action stays on the grid (stay always)."""
+def move_table(grid_shape: tuple[int, int], enterable: np.ndarray | None = None) -> np.ndarray:
+    """``(C, 5)`` int64: the flat cell ``row * W + col`` each action leads to from each cell
+    (the cell itself for a move off the grid or into a cell that ``enterable``, ``(C,)`` bool,
+    forbids)."""
     rows, cols = grid_shape
     row, col = np.divmod(np.arange(rows * cols), cols)
-    return np.stack(
-        [np.ones(rows * cols, dtype=bool), row > 0, row < rows - 1, col > 0, col < cols - 1],
-        axis=1,
-    ).astype(np.int8)
+    new = (row[:, None] + D_ROW) * cols + (col[:, None] + D_COL)
+    return np.where(_allowed(grid_shape, enterable), new, np.arange(rows * cols)[:, None])
+
+
+def mask_table(grid_shape: tuple[int, int], enterable: np.ndarray | None = None) -> np.ndarray:
+    """``(C, 5)`` int8: 1 where the action stays on the grid and, given ``enterable``, leads to
+    an enterable cell (stay always)."""
+    return _allowed(grid_shape, enterable).astype(np.int8)
 
 
 def action_towards(cell: Cell, target: Cell) -> int:
@@ -58,9 +67,13 @@ def action_towards(cell: Cell, target: Cell) -> int:
         raise ValueError(f"cell {target} is not a 4-neighbour of {cell}") from None
 
 
-def apply_action(cell: Cell, action: int, grid_shape: tuple[int, int]) -> Cell:
-    """The cell reached from ``cell`` by ``action``; off-grid moves leave the UAV in place."""
+def apply_action(
+    cell: Cell, action: int, grid_shape: tuple[int, int], enterable: np.ndarray | None = None
+) -> Cell:
+    """The cell reached from ``cell`` by ``action``; off-grid moves (and, given ``enterable``,
+    moves into forbidden cells) leave the UAV in place."""
     row, col = cell[0] + int(D_ROW[action]), cell[1] + int(D_COL[action])
     if 0 <= row < grid_shape[0] and 0 <= col < grid_shape[1]:
-        return (row, col)
+        if enterable is None or np.asarray(enterable)[row * grid_shape[1] + col]:
+            return (row, col)
     return cell

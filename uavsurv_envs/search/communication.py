@@ -16,6 +16,19 @@ Three exact paths, chosen per step, that give identical maps (tests compare them
   (:class:`~uavsurv_envs.search.merging.Groups`; memory grows with the links);
 * **dense** (``column_merge = False``, or a complete graph in a step): the rule's reference
   implementation over whole maps.
+
+**Delayed links** (``comm_delay = d > 0``, ours, thesis section 7.2.2): what a holder sends in
+step ``t`` -- its map and stamps after its own observation of ``t``, before the merge, and its
+sensor-log prefixes -- travels over the links of step ``t`` and arrives in step ``t + d``. A
+holder then merges its current map with the arriving maps by the same rule and the same
+stamp trigger (a cell merges where an arriving stamp differs from its own; the newest stamp
+wins), and learns the arriving sensor-log prefixes (no reading is counted twice). Ties among
+equal newest stamps go to the receiver's own value, then to the senders in ascending index.
+Nothing arrives in the first ``d`` steps of an episode; a message from a UAV lost since it was
+sent still arrives; a lost receiver takes nothing. The ``neighbours`` of the infos and the
+teammates channel are this step's links (what is sent now). Two observations of one cell in the
+same step that meet only later have equal stamps and are not fused again (the stamp rule; SDM
+counts both).
 """
 
 from __future__ import annotations
@@ -74,6 +87,16 @@ class Communication:
             self.always_full = bool((adjacency == self.full_adjacency).all())
         self.observed_cells_only = self.always_full and self.rule.identical_under_full_graph
         self.column_merge = True
+        self.delay = cfg.comm_delay
+        if self.delay > 0:
+            self.always_full = self.observed_cells_only = False
+            d = self.delay
+            self._ring_logodds = np.zeros((d, n, h, cfg.n_cells))
+            self._ring_stamps = np.zeros((d, n, h, cfg.n_cells), dtype=np.int64)
+            self._ring_known = np.zeros((d, n, h, a), dtype=np.int64)
+            self._ring_links = np.zeros((d, n, h, h), dtype=bool)
+            self._ring_t = np.full((d, n), -1, dtype=np.int64)
+            self._ring_next = 0
         self._part_idx = np.flatnonzero(self.participants)
         self._pair_i, self._pair_j = np.triu_indices(h, 1)
         if self.always_full:
@@ -97,6 +120,9 @@ class Communication:
         rows, cols = np.divmod(hpos, core.cols)
         links = comms.in_range(rows, cols, cfg.comm_range, cfg.zero_range == "same_cell")
         links &= self.topology
+        if not core._everyone_alive():  # a lost UAV talks to nobody
+            alive = core.alive_holders()
+            links &= alive[:, :, None] & alive[:, None, :]
         if draw_losses and cfg.packet_loss > 0.0:
             links = comms.drop_links(links, cfg.packet_loss, core.rngs)
         return links
@@ -118,7 +144,10 @@ class Communication:
 
     def run(self, core: SearchCore, detect: np.ndarray) -> None:
         """Exchange and merge after this step's observations ``detect`` ``(N, A)``, in place."""
-        if self.always_full:
+        if self.delay > 0:
+            self._run_delayed(core)
+            return
+        if self.always_full and core._everyone_alive():
             core.adjacency, core.links = self._const_adj, self._const_links
             self._learn_all(core, detect)
             if self.observed_cells_only:
@@ -152,15 +181,143 @@ class Communication:
                 core.logodds, core.stamps, core.adjacency, full, core.t, fresh
             )
 
-    def sdm_logodds(self, core: SearchCore, pos: np.ndarray, neg: np.ndarray) -> np.ndarray:
+    # -- delayed links ---------------------------------------------------------------------------
+
+    def _run_delayed(self, core: SearchCore) -> None:
+        """Send this step's messages and merge those sent ``delay`` steps ago (module
+        docstring)."""
+        h = core.n_holders
+        known = core.known.copy()
+        known[core._bi, core._ai, core._ai] = core.t[:, None]
+        core.links = self.links(core, draw_losses=True)
+        k = self._ring_next
+        self._ring_next = (k + 1) % self.delay
+        lo_d, st_d = self._ring_logodds[k].copy(), self._ring_stamps[k].copy()
+        known_d, links_d = self._ring_known[k].copy(), self._ring_links[k].copy()
+        valid = (self._ring_t[k] == core.t - self.delay) & (core.t > self.delay)
+        self._ring_logodds[k], self._ring_stamps[k] = core.logodds, core.stamps
+        self._ring_known[k], self._ring_links[k], self._ring_t[k] = known, core.links, core.t
+        # receiver i takes what j sent over their link d steps ago, if i is still flying
+        arriving = links_d & valid[:, None, None] & core.alive_holders()[:, :, None]
+        core.adjacency = arriving | np.eye(h, dtype=bool)
+        if self.enabled:
+            b, recv, send = np.nonzero(arriving)
+            if b.size:
+                np.maximum.at(known, (b, recv), known_d[b, send])
+        stamps = core.stamps if self.rule is not None and not self.rule.merges_values else None
+        sensor_log.learn(core.log, core.known, known, core.origin_class, core.cnt_pos,
+                         core.cnt_neg, stamps=stamps)  # fmt: skip
+        core.known = known
+        if self.rule is None:
+            return
+        if not self.rule.merges_values:
+            core.logodds = self.sdm_logodds(
+                core, np.moveaxis(core.cnt_pos, 2, -1), np.moveaxis(core.cnt_neg, 2, -1)
+            )
+        elif self.column_merge:
+            self._merge_arriving(core, arriving, lo_d, st_d)
+        else:
+            self._merge_arriving_dense(core, arriving, lo_d, st_d)
+
+    def _own_fresh(self, core: SearchCore) -> np.ndarray:
+        """``(N, H, C)`` log-likelihood ratios of this step's own observations."""
+        fresh = np.zeros(core.logodds.shape)
+        fresh[core._bi, core._ai, core.pos] = core.obs_llr
+        return fresh
+
+    def _merge_arriving_dense(
+        self, core: SearchCore, arriving: np.ndarray, lo_d: np.ndarray, st_d: np.ndarray
+    ) -> None:
+        """The reference: each receiver and the arriving maps as ``2H`` holders of the rule's
+        dense implementation (receiver ``i`` is linked to the virtual holder ``H + j`` of what
+        ``j`` sent; the virtual holders merge with nobody)."""
+        n, h = core.n_envs, core.n_holders
+        eye = np.eye(h, dtype=bool)
+        adj = np.zeros((n, 2 * h, 2 * h), dtype=bool)
+        adj[:, :h, :h] = eye
+        adj[:, :h, h:] = arriving
+        adj[:, h:, h:] = eye
+        lo = np.concatenate([core.logodds, lo_d], axis=1)
+        st = np.concatenate([core.stamps, st_d], axis=1)
+        fresh = np.concatenate([self._own_fresh(core), np.zeros(lo_d.shape)], axis=1)
+        new_lo, new_st = self.rule.dense(lo, st, adj, None, core.t, fresh)
+        core.logodds, core.stamps = new_lo[:, :h].copy(), new_st[:, :h].copy()
+
+    def _merge_arriving(
+        self, core: SearchCore, arriving: np.ndarray, lo_d: np.ndarray, st_d: np.ndarray
+    ) -> None:
+        """The merge of the arriving maps, restricted to the (episode, receiver, cell) triples
+        where an arriving stamp differs from the receiver's (as :meth:`_merge_triggered`)."""
+        pb, pi, pj = np.nonzero(arriving)
+        if pb.size == 0:
+            return
+        h, c = core.n_holders, core.n_cells
+        lo, st = core.logodds, core.stamps
+        chunk = max(1, _CHUNK_ELEMENTS // c)
+        found = []
+        for k in range(0, pb.size, chunk):
+            b, i, j = pb[k : k + chunk], pi[k : k + chunk], pj[k : k + chunk]
+            p_idx, cells = np.nonzero(st_d[b, j] != st[b, i])
+            found.append((b[p_idx] * h + i[p_idx]) * c + cells)
+        receivers = np.unique(np.concatenate(found))
+        if receivers.size == 0:
+            return
+        b_g, rest = np.divmod(receivers, h * c)
+        h_g, c_g = np.divmod(rest, c)
+        # Each group: the receiver's own entry first, then what arrived, in ascending sender.
+        degree = arriving.sum(axis=2).reshape(-1)  # (N H,)
+        row_start = np.concatenate([[0], np.cumsum(degree)])
+        senders = np.nonzero(arriving)[2]
+        key = b_g * h + h_g
+        lengths = degree[key] + 1
+        starts = np.cumsum(lengths) - lengths
+        group = np.repeat(np.arange(receivers.size), lengths)
+        offsets = np.arange(group.size) - starts[group]
+        own = offsets == 0
+        sender = np.where(own, h_g[group], senders[row_start[key][group] + offsets - 1])
+        b_e, c_e = b_g[group], c_g[group]
+        values = np.where(own, lo[b_e, sender, c_e], lo_d[b_e, sender, c_e])
+        stamps = np.where(own, st[b_e, sender, c_e], st_d[b_e, sender, c_e])
+        fresh = np.zeros(group.size)
+        mine = own & (sender < core.n_uavs)
+        bu, su = b_e[mine], sender[mine]
+        fresh[mine] = np.where(core.pos[bu, su] == c_e[mine], core.obs_llr[bu, su], 0.0)
+        groups = merging.Groups(
+            starts=starts,
+            group=group,
+            sender=sender,
+            logodds=values,
+            stamps=stamps,
+            fresh_llr=fresh,
+            own_logodds=lo[b_g, h_g, c_g],
+            own_stamps=st[b_g, h_g, c_g],
+            now=core.t[b_g],
+        )
+        new_lo, new_st = self.rule.groups(groups)
+        lo[b_g, h_g, c_g] = new_lo
+        st[b_g, h_g, c_g] = new_st
+
+    def sdm_logodds(
+        self, core: SearchCore, pos: np.ndarray, neg: np.ndarray, cells: np.ndarray | None = None
+    ) -> np.ndarray:
         """Sensed data merging: repeated Eq. 4.1 is a sum of log-likelihood ratios,
         ``sum_k n_pos[k] l_pos[k] + n_neg[k] l_neg[k]`` over sensor classes (last axis),
         accumulated in a fixed order so that equal counts give bit-identical maps whichever
-        path computed them."""
+        path computed them. In occluded cells every reading has the occluded sensor's ratios;
+        ``cells`` (broadcastable to ``pos.shape[:-1]``) says which cell each count is of
+        (default: the last of those axes is the cell)."""
         lo = np.zeros(pos.shape[:-1])
+        occluded = None
+        if core.config.occluded_cells:
+            where = np.arange(core.n_cells) if cells is None else cells
+            occluded = np.broadcast_to(core.occluded[where], lo.shape)
         for k in range(pos.shape[-1]):
-            lo += pos[..., k] * core.class_l_pos[k]
-            lo += neg[..., k] * core.class_l_neg[k]
+            l_pos, l_neg = core.class_l_pos[k], core.class_l_neg[k]
+            if occluded is not None:
+                l_pos = np.where(occluded, core.occ_l_pos, l_pos)
+                l_neg = np.where(occluded, core.occ_l_neg, l_neg)
+            lo += pos[..., k] * l_pos
+            lo += neg[..., k] * l_neg
         return np.minimum(np.maximum(lo, -LOGODDS_CAP), LOGODDS_CAP)
 
     def _fresh_columns(self, core: SearchCore, b: np.ndarray, cells: np.ndarray) -> np.ndarray:
@@ -196,7 +353,7 @@ class Communication:
         c = core.pos[:, None, :]  # (N, 1, A)
         lo, st = core.logodds[b, h, c], core.stamps[b, h, c]  # (N, H, A)
         if not self.rule.merges_values:  # occupancy from the integer counts of these cells
-            lo = self.sdm_logodds(core, core.cnt_pos[b, h, :, c], core.cnt_neg[b, h, :, c])
+            lo = self.sdm_logodds(core, core.cnt_pos[b, h, :, c], core.cnt_neg[b, h, :, c], c)
         else:
             fresh = self._fresh_columns(core, np.arange(core.n_envs), core.pos)
             lo, st = self.rule.dense(lo, st, core.adjacency, self.participants, core.t, fresh)

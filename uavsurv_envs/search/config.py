@@ -114,6 +114,53 @@ def _comm_topology(name: str, value: Any, ctx: Mapping[str, Any]) -> str:
     return value
 
 
+def _region_mask(name: str, value: Any, ctx: Mapping[str, Any]) -> Any:
+    """An ``(L, W)`` array of booleans (or 0/1), as a tuple of row tuples; None = every cell."""
+    if value is None:
+        return None
+    import numpy as np
+
+    rows, cols = ctx["grid_shape"]
+    try:
+        mask = np.asarray(value)
+    except (TypeError, ValueError):
+        mask = None
+    if mask is None or mask.shape != (rows, cols):
+        shape = None if mask is None else mask.shape
+        raise ValueError(f"{name} must be an (L, W) = {(rows, cols)} array of booleans, got "
+                         f"shape {shape}")  # fmt: skip
+    if mask.dtype != bool:
+        if mask.dtype.kind not in "iuf" or not np.isin(mask, (0, 1)).all():
+            raise ValueError(f"{name} must hold booleans or 0/1, got values "
+                             f"{sorted(set(mask.ravel().tolist()))[:5]}")  # fmt: skip
+        mask = mask.astype(bool)
+    if not mask.any():
+        raise ValueError(f"{name} must contain at least one cell of the region")
+    return tuple(tuple(bool(x) for x in row) for row in mask)
+
+
+def _cell_set(name: str, value: Any, ctx: Mapping[str, Any]) -> tuple[tuple[int, int], ...]:
+    """Cells (duplicates merged), sorted; None or [] = none."""
+    if value is None:
+        return ()
+    return tuple(sorted(set(check_cells(name, value, ctx["grid_shape"]))))
+
+
+def _comm_delay(name: str, value: Any, ctx: Mapping[str, Any]) -> int:
+    value = check_int(name, value, 0)
+    if value > 0 and ctx["relay"] != "none":
+        raise ValueError(f"{name}={value} needs relay='none' (a relayed flood has no delay "
+                         f"model), got relay={ctx['relay']!r}")  # fmt: skip
+    return value
+
+
+def _occluded_sensor(kind: str) -> Any:
+    def check(name: str, value: Any, ctx: Mapping[str, Any]) -> float:
+        return _check_p(name, value) if kind == "p" else _check_q(name, value)
+
+    return check
+
+
 def _render_map(name: str, value: Any, ctx: Mapping[str, Any]) -> str:
     holders = [f"uav_{i}" for i in range(ctx["n_uavs"])]
     if ctx["ground_station"] is not None:
@@ -167,6 +214,29 @@ PARAMS: tuple[Param, ...] = (
     Param("packet_loss", 0.0, "float",
           "probability that a link drops in a step (each undirected link).",
           real(0.0, 1.0, high_open=True)),
+    Param("comm_delay", 0, "int",
+          "steps a message takes: a holder merges what its neighbours sent that many steps ago.",
+          _comm_delay),
+    Param("uav_failure_prob", 0.0, "float",
+          "probability that a UAV is lost in a step (each UAV, each step); see UAV loss.",
+          real(0.0, 1.0, high_open=True)),
+    Param("flight_time", None, "int | None",
+          "steps of flight on a full battery; None = unlimited (see Flight time).",
+          optional(integer(1))),
+    Param("recharge_steps", 1, "int",
+          "steps parked at the ground station that refill an empty battery.", integer(1)),
+    Param("region_mask", None, "array (L, W) of bool | None",
+          "the search region; cells outside hold no targets and cannot be entered.",
+          _region_mask),
+    Param("no_fly_cells", None, "list[tuple[int, int]] | None",
+          "cells that cannot be entered (and hold no targets).", _cell_set),
+    Param("occluded_cells", None, "list[tuple[int, int]] | None",
+          "cells seen through an occlusion (e.g. a canopy): the sensor is (occluded_p, "
+          "occluded_q) there.", _cell_set),
+    Param("occluded_p", 0.7, "float", "detection probability in occluded cells.",
+          _occluded_sensor("p")),
+    Param("occluded_q", 0.3, "float", "false-alarm probability in occluded cells.",
+          _occluded_sensor("q")),
     Param("termination", "any_holder", "str", '"any_holder" (Eq. 3.8) or "team"; see Ending.',
           choice(TERMINATIONS)),
     Param("reward_correct", 1.0, "float",
@@ -195,7 +265,38 @@ def _finish(values: dict[str, Any]) -> dict[str, Any]:
         raise ValueError("start='ground_station' needs a ground_station cell, got None")
     if values["sensors"] is None:
         values["sensors"] = ((values["p"], values["q"]),) * values["n_uavs"]
+    _check_region(values)
     return values
+
+
+def _check_region(values: Mapping[str, Any]) -> None:
+    """Cells that must be enterable are; targets fit in the enterable cells."""
+    region, no_fly = values["region_mask"], set(values["no_fly_cells"])
+    if region is None and not no_fly and not values["occluded_cells"]:
+        return
+    rows, cols = values["grid_shape"]
+
+    def enterable(cell: tuple[int, int]) -> bool:
+        return (region is None or region[cell[0]][cell[1]]) and cell not in no_fly
+
+    blocked = [c for c in values["occluded_cells"] if not enterable(c)]
+    if blocked:
+        raise ValueError(f"occluded_cells {blocked} are no-fly or outside region_mask")
+    n_enterable = sum(enterable((r, c)) for r in range(rows) for c in range(cols))
+    if n_enterable == 0:
+        raise ValueError("no cell is enterable: region_mask minus no_fly_cells is empty")
+    if values["n_targets"] > n_enterable:
+        raise ValueError(f"n_targets={values['n_targets']} exceeds the {n_enterable} "
+                         "enterable cells (targets are never in no-fly cells or outside "
+                         "region_mask)")  # fmt: skip
+    named = [("ground_station", [values["ground_station"]] if values["ground_station"] else []),
+             ("target_cells", values["target_cells"] or []),
+             ("start", [] if isinstance(values["start"], str) else values["start"])]  # fmt: skip
+    for name, cells in named:
+        bad = [c for c in cells if not enterable(c)]
+        if bad:
+            raise ValueError(f"{name} {bad} must be enterable cells (not no-fly, inside "
+                             "region_mask)")  # fmt: skip
 
 
 class _SearchConfigBase:
@@ -208,6 +309,9 @@ class _SearchConfigBase:
     comm_range: float
     zero_range: str
     merge: str
+    region_mask: Any
+    no_fly_cells: tuple[tuple[int, int], ...]
+    occluded_cells: tuple[tuple[int, int], ...]
 
     @classmethod
     def create(cls, **kwargs: Any) -> SearchConfig:
@@ -243,6 +347,36 @@ class _SearchConfigBase:
         """Whether ``comm_range`` links every pair of holders wherever they are (at least the
         grid's diagonal; ``r = 0`` links nobody under ``zero_range="none"``, even on one cell)."""
         return comms.range_covers_grid(self.comm_range, self.zero_range, self.grid_shape)
+
+    @property
+    def enterable_cells(self) -> Any:
+        """``(C,)`` bool: cells a UAV may enter (inside ``region_mask``, not no-fly)."""
+        import numpy as np
+
+        rows, cols = self.grid_shape
+        out = np.ones(rows * cols, dtype=bool)
+        if self.region_mask is not None:
+            out &= np.array(self.region_mask, dtype=bool).reshape(-1)
+        for r, c in self.no_fly_cells:
+            out[r * cols + c] = False
+        return out
+
+    @property
+    def occluded_mask(self) -> Any:
+        """``(C,)`` bool: occluded cells."""
+        import numpy as np
+
+        rows, cols = self.grid_shape
+        out = np.zeros(rows * cols, dtype=bool)
+        for r, c in self.occluded_cells:
+            out[r * cols + c] = True
+        return out
+
+    @property
+    def has_obstacles(self) -> bool:
+        """Some cell of the grid cannot be entered."""
+        outside = self.region_mask is not None and not all(map(all, self.region_mask))
+        return outside or bool(self.no_fly_cells)
 
     @property
     def holders(self) -> list[str]:

@@ -7,8 +7,14 @@ the only per-episode loop draws random numbers from each episode's own generator
 
 One step (thesis Fig. 4.1 and section 3.2.3), for every UAV at once:
 
-1. move by its action (:mod:`~uavsurv_envs.search.actions`; a move off the grid stays);
-2. take one binary reading of the cell it is in (Eq. 3.4);
+0. (chapter 7's missions, off by default) UAVs scheduled to fail at this step, or failing with
+   ``uav_failure_prob``, are lost before they move (:meth:`SearchCore._losses`);
+1. move by its action (:mod:`~uavsurv_envs.search.actions`; a move off the grid or into a cell
+   that cannot be entered stays); with ``flight_time`` a flown step costs one unit of battery,
+   a step parked at the ground station recharges, and a UAV whose battery is empty away from
+   the station is lost here;
+2. take one binary reading of the cell it is in (Eq. 3.4; in an occluded cell with
+   ``(occluded_p, occluded_q)``);
 3. update its own map by Bayes' rule (Eq. 4.1 in log-odds,
    :mod:`~uavsurv_envs.search.occupancy`) and stamp the cell with the step;
 4. communicate: one synchronous hop over the range-limited graph (section 3.2.6) and merge
@@ -27,6 +33,7 @@ from typing import Any
 import numpy as np
 
 from uavsurv_envs.search import actions, reward, sensor_log, views
+from uavsurv_envs.search import actions as actions_module
 from uavsurv_envs.search.communication import Communication
 from uavsurv_envs.search.config import SearchConfig
 from uavsurv_envs.search.occupancy import (
@@ -60,9 +67,15 @@ class SearchCore:
         team_declared: ``(N, C)`` bool, cells declared by some holder so far.
         links: ``(N, H, H)`` bool direct links this step (no diagonal).
         adjacency: ``(N, H, H)`` bool who merged with whom this step (diagonal True).
-        detection: ``(N, A)`` int8 last sensor outcome (-1 before the first step).
-        obs_llr: ``(N, A)`` float64 log-likelihood ratio of each UAV's last reading.
+        detection: ``(N, A)`` int8 last sensor outcome (-1 before the first step, and for a
+            lost UAV).
+        obs_llr: ``(N, A)`` float64 log-likelihood ratio of each UAV's last reading (0 for a
+            lost UAV).
         t: ``(N,)`` int64 steps taken.
+        alive: ``(N, A)`` bool, the UAVs not lost (all True unless a loss feature is on).
+        lost_at: ``(N, A)`` int64 step at which each UAV was lost (0 = not lost).
+        battery: ``(N, A)`` float64 remaining steps of flight (``flight_time``), or None.
+        enterable: ``(C,)`` bool cells a UAV may enter; occluded: ``(C,)`` bool occluded cells.
         comm: the :class:`~uavsurv_envs.search.communication.Communication` stage.
     """
 
@@ -91,8 +104,18 @@ class SearchCore:
         self.fixed_start = (
             None if isinstance(cfg.start, str) else np.array([self.flat(x) for x in cfg.start])
         )
-        self.move_table = actions.move_table(cfg.grid_shape)  # (C, 5)
-        self.mask_table = actions.mask_table(cfg.grid_shape)  # (C, 5)
+        self.enterable = cfg.enterable_cells  # (C,)
+        self.occluded = cfg.occluded_mask  # (C,)
+        self.has_obstacles = cfg.has_obstacles
+        self.target_pool = np.flatnonzero(self.enterable)  # where targets and random starts go
+        obstacles = self.enterable if self.has_obstacles else None
+        self.move_table = actions.move_table(cfg.grid_shape, obstacles)  # (C, 5)
+        self.mask_table = actions.mask_table(cfg.grid_shape, obstacles)  # (C, 5)
+        self.stay_mask = np.eye(N_ACTIONS, dtype=np.int8)[actions.STAY]  # a lost UAV's mask
+        if cfg.occluded_cells:
+            self.occ_l_pos, self.occ_l_neg = log_likelihood_ratios(
+                np.array(cfg.occluded_p), np.array(cfg.occluded_q)
+            )
 
         self.pos = np.zeros((n, a), dtype=np.int64)
         self.targets = np.zeros((n, c), dtype=bool)
@@ -108,6 +131,10 @@ class SearchCore:
         self.detection = np.full((n, a), -1, dtype=np.int8)
         self.obs_llr = np.zeros((n, a))
         self.t = np.zeros(n, dtype=np.int64)
+        self.alive = np.ones((n, a), dtype=bool)
+        self.lost_at = np.zeros((n, a), dtype=np.int64)
+        self.battery = None if cfg.flight_time is None else np.zeros((n, a))
+        self.scheduled = [dict() for _ in range(n)]  # per episode {uav index: step of loss}
         self.terminated = np.zeros(n, dtype=bool)
         self.truncated = np.zeros(n, dtype=bool)
         self.rngs: list[np.random.Generator | None] = [None] * n
@@ -120,23 +147,40 @@ class SearchCore:
         return int(cell[0]) * self.cols + int(cell[1])
 
     # ------------------------------------------------------------------ reset
-    def reset(self, slots: np.ndarray | list[int], rngs: list[np.random.Generator]) -> None:
-        """Start new episodes in ``slots``; ``rngs[k]`` becomes the generator of ``slots[k]``."""
+    def reset(
+        self,
+        slots: np.ndarray | list[int],
+        rngs: list[np.random.Generator],
+        failures: list[dict[int, int]] | None = None,
+    ) -> None:
+        """Start new episodes in ``slots``; ``rngs[k]`` becomes the generator of ``slots[k]``;
+        ``failures[k]`` (optional) maps UAV indices of ``slots[k]`` to the step at which each is
+        lost (validated by the caller)."""
         cfg = self.config
         slots = np.asarray(slots, dtype=np.int64)
-        for b, rng in zip(slots, rngs, strict=True):
+        pool = self.target_pool
+        for k, (b, rng) in enumerate(zip(slots, rngs, strict=True)):
             self.rngs[b] = rng
             self.targets[b] = False
             if self.fixed_targets is not None:
                 self.targets[b, self.fixed_targets] = True
+            elif cfg.n_targets > 0 and self.has_obstacles:
+                self.targets[b, rng.choice(pool, size=cfg.n_targets, replace=False)] = True
             elif cfg.n_targets > 0:
                 self.targets[b, rng.choice(self.n_cells, size=cfg.n_targets, replace=False)] = True
             if self.fixed_start is not None:
                 self.pos[b] = self.fixed_start
             elif cfg.start == "ground_station":
                 self.pos[b] = self.gs_cell
+            elif self.has_obstacles:
+                self.pos[b] = pool[rng.integers(0, pool.size, size=self.n_uavs)]
             else:
                 self.pos[b] = rng.integers(0, self.n_cells, size=self.n_uavs)
+            self.scheduled[b] = dict(failures[k]) if failures else {}
+        self.alive[slots] = True
+        self.lost_at[slots] = 0
+        if self.battery is not None:
+            self.battery[slots] = float(cfg.flight_time)
         for name in ("logodds", "stamps", "known", "cnt_pos", "cnt_neg", "t"):
             getattr(self, name)[slots] = 0
         self.team_declared[slots] = False
@@ -156,33 +200,110 @@ class SearchCore:
             ``(rewards, terminated, truncated)``, each of shape ``(N,)``.
         """
         bi, ai = self._bi, self._ai
-        # 1. move
-        self.pos = pos = self.move_table[self.pos, actions]
         self.t += 1
+        # 0. losses at the start of the step (only with a loss feature on)
+        if self.losses_possible:
+            self._losses()
+            actions = np.where(self.alive, actions, actions.dtype.type(0))
+        # 1. move (a lost UAV stays where it was lost)
+        start = self.pos
+        self.pos = pos = self.move_table[self.pos, actions]
+        if self.battery is not None:
+            self._fly(start, actions)
+        alive = self.alive
+        everyone = self._everyone_alive()
         # 2. read the sensor (Eq. 3.4): one uniform per UAV from each episode's generator
         u = np.empty((self.n_envs, self.n_uavs))
         for b, rng in enumerate(self.rngs):
             u[b] = rng.random(self.n_uavs)
-        detect = u < np.where(self.targets[bi, pos], self.p, self.q)  # (N, A)
+        p, q, l_pos, l_neg = self.p, self.q, self.l_pos, self.l_neg
+        if self.config.occluded_cells:  # the cell's sensor quality where it is occluded
+            occ = self.occluded[pos]
+            p = np.where(occ, self.config.occluded_p, p)
+            q = np.where(occ, self.config.occluded_q, q)
+            l_pos = np.where(occ, self.occ_l_pos, l_pos)
+            l_neg = np.where(occ, self.occ_l_neg, l_neg)
+        detect = u < np.where(self.targets[bi, pos], p, q)  # (N, A)
         self.detection = detect.astype(np.int8)
+        self.obs_llr = np.where(detect, l_pos, l_neg)  # (N, A)
+        if not everyone:
+            self.detection[~alive] = -1
+            self.obs_llr[~alive] = 0.0
         # 3. own update (Eq. 4.1); (b, i) pairs are unique, so no index collisions
-        self.obs_llr = np.where(detect, self.l_pos, self.l_neg)  # (N, A)
         if self.comm.rule is None or self.comm.rule.merges_values:
-            self.logodds[bi, ai, pos] = bayes_update_logodds(
-                self.logodds[bi, ai, pos], detect, self.l_pos, self.l_neg
-            )
-        self.stamps[bi, ai, pos] = self.t[:, None]
+            updated = bayes_update_logodds(self.logodds[bi, ai, pos], detect, l_pos, l_neg)
+            if not everyone:
+                updated = np.where(alive, updated, self.logodds[bi, ai, pos])
+            self.logodds[bi, ai, pos] = updated
+        if everyone:
+            self.stamps[bi, ai, pos] = self.t[:, None]
+        else:
+            self.stamps[bi, ai, pos] = np.where(alive, self.t[:, None], self.stamps[bi, ai, pos])
         self.log.record(self.t, pos, detect)
         # 4. communicate and merge (section 4.3)
         self.comm.run(self, detect)
         # 5. declarations (Eq. 3.9), the end of the search (Eq. 3.8), rewards
         return reward.declare(self)
 
+    # ------------------------------------------------------------------ losses
+    @property
+    def losses_possible(self) -> bool:
+        """A UAV may be lost: ``uav_failure_prob``, ``flight_time`` or scheduled failures."""
+        cfg = self.config
+        return cfg.uav_failure_prob > 0.0 or cfg.flight_time is not None or any(self.scheduled)
+
+    def _everyone_alive(self) -> bool:
+        return not self.losses_possible or bool(self.alive.all())
+
+    def alive_holders(self) -> np.ndarray:
+        """``(N, H)`` bool: the UAVs not lost, and the ground station (never lost)."""
+        if self.n_holders == self.n_uavs:
+            return self.alive
+        return np.concatenate([self.alive, np.ones((self.n_envs, 1), dtype=bool)], axis=1)
+
+    def _lose(self, lost: np.ndarray) -> None:
+        """Mark the UAVs ``lost`` ``(N, A)`` as lost at this step."""
+        lost &= self.alive
+        if lost.any():
+            self.alive &= ~lost
+            self.lost_at[lost] = np.broadcast_to(self.t[:, None], lost.shape)[lost]
+
+    def _losses(self) -> None:
+        """Step 0: scheduled failures, then random ones (one uniform per UAV and step from each
+        episode's generator, drawn only when ``uav_failure_prob > 0``)."""
+        lost = np.zeros(self.alive.shape, dtype=bool)
+        for b, plan in enumerate(self.scheduled):
+            for i, step in plan.items():
+                if step == self.t[b]:
+                    lost[b, i] = True
+        prob = self.config.uav_failure_prob
+        if prob > 0.0:
+            for b, rng in enumerate(self.rngs):
+                lost[b] |= rng.random(self.n_uavs) < prob
+        self._lose(lost)
+
+    def _fly(self, start: np.ndarray, actions: np.ndarray) -> None:
+        """Battery of step 1: parked at the station (it was there and stayed) recharges
+        ``flight_time / recharge_steps``; any other step of a UAV costs one unit; a UAV whose
+        battery is empty after its move, away from the station, is lost."""
+        cfg = self.config
+        full = float(cfg.flight_time)
+        parked = (start == self.gs_cell) & (actions == actions_module.STAY) & self.alive
+        flying = self.alive & ~parked
+        self.battery[parked] = np.minimum(full, self.battery[parked] + full / cfg.recharge_steps)
+        self.battery[flying] -= 1.0
+        self._lose(flying & (self.battery <= 0.0) & (self.pos != self.gs_cell))
+
     # ------------------------------------------------------------------ views
     def action_masks(self, slot: int | None = None) -> np.ndarray:
-        """``(N, A, 5)`` int8: which moves stay on the grid (stay is always available); with
-        ``slot``, episode ``slot``'s ``(A, 5)`` only."""
-        return self.mask_table[self.pos if slot is None else self.pos[slot]]
+        """``(N, A, 5)`` int8: which moves stay on the grid and enter enterable cells (stay is
+        always available; a lost UAV may only stay); with ``slot``, episode ``slot``'s
+        ``(A, 5)`` only."""
+        masks = self.mask_table[self.pos if slot is None else self.pos[slot]]
+        if self._everyone_alive():
+            return masks
+        alive = self.alive if slot is None else self.alive[slot]
+        return np.where(alive[..., None], masks, self.stay_mask)
 
     def probabilities(self) -> np.ndarray:
         """``(N, H, C)`` float64 occupancy probabilities of all holders."""

@@ -13,8 +13,8 @@ from uavsurv_envs._core import params
 from uavsurv_envs.search.config import GROUND_STATION, PARAMS, SearchConfig
 from uavsurv_envs.search.core import N_ACTIONS, SearchCore
 from uavsurv_envs.search.occupancy import prob_from_logodds
-from uavsurv_envs.search.views import N_CHANNELS
-from uavsurv_envs.validation import check_action, check_action_dict, check_seed
+from uavsurv_envs.search.views import channels
+from uavsurv_envs.validation import check_action, check_action_dict, check_int, check_seed
 
 _NEIGHBOUR_CACHE_SIZE = 4096
 
@@ -59,7 +59,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         if self.config.ground_station is not None:
             self._holder_index[GROUND_STATION] = a
         rows, cols = self.config.grid_shape
-        box = spaces.Box(0.0, 1.0, (N_CHANNELS, rows, cols), np.float32)
+        box = spaces.Box(0.0, 1.0, (len(channels(self.config)), rows, cols), np.float32)
         if self.config.action_mask_in_obs:
             mask_space = spaces.Box(0, 1, (N_ACTIONS,), np.int8)
             self._observation_space = spaces.Dict({"observation": box, "action_mask": mask_space})
@@ -122,16 +122,38 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
 
     # ------------------------------------------------------------------ API
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
+        """Start an episode. ``options={"failures": {"uav_1": 40}}`` schedules losses: uav_1 is
+        lost at step 40 (see UAV loss on :mod:`uavsurv_envs.search_v0`); other option keys
+        are ignored."""
         seed = check_seed("seed", seed)
+        failures = self._failures(options)
         if seed is not None or self._rng is None:
             self._rng, _ = seeding.np_random(seed)
-        self.core.reset([self._slot], [self._rng])
+        self.core.reset([self._slot], [self._rng], [failures])
         self.agents = list(self.possible_agents)
         obs = self._observations()
         infos = self._infos(detection=False)
         if self.render_mode == "human":
             self.render()
         return obs, infos
+
+    def _failures(self, options: dict | None) -> dict[int, int]:
+        """The scheduled failures of ``reset(options=...)`` as ``{UAV index: step}``."""
+        if options is None:
+            return {}
+        if not isinstance(options, dict):
+            raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
+        # Other keys are ignored (PettingZoo's API test passes arbitrary options).
+        plan = options.get("failures") or {}
+        if not isinstance(plan, dict):
+            raise ValueError(f"options['failures'] must map UAV names to steps, got {plan!r}")
+        out = {}
+        for name, step in plan.items():
+            if name not in self._index:
+                raise ValueError(f"options['failures']: unknown UAV {name!r}; UAVs are "
+                                 f"{self.possible_agents}")  # fmt: skip
+            out[self._index[name]] = check_int(f"options['failures'][{name!r}]", step, 1)
+        return out
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
         if self._batch is not None:
@@ -157,9 +179,16 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
             raise ValueError(
                 f"actions has unknown agents {extra}; agents are {self.possible_agents}"
             )
+        if len(self.agents) < len(self.possible_agents):
+            lost = [a for a in actions if a not in self.agents]
+            if lost:
+                at = self.core.lost_at[self._slot]
+                when = ", ".join(f"{a} at step {int(at[self._index[a]])}" for a in lost)
+                raise ValueError(f"actions for lost UAVs ({when}): a lost UAV takes no actions")
         return np.array(
-            [check_action(a, actions[a], N_ACTIONS) for a in self.possible_agents], dtype=np.int64
-        )
+            [check_action(a, actions[a], N_ACTIONS) if a in actions else 0
+             for a in self.possible_agents], dtype=np.int64,
+        )  # fmt: skip
 
     def _finish_step(
         self, reward: float, term: bool, trunc: bool, obs_array: np.ndarray
@@ -178,20 +207,28 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         truncations = {a: trunc for a in self.agents}
         if term or trunc:
             self.agents = []
+        elif len(self.agents) and self.core.losses_possible:
+            alive = self.core.alive[self._slot]
+            lost = [a for a in self.agents if not alive[self._index[a]]]
+            for a in lost:  # lost in this step: terminated now, gone from now on
+                terminations[a] = True
+            self.agents = [a for a in self.agents if alive[self._index[a]]]
         if self.render_mode == "human":
             self.render()
         return obs, rewards, terminations, truncations, infos
 
     def _observations(self, obs: np.ndarray | None = None) -> dict[str, Any]:
+        """The observations of the agents of this step (those alive at its start)."""
         if obs is None:
             obs = self.core.observations([self._slot])[0]
+        agents = self.agents
         if self.config.action_mask_in_obs:
             masks = self.core.action_masks(self._slot)
             return {
-                a: {"observation": obs[i], "action_mask": masks[i]}
-                for i, a in enumerate(self.possible_agents)
+                a: {"observation": obs[self._index[a]], "action_mask": masks[self._index[a]]}
+                for a in agents
             }
-        return {a: obs[i] for i, a in enumerate(self.possible_agents)}
+        return {a: obs[self._index[a]] for a in agents}
 
     def _infos(self, detection: bool) -> dict[str, dict]:
         core = self.core
@@ -204,8 +241,10 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         if self.config.info_format == "arrays":
             return self._array_infos(masks, rows, cols, detection)
         neighbours = self._neighbour_names(core.links[b, : core.n_uavs])
+        battery = None if core.battery is None else core.battery[b].tolist()
         infos = {}
-        for i, a in enumerate(self.possible_agents):
+        for a in self.agents:
+            i = self._index[a]
             infos[a] = {
                 "action_mask": masks[i],
                 "cell": (rows[i], cols[i]),
@@ -213,6 +252,8 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
                 "neighbours": neighbours[i],
                 "step": t,
             }
+            if battery is not None:
+                infos[a]["battery"] = battery[i]
         return infos
 
     def _array_infos(
@@ -224,16 +265,19 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         det = core.detection[b] if detection else np.full(core.n_uavs, -1, dtype=np.int8)
         links = core.links[b, : core.n_uavs].astype(np.int8)  # (A, H)
         step = np.int64(core.t[b])
-        return {
-            a: {
+        infos = {}
+        for a in self.agents:
+            i = self._index[a]
+            infos[a] = {
                 "action_mask": masks[i],
                 "cell": np.array([rows[i], cols[i]], dtype=np.int64),
                 "detection": np.int8(det[i]),
                 "neighbours": links[i],
                 "step": step,
             }
-            for i, a in enumerate(self.possible_agents)
-        }
+            if core.battery is not None:
+                infos[a]["battery"] = np.float64(core.battery[b, i])
+        return infos
 
     def _neighbour_names(self, links: np.ndarray) -> list[tuple[str, ...]]:
         """Each UAV's directly linked holders, as name tuples, from its ``(A, H)`` link rows."""

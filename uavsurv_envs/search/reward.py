@@ -21,7 +21,7 @@ def declare(core: SearchCore) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         ``- penalty_time`` per step.
     """
     cfg = core.config
-    declared = core.logodds[:, : core.n_active] >= core.theta_logodds  # (N, Ha, C)
+    declared = declared_by_all(core)  # (N, Ha, C)
     new = declared.any(axis=1) & ~core.team_declared
     n_true = (new & core.targets).sum(axis=1)
     n_false = new.sum(axis=1) - n_true
@@ -32,15 +32,29 @@ def declare(core: SearchCore) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         finished = (declared.sum(axis=2) >= cfg.n_targets).any(axis=1)
     else:
         finished = core.team_declared.sum(axis=1) >= cfg.n_targets
+    if core.losses_possible:  # every UAV lost: the search cannot go on (an absorbing state)
+        finished = finished | ~core.alive.any(axis=1)
     rewards = cfg.reward_correct * n_true - cfg.penalty_false * n_false - cfg.penalty_time
     core.terminated = finished
     core.truncated = ~finished & (core.t >= cfg.max_cycles)
     return rewards.astype(np.float64), core.terminated.copy(), core.truncated.copy()
 
 
+def declared_by_all(core: SearchCore) -> np.ndarray:
+    """``(N, Ha, C)`` bool cells each active holder declares (a lost UAV declares nothing)."""
+    declared = core.logodds[:, : core.n_active] >= core.theta_logodds
+    if core.losses_possible:
+        declared &= core.alive_holders()[:, : core.n_active, None]
+    return declared
+
+
 def declared_by(core: SearchCore, b: int) -> np.ndarray:
-    """``(Ha, C)`` bool cells each active holder of episode ``b`` currently declares."""
-    return core.logodds[b, : core.n_active] >= core.theta_logodds
+    """``(Ha, C)`` bool cells each active holder of episode ``b`` currently declares (a lost
+    UAV declares nothing)."""
+    declared = core.logodds[b, : core.n_active] >= core.theta_logodds
+    if core.losses_possible:
+        declared &= core.alive_holders()[b, : core.n_active, None]
+    return declared
 
 
 def episode_stats(core: SearchCore, b: int) -> dict[str, Any]:
@@ -61,13 +75,15 @@ def episode_stats(core: SearchCore, b: int) -> dict[str, Any]:
     targets = np.flatnonzero(core.targets[b])
     false = np.setdiff1d(cells, targets)
     missed = np.setdiff1d(targets, cells)
-    true_counts = core.log.cell_counts(b, int(core.t[b]), core.n_cells)
+    lost = core.lost_at[b]
+    until = np.where(lost > 0, lost - 1, int(core.t[b]))  # a lost UAV's last reading
+    true_counts = core.log.cell_counts(b, int(core.t[b]), core.n_cells, until)
     holder_names = [f"uav_{i}" for i in range(core.n_uavs)] + ["ground_station"]
 
     def as_cells(flat: np.ndarray) -> list[tuple[int, int]]:
         return [tuple(int(x) for x in divmod(int(k), core.cols)) for k in flat]
 
-    return {
+    stats = {
         "search_time": int(core.t[b]),
         "terminated": bool(core.terminated[b]),
         "truncated": bool(core.truncated[b]),
@@ -82,3 +98,7 @@ def episode_stats(core: SearchCore, b: int) -> dict[str, Any]:
         "obs_std": float(true_counts.std()),
         "obs_mean": float(true_counts.mean()),
     }
+    if core.losses_possible:
+        stats["lost_uavs"] = {holder_names[i]: int(lost[i]) for i in np.flatnonzero(lost)}
+        stats["all_lost"] = bool(not core.alive[b].any())
+    return stats

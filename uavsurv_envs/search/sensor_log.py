@@ -49,9 +49,15 @@ class SensorLog:
         self.cell[self._n, self._o, idx] = cells
         self.det[self._n, self._o, idx] = detections
 
-    def cell_counts(self, b: int, t: int, n_cells: int) -> np.ndarray:
-        """Observations of each cell by all UAVs in episode ``b`` up to step ``t``."""
-        return np.bincount(self.cell[b, :, :t].ravel(), minlength=n_cells)
+    def cell_counts(
+        self, b: int, t: int, n_cells: int, until: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Observations of each cell by all UAVs in episode ``b`` up to step ``t`` (UAV ``o``'s
+        only up to step ``until[o]``: a lost UAV observes nothing after it is lost)."""
+        if until is None or (until >= t).all():
+            return np.bincount(self.cell[b, :, :t].ravel(), minlength=n_cells)
+        valid = np.arange(t)[None, :] < np.asarray(until)[:, None]
+        return np.bincount(self.cell[b, :, :t][valid], minlength=n_cells)
 
 
 def newest_prefixes(known: np.ndarray, adjacency: np.ndarray) -> np.ndarray:

@@ -22,6 +22,19 @@ the ground-station cell (one-hot; zeros without a ground station)."""
 N_CHANNELS = len(CHANNELS)
 BELIEF, POSITION, TEAMMATES, STALENESS, GROUND_STATION_CELL = range(N_CHANNELS)
 
+EXTRA_CHANNELS = ("battery", "blocked", "occluded")
+"""Channels added after :data:`CHANNELS` only when their feature is on (so the thesis's set-ups
+keep their five): ``battery`` (``flight_time``: the UAV's remaining battery as a fraction of a
+full one, the same value in every cell), ``blocked`` (``region_mask`` or ``no_fly_cells``: 1 in
+the cells that cannot be entered) and ``occluded`` (``occluded_cells``: 1 in occluded cells)."""
+
+
+def channels(config: SearchConfig) -> tuple[str, ...]:
+    """The observation channels of a config: :data:`CHANNELS` and the extra ones whose feature
+    is on, in the order of :data:`EXTRA_CHANNELS`."""
+    extra = (config.flight_time is not None, config.has_obstacles, bool(config.occluded_cells))
+    return CHANNELS + tuple(name for name, on in zip(EXTRA_CHANNELS, extra, strict=True) if on)
+
 
 def staleness(t: np.ndarray, stamps: np.ndarray, max_cycles: int) -> np.ndarray:
     """``(N, H, C)`` float32 normalised age of each cell's information in [0, 1]:
@@ -40,14 +53,16 @@ def _select(slots: np.ndarray | list[int] | None, *arrays: np.ndarray) -> tuple[
 
 
 def observations(core: SearchCore, slots: np.ndarray | list[int] | None = None) -> np.ndarray:
-    """``(N, A, 5, L, W)`` float32 observations of all UAVs, or of the episodes in ``slots``:
-    own map P, own position, linked teammates, staleness, ground-station cell."""
+    """``(N, A, K, L, W)`` float32 observations of all UAVs, or of the episodes in ``slots``:
+    own map P, own position, linked teammates, staleness, ground-station cell, then the extra
+    channels of :func:`channels` (``K = 5`` without them). A lost UAV's observation is zeros."""
     a, c = core.n_uavs, core.n_cells
     lo, pos, links, t, stamps = _select(
         slots, core.logodds, core.pos, core.links, core.t, core.stamps
     )
     n = pos.shape[0]
-    obs = np.zeros((n, a, N_CHANNELS, c), dtype=np.float32)
+    names = channels(core.config)
+    obs = np.zeros((n, a, len(names), c), dtype=np.float32)
     # float32 output: P = (1 + tanh(l / 2)) / 2 is exact to float32 precision and cheap.
     np.tanh(lo[:, :a] * 0.5, out=obs[:, :, BELIEF], casting="same_kind")
     obs[:, :, BELIEF] += 1.0
@@ -58,18 +73,35 @@ def observations(core: SearchCore, slots: np.ndarray | list[int] | None = None) 
     obs[:, :, STALENESS] = staleness(t, stamps[:, :a], core.config.max_cycles)
     if core.gs_cell >= 0:
         obs[:, :, GROUND_STATION_CELL, core.gs_cell] = 1.0
-    return obs.reshape(n, a, N_CHANNELS, core.rows, core.cols)
+    k = N_CHANNELS
+    if core.battery is not None:
+        (battery,) = _select(slots, core.battery)
+        obs[:, :, k] = (battery / core.config.flight_time).astype(np.float32)[:, :, None]
+        k += 1
+    if core.has_obstacles:
+        obs[:, :, k] = ~core.enterable
+        k += 1
+    if core.config.occluded_cells:
+        obs[:, :, k] = core.occluded
+    if core.losses_possible:
+        (alive,) = _select(slots, core.alive)
+        obs[~alive] = 0.0
+    return obs.reshape(n, a, len(names), core.rows, core.cols)
 
 
 def state_channels(config: SearchConfig) -> int:
-    """Channels of :func:`state`: ``A + 2H + 1`` (+1 with ``state_targets``)."""
-    return config.n_uavs + 2 * config.n_holders + 1 + int(config.state_targets)
+    """Channels of :func:`state`: ``A + 2H + 1`` (+1 with ``state_targets``, +A with
+    ``flight_time``: each UAV's battery fraction, +1 with blocked cells)."""
+    extra = config.n_uavs * (config.flight_time is not None) + int(config.has_obstacles)
+    return config.n_uavs + 2 * config.n_holders + 1 + int(config.state_targets) + extra
 
 
 def state(core: SearchCore, slots: np.ndarray | list[int] | None = None) -> np.ndarray:
-    """``(N, S, L, W)`` float32 global view: one position channel per UAV, the occupancy map
-    and the staleness of every holder, the ground-station cell, and (with
-    ``state_targets=True``) the true target layout; with ``slots``, of those episodes only."""
+    """``(N, S, L, W)`` float32 global view: one position channel per UAV (zeros for a lost
+    UAV), the occupancy map and the staleness of every holder, the ground-station cell, (with
+    ``state_targets=True``) the true target layout, (with ``flight_time``) one channel per UAV
+    holding its battery fraction, and (with obstacles) the blocked cells; with ``slots``, of
+    those episodes only."""
     pos, lo, t, stamps, targets = _select(
         slots, core.pos, core.logodds, core.t, core.stamps, core.targets
     )
@@ -80,6 +112,17 @@ def state(core: SearchCore, slots: np.ndarray | list[int] | None = None) -> np.n
     out[:, a + h : a + 2 * h] = staleness(t, stamps, core.config.max_cycles)
     if core.gs_cell >= 0:
         out[:, a + 2 * h, core.gs_cell] = 1.0
+    k = a + 2 * h + 1
     if core.config.state_targets:
-        out[:, a + 2 * h + 1] = targets
+        out[:, k] = targets
+        k += 1
+    if core.battery is not None:
+        (battery,) = _select(slots, core.battery)
+        out[:, k : k + a] = (battery / core.config.flight_time)[:, :, None]
+        k += a
+    if core.has_obstacles:
+        out[:, k] = ~core.enterable
+    if core.losses_possible:
+        (alive,) = _select(slots, core.alive)
+        out[:, :a] *= alive[:, :, None]
     return out.reshape(n, -1, core.rows, core.cols)
