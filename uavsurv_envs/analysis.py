@@ -73,8 +73,11 @@ from uavsurv_envs.search import occupancy
 from uavsurv_envs.validation import check_float
 
 __all__ = [
+    "COUNTS",
     "COUNT_TOL",
     "bayes_update",
+    "cell_counts",
+    "cell_sensors",
     "mean_observations_empty",
     "mean_observations_target",
     "min_observations_empty",
@@ -306,3 +309,44 @@ def mean_observations_empty(p: Any, q: Any, theta_minus: Any, prior: Any = 0.5) 
     with np.errstate(invalid="ignore"):
         loss = -(np.where(q > 0.0, q * a, 0.0) + (1.0 - q) * b)  # D(q||p), 0 log 0 = 0
     return _result(_count_below(excess, loss, excess < -COUNT_TOL), scalar)
+
+
+COUNTS = {
+    "min_target": min_observations_target,
+    "mean_target": mean_observations_target,
+    "min_empty": min_observations_empty,
+    "mean_empty": mean_observations_empty,
+}
+
+
+def cell_sensors(config: Any, uav: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """``(p, q)``, each an ``(L, W)`` float64 array, of UAV ``uav``'s sensor in every cell of a
+    search env's :class:`~uavsurv_envs.search.SearchConfig`: its own ``(p, q)``, and
+    ``(occluded_p, occluded_q)`` in the ``occluded_cells``; NaN in cells that cannot be entered
+    (outside ``region_mask``, no-fly), where no observation is ever taken."""
+    p_uav, q_uav = config.sensors[uav]
+    shape = config.grid_shape
+    occluded = config.occluded_mask.reshape(shape)
+    p = np.where(occluded, config.occluded_p, p_uav).astype(np.float64)
+    q = np.where(occluded, config.occluded_q, q_uav).astype(np.float64)
+    blocked = ~config.enterable_cells.reshape(shape)
+    p[blocked] = np.nan
+    q[blocked] = np.nan
+    return p, q
+
+
+def cell_counts(config: Any, kind: str, theta: float, prior: Any = 0.5, uav: int = 0) -> np.ndarray:
+    """The count ``kind`` (``"min_target"`` Eq. 5.3/4, ``"mean_target"`` Eq. 5.7/8,
+    ``"min_empty"`` Eq. 5.9, ``"mean_empty"`` Eq. 5.10) in every cell of a search env's config,
+    with each cell's sensor (:func:`cell_sensors`: occluded cells need more observations):
+    an ``(L, W)`` int64 array, -1 in cells that cannot be entered.
+
+    Raises:
+        ValueError: unknown ``kind`` or an out-of-range threshold or prior.
+    """
+    if kind not in COUNTS:
+        raise ValueError(f"kind must be one of {sorted(COUNTS)}, got {kind!r}")
+    p, q = cell_sensors(config, uav)
+    blocked = np.isnan(p)
+    counts = COUNTS[kind](np.where(blocked, 0.9, p), np.where(blocked, 0.2, q), theta, prior)
+    return np.where(blocked, -1, np.asarray(counts, dtype=np.int64))

@@ -136,11 +136,15 @@ class _Coordinator(gymnasium.Env):
         raise NotImplementedError
 
     def _info(self, infos: dict[str, dict[str, Any]]) -> dict[str, Any]:
-        self._masks = np.stack([np.asarray(infos[a]["action_mask"]) for a in self.agents])
+        # A lost UAV (search env) has no info any more: it may only stay (action 0).
+        stay = np.eye(self.n_actions, dtype=np.int8)[0]
+        self._masks = np.stack(
+            [np.asarray(infos[a]["action_mask"]) if a in infos else stay for a in self.agents]
+        )
         # One int8 mask per UAV, as MultiDiscrete.sample(mask=...) takes them.
         masks = tuple(row.astype(np.int8) for row in self._masks)
         info: dict[str, Any] = {"action_mask": masks, "agent_infos": infos}
-        episode = infos[self.agents[0]].get("episode")
+        episode = next((i["episode"] for i in infos.values() if "episode" in i), None)
         if episode is not None:
             info["episode_stats"] = episode
         return info
@@ -165,18 +169,15 @@ class _Coordinator(gymnasium.Env):
                 f"action must be {self.n_uavs} integers in [0, {self.n_actions - 1}], "
                 f"got {action!r}"
             )
-        _, rewards, terms, truncs, infos = self.parallel_env.step(
-            {agent: int(act[i]) for i, agent in enumerate(self.agents)}
+        live = set(self.parallel_env.agents)  # a lost UAV's entry is ignored
+        _, rewards, _, truncs, infos = self.parallel_env.step(
+            {agent: int(act[i]) for i, agent in enumerate(self.agents) if agent in live}
         )
-        first = self.agents[0]
         obs = self._observe(infos)
-        return (
-            obs,
-            float(rewards[first]),
-            bool(terms[first]),
-            bool(truncs[first]),
-            self._info(infos),
-        )
+        done = not self.parallel_env.agents
+        truncated = done and any(truncs.values())
+        reward = float(next(iter(rewards.values()))) if rewards else 0.0  # the team reward
+        return obs, reward, done and not truncated, truncated, self._info(infos)
 
     def action_masks(self) -> np.ndarray:
         """``(A * n_actions,)`` bool: the UAVs' masks concatenated (``MaskablePPO`` layout)."""

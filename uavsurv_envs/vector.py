@@ -20,7 +20,13 @@ Observations           ``(N, A, *obs_shape)`` float32: every UAV's ParallelEnv o
 Actions                ``(N, A)`` integers in ``[0, n_actions)`` (5 or 14); an unavailable move
                        leaves the UAV in place, as in the ParallelEnv
 Rewards                ``(N,)`` float64, the team reward (every UAV of an episode gets it)
-terminated, truncated  ``(N,)`` bool, per episode (the agent set is fixed: no agent death)
+terminated, truncated  ``(N,)`` bool, per episode (the agent set is fixed)
+Lost UAVs              (search env, with ``uav_failure_prob``, ``flight_time`` or scheduled
+                       failures) a lost UAV keeps its row: its observation is zeros, its
+                       action mask allows only stay (0), and ``infos["alive"]`` ``(N, A)`` bool
+                       says which UAVs fly; with ``flight_time``, ``infos["battery"]`` ``(N, A)``
+                       holds the remaining steps of flight. The SB3 view passes both on in every
+                       row's info (``alive``, ``battery``).
 =====================  ======================================================================
 
 Auto-reset (same step, as stable-baselines3 does it)
@@ -169,7 +175,13 @@ class _BatchedVectorEnv:
         self.episode_length[slots] = 0
 
     def _infos(self) -> dict[str, Any]:
-        return {"action_mask": self.action_masks(), "episode_seed": self.episode_seed.copy()}
+        infos = {"action_mask": self.action_masks(), "episode_seed": self.episode_seed.copy()}
+        core = self.core
+        if getattr(core, "losses_possible", False):
+            infos["alive"] = core.alive.copy()
+        if getattr(core, "battery", None) is not None:
+            infos["battery"] = core.battery.copy()
+        return infos
 
     def step(
         self, actions: Any
@@ -362,6 +374,10 @@ def _shared_policy_vec_env_class() -> type:
             row_infos: list[dict[str, Any]] = [
                 {"action_mask": masks[r]} for r in range(self.num_envs)
             ]
+            for key in ("alive", "battery"):  # the loss features' per-UAV values
+                if key in infos:
+                    for r, value in enumerate(infos[key].reshape(-1).tolist()):
+                        row_infos[r][key] = value
             if "done_slots" in infos:
                 final = self._rows(infos["final_observation"])  # (n_done * A, D)
                 now = time.perf_counter() - self._t0

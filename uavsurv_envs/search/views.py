@@ -90,8 +90,8 @@ def observations(core: SearchCore, slots: np.ndarray | list[int] | None = None) 
 
 
 def state_channels(config: SearchConfig) -> int:
-    """Channels of :func:`state`: ``A + 2H + 1`` (+1 with ``state_targets``, +A with
-    ``flight_time``: each UAV's battery fraction, +1 with blocked cells)."""
+    """Channels of :func:`state`: ``A + 2H + 1`` (+A with ``flight_time``: each UAV's battery
+    fraction, +1 with blocked cells, +1 with ``state_targets``)."""
     extra = config.n_uavs * (config.flight_time is not None) + int(config.has_obstacles)
     return config.n_uavs + 2 * config.n_holders + 1 + int(config.state_targets) + extra
 
@@ -99,9 +99,9 @@ def state_channels(config: SearchConfig) -> int:
 def state(core: SearchCore, slots: np.ndarray | list[int] | None = None) -> np.ndarray:
     """``(N, S, L, W)`` float32 global view: one position channel per UAV (zeros for a lost
     UAV), the occupancy map and the staleness of every holder, the ground-station cell, (with
-    ``state_targets=True``) the true target layout, (with ``flight_time``) one channel per UAV
-    holding its battery fraction, and (with obstacles) the blocked cells; with ``slots``, of
-    those episodes only."""
+    ``flight_time``) one channel per UAV holding its battery fraction, (with obstacles) the
+    blocked cells and (with ``state_targets=True``, always last) the true target layout; with
+    ``slots``, of those episodes only."""
     pos, lo, t, stamps, targets = _select(
         slots, core.pos, core.logodds, core.t, core.stamps, core.targets
     )
@@ -113,15 +113,15 @@ def state(core: SearchCore, slots: np.ndarray | list[int] | None = None) -> np.n
     if core.gs_cell >= 0:
         out[:, a + 2 * h, core.gs_cell] = 1.0
     k = a + 2 * h + 1
-    if core.config.state_targets:
-        out[:, k] = targets
-        k += 1
     if core.battery is not None:
         (battery,) = _select(slots, core.battery)
         out[:, k : k + a] = (battery / core.config.flight_time)[:, :, None]
         k += a
     if core.has_obstacles:
         out[:, k] = ~core.enterable
+        k += 1
+    if core.config.state_targets:  # always the last channel (the coordinator drops it)
+        out[:, k] = targets
     if core.losses_possible:
         (alive,) = _select(slots, core.alive)
         out[:, :a] *= alive[:, :, None]
