@@ -135,13 +135,21 @@ def build_parser() -> argparse.ArgumentParser:
         epilog=_algorithms_help(),
     )
     add = parser.add_argument
-    add("--env", choices=ENVS, default="search", help="environment (default: search)")
+    add("--env", choices=ENVS, default=None, help="environment (default: the --scenario's, else "
+        "search)")  # fmt: skip
+    add(
+        "--scenario",
+        default=None,
+        help="a preset of uavsurv_envs.scenarios (the other options override its values)",
+    )
+    add("--list-scenarios", action="store_true", help="list the presets and exit")
     add("--algos", nargs="+", default=None, help="algorithms (default: all search baselines)")
     add(
         "--n-uavs",
         nargs="+",
         default=None,
-        help="team sizes A: 3 | 2 3 5 | 2-5 (default 3, or a listed learned policy's)",
+        help="team sizes A: 3 | 2 3 5 | 2-5 (default: a listed learned policy's, the "
+        "--scenario's, else 3)",
     )
     # The env options' help comes from the env's parameter table (one source of truth).
     for flag, name, kind in ENV_FLAGS:
@@ -193,9 +201,11 @@ def _user_env_kwargs(args: argparse.Namespace, learned: bool = False) -> dict[st
         "comm_topology": args.comm_topology,
     }
     kwargs: dict[str, Any] = {}
+    if args.scenario is not None:
+        kwargs["scenario"] = args.scenario  # the preset's values, under the options below
     if args.env == "search":
         kwargs.update({k: v for k, v in search_only.items() if v is not None})
-        if args.start is not None or not learned:
+        if args.start is not None or not (learned or args.scenario):
             kwargs["start"] = args.start if args.start is not None else "ground_station"
     else:
         given = [k for k, v in search_only.items() if v is not None]
@@ -235,6 +245,7 @@ def build_settings(args: argparse.Namespace) -> list[Setting]:
     Raises:
         ValueError: unknown algorithms, malformed items, unusable global options.
     """
+    _resolve_env(args)
     default_algos = DEFAULT_SEARCH_ALGOS if args.env == "search" else DEFAULT_OBSERVATION_ALGOS
     specs = parse_algos(args.algos or default_algos)
     check_names(specs, available_policies())
@@ -252,10 +263,15 @@ def build_settings(args: argparse.Namespace) -> list[Setting]:
     learned = [s for s in specs if ":" in s.name]
     env_kwargs = _user_env_kwargs(args, learned=bool(learned))
     trained = _load_learned(learned[0]).required_env_kwargs if learned else {}
+    preset_uavs = None
+    if args.scenario is not None:
+        from uavsurv_envs import scenarios
+
+        preset_uavs = scenarios.get(args.scenario).get("n_uavs")
     if args.n_uavs is not None:
         team_sizes = _team_sizes(args.n_uavs)
-    else:
-        team_sizes = [int(trained.get("n_uavs", 3))]
+    else:  # a learned policy's training value, else the scenario's, else 3
+        team_sizes = [int(trained.get("n_uavs", preset_uavs or 3))]
     if "grid_shape" in trained and "grid_shape" not in env_kwargs:
         env_kwargs["grid_shape"] = tuple(trained["grid_shape"])  # every row on one grid
     return [
@@ -297,6 +313,31 @@ def _check_out(out: str, name: str) -> Path:
     return path / name
 
 
+def _scenarios_text() -> str:
+    from uavsurv_envs import scenarios
+
+    lines = ["presets (--scenario NAME; uavsurv_envs.scenarios):"]
+    for name in scenarios.names():
+        lines.append(f"  {scenarios.describe(name)}")
+    return "\n".join(lines)
+
+
+def _resolve_env(args: argparse.Namespace) -> None:
+    """``--env`` from ``--scenario`` when not given (and a clear error when they disagree)."""
+    if args.scenario is None:
+        args.env = args.env or "search"
+        return
+    from uavsurv_envs import scenarios
+
+    preset = scenarios.SCENARIOS.get(args.scenario)
+    if preset is None:
+        scenarios.get(args.scenario)  # raises the did-you-mean error
+    if args.env is not None and args.env != preset.env:
+        raise ValueError(f"--scenario {args.scenario} is a preset of the {preset.env} env, "
+                         f"not --env {args.env}")  # fmt: skip
+    args.env = preset.env
+
+
 def _remove(paths: Sequence[Path]) -> None:
     for path in paths:
         path.unlink(missing_ok=True)
@@ -317,7 +358,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     """
     parser = build_parser()
     args = parser.parse_args(argv)
+    if args.list_scenarios:
+        print(_scenarios_text())
+        return 0
     try:
+        _resolve_env(args)
         if args.runs < 1 or args.jobs < 1:
             raise ValueError(f"--runs and --jobs must be >= 1, got {args.runs} and {args.jobs}")
         stem = _check_out(args.out, args.name)

@@ -47,7 +47,14 @@ def scenario_line(env: str, shared: Mapping[str, Any], varied: Sequence[str]) ->
     """One line: the shared arguments that differ from the env's defaults, and which vary."""
     config, _ = _CONFIGS[env]
     defaults = dataclasses.asdict(config.create())
-    changed = [f"{k}={_text(v)}" for k, v in shared.items() if v != defaults.get(k)]
+    uniform = (
+        "p" in shared
+        and "q" in shared
+        and "sensors" in shared
+        and all(tuple(pq) == (shared["p"], shared["q"]) for pq in shared["sensors"])
+    )
+    changed = [f"{k}={_text(v)}" for k, v in shared.items()
+               if v != defaults.get(k) and not (k == "sensors" and uniform)]  # fmt: skip
     text = f"scenario ({env}): " + (", ".join(changed) if changed else "the env's defaults")
     if varied:
         text += "; varying: " + ", ".join(varied)

@@ -10,11 +10,12 @@ marked *.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+
+from uavsurv_envs import scenarios
 
 from ..evaluation.io import atomic_write
 from ..evaluation.plots import pyplot
@@ -25,17 +26,7 @@ from .common import Experiment, Lines, Point, Result, fmt_t, save_figure
 __all__ = ["CH4_ENV", "EXPERIMENTS", "STRATEGIES", "THESIS_TABLE4_2", "plot_table4_2"]
 
 #: Section 4.4: the env arguments of every chapter-4 experiment (team size, q, r, merge vary).
-CH4_ENV: dict[str, Any] = {
-    "grid_shape": (10, 10),
-    "n_targets": 1,
-    "target_cells": [(5, 6)],
-    "start": "random",
-    "p": 0.9,
-    "q": 0.2,
-    "theta_plus": 0.99,
-    "wiog_weight": 0.7,
-    "comm_range": math.inf,
-}
+CH4_ENV: dict[str, Any] = scenarios.get("ch4")  # the preset is the one source
 
 #: The thesis's strategy names (Table 4.2) and the env's merge strategies.
 STRATEGIES: dict[str, str] = {"UC": "none", "BU": "bu", "AVG": "avg", "WIOG": "wiog", "SDS": "sdm"}

@@ -14,6 +14,8 @@ from typing import Any
 
 import numpy as np
 
+from uavsurv_envs import scenarios
+
 from ..evaluation.plots import pyplot
 from ..evaluation.runner import Setting
 from .common import (
@@ -31,16 +33,7 @@ from .common import (
 __all__ = ["CH5_ENV", "CH5_POLICY", "EXPERIMENTS"]
 
 #: Section 5.4.1: the env arguments of every chapter-5 experiment.
-CH5_ENV: dict[str, Any] = {
-    "grid_shape": (10, 10),
-    "n_targets": 1,
-    "start": "ground_station",
-    "ground_station": (0, 0),
-    "p": 0.9,
-    "q": 0.2,
-    "theta_plus": 0.99,
-    "comm_range": 14.0,
-}
+CH5_ENV: dict[str, Any] = scenarios.get("ch5")  # the preset is the one source
 
 #: The planners' parameters of section 5.4.1.
 CH5_POLICY: dict[str, dict[str, Any]] = {

@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from uavsurv_envs import scenarios
+
 from ..evaluation.plots import pyplot
 from ..evaluation.runner import Setting
 from ..evaluation.stats import t_quantile
@@ -21,13 +23,7 @@ from .common import Experiment, Point, Result, save_figure
 __all__ = ["CH6_ENV", "EXPERIMENTS"]
 
 #: Section 6.3: the env arguments of every chapter-6 experiment.
-CH6_ENV: dict[str, Any] = {
-    "n_uavs": 3,
-    "n_targets": 8,
-    "depth": 5,
-    "alpha": 0.5,
-    "max_cycles": 1000,
-}
+CH6_ENV: dict[str, Any] = scenarios.get("ch6")  # the preset is the one source
 POLICY = "quadtree-greedy"
 
 

@@ -11,6 +11,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from uavsurv_envs import scenarios as _scenarios
 from uavsurv_envs._core import params as _params
 from uavsurv_envs._core.params import Param
 from uavsurv_envs.multiscale.quadtree import MAX_DEPTH, QuadTree
@@ -60,6 +61,9 @@ def _start(name: str, value: Any, ctx: Mapping[str, Any]) -> Any:
 
 
 PARAMS: tuple[Param, ...] = (
+    Param("scenario", None, "str | None",
+          "a preset of uavsurv_envs.scenarios; the other arguments override its values.",
+          lambda n, v, c: _scenarios.check(n, v, c)),
     Param("region_size", (4096.0, 4096.0), "tuple[float, float]",
           "(width, height) in metres (x east, y south); non-square gives rectangular FOVs.",
           _region_size),
@@ -117,6 +121,7 @@ class _ObservationConfigBase:
             TypeError: an unknown argument.
             ValueError: an invalid value, naming the argument, the value and what is allowed.
         """
+        kwargs = _scenarios.apply("observation", kwargs)
         return cls(**_params.resolve(PARAMS, kwargs, "the observation env"))
 
     @property

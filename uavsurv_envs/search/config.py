@@ -13,6 +13,7 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+from uavsurv_envs import scenarios as _scenarios
 from uavsurv_envs._core import params as _params
 from uavsurv_envs._core.params import Param
 from uavsurv_envs.search import comms
@@ -169,6 +170,9 @@ def _render_map(name: str, value: Any, ctx: Mapping[str, Any]) -> str:
 
 
 PARAMS: tuple[Param, ...] = (
+    Param("scenario", None, "str | None",
+          "a preset of uavsurv_envs.scenarios; the other arguments override its values.",
+          lambda n, v, c: _scenarios.check(n, v, c)),
     Param("grid_shape", (10, 10), "tuple[int, int]", "(L, W) rows and columns.",
           lambda n, v, c: check_shape2(n, v)),
     Param("n_uavs", 2, "int", "A.", integer(1)),
@@ -324,6 +328,7 @@ class _SearchConfigBase:
             TypeError: an unknown argument.
             ValueError: an invalid value, naming the argument, the value and what is allowed.
         """
+        kwargs = _scenarios.apply("search", kwargs)
         return cls(**_params.resolve(PARAMS, kwargs, "the search env", _finish))
 
     @property
