@@ -15,7 +15,7 @@ No environment module is imported here; entry points are strings resolved on ``m
 
 from __future__ import annotations
 
-__version__ = "0.2.0"
+__version__ = "0.3.0"
 
 __all__ = ["__version__"]
 

@@ -11,9 +11,9 @@ Import                 ``from uavsurv_envs import search_v0``
 Registered id          ``pettingzoo.make("parallel", "uavsurv/search-v0")`` (and ``"aec"``)
 Actions                ``Discrete(5)``: 0 stay, 1 north (row-1), 2 south, 3 west (col-1), 4 east
 Parallel API           yes (AEC derived with ``parallel_to_aec``)
-Agents                 ``uav_0 ... uav_{A-1}`` (fixed during an episode)
-Observation            ``Box(0, 1, (5, L, W), float32)``
-State                  ``Box(0, 1, (A + 2H + 1 [+1], L, W), float32)``
+Agents                 ``uav_0 ... uav_{A-1}`` (a lost UAV leaves; see UAV loss)
+Observation            ``Box(0, 1, (5 [+3], L, W), float32)`` (extra channels with features)
+State                  ``Box(0, 1, (A + 2H + 1 [+A+2], L, W), float32)``
 Reward                 shared team reward
 =====================  =========================================================
 
@@ -93,6 +93,47 @@ Infos
     directly linked, ``step`` int64 -- and the episode statistics are only in
     ``env.last_episode``.
 
+Missions beyond the thesis (chapter 7's future work; every one off by default)
+    *UAV loss* (``uav_failure_prob``, and ``reset(options={"failures": {"uav_1": 40}})``: uav_1
+    is lost at step 40). Losses happen at the start of a step, before the moves: a lost UAV
+    does not move, observe, communicate or declare in that step or later. It leaves
+    ``env.agents`` the PettingZoo way: its ``terminations`` entry is True in the step it is lost
+    (that step's dicts still hold it), it never reappears, and actions for it afterwards raise
+    a ``ValueError``. What it had not shared is lost with it; what its teammates and the ground
+    station hold stays. When every UAV is lost the episode terminates. ``episode`` then also
+    has ``lost_uavs`` (``{name: step}``) and ``all_lost``. The vector env, its SB3 view and the
+    coordinator keep a lost UAV's row: zero observation, a stay-only action mask,
+    ``infos["alive"]``.
+
+    *Flight time* (``flight_time`` steps on a full battery, ``recharge_steps``). A step costs one
+    unit of battery, except a step in which a UAV starts at the ground station and stays
+    (action 0): it is parked and recharges ``flight_time / recharge_steps`` (up to full). A UAV
+    whose battery is empty after its move, away from the ground station, is lost in that step
+    (before its reading); one that lands empty at the station is not. The remaining battery is
+    ``infos[agent]["battery"]`` (steps of flight), the observation channel ``battery`` (its
+    fraction, in every cell) and one ``state()`` channel per UAV.
+
+    *Regions, no-fly and occluded cells* (``region_mask``, ``no_fly_cells``, ``occluded_cells``
+    with ``occluded_p``, ``occluded_q``). Cells outside the region and no-fly cells cannot be
+    entered (the move leaves the UAV in place; the action mask forbids it) and hold no targets;
+    start cells, target cells and the ground station must be enterable; random targets and
+    starts are drawn among the enterable cells. In an occluded cell (e.g. under a canopy) every
+    reading has the occluded sensor's ``(p, q)``, and so has its Bayes update (Eq. 4.1) and its
+    sensed-data count. Observation channels ``blocked`` and ``occluded`` (and a ``state()``
+    channel of the blocked cells); ``uavsurv_envs.analysis.cell_counts`` gives the thesis's
+    observation counts per cell with each cell's sensor.
+
+    *Delayed links* (``comm_delay = d``): what a holder sends in step t arrives in step t + d and
+    is merged by the same rule and time-stamp trigger (newest wins; sensor records counted
+    once). Details: :mod:`uavsurv_envs.search.communication`.
+
+    Extra observation channels appear, after the five, only when their feature is on, in the
+    order ``battery``, ``blocked``, ``occluded`` (:func:`uavsurv_envs.search.views.channels`).
+
+Scenarios
+    ``scenario="NAME"`` takes a preset of :mod:`uavsurv_envs.scenarios` (every set-up of
+    chapters 4-6 and missions built on the features above); the other arguments override it.
+
 Accessors for scripted planners
     ``env.belief(name)``, ``env.logodds(name)``, ``env.timestamps(name)``,
     ``env.observation_counts(name, kind="all"|"positive"|"negative")`` with ``name`` a UAV or
@@ -108,7 +149,9 @@ Version history
     rule (merge only where stamps differ; BU keeps the newest holder's value; simultaneous
     observations fused once; ``merge_receivers``), ``comm_range=0`` links nobody on a 1 x 1 grid.
     Results with limited range, AVG and WIOG, and of policies that draw random numbers (their
-    own stream since 0.2.0) differ from 0.1.0's.
+    own stream since 0.2.0) differ from 0.1.0's. uavsurv 0.3.0: the missions beyond the thesis
+    (UAV loss, flight time, regions, no-fly and occluded cells, delayed links) and
+    ``scenario``, all off by default: every default result is unchanged (tests/golden).
 """
 
 from __future__ import annotations
