@@ -18,7 +18,7 @@ $(VENV)/.demo-installed: pyproject.toml | $(BIN)/python
 
 $(VENV)/.test-installed: pyproject.toml | $(BIN)/python
 	$(BIN)/pip install --quiet $(TORCH)
-	$(BIN)/pip install --quiet -e ".[test,train,eval,planning,render,dev,ray,rllib,torchrl]"
+	$(BIN)/pip install --quiet -e ".[test,train,eval,planning,render,video,dev,ray,rllib,torchrl]"
 	touch $@ $(VENV)/.demo-installed
 
 ## demo: install and run the main job, a default comparison of the search baselines

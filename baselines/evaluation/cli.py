@@ -186,6 +186,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="write <name>.png (default on)",
     )
     add("--progress", action=argparse.BooleanOptionalAction, default=True, help="progress bar")
+    add(
+        "--record",
+        type=int,
+        default=0,
+        metavar="K",
+        help="also write GIFs of the first K episodes of each algorithm and team size to "
+        "<out>/<name>_videos/ (the evaluated episodes; the video extra)",
+    )
     return parser
 
 
@@ -383,6 +391,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             )
         if args.resume:
             journal.done()  # a journal of another run is refused here, before anything runs
+        if args.record < 0:
+            raise ValueError(f"--record must be >= 0, got {args.record}")
+        if args.record:
+            from uavsurv_envs.video import check_video_support
+
+            try:
+                check_video_support("gif")
+            except ImportError as exc:
+                raise ValueError(f"--record: {exc}") from None
         if args.ray_address is not None and args.backend != "ray":
             raise ValueError("--ray-address needs --backend ray")
         if args.backend == "ray":
@@ -395,6 +412,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     stem.parent.mkdir(parents=True, exist_ok=True)
     outputs = [Path(f"{stem}.{ext}") for ext in ("csv", "json", "png")]
     _remove(outputs)  # never leave an earlier run's results beside a new run's journal
+    videos = Path(f"{stem}_videos")
+    if videos.is_dir():  # nor its videos
+        _remove([p for p in videos.iterdir() if p.suffix in (".gif", ".mp4")])
     start = time.perf_counter()
     try:
         summaries, rows = evaluate_settings(
@@ -456,6 +476,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         },
     )
     journal.close(remove=True)
+    videos = _record(args, settings, stem) if args.record else []
     if args.env == "search":
         table = search_table(summaries, reference)
     else:
@@ -471,4 +492,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     )
     if figure is not None:
         print(f"figure: {figure}")
+    if videos:
+        print(f"{len(videos)} videos in {videos[0].parent}")
     return 0
+
+
+def _record(args: argparse.Namespace, settings: Sequence[Setting], stem: Path) -> list[Path]:
+    """GIFs of the first ``--record`` episodes of every setting (the same seeds)."""
+    from .video import record_setting
+
+    seeds = range(args.seed, args.seed + min(args.record, args.runs))
+    folder = stem.parent / f"{stem.name}_videos"
+    return [path for s in settings for path in record_setting(s, seeds, folder)]

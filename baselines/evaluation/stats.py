@@ -76,11 +76,21 @@ def summarize_search(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         ``median_time``, ``error_rate`` with ``error_ci95`` (normal approximation), ``fdr`` with
         ``fdr_ci95``, ``truncated_rate``, ``mean_obs_std``, ``mean_false_declarations``,
         ``mean_missed_targets``; with ``premerge`` rows also ``premerge_mean_time``,
-        ``premerge_time_ci95``, ``premerge_error_rate``.
+        ``premerge_time_ci95``, ``premerge_error_rate``; with a loss feature (rows with
+        ``all_lost``) also ``all_lost_rate`` and ``mean_lost`` (UAVs lost per episode).
+
+    A run in which every UAV was lost never finishes its search: like a truncated run, it
+    counts in T with ``max_cycles``.
     """
     if not rows:
         raise ValueError("rows must contain at least one episode")
     times = np.array([r["search_time"] for r in rows], dtype=np.float64)
+    losses: dict[str, float] = {}
+    if "all_lost" in rows[0]:
+        all_lost = np.array([bool(r["all_lost"]) for r in rows])
+        times = np.where(all_lost, [float(r["max_cycles"]) for r in rows], times)
+        losses = {"all_lost_rate": float(all_lost.mean()),
+                  "mean_lost": float(np.mean([r["n_lost"] for r in rows]))}  # fmt: skip
     errors = np.array([bool(r["error"]) for r in rows], dtype=np.float64)
     fdrs = np.array([r["fdr"] for r in rows], dtype=np.float64)
     n = len(rows)
@@ -107,6 +117,7 @@ def summarize_search(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "mean_false_declarations": float(np.mean([r["false_declarations"] for r in rows])),
         "mean_missed_targets": float(np.mean([r["missed_targets"] for r in rows])),
         **extra,
+        **losses,
     }
 
 

@@ -162,3 +162,205 @@ def save_png(frame: np.ndarray, path: str) -> None:
     import matplotlib.pyplot as plt
 
     plt.imsave(path, frame)
+
+
+# -- text, hatching, legends ------------------------------------------------------------------
+# A 5 x 7 bitmap font of printable ASCII (one glyph per character: seven rows of five pixels,
+# ``#`` on), so that frames carry text without a font library; unknown characters draw as "?".
+_GLYPHS = {
+    " ": "..... ..... ..... ..... ..... ..... .....",
+    "!": "..#.. ..#.. ..#.. ..#.. ..#.. ..... ..#..",
+    '"': ".#.#. .#.#. ..... ..... ..... ..... .....",
+    "#": ".#.#. .#.#. ##### .#.#. ##### .#.#. .#.#.",
+    "$": "..#.. .#### #.#.. .###. ..#.# ####. ..#..",
+    "%": "##... ##..# ...#. ..#.. .#... #..## ...##",
+    "&": ".##.. #..#. #.#.. .#... #.#.# #..#. .##.#",
+    "'": "..#.. ..#.. ..... ..... ..... ..... .....",
+    "(": "...#. ..#.. .#... .#... .#... ..#.. ...#.",
+    ")": ".#... ..#.. ...#. ...#. ...#. ..#.. .#...",
+    "*": "..... ..#.. #.#.# .###. #.#.# ..#.. .....",
+    "+": "..... ..#.. ..#.. ##### ..#.. ..#.. .....",
+    ",": "..... ..... ..... ..... .##.. ..#.. .#...",
+    "-": "..... ..... ..... ##### ..... ..... .....",
+    ".": "..... ..... ..... ..... ..... .##.. .##..",
+    "/": "..... ....# ...#. ..#.. .#... #.... .....",
+    "0": ".###. #...# #..## #.#.# ##..# #...# .###.",
+    "1": "..#.. .##.. ..#.. ..#.. ..#.. ..#.. .###.",
+    "2": ".###. #...# ....# ...#. ..#.. .#... #####",
+    "3": "##### ...#. ..#.. ...#. ....# #...# .###.",
+    "4": "...#. ..##. .#.#. #..#. ##### ...#. ...#.",
+    "5": "##### #.... ####. ....# ....# #...# .###.",
+    "6": "..##. .#... #.... ####. #...# #...# .###.",
+    "7": "##### ....# ...#. ..#.. .#... .#... .#...",
+    "8": ".###. #...# #...# .###. #...# #...# .###.",
+    "9": ".###. #...# #...# .#### ....# ...#. .##..",
+    ":": "..... .##.. .##.. ..... .##.. .##.. .....",
+    ";": "..... .##.. .##.. ..... .##.. ..#.. .#...",
+    "<": "...#. ..#.. .#... #.... .#... ..#.. ...#.",
+    "=": "..... ..... ##### ..... ##### ..... .....",
+    ">": ".#... ..#.. ...#. ....# ...#. ..#.. .#...",
+    "?": ".###. #...# ....# ...#. ..#.. ..... ..#..",
+    "@": ".###. #...# ....# .##.# #.#.# #.#.# .###.",
+    "A": ".###. #...# #...# ##### #...# #...# #...#",
+    "B": "####. #...# #...# ####. #...# #...# ####.",
+    "C": ".###. #...# #.... #.... #.... #...# .###.",
+    "D": "###.. #..#. #...# #...# #...# #..#. ###..",
+    "E": "##### #.... #.... ####. #.... #.... #####",
+    "F": "##### #.... #.... ####. #.... #.... #....",
+    "G": ".###. #...# #.... #.### #...# #...# .####",
+    "H": "#...# #...# #...# ##### #...# #...# #...#",
+    "I": ".###. ..#.. ..#.. ..#.. ..#.. ..#.. .###.",
+    "J": "..### ...#. ...#. ...#. ...#. #..#. .##..",
+    "K": "#...# #..#. #.#.. ##... #.#.. #..#. #...#",
+    "L": "#.... #.... #.... #.... #.... #.... #####",
+    "M": "#...# ##.## #.#.# #.#.# #...# #...# #...#",
+    "N": "#...# #...# ##..# #.#.# #..## #...# #...#",
+    "O": ".###. #...# #...# #...# #...# #...# .###.",
+    "P": "####. #...# #...# ####. #.... #.... #....",
+    "Q": ".###. #...# #...# #...# #.#.# #..#. .##.#",
+    "R": "####. #...# #...# ####. #.#.. #..#. #...#",
+    "S": ".#### #.... #.... .###. ....# ....# ####.",
+    "T": "##### ..#.. ..#.. ..#.. ..#.. ..#.. ..#..",
+    "U": "#...# #...# #...# #...# #...# #...# .###.",
+    "V": "#...# #...# #...# #...# #...# .#.#. ..#..",
+    "W": "#...# #...# #...# #.#.# #.#.# #.#.# .#.#.",
+    "X": "#...# #...# .#.#. ..#.. .#.#. #...# #...#",
+    "Y": "#...# #...# .#.#. ..#.. ..#.. ..#.. ..#..",
+    "Z": "##### ....# ...#. ..#.. .#... #.... #####",
+    "[": ".###. .#... .#... .#... .#... .#... .###.",
+    "\\": "..... #.... .#... ..#.. ...#. ....# .....",
+    "]": ".###. ...#. ...#. ...#. ...#. ...#. .###.",
+    "^": "..#.. .#.#. #...# ..... ..... ..... .....",
+    "_": "..... ..... ..... ..... ..... ..... #####",
+    "`": ".#... ..#.. ..... ..... ..... ..... .....",
+    "a": "..... ..... .###. ....# .#### #...# .####",
+    "b": "#.... #.... #.##. ##..# #...# #...# ####.",
+    "c": "..... ..... .###. #.... #.... #...# .###.",
+    "d": "....# ....# .##.# #..## #...# #...# .####",
+    "e": "..... ..... .###. #...# ##### #.... .###.",
+    "f": "..##. .#..# .#... ###.. .#... .#... .#...",
+    "g": "..... ..... .#### #...# .#### ....# .###.",
+    "h": "#.... #.... #.##. ##..# #...# #...# #...#",
+    "i": "..#.. ..... .##.. ..#.. ..#.. ..#.. .###.",
+    "j": "...#. ..... ..##. ...#. ...#. #..#. .##..",
+    "k": "#.... #.... #..#. #.#.. ##... #.#.. #..#.",
+    "l": ".##.. ..#.. ..#.. ..#.. ..#.. ..#.. .###.",
+    "m": "..... ..... ##.#. #.#.# #.#.# #...# #...#",
+    "n": "..... ..... #.##. ##..# #...# #...# #...#",
+    "o": "..... ..... .###. #...# #...# #...# .###.",
+    "p": "..... ..... ####. #...# ####. #.... #....",
+    "q": "..... ..... .##.# #..## .#### ....# ....#",
+    "r": "..... ..... #.##. ##..# #.... #.... #....",
+    "s": "..... ..... .###. #.... .###. ....# ####.",
+    "t": ".#... .#... ###.. .#... .#... .#..# ..##.",
+    "u": "..... ..... #...# #...# #...# #..## .##.#",
+    "v": "..... ..... #...# #...# #...# .#.#. ..#..",
+    "w": "..... ..... #...# #...# #.#.# #.#.# .#.#.",
+    "x": "..... ..... #...# .#.#. ..#.. .#.#. #...#",
+    "y": "..... ..... #...# #...# .#### ....# .###.",
+    "z": "..... ..... ##### ...#. ..#.. .#... #####",
+    "{": "...#. ..#.. ..#.. .#... ..#.. ..#.. ...#.",
+    "|": "..#.. ..#.. ..#.. ..#.. ..#.. ..#.. ..#..",
+    "}": ".#... ..#.. ..#.. ...#. ..#.. ..#.. .#...",
+    "~": "..... ..... .#... #.#.# ...#. ..... .....",
+}
+GLYPH_H, GLYPH_W = 7, 5
+_FONT: dict[str, np.ndarray] = {}
+
+
+def _glyph(ch: str) -> np.ndarray:
+    """The ``(7, 5)`` bool bitmap of a character (built once per character)."""
+    glyph = _FONT.get(ch)
+    if glyph is None:
+        rows = _GLYPHS.get(ch, _GLYPHS["?"]).split()
+        glyph = np.array([[x == "#" for x in row] for row in rows], dtype=bool)
+        _FONT[ch] = glyph
+    return glyph
+
+
+def text_size(text: str, scale: int = 1) -> tuple[int, int]:
+    """``(height, width)`` in pixels of ``text`` drawn by :func:`draw_text` (one line)."""
+    if not text:
+        return (GLYPH_H * scale, 0)
+    return (GLYPH_H * scale, (len(text) * (GLYPH_W + 1) - 1) * scale)
+
+
+def draw_text(
+    frame: np.ndarray, top_left: tuple[int, int], text: str, colour, scale: int = 1
+) -> None:
+    """Draw one line of ``text`` with its top-left corner at pixel ``(row, col)`` (clipped);
+    ``scale`` enlarges the 5 x 7 font by an integer factor."""
+    h, w = frame.shape[:2]
+    r0, c0 = int(top_left[0]), int(top_left[1])
+    step = (GLYPH_W + 1) * scale
+    for i, ch in enumerate(text):
+        if ch == " ":
+            continue
+        glyph = _glyph(ch)
+        if scale > 1:
+            glyph = np.repeat(np.repeat(glyph, scale, axis=0), scale, axis=1)
+        gr, gc = r0, c0 + i * step
+        rr0, cc0 = max(gr, 0), max(gc, 0)
+        rr1, cc1 = min(gr + glyph.shape[0], h), min(gc + glyph.shape[1], w)
+        if rr0 >= rr1 or cc0 >= cc1:
+            continue
+        mask = glyph[rr0 - gr : rr1 - gr, cc0 - gc : cc1 - gc]
+        frame[rr0:rr1, cc0:cc1][mask] = colour
+
+
+def hatch_mask(shape: tuple[int, int], spacing: int, width: int = 1, anti: bool = False):
+    """``(H, W)`` bool mask of diagonal lines every ``spacing`` pixels (``anti``: the other
+    diagonal), to combine with a region mask for hatching."""
+    rr, cc = np.ogrid[: shape[0], : shape[1]]
+    diag = (rr - cc) if anti else (rr + cc)
+    return (diag % max(int(spacing), 2)) < max(int(width), 1)
+
+
+def draw_bar(
+    frame: np.ndarray, r0: int, c0: int, r1: int, c1: int, fraction: float, colour
+) -> None:
+    """A horizontal gauge: a light box filled to ``fraction`` (clipped to [0, 1])."""
+    fill_rect(frame, r0, c0, r1, c1, (235, 235, 235))
+    f = float(np.clip(fraction, 0.0, 1.0)) if np.isfinite(fraction) else 0.0
+    inner = c0 + 1 + round((c1 - c0 - 2) * f)
+    fill_rect(frame, r0 + 1, c0 + 1, r1 - 1, inner, colour)
+    draw_rect_outline(frame, r0, c0, r1, c1, (90, 90, 90))
+
+
+def legend_size(labels: list[str], scale: int = 1, extra_width: int = 0) -> tuple[int, int]:
+    """``(height, width)`` of a :func:`draw_legend` box of ``labels`` (``extra_width``: pixels
+    added to the right of the longest label, e.g. for a gauge)."""
+    pad, line = 4 * scale, LEGEND_LINE * scale
+    text_w = max((text_size(label, scale)[1] for label in labels), default=0)
+    width = pad + LEGEND_SWATCH * scale + 3 * scale + text_w + extra_width + pad
+    height = 2 * pad + line * (len(labels) - 1) + (LEGEND_SWATCH - 1) * scale
+    return (height, width)
+
+
+LEGEND_LINE = 12
+"""Pixels (times the scale) from one legend row to the next."""
+LEGEND_SWATCH = 11
+"""Side in pixels (times the scale) of a legend row's swatch box."""
+
+
+def draw_legend(
+    frame: np.ndarray,
+    top_left: tuple[int, int],
+    entries: list[tuple[str, object]],
+    scale: int = 1,
+    text_colour=(30, 30, 30),
+) -> list[tuple[int, int]]:
+    """Draw legend rows from ``top_left`` (no background): each entry is ``(label, swatch)``
+    with ``swatch(frame, r0, c0, r1, c1)`` drawing the key into its box (or None for a text-only
+    row). Returns each row's ``(row, col)`` just right of its label (for gauges)."""
+    pad, line, sw = 4 * scale, LEGEND_LINE * scale, LEGEND_SWATCH * scale
+    r, c = int(top_left[0]) + pad, int(top_left[1]) + pad
+    ends = []
+    for label, swatch in entries:
+        if swatch is not None:
+            swatch(frame, r - scale, c, r - scale + sw, c + sw)
+        tc = c + sw + 3 * scale
+        draw_text(frame, (r + scale, tc), label, text_colour, scale)
+        ends.append((r, tc + text_size(label, scale)[1]))
+        r += line
+    return ends

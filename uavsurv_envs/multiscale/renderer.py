@@ -1,9 +1,15 @@
 """``rgb_array`` frames of the multi-scale observation environment (numpy only).
 
-The frame shows the region (north up), the targets' true tracks since reset (grey lines),
-the targets (black discs when observed, grey when not), the ground station's last measurement
-of each target (a small cross), and each UAV's FOV square shaded in the UAV's colour, darker
-the deeper (the lower) the UAV flies, with an outline.
+The frame shows the region (north up) with the quad-tree's cells (thin grey lines, darker for
+the coarser levels, down to the finest level whose cells are still 6 pixels wide), the
+targets' true tracks since reset (grey lines), the targets (black discs when observed, grey
+when not), the ground station's last measurement of each target (a small red cross), and each
+UAV's node as the square of the region it observes (the node's FOV at its depth), shaded in the
+UAV's colour, darker the deeper (the lower) the UAV flies, outlined and numbered.
+
+With ``legend`` (default) a translucent box in the north-west corner gives the step
+(``t = 17``), each UAV's node ``(depth, row, column)`` and a key of the marks. The frame's size
+depends on the region only (``max_side`` pixels along its longer side).
 """
 
 from __future__ import annotations
@@ -13,35 +19,66 @@ import numpy as np
 from uavsurv_envs._core import render as rd
 from uavsurv_envs.multiscale.quadtree import QuadTree
 
+TRACK = (190, 190, 190)
+SEEN = (0, 0, 0)
+UNSEEN = (150, 150, 150)
+MEASURED = (214, 39, 40)
+TEXT = (30, 30, 30)
+MIN_CELL_PX = 6
+"""Quad-tree levels whose cells are narrower than this many pixels are not drawn."""
+
 
 class ObservationRenderer:
-    """Draws frames; keeps the target tracks on a persistent layer updated each step."""
+    """Draws frames; keeps the target tracks on a persistent layer updated each step, and
+    counts the steps (:meth:`reset` sets 0, :meth:`record` adds one)."""
 
-    def __init__(self, tree: QuadTree, max_side: int = 512) -> None:
+    def __init__(self, tree: QuadTree, max_side: int = 512, legend: bool = True) -> None:
         self.tree = tree
         width, height = tree.region_size
         scale = max_side / max(width, height)
         self.scale = scale
         self.shape = (max(round(height * scale), 1), max(round(width * scale), 1))
-        self._tracks = np.full((*self.shape, 3), 255, dtype=np.uint8)
+        self.legend = bool(legend)
+        self.text_scale = 1 if max(self.shape) < 768 else 2
+        self._base = self._grid_layer()
+        self._tracks = self._base.copy()
         self._last: np.ndarray | None = None
+        self.t = 0
+
+    def _grid_layer(self) -> np.ndarray:
+        """White, with the cell borders of every quad-tree level wide enough to see."""
+        img = np.full((*self.shape, 3), 255, dtype=np.uint8)
+        h, w = self.shape
+        eps = self.tree.depth
+        for d in range(eps, 1, -1):  # finest first, so that coarser (darker) lines win
+            n = 2 ** (d - 1)
+            if min(h, w) / n < MIN_CELL_PX:
+                continue
+            grey = int(165 + 70 * (d - 2) / max(eps - 2, 1))
+            for k in range(1, n):
+                img[round(k * h / n), :] = grey
+                img[:, round(k * w / n)] = grey
+        return img
 
     def _px(self, xy: np.ndarray) -> np.ndarray:
         """``(..., 2)`` metres ``(x, y)`` to pixel ``(row, col)``."""
         return np.stack([xy[..., 1] * self.scale, xy[..., 0] * self.scale], axis=-1)
 
     def reset(self, positions: np.ndarray) -> None:
-        """Clear the tracks; ``positions`` is ``(B, 2)`` true target ``(x, y)``."""
-        self._tracks[:] = 255
+        """Clear the tracks and the step count; ``positions`` is ``(B, 2)`` true target
+        ``(x, y)``."""
+        self._tracks[:] = self._base
         self._last = self._px(positions)
+        self.t = 0
 
     def record(self, positions: np.ndarray) -> None:
-        """Extend the tracks to the targets' new ``(B, 2)`` positions."""
+        """Count a step and extend the tracks to the targets' new ``(B, 2)`` positions."""
         new = self._px(positions)
         if self._last is not None:
             for p0, p1 in zip(self._last, new, strict=True):
-                rd.draw_line(self._tracks, tuple(p0), tuple(p1), (190, 190, 190))
+                rd.draw_line(self._tracks, tuple(p0), tuple(p1), TRACK)
         self._last = new
+        self.t += 1
 
     def frame(
         self,
@@ -49,6 +86,7 @@ class ObservationRenderer:
         target_xy: np.ndarray,
         observed: np.ndarray,
         measured_xy: np.ndarray,
+        t: int | None = None,
     ) -> np.ndarray:
         """Compose an ``(H, W, 3) uint8`` frame.
 
@@ -57,20 +95,81 @@ class ObservationRenderer:
             target_xy: ``(B, 2)`` true positions.
             observed: ``(B,)`` bool, observed in the last step.
             measured_xy: ``(B, 2)`` last measurements (NaN when none).
+            t: the step shown in the legend (default: the steps recorded since reset).
         """
         tree = self.tree
         img = self._tracks.copy()
         eps = tree.depth
-        for i, k in enumerate(np.asarray(uav_nodes).tolist()):
+        nodes = np.asarray(uav_nodes).tolist()
+        boxes = []
+        for i, k in enumerate(nodes):
             x0, y0, x1, y1 = (tree.fov[k] * self.scale).tolist()
             r0, c0, r1, c1 = round(y0), round(x0), round(y1), round(x1)
+            boxes.append((r0, c0, r1, c1))
             shade = 0.15 + 0.45 * (tree.node_depth[k] - 1) / max(eps - 1, 1)
             rd.blend_rect(img, r0, c0, r1, c1, rd.agent_colour(i), float(shade))
-            rd.draw_rect_outline(img, r0, c0, r1, c1, rd.agent_colour(i), width=2)
+        u = self.text_scale
+        before: dict[int, int] = {}  # UAVs drawn so far at each node: nested outlines, labels
+        for i, (k, (r0, c0, r1, c1)) in enumerate(zip(nodes, boxes, strict=True)):
+            j = before.get(k, 0)
+            before[k] = j + 1
+            inset = 2 * j if min(r1 - r0, c1 - c0) > 8 * (j + 1) else 0
+            rd.draw_rect_outline(
+                img, r0 + inset, c0 + inset, r1 - inset, c1 - inset, rd.agent_colour(i), width=2
+            )
+            th, tw = rd.text_size(str(i), u)
+            col = c0 + 3 * u + j * (tw + 2 * u)
+            if r1 - r0 >= th + 6 * u and c1 - col >= tw + 3 * u:
+                rd.draw_text(img, (r0 + 3 * u, col), str(i), _dark(rd.agent_colour(i)), u)
         radius = max(2.0, 0.006 * max(self.shape))
         for (r, c), seen in zip(self._px(target_xy), np.asarray(observed).tolist(), strict=True):
-            rd.draw_disc(img, (r, c), radius, (0, 0, 0) if seen else (150, 150, 150))
+            rd.draw_disc(img, (r, c), radius, SEEN if seen else UNSEEN)
         for r, c in self._px(measured_xy):
             if np.isfinite(r) and np.isfinite(c):
-                rd.draw_cross(img, (r, c), radius, (214, 39, 40), width=1)
+                rd.draw_cross(img, (r, c), radius, MEASURED, width=1)
+        if self.legend:
+            self._draw_legend(img, nodes, self.t if t is None else int(t), radius)
         return img
+
+    def _draw_legend(self, img: np.ndarray, nodes: list[int], t: int, radius: float) -> None:
+        u, tree = self.text_scale, self.tree
+        # Sized for the widest node of every UAV, so that the box never changes size.
+        last = tree.n_leaf_side - 1
+        keys = ["target (seen)", "target (not seen)", "last measurement", "track"]
+        widest = [f"uav_{i} ({tree.depth},{last},{last})" for i in range(len(nodes))]
+        legend_h, legend_w = rd.legend_size(keys + widest, u)
+        title_h = rd.text_size("t", 2 * u)[0] + 4 * u
+        box_h, box_w = 2 * u + title_h + legend_h, legend_w + 2 * u
+        rd.blend_rect(img, 0, 0, box_h, box_w, (255, 255, 255), 0.8)
+        rd.draw_rect_outline(img, 0, 0, box_h, box_w, (120, 120, 120))
+        rd.draw_text(img, (4 * u, 5 * u), f"t = {t}", TEXT, 2 * u)
+        mark = max(2.0, min(radius, 4.0 * u))
+        entries: list[tuple[str, object]] = [
+            ("target (seen)", lambda f, r0, c0, r1, c1: rd.draw_disc(
+                f, ((r0 + r1 - 1) / 2, (c0 + c1 - 1) / 2), mark, SEEN)),
+            ("target (not seen)", lambda f, r0, c0, r1, c1: rd.draw_disc(
+                f, ((r0 + r1 - 1) / 2, (c0 + c1 - 1) / 2), mark, UNSEEN)),
+            ("last measurement", lambda f, r0, c0, r1, c1: rd.draw_cross(
+                f, ((r0 + r1 - 1) / 2, (c0 + c1 - 1) / 2), mark, MEASURED, 1)),
+            ("track", lambda f, r0, c0, r1, c1: rd.draw_line(
+                f, ((r0 + r1) / 2, c0), ((r0 + r1) / 2, c1 - 1), (130, 130, 130), u)),
+        ]  # fmt: skip
+        for i, k in enumerate(nodes):
+            d, r, c = tree.node(k)
+            entries.append((f"uav_{i} ({d},{r},{c})", _uav_swatch(i, d, tree.depth)))
+        rd.draw_legend(img, (u + title_h, u), entries, u, TEXT)
+
+
+def _uav_swatch(i: int, d: int, depth: int):
+    colour = rd.agent_colour(i)
+    shade = 0.15 + 0.45 * (d - 1) / max(depth - 1, 1)
+
+    def swatch(f, r0, c0, r1, c1):
+        rd.blend_rect(f, r0, c0, r1, c1, colour, shade)
+        rd.draw_rect_outline(f, r0, c0, r1, c1, colour, 2)
+
+    return swatch
+
+
+def _dark(colour) -> tuple[int, int, int]:
+    return tuple(int(x * 0.6) for x in colour)

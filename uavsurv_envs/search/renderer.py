@@ -13,46 +13,166 @@ TARGET = np.array([20, 20, 20], dtype=np.uint8)
 DECLARED = np.array([0, 170, 0], dtype=np.uint8)
 STATION = np.array([90, 90, 90], dtype=np.uint8)
 LINK = np.array([60, 60, 220], dtype=np.uint8)
+OUTSIDE = np.array([25, 25, 25], dtype=np.uint8)
+NO_FLY = np.array([75, 75, 75], dtype=np.uint8)
+NO_FLY_HATCH = np.array([215, 50, 50], dtype=np.uint8)
+OCCLUDED = np.array([40, 150, 60], dtype=np.uint8)
+OCCLUDED_HATCH = np.array([20, 105, 40], dtype=np.uint8)
+PANEL = np.array([246, 246, 246], dtype=np.uint8)
+TEXT = np.array([30, 30, 30], dtype=np.uint8)
+OCCLUDED_ALPHA = 0.35
 
 
 class SearchRenderer:
-    """Draws episode ``0`` of a :class:`SearchCore`.
+    """Draws episode ``slot`` (the env's batch of one: 0) of a :class:`SearchCore`.
 
-    The frame shows the occupancy map of one holder (``render_map``) as a heat map (white
+    The map (left) shows the occupancy map of one holder (``render_map``) as a heat map (white
     P = 0, orange 0.5, dark red 1), the true targets (black crosses), cells declared by the team
     (green outline), the ground station (grey square), communication links of this step (blue
-    lines) and the UAVs (coloured discs, ``uav_i`` in colour ``i``).
+    lines) and the UAVs (coloured discs, ``uav_i`` in colour ``i``; a lost UAV is an X at the
+    cell where it was lost). With the missions' features: cells outside ``region_mask`` are
+    near-black, ``no_fly_cells`` dark grey hatched in red, ``occluded_cells`` tinted and
+    hatched in green.
+
+    With ``legend`` (default) a panel on the right gives the step (``t = 17``), whose map is
+    shown, a key of every kind of mark drawn, and each UAV's battery (``flight_time``) as a
+    gauge and ``remaining/flight_time``, or the step it was lost at. The frame's size is fixed
+    for a renderer (the map's cells keep their pixels: cell ``(r, c)`` is rows
+    ``[r * cell, (r + 1) * cell)`` and columns ``[c * cell, (c + 1) * cell)``).
     """
 
-    def __init__(self, core: SearchCore, render_map: str) -> None:
+    def __init__(
+        self, core: SearchCore, render_map: str, legend: bool = True, slot: int = 0
+    ) -> None:
         self.core = core
+        self.slot = int(slot)
+        self.legend = bool(legend)
+        cfg = core.config
         rows, cols = core.rows, core.cols
-        self.cell = int(max(6, min(48, 640 // max(rows, cols))))
+        self.cell = s = int(max(6, min(48, 640 // max(rows, cols))))
         self.holder = (
             core.n_uavs if render_map == "ground_station" else int(render_map.split("_")[1])
         )
+        self.render_map = render_map
         self.window: draw.HumanWindow | None = None
+        self.map_shape = (rows * s, cols * s)
+        # Cells that cannot be entered: outside the region, or no-fly inside it.
+        outside = np.zeros(rows * cols, dtype=bool)
+        if cfg.region_mask is not None:
+            outside = ~np.array(cfg.region_mask, dtype=bool).reshape(-1)
+        no_fly = ~np.asarray(core.enterable, dtype=bool) & ~outside
+        occluded = np.asarray(core.occluded, dtype=bool)
+        self.kinds = {"outside": outside.any(), "no_fly": no_fly.any(), "occluded": occluded.any()}
+        hatch_w = max(1, s // 12)
+        self._outside_px = self._pixels(outside)
+        self._no_fly_px = self._pixels(no_fly)
+        self._no_fly_hatch = self._no_fly_px & draw.hatch_mask(
+            self.map_shape, max(4, s // 4), hatch_w
+        )
+        self._occ_px = self._pixels(occluded)
+        self._occ_hatch = self._occ_px & draw.hatch_mask(
+            self.map_shape, max(4, s // 3), hatch_w, anti=True
+        )
+        self.scale = 2 if self.map_shape[0] >= 200 else 1
+        self._entries = self._legend_entries() if self.legend else []
+        self.shape = self._frame_shape()
 
+    # ------------------------------------------------------------------ geometry
+    def _pixels(self, cells: np.ndarray) -> np.ndarray:
+        """``(C,)`` bool cells as an ``(H, W)`` bool mask of the map's pixels."""
+        grid = cells.reshape(self.core.rows, self.core.cols)
+        return np.repeat(np.repeat(grid, self.cell, axis=0), self.cell, axis=1)
+
+    def _uav_label(self, i: int, lost_at: int, battery: float | None) -> str:
+        if lost_at > 0:
+            return f"uav_{i} lost t={lost_at}"
+        if battery is None:
+            return f"uav_{i}"
+        return f"uav_{i} {_number(battery)}/{self.core.config.flight_time}"
+
+    def _legend_entries(self) -> list[tuple[str, object]]:
+        """The static rows of the key: ``(label, swatch)``."""
+        core, cfg, u = self.core, self.core.config, self.scale
+        entries: list[tuple[str, object]] = [
+            ("P(target) 0 -> 1", _heat_swatch),
+            ("target", lambda f, r0, c0, r1, c1: draw.draw_cross(
+                f, ((r0 + r1) / 2, (c0 + c1) / 2), (r1 - r0) * 0.3, TARGET, u)),
+            ("declared cell", lambda f, r0, c0, r1, c1: draw.draw_rect_outline(
+                f, r0, c0, r1, c1, DECLARED, max(1, u))),
+        ]  # fmt: skip
+        if core.gs_cell >= 0:
+            entries.append(("ground station", lambda f, r0, c0, r1, c1: draw.draw_rect_outline(
+                f, r0, c0, r1, c1, STATION, 2 * u)))  # fmt: skip
+        if core.n_holders > 1 and cfg.merge != "none" and cfg.comm_range > 0:
+            entries.append(("comm link", lambda f, r0, c0, r1, c1: draw.draw_line(
+                f, ((r0 + r1) / 2, c0), ((r0 + r1) / 2, c1 - 1), LINK, u)))  # fmt: skip
+        if self.kinds["outside"]:
+            entries.append(("outside region", lambda f, r0, c0, r1, c1: draw.fill_rect(
+                f, r0, c0, r1, c1, OUTSIDE)))  # fmt: skip
+        if self.kinds["no_fly"]:
+            entries.append(("no-fly cell", _no_fly_swatch))
+        if self.kinds["occluded"]:
+            entries.append(("occluded cell", _occluded_swatch))
+        return entries
+
+    def _frame_shape(self) -> tuple[int, int]:
+        if not self.legend:
+            return self.map_shape
+        u, cfg = self.scale, self.core.config
+        # The widest label any UAV row can take, so that the frame's size never changes.
+        widest = [
+            max(
+                (f"uav_{i} lost t={cfg.max_cycles}", f"uav_{i} {cfg.flight_time or 0}.5/"
+                 f"{cfg.flight_time or 0}"), key=len,
+            )
+            for i in range(self.core.n_uavs)
+        ]  # fmt: skip
+        labels = [label for label, _ in self._entries] + widest
+        gauge = (4 + 30) * u if self.core.battery is not None else 0
+        legend_h, legend_w = draw.legend_size(labels, u, gauge)
+        # The gauges start 4u right of the longest label (draw.legend_size's layout).
+        self._gauge_col = legend_w - gauge
+        title_w = max(
+            draw.text_size(f"t = {cfg.max_cycles}", 2 * u)[1],
+            draw.text_size(f"map: {self.render_map}", u)[1],
+        )
+        self._legend_top = 4 * u + draw.text_size("t", 2 * u)[0] + 4 * u + 7 * u + 2 * u
+        panel_w = max(legend_w, title_w + 8 * u) + 2 * u
+        height = max(self.map_shape[0], self._legend_top + legend_h)
+        return (height, self.map_shape[1] + panel_w)
+
+    # ------------------------------------------------------------------ drawing
     def frame(self) -> np.ndarray:
-        core, s = self.core, self.cell
+        """The ``(H, W, 3) uint8`` frame of the current state."""
+        core, s, b = self.core, self.cell, self.slot
         rows, cols = core.rows, core.cols
-        prob = core.probabilities()[0, self.holder].reshape(rows, cols)
+        prob = core.probabilities()[b, self.holder].reshape(rows, cols)
         heat = draw.heat_colours(prob)  # (rows, cols, 3)
-        frame = np.repeat(np.repeat(heat, s, axis=0), s, axis=1)
-        frame[::s, :] = GRID
-        frame[:, ::s] = GRID
-        declared = core.team_declared[0].reshape(rows, cols)
+        view = np.repeat(np.repeat(heat, s, axis=0), s, axis=1)
+        if self.kinds["occluded"]:
+            tint = view[self._occ_px].astype(np.float32)
+            tint = (1.0 - OCCLUDED_ALPHA) * tint + OCCLUDED_ALPHA * OCCLUDED.astype(np.float32)
+            view[self._occ_px] = tint.astype(np.uint8)
+            view[self._occ_hatch] = OCCLUDED_HATCH
+        if self.kinds["outside"]:
+            view[self._outside_px] = OUTSIDE
+        if self.kinds["no_fly"]:
+            view[self._no_fly_px] = NO_FLY
+            view[self._no_fly_hatch] = NO_FLY_HATCH
+        view[::s, :] = GRID
+        view[:, ::s] = GRID
+        declared = core.team_declared[b].reshape(rows, cols)
         for r, c in zip(*np.nonzero(declared), strict=True):
             draw.draw_rect_outline(
-                frame, r * s, c * s, (r + 1) * s, (c + 1) * s, DECLARED, max(1, s // 10)
+                view, r * s, c * s, (r + 1) * s, (c + 1) * s, DECLARED, max(1, s // 10)
             )
-        for k in np.flatnonzero(core.targets[0]):
+        for k in np.flatnonzero(core.targets[b]):
             r, c = divmod(int(k), cols)
-            draw.draw_cross(frame, ((r + 0.5) * s, (c + 0.5) * s), s * 0.3, TARGET, max(1, s // 12))
+            draw.draw_cross(view, ((r + 0.5) * s, (c + 0.5) * s), s * 0.3, TARGET, max(1, s // 12))
         if core.gs_cell >= 0:
             r, c = divmod(core.gs_cell, cols)
             draw.draw_rect_outline(
-                frame,
+                view,
                 r * s + 1,
                 c * s + 1,
                 (r + 1) * s - 1,
@@ -60,17 +180,54 @@ class SearchRenderer:
                 STATION,
                 max(2, s // 8),
             )
-        centres = [((k // cols + 0.5) * s, (k % cols + 0.5) * s) for k in core.pos[0].tolist()]
+        centres = [((k // cols + 0.5) * s, (k % cols + 0.5) * s) for k in core.pos[b].tolist()]
         if core.gs_cell >= 0:
             centres.append(((core.gs_cell // cols + 0.5) * s, (core.gs_cell % cols + 0.5) * s))
-        links = core.links[0]
+        links = core.links[b]
         for h, u in zip(*np.nonzero(np.triu(links, 1)), strict=True):
-            draw.draw_line(frame, centres[h], centres[u], LINK, max(1, s // 16))
+            draw.draw_line(view, centres[h], centres[u], LINK, max(1, s // 16))
         offsets = _offsets(core.n_uavs, s)
+        alive = core.alive[b].tolist()
         for i, (rc, cc) in enumerate(centres[: core.n_uavs]):
             dr, dc = offsets[i]
-            draw.draw_disc(frame, (rc + dr, cc + dc), max(2.0, s * 0.22), draw.agent_colour(i))
+            centre = (rc + dr, cc + dc)
+            if alive[i]:
+                draw.draw_disc(view, centre, max(2.0, s * 0.22), draw.agent_colour(i))
+            else:
+                _lost_marker(view, centre, max(2.0, s * 0.22), draw.agent_colour(i), s)
+        if not self.legend:
+            return view
+        frame = np.empty((*self.shape, 3), dtype=np.uint8)
+        frame[:] = PANEL
+        frame[: view.shape[0], : view.shape[1]] = view
+        if self.shape[0] > view.shape[0]:
+            frame[view.shape[0] :, : view.shape[1]] = 255
+        self._draw_panel(frame)
         return frame
+
+    def _draw_panel(self, frame: np.ndarray) -> None:
+        core, b, u = self.core, self.slot, self.scale
+        left = self.map_shape[1]
+        frame[:, left : left + u] = GRID
+        x = left + 2 * u
+        draw.draw_text(frame, (4 * u, x + 4 * u), f"t = {int(core.t[b])}", TEXT, 2 * u)
+        map_row = 4 * u + draw.text_size("t", 2 * u)[0] + 4 * u
+        draw.draw_text(frame, (map_row, x + 4 * u), f"map: {self.render_map}", TEXT, u)
+        lost_at = core.lost_at[b].tolist()
+        battery = None if core.battery is None else core.battery[b].tolist()
+        entries = list(self._entries)
+        for i in range(core.n_uavs):
+            label = self._uav_label(i, lost_at[i], None if battery is None else battery[i])
+            entries.append((label, _uav_swatch(i, lost_at[i] > 0)))
+        ends = draw.draw_legend(frame, (self._legend_top, x), entries, u, TEXT)
+        if battery is None:
+            return
+        full = float(core.config.flight_time)
+        c0 = x + self._gauge_col
+        for i, (r, _) in enumerate(ends[len(self._entries) :]):
+            frac = battery[i] / full
+            colour = _gauge_colour(frac) if lost_at[i] == 0 else (150, 150, 150)
+            draw.draw_bar(frame, r + u, c0, r + 8 * u, c0 + 30 * u, frac, colour)
 
     def show(self) -> None:
         if self.window is None:
@@ -81,6 +238,57 @@ class SearchRenderer:
         if self.window is not None:
             self.window.close()
             self.window = None
+
+
+def _gauge_colour(fraction: float) -> tuple[int, int, int]:
+    """Green above half, orange above a fifth, red below."""
+    if fraction > 0.5:
+        return (50, 160, 60)
+    return (240, 150, 30) if fraction > 0.2 else (215, 40, 40)
+
+
+def _number(x: float) -> str:
+    """A battery level: an integer when whole, else one decimal."""
+    return str(round(x)) if abs(x - round(x)) < 1e-9 else f"{x:.1f}"
+
+
+def _lost_marker(frame: np.ndarray, centre, radius: float, colour, s: int) -> None:
+    """An X in the UAV's colour, outlined in black."""
+    width = max(2, s // 10)
+    draw.draw_cross(frame, centre, radius, (0, 0, 0), width + 2)
+    draw.draw_cross(frame, centre, radius, colour, width)
+
+
+def _uav_swatch(i: int, lost: bool):
+    colour = draw.agent_colour(i)
+
+    def swatch(f, r0, c0, r1, c1):
+        centre, radius = ((r0 + r1 - 1) / 2, (c0 + c1 - 1) / 2), (r1 - r0) * 0.4
+        if lost:
+            draw.draw_cross(f, centre, radius, (0, 0, 0), 4)
+            draw.draw_cross(f, centre, radius, colour, 2)
+        else:
+            draw.draw_disc(f, centre, radius, colour)
+
+    return swatch
+
+
+def _heat_swatch(f, r0, c0, r1, c1):
+    ramp = draw.heat_colours(np.linspace(0.0, 1.0, c1 - c0))
+    f[r0:r1, c0:c1] = ramp[None]
+    draw.draw_rect_outline(f, r0, c0, r1, c1, GRID)
+
+
+def _no_fly_swatch(f, r0, c0, r1, c1):
+    draw.fill_rect(f, r0, c0, r1, c1, NO_FLY)
+    hatch = draw.hatch_mask((r1 - r0, c1 - c0), 4, 1)
+    f[r0:r1, c0:c1][hatch] = NO_FLY_HATCH
+
+
+def _occluded_swatch(f, r0, c0, r1, c1):
+    draw.blend_rect(f, r0, c0, r1, c1, OCCLUDED, OCCLUDED_ALPHA + 0.1)
+    hatch = draw.hatch_mask((r1 - r0, c1 - c0), 4, 1, anti=True)
+    f[r0:r1, c0:c1][hatch] = OCCLUDED_HATCH
 
 
 def _offsets(n: int, s: int) -> list[tuple[float, float]]:
