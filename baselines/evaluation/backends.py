@@ -282,8 +282,10 @@ def _run_local(chunks: list[list[Task]], jobs: int, collect: Callable[[Done], No
 
 
 def init_ray(jobs: int, address: str | None) -> Any:
-    """``ray.init``: a local Ray of ``jobs`` CPUs that listens on the loopback interface only
-    (``address=None``), or the cluster at ``address`` (``"auto"`` or ``host:port``).
+    """``ray.init``: a new local Ray of ``jobs`` CPUs that listens on the loopback interface only
+    (``address=None``; never an existing cluster found through ``RAY_ADDRESS`` or Ray's
+    ``/tmp/ray/ray_current_cluster``), or the cluster at ``address`` (``"auto"`` or
+    ``host:port``).
 
     Ray would otherwise bind its servers on every interface even when started for one machine;
     its switch for a loopback-only node is ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``, set here
@@ -301,7 +303,9 @@ def init_ray(jobs: int, address: str | None) -> Any:
     before_env, before = os.environ.get(key), ray_constants.ENABLE_RAY_CLUSTER
     os.environ[key], ray_constants.ENABLE_RAY_CLUSTER = "0", False
     try:
-        ray.init(num_cpus=jobs, include_dashboard=False, log_to_driver=False)
+        # "local": a new instance even when RAY_ADDRESS or /tmp/ray/ray_current_cluster names
+        # a running one (without it Ray would try to join that and refuse num_cpus)
+        ray.init(address="local", num_cpus=jobs, include_dashboard=False, log_to_driver=False)
     finally:
         ray_constants.ENABLE_RAY_CLUSTER = before
         if before_env is None:

@@ -51,7 +51,10 @@ def _summaries_without_timing(summaries):
             for s in summaries]  # fmt: skip
 
 
-def test_ray_started_and_stopped_by_the_backend(local_rows):
+def test_ray_started_and_stopped_by_the_backend(local_rows, monkeypatch):
+    # a cluster named by RAY_ADDRESS (or /tmp/ray/ray_current_cluster) is not joined: the
+    # backend starts its own local Ray (ray.init would otherwise try to join it and fail)
+    monkeypatch.setenv("RAY_ADDRESS", "127.0.0.1:1")
     assert not ray.is_initialized()
     rows = backends.run_episodes(SETTINGS, RUNS, seed=3, jobs=2, backend="ray")
     assert rows == local_rows
