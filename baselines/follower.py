@@ -20,12 +20,21 @@ Conventions (shared by all planners in :mod:`baselines.policies.planners`):
   to an earlier waypoint, counts as visited then and is dropped from the rest of the path: the
   observation of that cell has just been taken, and the observation-count rule (Alg. 3 lines 6-12)
   is applied to it at that moment rather than on a second, later visit.
+* With a :class:`~baselines.grid_paths.GridPaths` (``paths=``) on a grid with blocked cells
+  (``region_mask``, ``no_fly_cells``) the route between two waypoints is its shortest route on
+  the enterable cells (:meth:`GridPaths.route <baselines.grid_paths.GridPaths.route>`; the same
+  row-then-column route where that is free), and a waypoint that cannot be reached is dropped.
+  Without obstacles the routes are exactly the Manhattan routes above.
+* :meth:`WaypointFollower.resume` forgets the leg in progress after the UAV was moved by
+  someone else (the battery guard of :mod:`baselines.policies.common`): the next step heads
+  for the same waypoint from wherever the UAV is.
 """
 
 from __future__ import annotations
 
 from collections import deque
 from collections.abc import Callable, Iterable
+from typing import TYPE_CHECKING
 
 from uavsurv_envs.search.actions import (
     EAST,
@@ -37,6 +46,11 @@ from uavsurv_envs.search.actions import (
     action_towards,
     apply_action,
 )
+
+from .grid_paths import manhattan_route
+
+if TYPE_CHECKING:
+    from .grid_paths import GridPaths
 
 __all__ = [
     "EAST",
@@ -51,25 +65,6 @@ __all__ = [
     "manhattan_route",
     "path_length",
 ]
-
-
-def manhattan_route(start: Cell, goal: Cell) -> list[Cell]:
-    """Cells entered on the shortest 4-neighbour route from ``start`` to ``goal``.
-
-    The route first changes the column (moving east/west along the start row), then the row.
-    ``start`` is not included, ``goal`` is (an empty list when ``start == goal``).
-    """
-    route: list[Cell] = []
-    row, col = start
-    step = 1 if goal[1] > col else -1
-    while col != goal[1]:
-        col += step
-        route.append((row, col))
-    step = 1 if goal[0] > row else -1
-    while row != goal[0]:
-        row += step
-        route.append((row, col))
-    return route
 
 
 def path_length(start: Cell, waypoints: Iterable[Cell]) -> int:
@@ -94,10 +89,16 @@ class WaypointFollower:
         dwell: number of further stay actions (observations of the current cell) to take before
             moving on; set by the planner after a visit.
         absorb_transit: see the module docstring.
+
+    Args:
+        absorb_transit: see the module docstring.
+        paths: obstacle-aware routes (:class:`~baselines.grid_paths.GridPaths`), or None for
+            the Manhattan routes of an obstacle-free grid.
     """
 
-    def __init__(self, absorb_transit: bool = True) -> None:
+    def __init__(self, absorb_transit: bool = True, paths: GridPaths | None = None) -> None:
         self.absorb_transit = absorb_transit
+        self._paths = None if paths is None or paths.obstacle_free else paths
         self.dwell = 0
         self._waypoints: deque[Cell] = deque()
         self._pending: dict[Cell, int] = {}
@@ -115,6 +116,19 @@ class WaypointFollower:
     def clear(self) -> None:
         """Forget the path (the UAV then stays where it is)."""
         self.set_path(())
+
+    def resume(self) -> None:
+        """Forget the leg in progress and any dwell, keeping the waypoints: the UAV was moved
+        off its route (e.g. home to recharge) and heads for its next waypoint from where it is
+        at the next :meth:`step`."""
+        self._route = deque()
+        self.dwell = 0
+
+    def _route_to(self, start: Cell, goal: Cell) -> list[Cell] | None:
+        """Cells entered from ``start`` to ``goal``; None if ``goal`` cannot be reached."""
+        if self._paths is None:
+            return manhattan_route(start, goal)
+        return self._paths.route(start, goal)
 
     @property
     def done(self) -> bool:
@@ -135,7 +149,10 @@ class WaypointFollower:
             current = self._route[-1]
             waypoints = waypoints[1:]  # the first waypoint ends the current route
         for waypoint in waypoints:
-            cells.extend(manhattan_route(current, waypoint) or [waypoint])
+            route = self._route_to(current, waypoint)
+            if route is None:  # unreachable: dropped when its turn comes
+                continue
+            cells.extend(route or [waypoint])
             current = waypoint
         return cells
 
@@ -162,19 +179,24 @@ class WaypointFollower:
     def step(self, cell: Cell) -> tuple[int, Cell | None]:
         """The action for this time step from ``cell`` and the waypoint visited by it (or None).
 
-        With no path left (and no dwell) the UAV stays.
+        With no path left (and no dwell) the UAV stays; a waypoint that cannot be reached from
+        ``cell`` (blocked cells, see ``paths``) is dropped without a visit.
         """
         if self.dwell > 0:
             self.dwell -= 1
             return STAY, None
-        if not self._route:
+        while not self._route:
             if not self._waypoints:
                 return STAY, None
             target = self._waypoints[0]
             if target == cell:
                 self._consume(target)
                 return STAY, target
-            self._route = deque(manhattan_route(cell, target))
+            route = self._route_to(cell, target)
+            if route is None:
+                self._consume(target)
+                continue
+            self._route = deque(route)
         nxt = self._route.popleft()
         action = action_towards(cell, nxt)
         if not self._route:  # nxt is the target waypoint

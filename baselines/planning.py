@@ -4,6 +4,11 @@ The planners of section 5.3 (CCT, CDI, DDI, DCI) visit a set of candidate cells 
 shortest paths: one UAV solves a travelling salesman problem (TSP), a team a multiple travelling
 salesmen problem (MTSP). The cost of an edge is the Euclidean distance between cell centres
 (section 5.2.1); ``metric="manhattan"`` is offered too (the 4-neighbour walking distance).
+``metric`` may also be a function ``metric(a, b)`` of an ``(n, 2)`` and a ``(k, 2)`` integer
+array of cells returning their ``(n, k)`` distance matrix, for example
+:meth:`baselines.grid_paths.GridPaths.matrix` (the walking distance around blocked cells). The
+solvers assume a metric (zero on the diagonal, symmetric, triangle inequality) with finite
+values: give them only cells that can reach each other.
 
 Two solvers sit behind the same functions (``SOLVERS``):
 
@@ -45,7 +50,7 @@ randomness, so the builtin solver's result depends on the inputs only.
 from __future__ import annotations
 
 import numbers
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -63,6 +68,9 @@ __all__ = [
 ]
 
 Cell = tuple[int, int]
+Metric = str | Callable[[np.ndarray, np.ndarray], Any]
+"""A metric name of :data:`METRICS` or a function of two ``(n, 2)``/``(k, 2)`` cell arrays
+returning their ``(n, k)`` distances."""
 
 SOLVERS = ("builtin", "ortools")
 """Names accepted by the ``solver`` argument."""
@@ -110,16 +118,28 @@ def _as_cells(name: str, cells: Any, *, distinct: bool = True) -> list[Cell]:
     return out
 
 
+def _check_metric(metric: Any) -> None:
+    if not callable(metric):
+        check_choice("metric", metric, METRICS)
+
+
 def _check_common(solver: Any, metric: Any, time_limit: Any, seed: Any) -> None:
     check_choice("solver", solver, SOLVERS)
-    check_choice("metric", metric, METRICS)
+    _check_metric(metric)
     check_float("time_limit", time_limit, 0.0, low_open=True)
     if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
         raise ValueError(f"seed must be an integer, got {seed!r}")
 
 
-def _pairwise(a: np.ndarray, b: np.ndarray, metric: str) -> np.ndarray:
+def _pairwise(a: np.ndarray, b: np.ndarray, metric: Metric) -> np.ndarray:
     """Distances between the rows of ``a`` (n, 2) and ``b`` (k, 2): an (n, k) float64 array."""
+    if callable(metric):
+        out = np.array(metric(a.astype(np.int64), b.astype(np.int64)), dtype=np.float64)
+        if out.shape != (len(a), len(b)):
+            raise ValueError(
+                f"metric returned an array of shape {out.shape}, expected {(len(a), len(b))}"
+            )
+        return out
     diff = np.abs(a[:, None, :].astype(np.float64) - b[None, :, :].astype(np.float64))
     if metric == "manhattan":
         return diff.sum(axis=-1)
@@ -127,7 +147,7 @@ def _pairwise(a: np.ndarray, b: np.ndarray, metric: str) -> np.ndarray:
 
 
 def _augmented_matrix(
-    xy: np.ndarray, start: Cell | None, end: Cell | None, metric: str
+    xy: np.ndarray, start: Cell | None, end: Cell | None, metric: Metric
 ) -> np.ndarray:
     """(n + 2, n + 2) distances over the cells plus two end nodes ``F = n`` and ``B = n + 1``.
 
@@ -148,7 +168,7 @@ def route_length(
     route: Sequence[Sequence[int]],
     start: Sequence[int] | None = None,
     end: Sequence[int] | None = None,
-    metric: str = "euclidean",
+    metric: Metric = "euclidean",
 ) -> float:
     """Length of the polyline ``start -> route... -> end`` (``None`` ends are left out).
 
@@ -156,12 +176,13 @@ def route_length(
         route: cells in visiting order (repetitions allowed).
         start: position before the first cell, e.g. the depot, or None.
         end: position after the last cell, e.g. the depot for a closed tour, or None.
-        metric: ``"euclidean"`` (thesis section 5.2.1) or ``"manhattan"``.
+        metric: ``"euclidean"`` (thesis section 5.2.1), ``"manhattan"`` or a distance
+            function (module docstring).
 
     Returns:
         The length in cells; 0.0 for a polyline of fewer than two points.
     """
-    check_choice("metric", metric, METRICS)
+    _check_metric(metric)
     points = _as_cells("route", route, distinct=False)
     if start is not None:
         points.insert(0, _as_cell("start", start))
@@ -169,6 +190,10 @@ def route_length(
         points.append(_as_cell("end", end))
     if len(points) < 2:
         return 0.0
+    if callable(metric):
+        xy = np.asarray(points, dtype=np.int64)
+        return float(sum(_pairwise(xy[k : k + 1], xy[k + 1 : k + 2], metric)[0, 0]
+                         for k in range(len(xy) - 1)))  # fmt: skip
     xy = np.asarray(points, dtype=np.float64)
     diff = np.abs(np.diff(xy, axis=0))
     legs = diff.sum(axis=1) if metric == "manhattan" else np.hypot(diff[:, 0], diff[:, 1])
@@ -232,7 +257,9 @@ def _two_opt(dist: np.ndarray, path: np.ndarray, max_iter: int = TWO_OPT_MAX_ITE
     return path
 
 
-def _tsp_builtin(xy: np.ndarray, start: Cell | None, end: Cell | None, metric: str) -> np.ndarray:
+def _tsp_builtin(
+    xy: np.ndarray, start: Cell | None, end: Cell | None, metric: Metric
+) -> np.ndarray:
     """Order (n,) of the cells ``xy`` (n, 2) by nearest neighbour plus 2-opt."""
     n = len(xy)
     if start is None and end is not None:  # grow the path from the fixed end instead
@@ -291,7 +318,7 @@ def _split_min_max(
 
 
 def _mtsp_builtin(
-    xy: np.ndarray, n_vehicles: int, depot: Cell | None, return_to_depot: bool, metric: str
+    xy: np.ndarray, n_vehicles: int, depot: Cell | None, return_to_depot: bool, metric: Metric
 ) -> list[np.ndarray]:
     n = len(xy)
     back = depot if return_to_depot else None
@@ -326,7 +353,7 @@ def _ortools_routes(
     n_vehicles: int,
     start: Cell | None,
     end: Cell | None,
-    metric: str,
+    metric: Metric,
     time_limit: float,
     initial: list[np.ndarray] | None = None,
 ) -> list[np.ndarray]:
@@ -384,7 +411,7 @@ def solve_tsp(
     end: Sequence[int] | None = None,
     *,
     solver: str = "builtin",
-    metric: str = "euclidean",
+    metric: Metric = "euclidean",
     time_limit: float = 1.0,
     seed: int = 0,
     warm_start: bool = False,
@@ -398,7 +425,9 @@ def solve_tsp(
         end: position the path ends at (likewise; visited last if in ``cells``), None for an open
             path; ``end == start`` gives a closed tour.
         solver: ``"builtin"`` (nearest neighbour + 2-opt) or ``"ortools"``.
-        metric: edge cost, ``"euclidean"`` (thesis) or ``"manhattan"``.
+        metric: edge cost, ``"euclidean"`` (thesis), ``"manhattan"`` or a distance function
+            such as :meth:`GridPaths.matrix <baselines.grid_paths.GridPaths.matrix>` (the
+            walking distance around blocked cells; module docstring).
         time_limit: seconds of search for ``"ortools"`` (unused by ``"builtin"``).
         seed: accepted for a stable interface; no solver uses randomness at present.
         warm_start: ``"ortools"`` only: start the search from the builtin solver's path instead
@@ -441,7 +470,7 @@ def solve_mtsp(
     *,
     return_to_depot: bool = True,
     solver: str = "builtin",
-    metric: str = "euclidean",
+    metric: Metric = "euclidean",
     time_limit: float = 1.0,
     seed: int = 0,
     warm_start: bool = False,
@@ -460,7 +489,8 @@ def solve_mtsp(
             in ``cells``, then it opens the first non-empty route), or None for free open paths.
         return_to_depot: whether each route ends at the depot (ignored without a depot).
         solver: ``"builtin"`` or ``"ortools"``.
-        metric: ``"euclidean"`` (thesis) or ``"manhattan"``.
+        metric: ``"euclidean"`` (thesis), ``"manhattan"`` or a distance function (as for
+            :func:`solve_tsp`).
         time_limit: seconds of search for ``"ortools"`` (unused by ``"builtin"``).
         seed: accepted for a stable interface; no solver uses randomness at present.
         warm_start: ``"ortools"`` only: start the search from the builtin solver's routes instead

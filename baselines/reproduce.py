@@ -83,7 +83,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from .reproduction import ch4, ch5, ch6
+from .reproduction import beyond, ch4, ch5, ch6
 from .reproduction.ch4 import CH4_ENV, STRATEGIES, THESIS_TABLE4_2, plot_table4_2
 from .reproduction.ch5 import CH5_ENV, CH5_POLICY
 from .reproduction.ch6 import CH6_ENV
@@ -107,8 +107,11 @@ __all__ = [
 
 CH4, CH5, CH6 = ch4.EXPERIMENTS, ch5.EXPERIMENTS, ch6.EXPERIMENTS
 #: Every experiment by name.
-EXPERIMENTS: dict[str, Experiment] = {**CH4, **CH5, **CH6}
-GROUPS = {"ch4": list(CH4), "ch5": list(CH5), "ch6": list(CH6), "all": list(EXPERIMENTS)}
+BEYOND = beyond.EXPERIMENTS
+EXPERIMENTS: dict[str, Experiment] = {**CH4, **CH5, **CH6, **BEYOND}
+#: ``all`` is the thesis's (chapters 4-6); ``beyond`` the missions beyond it (docs/beyond.md).
+GROUPS = {"ch4": list(CH4), "ch5": list(CH5), "ch6": list(CH6), "all": [*CH4, *CH5, *CH6],
+          "beyond": list(BEYOND)}  # fmt: skip
 
 
 def run_experiment(name: str, runs: int | None = None, **kwargs: Any) -> dict[str, Any]:

@@ -7,6 +7,7 @@ module                                 policies
 :mod:`~baselines.policies.sweep`       ``sweep``, ``US``, ``CS`` (sections 3.2.5, 5.4.1)
 :mod:`~baselines.policies.planners`    ``CCT``, ``CDI``, ``DDI``, ``DCI`` (Alg. 1-5)
 :mod:`~baselines.policies.entropy`     ``DCS`` (receding-horizon entropy reduction)
+:mod:`~baselines.policies.auction`     ``auction`` (market-based, section 7.2.3; ours)
 :mod:`~baselines.policies.quadtree`    ``quadtree-greedy`` (Alg. 6), ``quadtree-greedy-marginal``,
                                        ``static-root`` (observation env)
 =====================================  ========================================================
@@ -161,11 +162,53 @@ DCS (refs [132, 92], Polycarpou-/Yang-style receding-horizon cooperative search)
 Random
     :mod:`baselines.policies.random_policy`: uniform over the moves the action mask allows,
     stay included unless ``allow_stay=False``; it serves both environments.
+
+auction (ours; thesis section 7.2.3, "market based strategies (e.g., negotiations and auctions)")
+    :class:`~baselines.policies.auction.AuctionPolicy`, distributed, keyword argument
+    ``theta_minus=0.5``, required env settings as CDI/DDI (``start="ground_station"``,
+    ``comm_topology="uav"``, ``merge="bu"``). Every group of linked UAVs sells cells by a
+    sequential single-item auction: a UAV's candidate cells are those of DDI (``theta_minus <=
+    P < theta_plus`` in its own map; all undeclared cells when none is left), its bid for a
+    cell is ``(1 + d) / P`` (BFS travel steps ``d``, probability ``P`` in its own map: in log
+    terms the travel cost minus the value); the lowest bid wins (ties: lower UAV index, then
+    lower cell index), every UAV wins at most one cell, its goal, which it flies to. Auctions
+    are held whenever a member needs a goal. The exact rules are in the class documentation.
+
+Missions beyond the thesis (env features off by default; with all of them off every policy
+moves exactly as documented above)
+    * **Blocked cells** (``region_mask``, ``no_fly_cells``): paths are shortest paths on the
+      enterable cells (:class:`baselines.grid_paths.GridPaths`, BFS); the planners' TSP/MTSP
+      costs become these walking distances (whatever ``metric``: the Euclidean distance would
+      cut through blocked cells) and their cells are the enterable ones reachable from the
+      ground station. The sweeps visit the sweep's cells in order, skipping those they cannot
+      reach; DCS only scores sequences through enterable cells (its first move is one the
+      action mask allows) and attracts by walking distance.
+    * **Occluded cells**: DCS computes the expected entropy reduction of an occluded cell with
+      ``(occluded_p, occluded_q)``; CDI, DDI and DCI take ``m_sigma`` and ``m_mu`` of that
+      sensor in occluded cells.
+    * **UAV loss**: no policy acts for a UAV that is not in ``env.agents`` (in the step a UAV
+      is lost the env still returns its observation). CCT's next iteration is an MTSP over the
+      UAVs left (the lost UAV's unvisited cells keep fewer than ``M`` negative observations and
+      stay candidates). CDI and DCI: the ground station gives each cell of the lost UAV's
+      cluster ``r_i^0`` to the remaining UAV with the nearest cluster (BFS; ties: lower index),
+      which adds it to its cluster and, if it was still one of the lost UAV's candidates, to its
+      candidate set from its next planning point on. DDI: candidates span the grid already;
+      each UAV adds the lost cluster to its re-initialisation set. DCS drops the lost UAV's
+      intention; the sweeps each cover the whole grid anyway; auction releases its goal.
+    * **Flight time**: the battery guard of :mod:`baselines.policies.common` (margin
+      :data:`~baselines.policies.common.BATTERY_MARGIN` = 1 step) flies a UAV home to recharge
+      and gives it back when full; planners resume the waypoint they were heading for (CCT
+      waits for a recharging UAV before its next iteration), cells that one full battery cannot
+      reach and return from are left out of every plan.
+    * **Delayed links** (``comm_delay``): nothing changes; the planners never assume that a
+      teammate's observations are in their map at once. (DCS's intentions and the auction's
+      bids are exchanged over this step's links, as messages of the policy itself.)
 """
 
 from __future__ import annotations
 
-from . import entropy, planners, quadtree, random_policy, sweep
+from . import auction, entropy, planners, quadtree, random_policy, sweep
+from .auction import AuctionPolicy
 from .entropy import DCSPolicy
 from .planners import CCTPolicy, CDIPolicy, DCIPolicy, DDIPolicy
 from .quadtree import QuadtreeGreedy, QuadtreeGreedyMarginal, StaticRoot
@@ -173,7 +216,8 @@ from .random_policy import RandomPolicy
 from .sweep import CSPolicy, LawnmowerSweep, SweepPolicy, USPolicy
 
 __all__ = [
-    "CCTPolicy", "CDIPolicy", "CSPolicy", "DCIPolicy", "DCSPolicy", "DDIPolicy", "LawnmowerSweep",
-    "QuadtreeGreedy", "QuadtreeGreedyMarginal", "RandomPolicy", "StaticRoot", "SweepPolicy",
-    "USPolicy", "entropy", "planners", "quadtree", "random_policy", "sweep",
+    "AuctionPolicy", "CCTPolicy", "CDIPolicy", "CSPolicy", "DCIPolicy", "DCSPolicy", "DDIPolicy",
+    "LawnmowerSweep", "QuadtreeGreedy", "QuadtreeGreedyMarginal", "RandomPolicy", "StaticRoot",
+    "SweepPolicy", "USPolicy", "auction", "entropy", "planners", "quadtree", "random_policy",
+    "sweep",
 ]  # fmt: skip

@@ -108,22 +108,44 @@ class DCSPolicy(SearchPolicy):
         self._all_flat = np.arange(n_rows * n_cols)
         self._rows, self._cols = np.divmod(self._all_flat, n_cols)
         self._tables: dict[tuple[Any, ...], np.ndarray] = {}
-        self._paths: dict[Cell, tuple[np.ndarray, ...]] = {}
+        # Missions (off by default): blocked cells, occluded cells' sensor, battery range.
+        self._obstacles = not self._paths.obstacle_free
+        self._enterable = self._paths.enterable.reshape(-1)
+        self._occluded: np.ndarray | None = None
+        if getattr(self._config, "occluded_cells", ()):
+            self._occluded = np.asarray(self._config.occluded_mask, dtype=bool).reshape(-1)
+            self._occ_sensor = (float(self._config.occluded_p), float(self._config.occluded_q))
+        self._range: np.ndarray | None = None
+        if self._guard.active:
+            self._range = self._mission_cells(self._guard.ground_station).reshape(-1)
+        self._sequences: dict[Cell, tuple[np.ndarray, ...]] = {}
         self._intentions: dict[str, list[int]] = {agent: [] for agent in self._agents}
 
     def _paths_from(self, cell: Cell) -> tuple[np.ndarray, ...]:
         """On-grid sequences from ``cell``: flat cells (N', h), visits, weights, first action,
         and the distinct end cells with each path's index into them and their discount rows."""
-        if cell not in self._paths:
+        if cell not in self._sequences:
             pos = self._offsets + np.array(cell)  # (N, h, 2)
             valid = np.all((pos >= 0) & (pos < np.array(self._shape)), axis=(1, 2))
+            if self._obstacles:  # every cell of the sequence must be enterable
+                inside = pos[valid]
+                ok = self._enterable[inside[..., 0] * self._shape[1] + inside[..., 1]].all(axis=1)
+                valid[np.flatnonzero(valid)[~ok]] = False
             flat = pos[valid, :, 0] * self._shape[1] + pos[valid, :, 1]  # (N', h)
             ends, end_index = np.unique(flat[:, -1], return_inverse=True)
-            dist = np.abs(self._rows[ends, None] - self._rows[None, :]) + np.abs(
-                self._cols[ends, None] - self._cols[None, :]
-            )
-            decay = self.discount ** dist.astype(np.float64)  # (E, L*W)
-            self._paths[cell] = (
+            if self._obstacles:  # walking distances; unreachable cells attract nothing
+                end_cells = np.stack([self._rows[ends], self._cols[ends]], axis=1)
+                far = self._paths.matrix(end_cells, np.stack([self._rows, self._cols], axis=1))
+                finite = np.isfinite(far)
+                decay = np.where(finite, self.discount ** np.where(finite, far, 0.0), 0.0)
+            else:
+                dist = np.abs(self._rows[ends, None] - self._rows[None, :]) + np.abs(
+                    self._cols[ends, None] - self._cols[None, :]
+                )
+                decay = self.discount ** dist.astype(np.float64)  # (E, L*W)
+            if self._range is not None:  # cells beyond a full battery's round trip
+                decay = np.where(self._range[None, :], decay, 0.0)
+            self._sequences[cell] = (
                 flat,
                 self._visits[valid],
                 self._first_weights[valid],
@@ -131,7 +153,7 @@ class DCSPolicy(SearchPolicy):
                 end_index,
                 decay,
             )
-        return self._paths[cell]
+        return self._sequences[cell]
 
     def _teammate_visits(
         self, agent: str, neighbours: Sequence[str], fresh: set[str]
@@ -148,7 +170,20 @@ class DCSPolicy(SearchPolicy):
                 np.add.at(counts, cells, 1)
         return counts
 
-    def _decide(self, agent: str, cell: Cell, teammates: np.ndarray) -> tuple[int, list[int]]:
+    def _table(self, belief: np.ndarray, k_max: int, p: float, q: float) -> np.ndarray:
+        """``g_k`` of every cell for a UAV with sensor ``(p, q)``: in occluded cells with the
+        occluded sensor ``(occluded_p, occluded_q)``, whose readings tell less."""
+        table = entropy_reduction_table(belief, k_max, p, q)
+        if self._occluded is not None and self._occluded.any():
+            occ_p, occ_q = self._occ_sensor
+            table[:, self._occluded] = entropy_reduction_table(
+                belief[self._occluded], k_max, occ_p, occ_q
+            )
+        return table
+
+    def _decide(
+        self, agent: str, cell: Cell, teammates: np.ndarray, mask: Any = None
+    ) -> tuple[int, list[int]]:
         p, q = self._sensors[self._index[agent]]
         flat, visits, weights, first_action, end_index, decay = self._paths_from(cell)
         belief = self._env.belief(agent).ravel()
@@ -156,7 +191,7 @@ class DCSPolicy(SearchPolicy):
         key = (belief.tobytes(), k_max, p, q)  # teammates with the same map share the table
         table = self._tables.get(key)
         if table is None:
-            table = self._tables[key] = entropy_reduction_table(belief, k_max, p, q)
+            table = self._tables[key] = self._table(belief, k_max, p, q)
         # Look-ahead: marginal information of each visited cell given the teammates' visits.
         m = teammates[flat]
         gain = table[visits + m, flat] - table[m, flat]  # (N', h)
@@ -171,22 +206,37 @@ class DCSPolicy(SearchPolicy):
         on_path = np.any(top[end_index][:, :, None] == flat[:, None, :], axis=2)
         beyond = np.max(np.where(on_path, -np.inf, top_values), axis=1)
         score += self.discount**self.horizon * np.where(np.isfinite(beyond), beyond, 0.0)
+        if self._obstacles and mask is not None:  # the env's action mask (first move)
+            score = np.where(np.asarray(mask, dtype=bool)[first_action], score, -np.inf)
         best = np.flatnonzero(score >= score.max() - 1e-12)
         choice = int(best[self._rng.integers(best.size)])
         return int(first_action[choice]), [int(c) for c in flat[choice]]
 
-    def act(
-        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
+    def _on_lost(
+        self, lost: list[str], live: list[str], infos: Mapping[str, Mapping[str, Any]]
+    ) -> None:
+        for agent in lost:  # a lost UAV intends nothing any more
+            self._intentions[agent] = []
+
+    def _on_guard(self, agent: str) -> None:
+        self._intentions[agent] = []  # flying home: its look-ahead is void
+
+    def _act(
+        self,
+        agents: list[str],
+        observations: Mapping[str, Any],
+        infos: Mapping[str, Mapping[str, Any]],
     ) -> dict[str, int]:
         """Every UAV's first move of its best look-ahead sequence, in index order."""
         actions = {}
         fresh: set[str] = set()
         self._tables.clear()
-        for agent in self._live(observations):
+        for agent in agents:
             cell = self._cell(infos, agent)
             neighbours = tuple(infos[agent].get("neighbours") or ())
             teammates = self._teammate_visits(agent, neighbours, fresh)
-            action, intention = self._decide(agent, cell, teammates)
+            mask = infos[agent].get("action_mask") if self._obstacles else None
+            action, intention = self._decide(agent, cell, teammates, mask)
             self._intentions[agent] = intention
             fresh.add(agent)
             actions[agent] = action

@@ -17,7 +17,7 @@ from uavsurv_envs.validation import check_bool, check_choice, check_float, check
 from ..base import register_policy
 from ..follower import WaypointFollower
 from ..planning import METRICS, SOLVERS, solve_mtsp, solve_tsp
-from .common import GROUND_STATION, SearchPolicy, all_cells, cells_of
+from .common import GROUND_STATION, SearchPolicy, cells_of
 
 __all__ = ["CCTPolicy", "CDIPolicy", "DCIPolicy", "DDIPolicy", "observations_on_visit"]
 
@@ -61,16 +61,21 @@ class _PlannerPolicy(SearchPolicy):
             raise ValueError(f"{self.name} needs a ground station, but the env has none")
         self._gs: Cell = (int(gs[0]), int(gs[1]))
         self._theta_plus = float(self._config.theta_plus)
-        self._followers = [WaypointFollower() for _ in self._agents]
+        self._followers = [WaypointFollower(paths=self._paths) for _ in self._agents]
+        # The cells to plan for: enterable, reachable from the ground station (and within
+        # a full battery's round trip); every cell without the missions' features.
+        self._region = self._mission_cells(self._gs)
         self._plan()
 
     def _plan(self) -> None:
         """Initial plan (called at the end of ``_reset``)."""
 
     def _solver_kwargs(self) -> dict[str, Any]:
+        # Around blocked cells the cost is the walking distance (BFS), whatever ``metric``.
+        metric = self.metric if self._paths.obstacle_free else self._paths.matrix
         return {
             "solver": self.solver,
-            "metric": self.metric,
+            "metric": metric,
             "time_limit": self.time_limit,
         }
 
@@ -79,15 +84,20 @@ class _PlannerPolicy(SearchPolicy):
             return list(cells)
         return solve_tsp(cells, start=start, end=end, **self._solver_kwargs())
 
-    def _mtsp(self, cells: Sequence[Cell], return_to_depot: bool) -> list[list[Cell]]:
+    def _mtsp(
+        self, cells: Sequence[Cell], return_to_depot: bool, n_vehicles: int | None = None
+    ) -> list[list[Cell]]:
         routes = solve_mtsp(
             cells,
-            len(self._agents),
+            len(self._agents) if n_vehicles is None else n_vehicles,
             depot=self._gs,
             return_to_depot=return_to_depot,
             **self._solver_kwargs(),
         )
         return [list(route) for route in routes]
+
+    def _on_guard(self, agent: str) -> None:
+        self._followers[self._index[agent]].resume()
 
 
 @register_policy("CCT")
@@ -125,25 +135,32 @@ class CCTPolicy(_PlannerPolicy):
         self.M = check_int("M", M, 1)
 
     def _plan(self) -> None:
-        self._candidates = np.ones(self._shape, dtype=bool)  # S = C (Alg. 1 line 3)
+        self._candidates = self._region.copy()  # S = C (Alg. 1 line 3)
         self._negatives_base = np.zeros(self._shape, dtype=np.int64)  # line 4
         self.iterations = 0
         self.reinitialisations = 0
         self._plan_iteration(self.M)  # line 5
 
     def _plan_iteration(self, loops: int) -> None:
-        """Routes over the candidate set for every UAV, each to be flown ``loops`` times."""
-        n = len(self._agents)
+        """Routes over the candidate set for every live UAV, each to be flown ``loops``
+        times (lost UAVs get none: the team's MTSP is over the UAVs left)."""
+        live = [i for i, agent in enumerate(self._agents) if agent in self._alive]
+        n = len(live)
         cells = [c for c in cells_of(self._candidates) if c != self._gs]
         if not cells:
             routes: list[list[Cell]] = [[] for _ in range(n)]
-            if self._candidates[self._gs]:
+            if self._candidates[self._gs] and n:
                 routes[0] = [self._gs]
         elif len(cells) < n:  # lines 9-10: one UAV, the others stay at the ground station
             routes = [self._tsp(cells, self._gs, self._gs)] + [[] for _ in range(n - 1)]
-        else:  # line 12
-            routes = self._mtsp(cells, return_to_depot=True)
-        self._routes = routes
+        elif n:  # line 12
+            routes = self._mtsp(cells, return_to_depot=True, n_vehicles=n)
+        else:
+            routes = []
+        self._routes = [[] for _ in self._agents]
+        for i, route in zip(live, routes, strict=True):
+            self._routes[i] = route
+        routes = self._routes
         self._loops_left = [loops if route else 0 for route in routes]
         self.iterations += 1
 
@@ -167,7 +184,7 @@ class CCTPolicy(_PlannerPolicy):
         if self._candidates.any():
             self._plan_iteration(1)
         else:  # line 15: initialise the search again (lines 2-5)
-            self._candidates = ~declared
+            self._candidates = ~declared & self._region
             self._negatives_base = negatives
             self.reinitialisations += 1
             self._plan_iteration(self.M)
@@ -186,24 +203,38 @@ class CCTPolicy(_PlannerPolicy):
             return False
         return True
 
-    def act(
-        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
+    def _on_lost(
+        self, lost: list[str], live: list[str], infos: Mapping[str, Mapping[str, Any]]
+    ) -> None:
+        """The ground station drops a lost UAV's route: its unvisited cells keep fewer than
+        ``M`` negative observations and so stay candidates of the next iteration, which the
+        remaining UAVs share (next planning point)."""
+        for agent in lost:
+            i = self._index[agent]
+            self._loops_left[i] = 0
+            self._followers[i].clear()
+
+    def _act(
+        self,
+        agents: list[str],
+        observations: Mapping[str, Any],
+        infos: Mapping[str, Mapping[str, Any]],
     ) -> dict[str, int]:
         """Next move of every UAV along the ground station's team plan."""
-        live = self._live(observations)
-        cells = {agent: self._cell(infos, agent) for agent in live}
-        waiting = [self._advance(self._index[a], cells[a]) for a in live]
-        if all(waiting):
+        cells = {agent: self._cell(infos, agent) for agent in agents}
+        waiting = [self._advance(self._index[a], cells[a]) for a in agents]
+        if all(waiting) and not self._guard.busy:  # a UAV recharging is not back yet
             self._next_iteration()
-            for agent in live:
+            for agent in agents:
                 self._advance(self._index[agent], cells[agent])
-        return {a: self._followers[self._index[a]].step(cells[a])[0] for a in live}
+        return {a: self._followers[self._index[a]].step(cells[a])[0] for a in agents}
 
 
 class _IndividualPlanPolicy(_PlannerPolicy):
     """CDI, DDI and DCI: an initial MTSP split by the ground station, then per-UAV TSPs."""
 
     scope: ClassVar[str] = "cluster"  # "cluster" (Alg. 4) or "grid" (Alg. 5)
+    centralized_recovery: ClassVar[bool] = True  # a lost UAV's cluster: GS (True) or each UAV
 
     def __init__(
         self,
@@ -231,8 +262,19 @@ class _IndividualPlanPolicy(_PlannerPolicy):
         self._m_mu = [
             int(mean_observations_target(p, q, self._theta_plus)) for p, q in self._sensors
         ]
-        # Alg. 3 line 3: the ground station's MTSP over all cells; the GS cell opens route 0.
-        self._initial_routes = self._mtsp(all_cells(self._shape), return_to_depot=False)
+        # Occluded cells: the counts of the cell's sensor (occluded_p, occluded_q).
+        self._occluded: np.ndarray | None = None
+        if getattr(self._config, "occluded_cells", ()):
+            self._occluded = np.asarray(self._config.occluded_mask, bool).reshape(self._shape)
+            occ_p, occ_q = float(self._config.occluded_p), float(self._config.occluded_q)
+            self._occ_sensor = (occ_p, occ_q)
+            self._occ_counts = (
+                int(min_observations_target(occ_p, occ_q, self._theta_plus)),
+                int(mean_observations_target(occ_p, occ_q, self._theta_plus)),
+            )
+        # Alg. 3 line 3: the ground station's MTSP over all cells (the enterable cells it can
+        # reach); the GS cell opens route 0.
+        self._initial_routes = self._mtsp(cells_of(self._region), return_to_depot=False)
         self._clusters = []
         for i, route in enumerate(self._initial_routes):
             mask = np.zeros(self._shape, dtype=bool)
@@ -241,7 +283,7 @@ class _IndividualPlanPolicy(_PlannerPolicy):
             self._clusters.append(mask)
             self._followers[i].set_path(route)
         self._candidates = [mask.copy() for mask in self._clusters]  # line 4
-        self._pending: list[tuple[bool, int] | None] = [None] * len(self._agents)
+        self._pending: list[tuple[bool, int, int] | None] = [None] * len(self._agents)
         self._reinitialised = [False] * len(self._agents)
         self.reinitialisations = [0] * len(self._agents)
         self.replans = [0] * len(self._agents)
@@ -257,22 +299,32 @@ class _IndividualPlanPolicy(_PlannerPolicy):
         return [mask.copy() for mask in self._candidates]
 
     @property
+    def clusters(self) -> list[np.ndarray]:
+        """Every UAV's cluster (its initial route's cells, plus the cells of lost teammates'
+        clusters it received) as an (L, W) bool mask: its re-initialisation set."""
+        return [mask.copy() for mask in self._clusters]
+
+    @property
     def required_observations(self) -> list[tuple[int, int]]:
         """``(m_sigma, m_mu)`` of every UAV with ``P_c^0 = 0.5`` (Eq. 5.4, Eq. 5.8)."""
         return list(zip(self._m_sigma, self._m_mu, strict=True))
 
-    def _m_mu_for(self, i: int, prob: float) -> int:
+    def _counts_for(self, i: int, cell: Cell, prob: float) -> tuple[int, int]:
+        """``(m_sigma, m_mu)`` of UAV ``i`` for a visit of ``cell`` whose probability is
+        ``prob``: its own sensor's, or in an occluded cell the occluded sensor's."""
+        occluded = self._occluded is not None and bool(self._occluded[cell])
+        m_sigma = self._occ_counts[0] if occluded else self._m_sigma[i]
         if self.count_prior == "initial":
-            return self._m_mu[i]
+            return m_sigma, self._occ_counts[1] if occluded else self._m_mu[i]
         if prob >= self._theta_plus:
-            return 1
-        p, q = self._sensors[i]
+            return m_sigma, 1
+        p, q = self._occ_sensor if occluded else self._sensors[i]
         prior = min(max(prob, 1e-300), 1.0 - 1e-16)
-        return int(mean_observations_target(p, q, self._theta_plus, prior=prior))
+        return m_sigma, int(mean_observations_target(p, q, self._theta_plus, prior=prior))
 
     def _select_candidates(self, i: int, belief: np.ndarray) -> np.ndarray:
         """Alg. 4 (CDI) or Alg. 5 (DDI, DCI): the new ``S_i`` from the UAV's own map."""
-        open_cells = (belief >= self.theta_minus) & (belief < self._theta_plus)
+        open_cells = (belief >= self.theta_minus) & (belief < self._theta_plus) & self._region
         if self.scope == "cluster":
             candidates = self._candidates[i] & open_cells
         else:
@@ -291,20 +343,72 @@ class _IndividualPlanPolicy(_PlannerPolicy):
         self._followers[i].set_path(self._tsp(cells, cell, None))
         self.replans[i] += 1
 
-    def act(
-        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
+    def _on_guard(self, agent: str) -> None:
+        super()._on_guard(agent)
+        self._pending[self._index[agent]] = None  # the visit ends: the UAV flies home
+
+    def _on_lost(
+        self, lost: list[str], live: list[str], infos: Mapping[str, Mapping[str, Any]]
+    ) -> None:
+        """A lost UAV's cluster ``r_i^0`` goes to the remaining UAVs (module docstring)."""
+        if not live:
+            return
+        receivers = [self._index[a] for a in live]
+        for agent in lost:
+            i = self._index[agent]
+            self._followers[i].clear()
+            self._pending[i] = None
+            cluster, candidates = self._clusters[i], self._candidates[i]
+            if self.centralized_recovery:
+                self._redistribute(cluster, candidates, receivers, infos)
+            else:  # DDI: each UAV alone adds the whole cluster to its re-initialisation set
+                for j in receivers:
+                    self._clusters[j] |= cluster
+            self._clusters[i] = np.zeros_like(cluster)
+            self._candidates[i] = np.zeros_like(cluster)
+
+    def _redistribute(
+        self,
+        cluster: np.ndarray,
+        candidates: np.ndarray,
+        receivers: list[int],
+        infos: Mapping[str, Mapping[str, Any]],
+    ) -> None:
+        """The ground station gives each cell of a lost UAV's cluster to the remaining UAV
+        whose cluster (or, if empty, current cell) is nearest to it (BFS; ties: lower index);
+        the cell joins that UAV's cluster and, if it was still one of the lost UAV's
+        candidates, its candidate set, used from its next planning point on."""
+        anchors = []
+        for j in receivers:
+            anchor = self._clusters[j].copy()
+            if not anchor.any():
+                anchor[self._cell(infos, self._agents[j])] = True
+            anchors.append(anchor)
+        for cell in cells_of(cluster):
+            dist = self._paths.distances_from(cell)
+            best = min(range(len(receivers)), key=lambda k: (dist[anchors[k]].min(), k))
+            j = receivers[best]
+            self._clusters[j][cell] = True
+            if candidates[cell]:
+                self._candidates[j][cell] = True
+
+    def _act(
+        self,
+        agents: list[str],
+        observations: Mapping[str, Any],
+        infos: Mapping[str, Mapping[str, Any]],
     ) -> dict[str, int]:
         """Next move of every UAV from its own path, map and last observation."""
         actions = {}
-        for agent in self._live(observations):
+        for agent in agents:
             i = self._index[agent]
             cell = self._cell(infos, agent)
             follower = self._followers[i]
             belief: np.ndarray | None = None
             if self._pending[i] is not None:
-                unvisited, m_mu = self._pending[i]
+                unvisited, m_sigma, m_mu = self._pending[i]
                 detection = infos[agent].get("detection")
-                total = observations_on_visit(unvisited, detection, self._m_sigma[i], m_mu)
+                total = observations_on_visit(unvisited, detection, m_sigma, m_mu)
                 follower.dwell = total - 1
                 self._pending[i] = None
             if follower.dwell > 0:
@@ -328,7 +432,7 @@ class _IndividualPlanPolicy(_PlannerPolicy):
                     continue_visit = None  # resolved meanwhile: the entering observation only
                 else:
                     unvisited = abs(prob - 0.5) <= _UNVISITED_TOL
-                    continue_visit = (unvisited, self._m_mu_for(i, prob))
+                    continue_visit = (unvisited, *self._counts_for(i, visit, prob))
                 self._pending[i] = continue_visit
             actions[agent] = action
         return actions
@@ -374,6 +478,7 @@ class DDIPolicy(_IndividualPlanPolicy):
 
     name = "DDI"
     scope = "grid"
+    centralized_recovery = False
     required_env_kwargs = CDIPolicy.required_env_kwargs  # the same information merging
 
 

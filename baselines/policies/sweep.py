@@ -27,6 +27,15 @@ generator; draws happen in this order, once per UAV):
 The cells of the first lane beyond the turning point are therefore first observed on the return
 sweep; that is the price of the randomised start, as in the thesis. A single-lane grid (1 x W or
 L x 1) is swept back and forth along its lane; a 1 x 1 grid is observed by staying.
+
+Missions (off by default). The UAV flies to the sweep's cells in order, one step at a time
+along a shortest path (:meth:`GridPaths.next_step <baselines.grid_paths.GridPaths.next_step>`),
+skipping the cells it cannot reach (blocked by ``region_mask`` / ``no_fly_cells``, in another
+part of the region, or beyond a full battery's round trip from the ground station). Without
+obstacles every sweep cell is a neighbour of the last one, so this is the plain sweep, move for
+move. After the battery guard has flown a UAV home to recharge, it heads from the ground station
+for the sweep cell it was going to. A lost teammate changes nothing: every UAV sweeps the whole
+grid on its own.
 """
 
 from __future__ import annotations
@@ -138,17 +147,48 @@ class SweepPolicy(SearchPolicy):
 
     def _reset(self) -> None:
         self._sweeps: dict[str, LawnmowerSweep] = {}
+        self._goals: dict[str, Cell] = {}
+        self._skip_limit = 2 * self._shape[0] * self._shape[1] + 4  # > one whole sweep
+        self._ranged: np.ndarray | None = None
+        if self._guard.active:
+            self._ranged = self._mission_cells(self._guard.ground_station)
 
-    def act(
-        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
+    def _goal(self, agent: str, cell: Cell) -> Cell:
+        """The sweep cell the UAV heads for: its current goal until it gets there, then the
+        next sweep cell it can reach (itself if none: a 1 x 1 grid, or a walled-in UAV)."""
+        goal = self._goals.get(agent)
+        sweep = self._sweeps[agent]
+        for _ in range(self._skip_limit):
+            if goal is not None and goal != cell and self._worth(cell, goal):
+                break
+            goal = sweep.next_cell()
+        else:
+            goal = cell
+        self._goals[agent] = goal
+        return goal
+
+    def _worth(self, cell: Cell, goal: Cell) -> bool:
+        if self._paths.obstacle_free and self._ranged is None:
+            return True
+        if self._ranged is not None and not self._ranged[goal]:
+            return False
+        return self._paths.reachable(cell, goal)
+
+    def _act(
+        self,
+        agents: list[str],
+        observations: Mapping[str, Any],
+        infos: Mapping[str, Mapping[str, Any]],
     ) -> dict[str, int]:
         """The next sweep move of every live UAV."""
         actions = {}
-        for agent in self._live(observations):
+        for agent in agents:
             cell = self._cell(infos, agent)
             if agent not in self._sweeps:
                 self._sweeps[agent] = LawnmowerSweep(self._shape, cell, self._rng)
-            actions[agent] = action_towards(cell, self._sweeps[agent].next_cell())
+            goal = self._goal(agent, cell)
+            nxt = self._paths.next_step(cell, goal)
+            actions[agent] = action_towards(cell, cell if nxt is None else nxt)
         return actions
 
 

@@ -54,7 +54,8 @@ Point = tuple[dict[str, Any], Setting]
 T_PANEL = ("mean_time", "time_ci95", "mean search time T (steps)", 1.0)
 E_PANEL = ("error_rate", "error_ci95", "error rate e (%)", 100.0)
 FDR_PANEL = ("fdr", "fdr_ci95", "FDR", 1.0)
-PANELS = {"T": T_PANEL, "e": E_PANEL, "FDR": FDR_PANEL}
+LOST_PANEL = ("mean_lost", "mean_lost_ci95", "UAVs lost per episode", 1.0)
+PANELS = {"T": T_PANEL, "e": E_PANEL, "FDR": FDR_PANEL, "lost": LOST_PANEL}
 
 SUMMARY_COLUMNS = (
     "mean_time",

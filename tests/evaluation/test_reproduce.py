@@ -36,11 +36,19 @@ TINY = {
     "fig6_7": {"depths": (1, 3), "alphas": (0.5, 1.0)},
     "fig6_8": {},
     "fig6_9": {"noises": (0.0, 1e4)},
+    "beyond_failures": {"algos": ("DDI",), "probs": (0.0, 0.05)},
+    "beyond_flight_time": {"algos": ("DDI",), "flight_times": (30,)},
+    "beyond_no_fly": {"algos": ("US", "DDI")},
+    "beyond_delay": {"algos": ("CS",), "delays": (0, 2)},
 }
-ENV = {4: {"grid_shape": (6, 7)}, 5: {"grid_shape": (5, 4)}, 6: {"max_cycles": 15}}
+ENV = {4: {"grid_shape": (6, 7)}, 5: {"grid_shape": (5, 4)}, 6: {"max_cycles": 15},
+       7: {"max_cycles": 150}}  # fmt: skip
 
 
 def chapter(name: str) -> int:
+    """4, 5, 6 for the thesis's experiments; 7 for those beyond it (its chapter 7)."""
+    if name.startswith("beyond"):
+        return 7
     return int(name[3] if name.startswith("fig") else name[5])
 
 

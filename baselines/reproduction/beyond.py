@@ -1,0 +1,172 @@
+"""Experiments beyond the thesis (its chapter 7's future work): the baselines against UAV loss,
+flight time, a no-fly zone and delayed links, on common random numbers (docs/beyond.md).
+
+Set-up: chapter 5's (:data:`BEYOND_ENV`, the preset ``ch5``: 10 x 10 cells, one random target,
+UAVs and the ground station at (0, 0), p = 0.9, q = 0.2, θ+ = 0.99) with the feature varied,
+the planners with chapter 5's parameters, and the market-based ``auction`` baseline. A run in
+which every UAV is lost counts in T with ``max_cycles`` (it never finishes its search, like a
+truncated run). 200 runs per setting.
+
+* ``beyond_failures``: T, e and the UAVs lost against ``uav_failure_prob``, A = 4, r = 14.
+* ``beyond_flight_time``: T, e and the UAVs lost against ``flight_time`` (``recharge_steps=5``),
+  A = 3, r = 14.
+* ``beyond_no_fly``: every search baseline on a 12 x 12 grid, open and with a 4 x 4 no-fly zone
+  in its middle, A = 3, r = ∞.
+* ``beyond_delay``: T and e against ``comm_delay``, A = 4, r = 4 (links come and go).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from uavsurv_envs import scenarios
+
+from ..evaluation.plots import pyplot
+from ..evaluation.runner import Setting
+from .ch5 import CH5_POLICY
+from .common import PANELS, Experiment, Lines, Point, Result, group_by, save_figure
+
+__all__ = ["BEYOND_ENV", "EXPERIMENTS", "NO_FLY_ZONE"]
+
+BEYOND_ENV: dict[str, Any] = scenarios.get("ch5")
+NO_FLY_ZONE = [(r, c) for r in range(4, 8) for c in range(4, 8)]
+"""The 4 x 4 no-fly zone of ``beyond_no_fly`` (0-based cells), in the middle of 12 x 12."""
+
+PLANNERS = ("CCT", "CDI", "DDI", "auction")
+
+
+def point(env: Mapping[str, Any], algo: str, label: str | None = None, **over: Any) -> Point:
+    """One setting of ``algo``; ``over`` are env arguments (also the point's tags)."""
+    env_kwargs = {**env, **over}
+    tags = {"label": label or algo, "algo": algo, "n_uavs": env_kwargs["n_uavs"], **over}
+    return tags, Setting(algo, env_kwargs, dict(CH5_POLICY.get(algo, {})))
+
+
+def _lost_ci(summaries: list[dict[str, Any]], rows: list, sweep: Mapping[str, Any]) -> Result:
+    """Adds the 95 % half-width of the mean number of lost UAVs (Student-t over the runs)."""
+    from ..evaluation.stats import mean_ci
+
+    for s, group in zip(summaries, rows, strict=True):
+        lost = [r.get("n_lost", 0) for r in group]
+        s["mean_lost"], _, s["mean_lost_ci95"] = mean_ci(np.array(lost, dtype=float))
+    return Result()
+
+
+FAILURES = (0.0, 0.002, 0.005, 0.01, 0.02)
+FLIGHT_TIMES = (20, 30, 45, 60, 90)
+DELAYS = (0, 1, 2, 4, 8)
+
+BEYOND_FAILURES = Experiment(
+    name="beyond_failures",
+    title="UAV loss: T, e and the UAVs lost against the failure probability per step (A = 4)",
+    description="T, e and UAVs lost against uav_failure_prob, CCT, CDI, DDI, auction",
+    sweep={"algos": PLANNERS, "probs": FAILURES},
+    env={**BEYOND_ENV, "n_uavs": 4},
+    points=lambda sweep, env: [
+        point(env, a, uav_failure_prob=p) for a in sweep["algos"] for p in sweep["probs"]
+    ],
+    params=["label", "uav_failure_prob"],
+    figure=Lines(
+        "label",
+        "uav_failure_prob",
+        "failure probability per UAV and step",
+        panels=("T", "e", "lost"),
+    ),
+    analyse=_lost_ci,
+    csv_params=["label", "uav_failure_prob", "algo"],
+    default_runs=200,
+)
+
+BEYOND_FLIGHT_TIME = Experiment(
+    name="beyond_flight_time",
+    title="Flight time: T, e and the UAVs lost against the flight time (A = 3, 5 steps to "
+    "recharge)",
+    description="T, e and UAVs lost against flight_time, CCT, CDI, DDI, DCS, auction",
+    sweep={"algos": (*PLANNERS, "DCS"), "flight_times": FLIGHT_TIMES},
+    env={**BEYOND_ENV, "n_uavs": 3, "recharge_steps": 5},
+    points=lambda sweep, env: [
+        point(env, a, flight_time=f) for a in sweep["algos"] for f in sweep["flight_times"]
+    ],
+    params=["label", "flight_time"],
+    figure=Lines(
+        "label",
+        "flight_time",
+        "flight time on a full battery (steps)",
+        panels=("T", "e", "lost"),
+        xticks="flight_times",
+    ),
+    analyse=_lost_ci,
+    csv_params=["label", "flight_time", "algo"],
+    default_runs=200,
+)
+
+
+def _no_fly_points(sweep: Mapping[str, Any], env: Mapping[str, Any]) -> list[Point]:
+    out = []
+    for algo in sweep["algos"]:
+        for zone in ("open", "no-fly zone"):
+            over: dict[str, Any] = {"zone": zone}
+            tags, setting = point(env, algo, **over)
+            kwargs = {k: v for k, v in setting.env_kwargs.items() if k != "zone"}
+            if zone != "open":
+                kwargs["no_fly_cells"] = NO_FLY_ZONE
+            out.append((tags, Setting(algo, kwargs, setting.policy_kwargs)))
+    return out
+
+
+def _no_fly_figure(path: str, title: str, summaries: list, result: Result, sweep: Any) -> None:
+    plt = pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 3.8), squeeze=False)
+    zones = group_by(summaries, "zone")
+    algos = list(sweep["algos"])
+    width = 0.38
+    for ax, (key, ci, ylabel, scale) in zip(axes[0], (PANELS["T"], PANELS["e"]), strict=True):
+        for k, (zone, items) in enumerate(zones.items()):
+            by_algo = {s["algo"]: s for s in items}
+            xs = np.arange(len(algos)) + (k - 0.5) * width
+            ys = [by_algo[a][key] * scale for a in algos]
+            err = [np.nan_to_num(by_algo[a][ci]) * scale for a in algos]
+            ax.bar(xs, ys, width, yerr=err, capsize=3, label=zone)
+        ax.set_xticks(range(len(algos)), algos, rotation=30, ha="right")
+        ax.set_ylabel(ylabel)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0][0].legend(fontsize=8)
+    save_figure(fig, path, title)
+
+
+BEYOND_NO_FLY = Experiment(
+    name="beyond_no_fly",
+    title="A 4 x 4 no-fly zone in the middle of 12 x 12 cells: T and e of every search baseline "
+    "(A = 3, r = ∞)",
+    description="T and e of US, CS, DCS, CCT, CDI, DDI, auction, open and with a no-fly zone",
+    sweep={"algos": ("US", "CS", "DCS", "CCT", "CDI", "DDI", "auction")},
+    env={**BEYOND_ENV, "n_uavs": 3, "grid_shape": (12, 12), "comm_range": math.inf},
+    points=_no_fly_points,
+    params=["label", "zone"],
+    figure=_no_fly_figure,
+    csv_params=["label", "zone", "algo"],
+    default_runs=200,
+)
+
+BEYOND_DELAY = Experiment(
+    name="beyond_delay",
+    title="Delayed links: T and e against the link delay (A = 4, r = 4)",
+    description="T and e against comm_delay, CS, DCS, DDI, auction, r = 4",
+    sweep={"algos": ("CS", "DCS", "DDI", "auction"), "delays": DELAYS},
+    env={**BEYOND_ENV, "n_uavs": 4, "comm_range": 4.0},
+    points=lambda sweep, env: [
+        point(env, a, comm_delay=d) for a in sweep["algos"] for d in sweep["delays"]
+    ],
+    params=["label", "comm_delay"],
+    figure=Lines("label", "comm_delay", "link delay (steps)", xticks="delays"),
+    csv_params=["label", "comm_delay", "algo"],
+    default_runs=200,
+)
+
+EXPERIMENTS: dict[str, Experiment] = {
+    e.name: e for e in (BEYOND_FAILURES, BEYOND_FLIGHT_TIME, BEYOND_NO_FLY, BEYOND_DELAY)
+}
