@@ -38,6 +38,7 @@ from uavsurv_envs.search.communication import Communication
 from uavsurv_envs.search.config import SearchConfig
 from uavsurv_envs.search.occupancy import (
     DECLARE_TOL,
+    LOGODDS_CAP,
     bayes_update_logodds,
     log_likelihood_ratios,
     prob_from_logodds,
@@ -45,6 +46,18 @@ from uavsurv_envs.search.occupancy import (
 )
 
 N_ACTIONS = actions.N_ACTIONS
+
+
+def compilable(config: SearchConfig) -> bool:
+    """Whether the compiled step covers a config (:mod:`~uavsurv_envs.search.kernels`): not
+    with ``uav_failure_prob``, ``flight_time``, ``occluded_cells`` or ``comm_delay``, which run
+    the numpy reference."""
+    return (
+        config.uav_failure_prob == 0.0
+        and config.flight_time is None
+        and not config.occluded_cells
+        and config.comm_delay == 0
+    )
 
 
 class SearchCore:
@@ -141,6 +154,11 @@ class SearchCore:
         self._bi = np.arange(n)[:, None]  # (N, 1)
         self._ai = np.arange(a)[None, :]  # (1, A)
         self.comm = Communication(cfg, n)
+        self.compiled = cfg.kernel == "numba" and compilable(cfg)
+        """The compiled step (:mod:`~uavsurv_envs.search.kernels`) is used; it is bypassed for a
+        step in which a UAV may be lost (scheduled failures) or with ``comm.column_merge`` off."""
+        if self.compiled:
+            self._kernel_setup()
 
     def flat(self, cell: tuple[int, int]) -> int:
         """Flat index ``row * W + col`` of a ``(row, col)`` cell."""
@@ -201,6 +219,8 @@ class SearchCore:
         """
         bi, ai = self._bi, self._ai
         self.t += 1
+        if self.compiled and self.comm.column_merge and not self.losses_possible:
+            return self._step_compiled(actions)
         # 0. losses at the start of the step (only with a loss feature on)
         if self.losses_possible:
             self._losses()
@@ -244,6 +264,71 @@ class SearchCore:
         self.comm.run(self, detect)
         # 5. declarations (Eq. 3.9), the end of the search (Eq. 3.8), rewards
         return reward.declare(self)
+
+    # ------------------------------------------------------------------ compiled step
+    def _kernel_setup(self) -> None:
+        """Constants of the compiled step (numpy computes every logarithm it needs)."""
+        from uavsurv_envs.search import kernels  # imports numba only when used
+
+        self._kernels = kernels
+        cfg, comm = self.config, self.comm
+        rule = comm.rule
+        self._rule_code = kernels.RULE_CODES[cfg.merge]
+        with np.errstate(divide="ignore"):
+            weight = getattr(rule, "weight", 0.5)
+            self._log_w, self._log_1w = float(np.log(weight)), float(np.log1p(-weight))
+        # log(n) of the averages (merging._log_counts), n <= H members
+        self._log_table = np.log(np.arange(1, self.n_holders + 2, dtype=np.float64))
+        self._topology = np.ascontiguousarray(comm.topology)
+        self._no_drops = np.zeros((self.n_envs, 1, 1))
+        self._n_true = np.zeros(self.n_envs, dtype=np.int64)
+        self._n_false = np.zeros(self.n_envs, dtype=np.int64)
+
+    def _step_compiled(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Steps 1-5 in one compiled pass (:func:`kernels.step`), with the reference's random
+        draws: one ``rng.random(A)`` per episode, then ``rng.random((H, H))`` with packet
+        loss."""
+        cfg, comm = self.config, self.comm
+        n, a, h = self.n_envs, self.n_uavs, self.n_holders
+        u = np.empty((n, a))
+        for b, rng in enumerate(self.rngs):
+            u[b] = rng.random(a)
+        drops = self._no_drops
+        if comm.enabled and cfg.packet_loss > 0.0:
+            drops = np.empty((n, h, h))
+            for b, rng in enumerate(self.rngs):
+                drops[b] = rng.random((h, h))
+        self.log.reserve(int(self.t.max()))
+        if self.links is getattr(comm, "_const_links", None) or self.adjacency is getattr(
+            comm, "_const_adj", None
+        ):
+            self.links, self.adjacency = self.links.copy(), self.adjacency.copy()
+        for name in ("logodds", "stamps"):  # a reference step may have left a view
+            arr = getattr(self, name)
+            if not arr.flags.c_contiguous or not arr.flags.writeable:
+                setattr(self, name, np.ascontiguousarray(arr).copy())
+        rule = comm.rule
+        terminated = np.empty(n, dtype=bool)
+        truncated = np.empty(n, dtype=bool)
+        self._kernels.step(
+            np.ascontiguousarray(actions, dtype=np.int64), u, drops, self.move_table,
+            self.targets, self.p, self.q, self.l_pos, self.l_neg, self.origin_class,
+            self.class_l_pos, self.class_l_neg, self.pos, self.logodds, self.stamps,
+            self.log.cell, self.log.det, self.known, self.cnt_pos, self.cnt_neg, self.links,
+            self.adjacency, self.detection, self.obs_llr, self.t, self.team_declared,
+            self._topology, self.gs_cell, self.cols, float(cfg.comm_range),
+            cfg.zero_range == "same_cell", float(cfg.packet_loss), cfg.relay == "connected",
+            self._rule_code, getattr(rule, "unvisited", "ignore") == "literal",
+            getattr(rule, "receivers", "all") == "all", self._log_w, self._log_1w,
+            self._log_table, LOGODDS_CAP, self.n_active, self.theta_logodds, cfg.n_targets,
+            cfg.termination == "team", cfg.max_cycles, self._n_true, self._n_false, terminated,
+            truncated,
+        )  # fmt: skip
+        self.terminated, self.truncated = terminated, truncated
+        rewards = (
+            cfg.reward_correct * self._n_true - cfg.penalty_false * self._n_false - cfg.penalty_time
+        )
+        return rewards.astype(np.float64), terminated.copy(), truncated.copy()
 
     # ------------------------------------------------------------------ losses
     @property

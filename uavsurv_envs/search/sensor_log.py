@@ -35,9 +35,8 @@ class SensorLog:
         self._n = np.arange(n_envs)[:, None]
         self._o = np.arange(n_uavs)[None, :]
 
-    def record(self, t: np.ndarray, cells: np.ndarray, detections: np.ndarray) -> None:
-        """Store step ``t[b]``'s observations ``cells[b, o]``, ``detections[b, o]``."""
-        need = int(t.max())
+    def reserve(self, need: int) -> None:
+        """Room for ``need`` steps (doubling the capacity when it grows)."""
         if need > self.cell.shape[2]:
             cap = max(need, 2 * self.cell.shape[2])
             for name in ("cell", "det"):
@@ -45,6 +44,10 @@ class SensorLog:
                 new = np.zeros((*old.shape[:2], cap), dtype=old.dtype)
                 new[:, :, : old.shape[2]] = old
                 setattr(self, name, new)
+
+    def record(self, t: np.ndarray, cells: np.ndarray, detections: np.ndarray) -> None:
+        """Store step ``t[b]``'s observations ``cells[b, o]``, ``detections[b, o]``."""
+        self.reserve(int(t.max()))
         idx = (t - 1)[:, None]
         self.cell[self._n, self._o, idx] = cells
         self.det[self._n, self._o, idx] = detections

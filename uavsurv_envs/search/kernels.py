@@ -1,0 +1,395 @@
+"""The compiled step of the :class:`~uavsurv_envs.search.core.SearchCore` (``kernel="numba"``).
+
+One :func:`step` call runs steps 1-5 of a search step (thesis Fig. 4.1) for every episode of the
+batch in a single compiled pass: the move, the reading (Eq. 3.4), the own update (Eq. 4.1 in
+log-odds) and stamp, the sensor log, the links of section 3.2.6 (range, topology, packet loss,
+``relay="connected"``), the prefixes of the sensor logs (section 4.3.4), the merge of section
+4.3 on the (holder, cell) pairs that trigger (BU Eq. 4.3, AVG Eq. 4.4, WIOG Eq. 4.5-4.9, SDM) and
+the declarations (Eq. 3.8, 3.9). :func:`observations` fills the RL observation except its belief
+channel.
+
+The numpy implementation (:mod:`~uavsurv_envs.search.core`,
+:mod:`~uavsurv_envs.search.communication`, :mod:`~uavsurv_envs.search.merging`) is the
+reference; this module reproduces it bit for bit (``tests/envs/search/test_compiled.py``):
+
+* random numbers are drawn by the caller with the reference's generator calls, in its order
+  (one ``rng.random(A)`` per episode and step, then one ``rng.random((H, H))`` with packet
+  loss), and passed in;
+* sums run in the reference's order (ascending holder index, ascending member value), no
+  fastmath; ``logaddexp`` is numpy's formula (``max + log1p(exp(-|x - y|))``, libm's ``exp`` and
+  ``log1p`` as numpy's scalar loop calls them); the logarithms of numpy's SIMD loops
+  (``log(n)`` of the averages, ``log(w)``) come from tables computed with numpy; the belief
+  channel's ``tanh`` stays in numpy.
+
+Not compiled (the core falls back to the numpy reference for the whole step, exactly): UAV loss
+(``uav_failure_prob``, scheduled failures), ``flight_time``, ``occluded_cells``, ``comm_delay``,
+and the dense merge (``column_merge=False``, a test switch). Regions and no-fly cells are
+compiled (they only change the move table).
+
+The compiled code is cached on disk (``cache=True``, in ``__pycache__`` beside this file, or in
+``NUMBA_CACHE_DIR``); where that is not writable numba compiles in memory, with a warning.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+LOGE2 = float(np.log(2.0))
+
+RULE_NONE, RULE_BU, RULE_AVG, RULE_WIOG, RULE_SDM = range(5)
+RULE_CODES = {"none": RULE_NONE, "bu": RULE_BU, "avg": RULE_AVG, "wiog": RULE_WIOG, "sdm": RULE_SDM}
+
+_JIT = dict(cache=True, nogil=True, fastmath=False)
+
+
+@nb.njit(**_JIT)
+def _logaddexp(x, y):
+    """numpy's ``npy_logaddexp`` (the scalar loop of ``np.logaddexp``)."""
+    if x == y:
+        return x + LOGE2
+    tmp = x - y
+    if tmp > 0:
+        return x + np.log1p(np.exp(-tmp))
+    if tmp <= 0:
+        return y + np.log1p(np.exp(tmp))
+    return tmp
+
+
+@nb.njit(**_JIT)
+def _log_sigmoid(x):
+    return -_logaddexp(0.0, -x)
+
+
+@nb.njit(**_JIT)
+def _clip(x, cap):
+    if x < -cap:
+        return -cap
+    if x > cap:
+        return cap
+    return x
+
+
+@nb.njit(**_JIT)
+def _merge_cell(
+    rule, b, i, c, lo, st, adj, pos, obs_llr, now, n_uavs, cap, unvisited_literal,
+    receivers_all, log_w, log_1w, log_table, buf_lo, buf_st, buf_fr, buf_val,
+):  # fmt: skip
+    """Merged ``(value, stamp)`` of receiver ``i`` in cell ``c`` of episode ``b`` from the
+    pre-merge maps: ``merging.Groups`` semantics (one group, neighbours in ascending index)."""
+    h = adj.shape[1]
+    m = 0
+    for j in range(h):
+        if adj[b, i, j]:
+            buf_lo[m] = lo[b, j, c]
+            buf_st[m] = st[b, j, c]
+            fr = 0.0
+            if j < n_uavs and pos[b, j] == c:
+                fr = obs_llr[b, j]
+            buf_fr[m] = fr
+            m += 1
+    own_lo = lo[b, i, c]
+    own_st = st[b, i, c]
+    tmax = buf_st[0]
+    tmin = buf_st[0]
+    newest_e = 0
+    first = -1
+    n_fresh = 0
+    for e in range(m):
+        s = buf_st[e]
+        if s > tmax:
+            tmax = s
+            newest_e = e
+        if s < tmin:
+            tmin = s
+        if s == now:
+            n_fresh += 1
+            if first < 0:
+                first = e
+    sim = n_fresh >= 2
+    if sim:
+        others = 0.0
+        for e in range(m):
+            if buf_st[e] == now and e != first:
+                others += buf_fr[e]
+        newest = _clip(buf_lo[first] + others, cap)
+    else:
+        newest = buf_lo[newest_e]
+    if rule == RULE_BU:
+        if own_st < tmax or sim:
+            return newest, tmax
+        return own_lo, tmax
+    # AVG / WIOG: the distinct member values, ascending (merging._group_members)
+    any_informed = False
+    for e in range(m):
+        member = not (buf_st[e] == now and sim) or e == first
+        if member and buf_st[e] > 0:
+            any_informed = True
+    k = 0
+    for e in range(m):
+        fresh_sim = buf_st[e] == now and sim
+        stand_in = fresh_sim and e == first
+        member = not fresh_sim or stand_in
+        if not unvisited_literal and not (buf_st[e] > 0 or not any_informed):
+            member = False
+        if member:
+            v = newest if stand_in else buf_lo[e]
+            # stable insertion into the sorted prefix
+            p = k
+            while p > 0 and buf_val[p - 1] > v:
+                buf_val[p] = buf_val[p - 1]
+                p -= 1
+            buf_val[p] = v
+            k += 1
+    n = 0
+    log_p = -np.inf
+    log_q = -np.inf
+    total = 0.0
+    for e in range(k):
+        v = buf_val[e]
+        if e > 0 and v == buf_val[n - 1]:
+            continue
+        buf_val[n] = v
+        n += 1
+        log_p = _logaddexp(log_p, _log_sigmoid(v))
+        log_q = _logaddexp(log_q, _log_sigmoid(-v))
+        total += v
+    log_n = log_table[max(n, 1) - 1]
+    log_p -= log_n
+    log_q -= log_n
+    if rule == RULE_AVG:
+        merged = log_p - log_q
+        if unvisited_literal and n == 2 and own_lo == 0.0:
+            merged = total
+    else:
+        iog = _clip(total, cap)
+        merged = _logaddexp(log_w + log_p, log_1w + _log_sigmoid(iog)) - _logaddexp(
+            log_w + log_q, log_1w + _log_sigmoid(-iog)
+        )
+    merged = _clip(merged, cap)
+    if receivers_all:
+        if own_st != tmax or own_st != tmin or sim:
+            return merged, tmax
+        return own_lo, tmax
+    if own_st < tmax:
+        return merged, tmax
+    if sim:
+        return newest, tmax
+    return own_lo, tmax
+
+
+@nb.njit(**_JIT)
+def step(
+    actions, u, drops, move_table, targets, p, q, l_pos, l_neg, origin_class, class_l_pos,
+    class_l_neg, pos, logodds, stamps, log_cell, log_det, known, cnt_pos, cnt_neg, links,
+    adjacency, detection, obs_llr, t, team_declared, topology, gs_cell, cols, comm_range,
+    same_cell_at_zero, packet_loss, relay_connected, rule, unvisited_literal, receivers_all,
+    log_w, log_1w, log_table, cap, n_active, theta, n_targets, termination_team, max_cycles,
+    n_true_out, n_false_out, terminated, truncated,
+):  # fmt: skip
+    """Steps 1-5 of every episode, in place (module docstring); ``t`` is already this step."""
+    n_envs, n_uavs = pos.shape
+    h = logodds.shape[1]
+    n_cells = logodds.shape[2]
+    enabled = rule != RULE_NONE
+    merges_values = rule != RULE_SDM
+    hpos = np.empty(h, dtype=np.int64)
+    new_known = np.empty((h, n_uavs), dtype=np.int64)
+    mark = np.zeros((h, n_cells), dtype=np.uint8)
+    trig_h = np.empty(h * n_cells, dtype=np.int64)
+    trig_c = np.empty(h * n_cells, dtype=np.int64)
+    res_lo = np.empty(h * n_cells)
+    res_st = np.empty(h * n_cells, dtype=np.int64)
+    buf_lo = np.empty(h)
+    buf_st = np.empty(h, dtype=np.int64)
+    buf_fr = np.empty(h)
+    buf_val = np.empty(h)
+    new_cell = np.zeros(n_cells, dtype=np.bool_)
+    for b in range(n_envs):
+        now = t[b]
+        # 1-3. move, read (Eq. 3.4), own update (Eq. 4.1) and stamp, sensor log
+        for i in range(n_uavs):
+            cell = move_table[pos[b, i], actions[b, i]]
+            pos[b, i] = cell
+            thr = p[i] if targets[b, cell] else q[i]
+            det = u[b, i] < thr
+            detection[b, i] = 1 if det else 0
+            llr = l_pos[i] if det else l_neg[i]
+            obs_llr[b, i] = llr
+            if merges_values:
+                logodds[b, i, cell] = _clip(logodds[b, i, cell] + llr, cap)
+            stamps[b, i, cell] = now
+            log_cell[b, i, now - 1] = cell
+            log_det[b, i, now - 1] = det
+        # 4. links (section 3.2.6) and neighbour sets
+        for j in range(h):
+            hpos[j] = pos[b, j] if j < n_uavs else gs_cell
+        for i in range(h):
+            for j in range(h):
+                linked = False
+                if enabled and i != j and topology[i, j]:
+                    if comm_range == np.inf:
+                        linked = True
+                    elif comm_range == 0 and not same_cell_at_zero:
+                        linked = False
+                    else:
+                        dr = hpos[i] // cols - hpos[j] // cols
+                        dc = hpos[i] % cols - hpos[j] % cols
+                        linked = dr * dr + dc * dc <= comm_range * comm_range
+                links[b, i, j] = linked
+        if enabled and packet_loss > 0.0:
+            for i in range(h):
+                for j in range(i + 1, h):
+                    if drops[b, i, j] < packet_loss:
+                        links[b, i, j] = False
+                        links[b, j, i] = False
+        for i in range(h):
+            for j in range(h):
+                adjacency[b, i, j] = links[b, i, j] or i == j
+        if relay_connected:
+            for k in range(h):
+                for i in range(h):
+                    if adjacency[b, i, k]:
+                        for j in range(h):
+                            if adjacency[b, k, j]:
+                                adjacency[b, i, j] = True
+        # sensor-log prefixes (sensor_log.newest_prefixes) and the windows learnt
+        for i in range(h):
+            for o in range(n_uavs):
+                new_known[i, o] = known[b, i, o]
+            if i < n_uavs:
+                new_known[i, i] = now
+        if enabled:
+            for i in range(h):
+                for j in range(h):
+                    if i != j and adjacency[b, i, j]:
+                        for o in range(n_uavs):
+                            v = now if (j == o) else known[b, j, o]
+                            if v > new_known[i, o]:
+                                new_known[i, o] = v
+        n_changed = 0
+        for i in range(h):
+            for o in range(n_uavs):
+                old = known[b, i, o]
+                new = new_known[i, o]
+                if new > old:
+                    k = origin_class[o]
+                    for tidx in range(old, new):
+                        cell = log_cell[b, o, tidx]
+                        if log_det[b, o, tidx]:
+                            cnt_pos[b, i, k, cell] += 1
+                        else:
+                            cnt_neg[b, i, k, cell] += 1
+                        if not merges_values:
+                            if tidx + 1 > stamps[b, i, cell]:
+                                stamps[b, i, cell] = tidx + 1
+                            if mark[i, cell] == 0:
+                                mark[i, cell] = 1
+                                trig_h[n_changed] = i
+                                trig_c[n_changed] = cell
+                                n_changed += 1
+                known[b, i, o] = new
+        # 4b. merge (section 4.3)
+        if not merges_values:  # SDM: occupancy from the counts of the cells learnt
+            n_cls = cnt_pos.shape[2]
+            for g in range(n_changed):
+                i = trig_h[g]
+                cell = trig_c[g]
+                mark[i, cell] = 0
+                v = 0.0
+                for k in range(n_cls):
+                    v += cnt_pos[b, i, k, cell] * class_l_pos[k]
+                    v += cnt_neg[b, i, k, cell] * class_l_neg[k]
+                logodds[b, i, cell] = _clip(v, cap)
+        elif enabled:
+            n_trig = 0
+            for i in range(h):
+                for j in range(i + 1, h):
+                    if not (adjacency[b, i, j] or adjacency[b, j, i]):
+                        continue
+                    for c in range(n_cells):
+                        si = stamps[b, i, c]
+                        sj = stamps[b, j, c]
+                        if si != sj or (si == now and sj == now):
+                            if mark[i, c] == 0:
+                                mark[i, c] = 1
+                                trig_h[n_trig] = i
+                                trig_c[n_trig] = c
+                                n_trig += 1
+                            if mark[j, c] == 0:
+                                mark[j, c] = 1
+                                trig_h[n_trig] = j
+                                trig_c[n_trig] = c
+                                n_trig += 1
+            for g in range(n_trig):
+                v, s = _merge_cell(
+                    rule, b, trig_h[g], trig_c[g], logodds, stamps, adjacency, pos, obs_llr,
+                    now, n_uavs, cap, unvisited_literal, receivers_all, log_w, log_1w,
+                    log_table, buf_lo, buf_st, buf_fr, buf_val,
+                )  # fmt: skip
+                res_lo[g] = v
+                res_st[g] = s
+            for g in range(n_trig):
+                i = trig_h[g]
+                c = trig_c[g]
+                mark[i, c] = 0
+                logodds[b, i, c] = res_lo[g]
+                stamps[b, i, c] = res_st[g]
+        # 5. declarations (Eq. 3.9), the end of the search (Eq. 3.8)
+        n_true = 0
+        n_false = 0
+        best = 0
+        for i in range(n_active):
+            count = 0
+            for c in range(n_cells):
+                if logodds[b, i, c] >= theta:
+                    count += 1
+                    if not team_declared[b, c] and not new_cell[c]:
+                        new_cell[c] = True
+                        if targets[b, c]:
+                            n_true += 1
+                        else:
+                            n_false += 1
+            if count > best:
+                best = count
+        team = 0
+        for c in range(n_cells):
+            if new_cell[c]:
+                team_declared[b, c] = True
+                new_cell[c] = False
+            if team_declared[b, c]:
+                team += 1
+        if n_targets == 0:
+            finished = False
+        elif termination_team:
+            finished = team >= n_targets
+        else:
+            finished = best >= n_targets
+        n_true_out[b] = n_true
+        n_false_out[b] = n_false
+        terminated[b] = finished
+        truncated[b] = (not finished) and now >= max_cycles
+
+
+@nb.njit(**_JIT)
+def observations(obs, pos, links, t, stamps, gs_cell, inv_max_cycles, staleness_ch, team_ch):
+    """Channels 1-4 of :func:`uavsurv_envs.search.views.observations` into the zeroed float32
+    ``obs`` ``(N, A, K, C)``: position, linked teammates, staleness, ground-station cell (the
+    belief channel is numpy's ``tanh``, :mod:`~uavsurv_envs.search.views`)."""
+    n_envs, n_uavs = pos.shape
+    n_cells = stamps.shape[2]
+    for b in range(n_envs):
+        now = t[b]
+        for i in range(n_uavs):
+            obs[b, i, 1, pos[b, i]] = 1.0
+            for j in range(n_uavs):
+                if links[b, i, j]:
+                    obs[b, i, team_ch, pos[b, j]] = 1.0
+            for c in range(n_cells):
+                s = stamps[b, i, c]
+                if s == 0:
+                    obs[b, i, staleness_ch, c] = 1.0
+                else:
+                    obs[b, i, staleness_ch, c] = np.float32(now - s) * inv_max_cycles
+            if gs_cell >= 0:
+                obs[b, i, 4, gs_cell] = 1.0
