@@ -35,6 +35,7 @@ lint: $(VENV)/.test-installed
 	$(BIN)/ruff format --check .
 
 bench: $(VENV)/.test-installed
+	$(BIN)/pip install --quiet -e ".[bench]"
 	$(BIN)/python -m benchmarks.bench_search
 	$(BIN)/python -m benchmarks.bench_observation
 	$(BIN)/python -m benchmarks.bench_vector
