@@ -14,6 +14,7 @@ from typing import Any
 from uavsurv_envs import scenarios as _scenarios
 from uavsurv_envs._core import params as _params
 from uavsurv_envs._core.params import Param
+from uavsurv_envs.multiscale.kernels import DEFAULT_KERNEL, KERNELS, check_kernel
 from uavsurv_envs.multiscale.quadtree import MAX_DEPTH, QuadTree
 from uavsurv_envs.validation import (
     as_sequence,
@@ -102,6 +103,10 @@ PARAMS: tuple[Param, ...] = (
           choice(INFO_FORMATS)),
     Param("render_mode", None, "str | None", '"rgb_array" or "human".',
           render_mode(RENDER_MODES)),
+    Param("kernel", DEFAULT_KERNEL, "str",
+          f"the step's implementation, one of {KERNELS}: compiled (numba, the default) or the "
+          "numpy reference; both give bit-identical episodes.",
+          check_kernel),
 )  # fmt: skip
 """Every argument of the multi-scale observation env, in the order of its signature."""
 

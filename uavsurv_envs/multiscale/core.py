@@ -19,6 +19,10 @@ One step, for every slot (section 6.2, Fig. 6.2):
 The draws per step and slot are, in this order: one standard-normal block of ``4 B`` (process
 noise) + ``2 A B`` (measurement noise per UAV and target) values, then, if detection errors are
 on, one uniform block of ``A B`` (missed detections) + ``4 A`` (false alarms) values.
+
+``config.kernel`` selects the implementation of the step, the sensing and the observations:
+``"numba"`` (compiled, :mod:`.kernels`) or ``"numpy"`` (the reference, this module); both draw
+the same numbers and give bit-identical episodes.
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from uavsurv_envs.multiscale import kernels
 from uavsurv_envs.multiscale import targets as tgt
 from uavsurv_envs.multiscale.config import ObservationConfig
 from uavsurv_envs.multiscale.quadtree import N_MOVES, QuadTree
@@ -120,6 +125,54 @@ class ObservationCore:
         self._best_uav = np.zeros((n, b), dtype=np.int64)  # index of each target's best observer
         self._normal = np.zeros((n, self._n_normal), dtype=np.float64)
         self._uniform = np.zeros((n, self._n_uniform), dtype=np.float64)
+        self._compiled = config.kernel == "numba"
+        if self._compiled:
+            self._kernel_tables()
+
+    def _kernel_tables(self) -> None:
+        """Constant tables and parameters of the compiled path (:mod:`.kernels`)."""
+        cfg, tree = self.config, self.tree
+        self._ntab = np.ascontiguousarray(
+            np.concatenate(
+                [tree.neighbours, tree.node_depth[:, None], tree.node_row[:, None],
+                 tree.node_col[:, None]], axis=1,
+            ), dtype=np.int64,
+        )  # fmt: skip
+        self._ftab = np.ascontiguousarray(
+            np.concatenate([tree.node_resolution[:, None], tree.fov, tree.centre], axis=1)
+        )
+        fp = np.zeros(kernels.N_FPARAMS)
+        size = np.asarray(cfg.region_size, dtype=np.float64)
+        fp[kernels.FP_LEAF_X], fp[kernels.FP_LEAF_Y] = tree._leaf_scale
+        fp[kernels.FP_WIDTH2], fp[kernels.FP_HEIGHT2] = 2.0 * size
+        fp[kernels.FP_WIDTH], fp[kernels.FP_HEIGHT] = size
+        fp[kernels.FP_SQRT_Q] = np.sqrt(cfg.process_noise)
+        fp[kernels.FP_SQRT_U] = np.sqrt(cfg.obs_noise)
+        fp[kernels.FP_P_DETECT] = cfg.p_detect
+        fp[kernels.FP_FALSE_ALARM] = cfg.false_alarm_rate
+        fp[kernels.FP_RANGE] = cfg.comm_range
+        fp[kernels.FP_ALPHA], fp[kernels.FP_BETA] = cfg.alpha, 1.0 - cfg.alpha
+        fp[kernels.FP_INV_W], fp[kernels.FP_INV_H] = self._inv_size
+        fp[kernels.FP_INV_E] = 1.0 / cfg.max_cycles
+        ip = np.zeros(kernels.N_IPARAMS, dtype=np.int64)
+        ip[kernels.IP_DEPTH] = cfg.depth
+        ip[kernels.IP_LEAF_SIDE] = tree.n_leaf_side
+        ip[kernels.IP_NOISE] = cfg.process_noise > 0.0
+        ip[kernels.IP_DETECT] = self._detection_errors
+        ip[kernels.IP_FALSE_ALARM] = cfg.false_alarm_rate > 0.0
+        ip[kernels.IP_LIMITED] = cfg.limited_comm
+        self._fp, self._ip = fp, ip
+        self._rewards = np.zeros(self.n_envs, dtype=np.float64)
+        self._mate32 = np.ascontiguousarray(self._mate_features)
+        self._own32 = np.ascontiguousarray(self._own_and_mask)
+        if not cfg.limited_comm:  # placeholders: the kernels read team_z/team_t instead
+            self._k_uav_z = np.zeros((1, 1, 1, 2), dtype=np.float64)
+            self._k_uav_t = np.zeros((1, 1, 1), dtype=np.int64)
+
+    def _kernel_pictures(self) -> tuple[np.ndarray, np.ndarray]:
+        if self.config.limited_comm:
+            return self.uav_z, self.uav_t
+        return self._k_uav_z, self._k_uav_t
 
     def _bind_views(self) -> None:
         """The arrays that are views of others: flat views of the histograms and, with
@@ -189,7 +242,15 @@ class ObservationCore:
         self.cost[s] = 0
         self.obs_counts[s] = 0
         self._uav_depth[s] = 0
-        self._sense(s, normal.reshape(-1, a, b, 2), uni_sense)
+        if self._compiled:
+            uav_z, uav_t = self._kernel_pictures()
+            kernels.sense(
+                s, self.t, self.uav_node, self.targets, normal, 0, uni_sense, self._ntab,
+                self._ftab, self._fp, self._ip, self.seen, self.observed, self.best_resolution,
+                self._best_uav, self.team_z, self.team_t, uav_z, uav_t, self.in_range,
+            )  # fmt: skip
+        else:
+            self._sense(s, normal.reshape(-1, a, b, 2), uni_sense)
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Advance every slot by one step.
@@ -229,6 +290,8 @@ class ObservationCore:
             rng.standard_normal(out=self._normal[i])
             if self._n_uniform:
                 rng.random(out=self._uniform[i])
+        if self._compiled:
+            return self._advance_compiled(actions)
 
         new = tree.neighbours[self.uav_node, actions]
         self.uav_node = np.where(new >= 0, new, self.uav_node)
@@ -255,6 +318,19 @@ class ObservationCore:
         self._obs_counts_flat[(self._slot_target_eps + best_depth - 1)[observed]] += 1
         truncated = self.t >= cfg.max_cycles
         return rewards, np.zeros(n, dtype=bool), truncated
+
+    def _advance_compiled(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The step after the draws, in one call of :func:`.kernels.advance`."""
+        uav_z, uav_t = self._kernel_pictures()
+        rewards = self._rewards
+        kernels.advance(
+            np.ascontiguousarray(actions, dtype=np.int64), self.t, self.uav_node, self.targets,
+            self._normal, self._uniform, self._ntab, self._ftab, self._fp, self._ip, self.seen,
+            self.observed, self.best_resolution, self._best_uav, self.team_z, self.team_t, uav_z,
+            uav_t, self.in_range, self.upsilon, self.psi, self.cost, self.obs_counts,
+            self._uav_depth, rewards,
+        )  # fmt: skip
+        return rewards.copy(), np.zeros(self.n_envs, dtype=bool), self.t >= self.config.max_cycles
 
     # -- sensing --------------------------------------------------------------------------------
 
@@ -375,6 +451,13 @@ class ObservationCore:
             return self.observations()[np.asarray(slots, dtype=np.int64)]
         n, a, b = self.n_envs, self.n_uavs, self.n_targets
         out = np.empty((n, a, self.obs_dim), dtype=np.float32)
+        if self._compiled:
+            uav_z, uav_t = self._kernel_pictures()
+            kernels.observations(
+                self.uav_node, self.t, self.team_z, self.team_t, uav_z, uav_t, self.in_range,
+                self._own32, self._mate32, self._fp, self._ip, out,
+            )  # fmt: skip
+            return out
         t0 = OWN_FEATURES + N_MOVES
         t1 = t0 + TARGET_FEATURES * b
         out[..., :t0] = self._own_and_mask[self.uav_node]
