@@ -35,7 +35,10 @@ import numpy as np
 from ..baselines.base import EnvShiftWarning, Policy
 from .features import ObsFeatures
 
-ALGOS = {"ppo": "PPO", "a2c": "A2C", "dqn": "DQN"}
+ALGOS = {"ppo": "PPO", "a2c": "A2C", "dqn": "DQN", "maskable_ppo": "MaskablePPO"}
+"""Algorithm names of the configs and of ``--algos NAME:PATH``; ``maskable_ppo`` is sb3-contrib's
+``MaskablePPO`` (the env's ``action_masks()`` in training, the infos' masks in evaluation)."""
+MASKED_ALGOS = ("maskable_ppo",)
 
 SHAPE_KEYS = {
     "search": ("grid_shape", "n_uavs", "ground_station"),
@@ -53,14 +56,23 @@ def _tuples(value: Any) -> Any:
 
 
 def algo_class(algo: str) -> type:
-    """The stable-baselines3 class of ``algo`` (``"ppo"``, ``"a2c"``, ``"dqn"``).
+    """The stable-baselines3 class of ``algo`` (``"ppo"``, ``"a2c"``, ``"dqn"``, or sb3-contrib's
+    ``"maskable_ppo"``).
 
     Raises:
-        ValueError: unknown algorithm.
+        ValueError: unknown algorithm, or sb3-contrib missing for ``maskable_ppo``.
     """
     key = algo.lower()
     if key not in ALGOS:
         raise ValueError(f"unknown algorithm {algo!r}; available: {sorted(ALGOS)}")
+    if key in MASKED_ALGOS:
+        try:
+            import sb3_contrib
+        except ImportError:
+            raise ValueError(
+                f"algorithm {algo!r} needs sb3-contrib (pip install 'uavsurv[train]')"
+            ) from None
+        return getattr(sb3_contrib, ALGOS[key])
     import stable_baselines3
 
     return getattr(stable_baselines3, ALGOS[key])
@@ -195,6 +207,9 @@ class LearnedPolicy(TrainedPolicy):
         model: the loaded SB3 model.
         cfg: the run config (``config.yaml``).
         deterministic: greedy actions (default) or samples from the policy.
+
+    A model of a masked algorithm (:data:`MASKED_ALGOS`) never picks a move its UAV's
+    ``infos[agent]["action_mask"]`` forbids (as in training); other models act unmasked.
     """
 
     def __init__(self, model: Any, cfg: Mapping[str, Any], deterministic: bool = True) -> None:
@@ -209,6 +224,7 @@ class LearnedPolicy(TrainedPolicy):
         space = model.action_space
         self._n_dims = len(space.nvec) if isinstance(space, spaces.MultiDiscrete) else 1
         self._n_actions = int(space.nvec[0]) if self._n_dims > 1 else int(getattr(space, "n", 0))
+        self.masked = str(cfg.get("algo", "")).lower() in MASKED_ALGOS
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         """Start an episode on ``env``; ``seed`` seeds the policy's own generator (used to sample
@@ -222,22 +238,18 @@ class LearnedPolicy(TrainedPolicy):
         self._agents = list(env.possible_agents)
         self._rng = self.make_rng(seed)
 
-    def _actions(self, x: np.ndarray) -> np.ndarray:
+    def _actions(self, x: np.ndarray, masks: np.ndarray | None = None) -> np.ndarray:
         """Actions ``(M, n_dims)`` for inputs ``(M, ...)``: an actor-critic policy's logits are
-        computed directly (argmax, or a Gumbel-max sample with the policy's generator); other
-        policies (DQN) go through ``model.predict``."""
-        import torch
-        from stable_baselines3.common.policies import ActorCriticPolicy
-
+        computed directly (argmax, or a Gumbel-max sample with the policy's generator; moves
+        with ``masks`` 0 excluded, for a masked algorithm); other policies (DQN) go through
+        ``model.predict``."""
         policy = self.model.policy
-        if not isinstance(policy, ActorCriticPolicy):
+        if not hasattr(policy, "action_net"):
             actions, _ = self.model.predict(x, deterministic=self.deterministic)
             return np.asarray(actions).reshape(x.shape[0], -1)
-        with torch.no_grad():
-            obs = torch.as_tensor(x, dtype=torch.float32, device=policy.device)
-            features = policy.extract_features(obs, policy.pi_features_extractor)
-            logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
-        logits = logits.cpu().numpy().astype(np.float64).reshape(x.shape[0], self._n_dims, -1)
+        logits = actor_logits(policy, x).reshape(x.shape[0], self._n_dims, -1)
+        if self.masked and masks is not None:
+            logits = np.where(masks.reshape(logits.shape) > 0, logits, -np.inf)
         if not self.deterministic:
             logits = logits + self._rng.gumbel(size=logits.shape)
         return logits.argmax(axis=-1)
@@ -251,13 +263,18 @@ class LearnedPolicy(TrainedPolicy):
         live = [a for a in self._agents if a in observations]
         if not live:
             return {}
+        masks = None
+        if self.masked:
+            full = np.ones(self._n_actions, dtype=np.int8)
+            masks = np.stack([np.asarray(infos.get(a, {}).get("action_mask", full), dtype=np.int8)
+                              for a in self._agents])  # fmt: skip
         if self.features is not None:
             raw = []
             for agent in self._agents:
                 ob = observations[agent]
                 raw.append(ob["observation"] if isinstance(ob, Mapping) else ob)
             x = self.features(np.stack(raw), np.arange(len(self._agents)))
-            actions = self._actions(x).reshape(-1)
+            actions = self._actions(x, masks).reshape(-1)
         else:
             from uavsurv_envs.coordinator import (
                 observation_coordinator_obs,
@@ -268,9 +285,21 @@ class LearnedPolicy(TrainedPolicy):
                 x = search_coordinator_obs(self._env)
             else:
                 x = observation_coordinator_obs(self._env, dict(infos))
-            actions = self._actions(x[None]).reshape(-1)
+            actions = self._actions(x[None], masks).reshape(-1)
         index = {a: i for i, a in enumerate(self._agents)}
         return {a: int(actions[index[a]]) for a in live}
+
+
+def actor_logits(policy: Any, x: np.ndarray) -> np.ndarray:
+    """The unmasked action logits ``(M, n)`` float64 of an SB3 actor-critic policy (PPO's,
+    A2C's or MaskablePPO's) for inputs ``x`` ``(M, D)``, computed without gradients."""
+    import torch
+
+    with torch.no_grad():
+        obs = torch.as_tensor(x, dtype=torch.float32, device=policy.device)
+        features = policy.extract_features(obs, policy.pi_features_extractor)
+        logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
+    return logits.cpu().numpy().astype(np.float64)
 
 
 def load_policy(
@@ -280,7 +309,7 @@ def load_policy(
 
     Args:
         path: the model (``config.yaml`` must be beside it).
-        algo: its SB3 algorithm (``"ppo"``, ``"a2c"``, ``"dqn"``).
+        algo: its algorithm (``"ppo"``, ``"a2c"``, ``"dqn"``, ``"maskable_ppo"``).
         deterministic: greedy actions.
         **kwargs: ``device`` (default ``"cpu"``), ``torch_threads`` (default 1: a small MLP
             evaluated one step at a time is fastest on one thread, and evaluation workers do not
@@ -331,17 +360,23 @@ def evaluate_batched(
     features = features_for(cfg)
     a = venv.n_uavs
     agent_index = np.tile(np.arange(a), slots)
+    masked = str(cfg.get("algo", "")).lower() in MASKED_ALGOS
     obs, infos = venv.reset()
     results: dict[int, dict[str, Any]] = {}
     while len(results) < n_episodes:
         if features is not None:
             x = features(obs.reshape(slots * a, -1), agent_index)
-            actions, _ = model.predict(x, deterministic=deterministic)
-            actions = np.asarray(actions).reshape(slots, a)
+            if cfg.get("critic", "local") == "central":  # the critic's part, as in training
+                from .mappo import critic_inputs
+
+                x = np.concatenate([x, critic_inputs(venv, env)], axis=1)
         else:
             x = coordinator_batch_obs(venv, env)
-            actions, _ = model.predict(x, deterministic=deterministic)
-            actions = np.asarray(actions).reshape(slots, a)
+        extra = {}
+        if masked:
+            extra["action_masks"] = venv.action_masks().reshape(x.shape[0], -1).astype(bool)
+        actions, _ = model.predict(x, deterministic=deterministic, **extra)
+        actions = np.asarray(actions).reshape(slots, a)
         seeds = infos["episode_seed"]
         obs, _, _, _, infos = venv.step(actions.astype(np.int64))
         if "done_slots" in infos:

@@ -73,7 +73,8 @@ class Args:
     mode: str = "shared"
     """``shared`` (parameter sharing over the vector env) or ``coordinator``."""
     algo: str = "ppo"
-    """``ppo``, ``a2c`` or ``dqn`` (DQN: shared mode only)."""
+    """``ppo``, ``a2c``, ``dqn`` (shared mode only) or ``maskable_ppo`` (sb3-contrib's
+    ``MaskablePPO`` with the env's action masks)."""
     config: str | None = None
     """YAML file the other values were read from (recorded, not re-read by :func:`main`)."""
     total_timesteps: int = 100_000
@@ -98,6 +99,13 @@ class Args:
     """Shared mode: append the UAV's one-hot index to its input."""
     shaping: dict[str, float] = field(default_factory=dict)
     """Shared search mode: ``{"entropy": w_H, "confirm": w_C}`` potential-based shaping."""
+    critic: str = "local"
+    """Shared mode: ``local`` (SB3's critic on the UAV's own input) or ``central`` (a critic on
+    the episode's global picture from ``state()``, decentralized actors; :mod:`training.mappo`)."""
+    imitation: dict[str, Any] = field(default_factory=dict)
+    """Shared mode: behaviour cloning of a scripted expert before PPO and an optional fading
+    imitation loss beside it (keys and defaults: :data:`training.imitation.IMITATION_KEYS`;
+    ``expert: DDI``; no ``expert``: off)."""
     eval_freq: int = 50_000
     """Timesteps between periodic evaluations (0: only at the end)."""
     eval_episodes: int = 100
@@ -124,7 +132,7 @@ class Args:
 
 
 FIELDS = {f.name: f for f in dataclasses.fields(Args)}
-_DICT_FIELDS = ("env_kwargs", "algo_kwargs", "policy_kwargs", "shaping")
+_DICT_FIELDS = ("env_kwargs", "algo_kwargs", "policy_kwargs", "shaping", "imitation")
 
 
 # --------------------------------------------------------------------------- configuration
@@ -288,6 +296,23 @@ def check_args(args: Args) -> None:
         raise ValueError(f"unknown shaping keys {bad}; allowed: {list(SHAPING_KEYS)}")
     if any(args.shaping.values()) and (args.env != "search" or args.mode != "shared"):
         raise ValueError("reward shaping is implemented for --env search --mode shared only")
+    from .mappo import CRITICS
+
+    if args.critic not in CRITICS:
+        raise ValueError(f"critic must be one of {list(CRITICS)}, got {args.critic!r}")
+    if args.critic == "central" and (args.mode != "shared" or args.algo.lower() == "dqn"):
+        raise ValueError("critic='central' needs --mode shared and an actor-critic algorithm")
+    from .imitation import imitation_settings
+
+    imitation = imitation_settings(args.imitation)
+    if imitation["expert"] is not None:
+        if args.mode != "shared":
+            raise ValueError("imitation is implemented for --mode shared only")
+        if args.algo.lower() not in ("ppo", "a2c", "maskable_ppo"):
+            raise ValueError(f"imitation needs an actor-critic algorithm, not {args.algo!r}")
+        from .imitation import make_expert
+
+        make_expert(imitation)  # validates the name and its arguments
 
 
 # --------------------------------------------------------------------------- environments
@@ -340,6 +365,10 @@ def make_train_env(args: Args) -> Any:
         sb3 = make_training_vec_env(
             to_sb3(venv), features, args.shaping, gamma, getattr(venv.config, "theta_plus", 0.99)
         )
+        if args.critic == "central":
+            from .mappo import central_critic_vec_env
+
+            sb3 = central_critic_vec_env(sb3, venv, args.env)
     else:
         import gymnasium
         from stable_baselines3.common.monitor import Monitor
@@ -446,7 +475,9 @@ def versions() -> dict[str, Any]:
         "stable_baselines3": stable_baselines3.__version__,
         "uavsurv": uavsurv_envs.__version__,
     }
-    root = Path(__file__).resolve().parent.parent
+    # the checkout holding the code (``__file__`` is None when run as ``-m training.train``
+    # through the checkout's alias of the installed package; uavsurv_envs sits beside training/)
+    root = Path(uavsurv_envs.__file__).resolve().parent.parent
     try:
         commit = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=5
@@ -473,6 +504,27 @@ def _yaml_safe(value: Any) -> Any:
 
 
 # --------------------------------------------------------------------------- main
+
+
+def _warm_start(args: Args, model: Any, out: Path) -> Any:
+    """Behaviour cloning before training (``args.imitation``, :mod:`training.imitation`):
+    writes ``imitation.json`` and returns the fading-loss callback (None when off)."""
+    from .imitation import collect, imitation_callback, imitation_settings, pretrain
+    from .policy import MASKED_ALGOS
+
+    settings = imitation_settings(args.imitation)
+    if settings["expert"] is None:
+        return None
+    masked = args.algo.lower() in MASKED_ALGOS
+    start = time.perf_counter()
+    demo = collect(dataclasses.asdict(args), settings)
+    stats = {"expert": settings["expert"], "collect_seconds": time.perf_counter() - start}
+    stats.update(pretrain(model, demo, settings, masked, seed=args.seed))
+    with open(out / "imitation.json", "w") as fh:
+        json.dump(stats, fh, indent=2)
+    if settings["loss_coef"] > 0:
+        return imitation_callback(demo, settings, masked, seed=args.seed)
+    return None
 
 
 def main(args: Args) -> dict[str, Any]:
@@ -506,18 +558,30 @@ def main(args: Args) -> dict[str, Any]:
         else:
             print("TensorBoard logging skipped: tensorboard is not installed "
                   "(pip install 'uavsurv[train]')", file=sys.stderr)  # fmt: skip
+    policy: Any = "MlpPolicy"
+    policy_kwargs = dict(args.policy_kwargs)
+    if args.critic == "central":
+        from .mappo import policy_class
+        from .policy import features_for
+
+        policy = policy_class(args.algo)
+        policy_kwargs["actor_dim"] = features_for(dataclasses.asdict(args)).dim
     model = cls(
-        "MlpPolicy",
+        policy,
         env,
         seed=args.seed,
         device=args.device,
         verbose=args.verbose,
         tensorboard_log=tb,
-        policy_kwargs=dict(args.policy_kwargs) or None,
+        policy_kwargs=policy_kwargs or None,
         **args.algo_kwargs,
     )
+    callbacks = []
+    imitation = _warm_start(args, model, out)
+    if imitation is not None:
+        callbacks.append(imitation)
     evaluator = _make_eval_callback(args, out)
-    callbacks = [evaluator]
+    callbacks.append(evaluator)
     if args.checkpoint_freq > 0:
         callbacks.append(
             CheckpointCallback(
@@ -559,7 +623,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
     )
     parser.add_argument("--env", choices=ENVS)
     parser.add_argument("--mode", choices=MODES)
-    parser.add_argument("--algo", help="ppo, a2c or dqn")
+    parser.add_argument("--algo", help="ppo, a2c, dqn or maskable_ppo")
     parser.add_argument("--config", help="YAML file (training/configs/*.yaml)")
     parser.add_argument("--total-timesteps", type=int, dest="total_timesteps")
     parser.add_argument("--seed", type=int)
