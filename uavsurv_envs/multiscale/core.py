@@ -165,14 +165,10 @@ class ObservationCore:
         self._rewards = np.zeros(self.n_envs, dtype=np.float64)
         self._mate32 = np.ascontiguousarray(self._mate_features)
         self._own32 = np.ascontiguousarray(self._own_and_mask)
-        if not cfg.limited_comm:  # placeholders: the kernels read team_z/team_t instead
-            self._k_uav_z = np.zeros((1, 1, 1, 2), dtype=np.float64)
-            self._k_uav_t = np.zeros((1, 1, 1), dtype=np.int64)
-
-    def _kernel_pictures(self) -> tuple[np.ndarray, np.ndarray]:
-        if self.config.limited_comm:
-            return self.uav_z, self.uav_t
-        return self._k_uav_z, self._k_uav_t
+        if cfg.limited_comm:
+            self._k_pictures = (self.uav_z, self.uav_t)
+        else:  # placeholders: the kernels read team_z/team_t instead
+            self._k_pictures = (np.zeros((1, 1, 1, 2)), np.zeros((1, 1, 1), dtype=np.int64))
 
     def _bind_views(self) -> None:
         """The arrays that are views of others: flat views of the histograms and, with
@@ -243,7 +239,7 @@ class ObservationCore:
         self.obs_counts[s] = 0
         self._uav_depth[s] = 0
         if self._compiled:
-            uav_z, uav_t = self._kernel_pictures()
+            uav_z, uav_t = self._k_pictures
             kernels.sense(
                 s, self.t, self.uav_node, self.targets, normal, 0, uni_sense, self._ntab,
                 self._ftab, self._fp, self._ip, self.seen, self.observed, self.best_resolution,
@@ -321,7 +317,7 @@ class ObservationCore:
 
     def _advance_compiled(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The step after the draws, in one call of :func:`.kernels.advance`."""
-        uav_z, uav_t = self._kernel_pictures()
+        uav_z, uav_t = self._k_pictures
         rewards = self._rewards
         kernels.advance(
             np.ascontiguousarray(actions, dtype=np.int64), self.t, self.uav_node, self.targets,
@@ -452,7 +448,7 @@ class ObservationCore:
         n, a, b = self.n_envs, self.n_uavs, self.n_targets
         out = np.empty((n, a, self.obs_dim), dtype=np.float32)
         if self._compiled:
-            uav_z, uav_t = self._kernel_pictures()
+            uav_z, uav_t = self._k_pictures
             kernels.observations(
                 self.uav_node, self.t, self.team_z, self.team_t, uav_z, uav_t, self.in_range,
                 self._own32, self._mate32, self._fp, self._ip, out,

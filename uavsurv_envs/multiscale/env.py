@@ -22,6 +22,8 @@ from uavsurv_envs.multiscale.quadtree import MOVE_STAY, N_MOVES, QuadTree
 from uavsurv_envs.multiscale.views import observation_space, state_space
 from uavsurv_envs.validation import check_action, check_action_dict, check_seed
 
+_MISSING = object()
+
 
 class Measurements(NamedTuple):
     """What the ground station (or one UAV) knows about the targets.
@@ -83,6 +85,13 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
                 strict=True,
             )
         )
+        # Per node, what the infos give and never changes: the action mask row (a read-only
+        # view of the tree's table) and, for info_format="arrays", the node as an array.
+        self._mask_rows = list(tree.masks)
+        self._node_arrays = [np.array(node, dtype=np.int64) for node in self._node_tuples]
+        for node in self._node_arrays:
+            node.flags.writeable = False
+        self._acts = np.empty((1, self.config.n_uavs), dtype=np.int64)
         self._rng: np.random.Generator | None = None
         self.last_episode: dict[str, Any] | None = None
         """The ``episode`` statistics of the last finished episode (with ``info_format=
@@ -145,15 +154,20 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
             if self._rng is None:
                 raise RuntimeError("step() called before reset(); call reset() first")
             raise RuntimeError("step() called after the episode ended; call reset() first")
-        check_action_dict(actions)
-        acts = np.empty((1, len(self.possible_agents)), dtype=np.int64)
+        if type(actions) is not dict:
+            check_action_dict(actions)
+        acts = self._acts  # the core copies nothing from it
+        row = acts[0]
         for i, agent in enumerate(self.possible_agents):
-            if agent not in actions:
+            value = actions.get(agent, _MISSING)
+            if type(value) is int and 0 <= value < N_MOVES:  # the common case, checked
+                row[i] = value
+                continue
+            if value is _MISSING:
                 raise ValueError(f"no action given for {agent}")
-            value = actions[agent]
             if isinstance(value, (str, bytes)):  # check_action would accept "3"
                 raise ValueError(f"action of {agent} must be an integer in [0, 13], got {value!r}")
-            acts[0, i] = check_action(agent, value, N_MOVES)
+            row[i] = check_action(agent, value, N_MOVES)
         if len(actions) != len(self.possible_agents):
             unknown = sorted(set(actions) - set(self.possible_agents))
             raise ValueError(f"actions given for unknown agents {unknown}")
@@ -178,24 +192,35 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         return obs, rews, terms, truncs, infos
 
     def _observe(self) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+        """Observations and infos of every agent. The infos' ``action_mask`` (and with
+        ``info_format="arrays"`` ``node``) are read-only arrays shared between steps."""
         core = self.core
         obs_all = core.observations()[0]  # (A, obs_dim)
-        masks = core.action_masks()[0]  # (A, 14) int8
-        t = int(core.t[0])
         nodes = core.uav_node[0].tolist()
-        obs: dict[str, Any] = {}
-        infos: dict[str, dict[str, Any]] = {}
-        for i, agent in enumerate(self.possible_agents):
-            if self.config.action_mask_in_obs:
-                obs[agent] = {"observation": obs_all[i], "action_mask": masks[i].copy()}
-            else:
-                obs[agent] = obs_all[i]
-            if self.config.info_format == "arrays":
-                node = np.array(self._node_tuples[nodes[i]], dtype=np.int64)
-                infos[agent] = {"action_mask": masks[i], "node": node, "t": np.int64(t)}
-            else:
-                infos[agent] = {"action_mask": masks[i], "node": self._node_tuples[nodes[i]],
-                                "t": t}  # fmt: skip
+        agents = self.possible_agents
+        masks = self._mask_rows
+        cfg = self.config
+        if cfg.info_format == "arrays":
+            t = np.int64(core.t[0])
+            arrays = self._node_arrays
+            infos = {
+                agent: {"action_mask": masks[k], "node": arrays[k], "t": t}
+                for agent, k in zip(agents, nodes, strict=True)
+            }
+        else:
+            t = int(core.t[0])
+            tuples = self._node_tuples
+            infos = {
+                agent: {"action_mask": masks[k], "node": tuples[k], "t": t}
+                for agent, k in zip(agents, nodes, strict=True)
+            }
+        if cfg.action_mask_in_obs:
+            obs = {
+                agent: {"observation": obs_all[i], "action_mask": masks[k].copy()}
+                for i, (agent, k) in enumerate(zip(agents, nodes, strict=True))
+            }
+        else:
+            obs = dict(zip(agents, obs_all, strict=True))
         return obs, infos
 
     def state(self) -> np.ndarray:
