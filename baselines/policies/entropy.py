@@ -9,16 +9,22 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
+import numba
 import numpy as np
 
 from uavsurv_envs.search.actions import D_COL, D_ROW, Cell
-from uavsurv_envs.search.occupancy import bayes_posterior
+from uavsurv_envs.search.occupancy import bayes_posterior, prob_from_logodds
 from uavsurv_envs.validation import check_float, check_int
 
 from ..base import register_policy
 from .common import SearchPolicy
 
-__all__ = ["DCSPolicy", "entropy_reduction_table", "expected_entropy_reduction"]
+__all__ = [
+    "DCSPolicy",
+    "EntropyTableCache",
+    "entropy_reduction_table",
+    "expected_entropy_reduction",
+]
 
 
 def _entropy(prob: np.ndarray) -> np.ndarray:
@@ -75,6 +81,181 @@ def expected_entropy_reduction(prob: Any, k: Any, p: float, q: float) -> np.ndar
     return table[k.ravel(), np.arange(prob.size)].reshape(prob.shape)
 
 
+_EMPTY = np.zeros(0)
+
+
+class EntropyTableCache:
+    """:func:`entropy_reduction_table` memoised by log-odds value (the fast DCS path).
+
+    ``g_k(P)`` is a function of each cell's own ``P`` (and ``k``, ``p``, ``q``), and a map holds
+    few distinct values (sums of a few sensors' log-likelihood ratios), so each value's column
+    is computed once and looked up afterwards. The memo is keyed by the log-odds ``l`` of the
+    env's maps (``env.logodds``, no conversion per step); a column is that of
+    ``P = prob_from_logodds(l)``, the probability ``env.belief`` returns. The columns equal
+    those that :func:`entropy_reduction_table` computes for a whole map, bit for bit: its
+    arithmetic (and :func:`~uavsurv_envs.search.occupancy.prob_from_logodds`') is elementwise
+    per cell and the reduction runs over the outcomes of one ``k`` at a time, so a column
+    depends neither on the other cells in the call nor on ``k_max`` beyond its own rows
+    (``tests/baselines/test_fast_planners.py`` checks both).
+    """
+
+    max_values = 1 << 16
+    """Columns kept per ``(k_max, p, q)`` before the memo starts afresh (a bound on memory)."""
+
+    def __init__(self) -> None:
+        self._known: dict[tuple[int, float, float], tuple[np.ndarray, np.ndarray]] = {}
+
+    def lookup(
+        self, logodds: np.ndarray, k_max: int, p: float, q: float
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``(columns, index)`` with ``columns[:, index] ==
+        entropy_reduction_table(prob_from_logodds(logodds), k_max, p, q)`` bit for bit
+        (``columns`` is ``(k_max + 1, K)``, ``index`` int64 of ``logodds``' size)."""
+        key = (int(k_max), float(p), float(q))
+        values, columns = self.known(k_max, p, q)
+        index = np.searchsorted(values, logodds)
+        hit = values[np.minimum(index, values.size - 1)] == logodds if values.size else index < 0
+        if not hit.all():
+            if values.size > self.max_values:
+                self._known.clear()
+                return self.lookup(logodds, k_max, p, q)
+            new = np.unique(logodds[~hit])
+            table = entropy_reduction_table(prob_from_logodds(new), k_max, p, q)
+            values = np.concatenate([values, new])
+            order = np.argsort(values, kind="stable")
+            columns = np.concatenate([columns, table], axis=1)[:, order]
+            values, columns = values[order], np.ascontiguousarray(columns)
+            self._known[key] = (values, columns)
+            index = np.searchsorted(values, logodds)
+        return columns, index
+
+    def known(self, k_max: int, p: float, q: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(values, columns)`` memoised for ``(k_max, p, q)``: the sorted log-odds and their
+        ``(k_max + 1, K)`` columns (K = 0 if none yet)."""
+        empty = (_EMPTY, np.zeros((int(k_max) + 1, 0)))
+        return self._known.get((int(k_max), float(p), float(q)), empty)
+
+    def clear(self) -> None:
+        """Forget every memoised column."""
+        self._known.clear()
+
+
+@numba.njit(cache=True)
+def _dcs_best(
+    columns: np.ndarray,
+    values: np.ndarray,
+    logodds: np.ndarray,
+    index: np.ndarray,
+    intended: np.ndarray,
+    flat: np.ndarray,
+    visits: np.ndarray,
+    weights: np.ndarray,
+    end_index: np.ndarray,
+    decay: np.ndarray,
+    tail: float,
+    allowed: np.ndarray,
+    first_action: np.ndarray,
+    best: np.ndarray,
+) -> int:
+    """The DCS look-ahead score of every sequence (see :meth:`DCSPolicy._reference_decide`, the
+    same arithmetic in the same order) and the indices of the best ones (within 1e-12) written
+    into ``best``; returns their number. ``table[k, c]`` is ``columns[k, index[c]]``; if
+    ``values`` (the memo's sorted log-odds, the order of ``columns``) is not empty, ``index`` is
+    filled here with the position of each cell's ``logodds`` in ``values``, and -1 is returned
+    if one is missing. ``intended``: the cells the teammates intend to visit (with
+    repetitions), whose counts are the reference's ``teammates``. An empty ``allowed`` allows
+    every first move.
+
+    Beyond the horizon the reference takes the best of the ``horizon + 1`` most attractive
+    cells (from the path's end) that are not on the path. That is the maximum attraction over
+    all cells off the path: the ``horizon + 1`` best cells include one off the path (the path
+    has ``horizon`` cells), and a cell off the path outside them is no better than any of
+    them. Here the maximum is taken from each end's ``horizon + 1`` best values directly.
+    """
+    n_paths, h = flat.shape
+    n_cells = index.size
+    if values.size:
+        for c in range(n_cells):
+            i = np.searchsorted(values, logodds[c])
+            if i == values.size or values[i] != logodds[c]:
+                return -1
+            index[c] = i
+    teammates = np.zeros(n_cells, dtype=np.int64)
+    for c in intended:
+        teammates[c] += 1
+    value = np.empty(n_cells)
+    for c in range(n_cells):
+        m = teammates[c]
+        value[c] = columns[m + 1, index[c]] - columns[m, index[c]]
+    n_ends = decay.shape[0]
+    k = min(h + 1, n_cells)
+    top_value = np.full((n_ends, k), -np.inf)  # attractions are finite
+    top_cell = np.zeros((n_ends, k), dtype=np.int64)
+    for e in range(n_ends):  # the k largest attractions of each end, in decreasing order
+        row = decay[e]
+        tv = top_value[e]
+        tc = top_cell[e]
+        for c in range(n_cells):
+            a = row[c] * value[c]
+            if a <= tv[k - 1]:
+                continue
+            j = k - 1
+            while j > 0 and a > tv[j - 1]:
+                tv[j] = tv[j - 1]
+                tc[j] = tc[j - 1]
+                j -= 1
+            tv[j] = a
+            tc[j] = c
+    score = np.empty(n_paths)
+    high = -np.inf
+    for i in range(n_paths):
+        total = 0.0
+        for j in range(h):
+            f = flat[i, j]
+            m = teammates[f]
+            gain = columns[visits[i, j] + m, index[f]] - columns[m, index[f]]
+            term = gain * weights[i, j]
+            total = term if j == 0 else total + term
+        e = end_index[i]
+        beyond = 0.0
+        for t in range(k):
+            c = top_cell[e, t]
+            on_path = False
+            for j in range(h):
+                if flat[i, j] == c:
+                    on_path = True
+                    break
+            if not on_path:
+                beyond = top_value[e, t]
+                break
+        total = total + tail * beyond
+        if allowed.size and not allowed[first_action[i]]:
+            total = -np.inf
+        score[i] = total
+        if total > high:
+            high = total
+    limit = high - 1e-12
+    count = 0
+    for i in range(n_paths):
+        if score[i] >= limit:
+            best[count] = i
+            count += 1
+    return count
+
+
+_ENTROPY_TABLES = EntropyTableCache()
+"""The fast DCS path's memo, shared by the policies of a process (its columns are a function
+of the log-odds, ``k_max`` and the sensor only)."""
+
+
+@functools.lru_cache(maxsize=32)
+def _shared_sequences(key: tuple[Any, ...]) -> dict[Cell, tuple[np.ndarray, ...]]:
+    """The fast DCS path's cache of :meth:`DCSPolicy._paths_from` per grid set-up ``key``
+    (shape, horizon, discount, enterable and in-range cells), shared by the policies of a
+    process: a policy is made afresh for every episode."""
+    return {}
+
+
 @register_policy("DCS")
 class DCSPolicy(SearchPolicy):
     """Distributed cooperative search, receding-horizon entropy reduction (refs [132, 92]).
@@ -84,15 +265,22 @@ class DCSPolicy(SearchPolicy):
     Args:
         horizon: look-ahead in steps, 1 to 5 (``5**horizon`` sequences per UAV and step).
         discount: per-step discount of the expected information, in (0, 1].
+        reference: decide with the plain numpy implementation
+            (:meth:`_reference_decide`) instead of the compiled one (:func:`_dcs_best` with the
+            memoised :class:`EntropyTableCache`). Both take the same decisions bit for bit, with
+            the same draws from the policy's generator; the compiled one is about 10x faster.
     """
 
     name = "DCS"
     required_env_kwargs: ClassVar[Mapping[str, Any]] = {"merge": "bu", "comm_topology": "uav"}
 
-    def __init__(self, horizon: int = 3, discount: float = 0.9) -> None:
+    def __init__(self, horizon: int = 3, discount: float = 0.9, reference: bool = False) -> None:
         super().__init__()
         self.horizon = check_int("horizon", horizon, 1, 5)
         self.discount = check_float("discount", discount, 0.0, 1.0, low_open=True)
+        if not isinstance(reference, bool | np.bool_):
+            raise ValueError(f"reference must be True or False, got {reference!r}")
+        self.reference = bool(reference)
 
     def _reset(self) -> None:
         h = self.horizon
@@ -108,6 +296,14 @@ class DCSPolicy(SearchPolicy):
         self._all_flat = np.arange(n_rows * n_cols)
         self._rows, self._cols = np.divmod(self._all_flat, n_cols)
         self._tables: dict[tuple[Any, ...], np.ndarray] = {}
+        self._tail = self.discount**h
+        self._best = np.empty(len(sequences), dtype=np.int64)
+        self._no_mask = np.zeros(0, dtype=bool)
+        self._index_buffer = np.empty(n_rows * n_cols, dtype=np.int64)
+        self._no_cells = np.zeros(0, dtype=np.int64)
+        # Rows of g_k a decision reads: k <= h visits by the UAV + h by each teammate (the
+        # memo keeps them all, so its columns serve every step; rows do not depend on k_max).
+        self._k_max = h * len(self._agents)
         # Missions (off by default): blocked cells, occluded cells' sensor, battery range.
         self._obstacles = not self._paths.obstacle_free
         self._enterable = self._paths.enterable.reshape(-1)
@@ -119,6 +315,16 @@ class DCSPolicy(SearchPolicy):
         if self._guard.active:
             self._range = self._mission_cells(self._guard.ground_station).reshape(-1)
         self._sequences: dict[Cell, tuple[np.ndarray, ...]] = {}
+        if not self.reference:  # the sequences of earlier episodes on the same grid
+            self._sequences = _shared_sequences(
+                (
+                    self._shape,
+                    h,
+                    self.discount,
+                    self._enterable.tobytes() if self._obstacles else None,
+                    None if self._range is None else self._range.tobytes(),
+                )
+            )
         self._intentions: dict[str, list[int]] = {agent: [] for agent in self._agents}
 
     def _paths_from(self, cell: Cell) -> tuple[np.ndarray, ...]:
@@ -184,6 +390,54 @@ class DCSPolicy(SearchPolicy):
     def _decide(
         self, agent: str, cell: Cell, teammates: np.ndarray, mask: Any = None
     ) -> tuple[int, list[int]]:
+        """The UAV's first move and intention (module docstring of :mod:`baselines.policies`);
+        ``teammates``: the number of visits per cell its neighbours intend."""
+        if self.reference:
+            return self._reference_decide(agent, cell, teammates, mask)
+        intended = np.repeat(np.arange(teammates.size), teammates)
+        return self._fast_decide(agent, cell, intended, mask)
+
+    def _fast_decide(
+        self, agent: str, cell: Cell, intended: np.ndarray, mask: Any
+    ) -> tuple[int, list[int]]:
+        """:meth:`_reference_decide`, compiled (:func:`_dcs_best`): the same decision bit for
+        bit, the same draw from the generator (none when one sequence is best:
+        ``integers(1)`` draws nothing). ``intended``: the cells the neighbours intend to visit,
+        repeated per visit."""
+        p, q = self._sensors[self._index[agent]]
+        paths = self._sequences.get(cell)
+        flat, visits, weights, first_action, end_index, decay = paths or self._paths_from(cell)
+        logodds = self._env.logodds(agent).ravel()
+        allowed = self._no_mask
+        if self._obstacles and mask is not None:
+            allowed = np.asarray(mask, dtype=bool)
+        k_max = self._k_max  # every row a sequence may need (the memo's columns do not vary)
+        args = (intended, flat, visits, weights, end_index, decay, self._tail, allowed)
+        count = -1
+        if self._occluded is None:  # the kernel finds each cell's column in the memo
+            values, columns = _ENTROPY_TABLES.known(k_max, p, q)
+            if values.size:
+                index = self._index_buffer
+                count = _dcs_best(columns, values, logodds, index, *args, first_action, self._best)
+        if count < 0:  # new values in the map, or occluded cells: the memo learns them first
+            columns, index = _ENTROPY_TABLES.lookup(logodds, k_max, p, q)
+            if self._occluded is not None and self._occluded.any():
+                occ_columns, occ_index = _ENTROPY_TABLES.lookup(
+                    logodds[self._occluded], k_max, *self._occ_sensor
+                )
+                index[self._occluded] = occ_index + columns.shape[1]
+                columns = np.concatenate([columns, occ_columns], axis=1)
+            count = _dcs_best(columns, _EMPTY, logodds, index, *args, first_action, self._best)
+        choice = int(self._best[self._rng.integers(count) if count > 1 else 0])
+        return int(first_action[choice]), flat[choice].tolist()
+
+    def _reference_decide(
+        self, agent: str, cell: Cell, teammates: np.ndarray, mask: Any = None
+    ) -> tuple[int, list[int]]:
+        """The plain numpy decision (the reference of the compiled :func:`_dcs_best`).
+
+        Scores every on-grid sequence by its expected entropy reduction (module docstring of
+        :mod:`baselines.policies`, DCS) and draws one of the best uniformly."""
         p, q = self._sensors[self._index[agent]]
         flat, visits, weights, first_action, end_index, decay = self._paths_from(cell)
         belief = self._env.belief(agent).ravel()
@@ -228,6 +482,8 @@ class DCSPolicy(SearchPolicy):
         infos: Mapping[str, Mapping[str, Any]],
     ) -> dict[str, int]:
         """Every UAV's first move of its best look-ahead sequence, in index order."""
+        if not self.reference:
+            return self._fast_act(agents, infos)
         actions = {}
         fresh: set[str] = set()
         self._tables.clear()
@@ -238,6 +494,30 @@ class DCSPolicy(SearchPolicy):
             mask = infos[agent].get("action_mask") if self._obstacles else None
             action, intention = self._decide(agent, cell, teammates, mask)
             self._intentions[agent] = intention
+            fresh.add(agent)
+            actions[agent] = action
+        return actions
+
+    def _fast_act(
+        self, agents: list[str], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, int]:
+        """:meth:`_act` with the compiled decision (:meth:`_fast_decide`): the same loop, the
+        teammates' intended cells gathered in Python (a few cells)."""
+        actions = {}
+        fresh: set[str] = set()
+        intentions = self._intentions
+        for agent in agents:
+            info = infos[agent]
+            row, col = info["cell"]
+            intended: list[int] = []
+            for other in info.get("neighbours") or ():
+                cells = intentions.get(other)
+                if other != agent and cells:
+                    intended += cells if other in fresh else cells[1:]
+            mask = info.get("action_mask") if self._obstacles else None
+            cells = np.array(intended, dtype=np.int64) if intended else self._no_cells
+            action, intention = self._fast_decide(agent, (int(row), int(col)), cells, mask)
+            intentions[agent] = intention
             fresh.add(agent)
             actions[agent] = action
         return actions
