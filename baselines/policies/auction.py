@@ -173,7 +173,7 @@ class AuctionPolicy(SearchPolicy):
     @staticmethod
     def bid_values(distances: np.ndarray, belief: np.ndarray) -> np.ndarray:
         """Bids ``(1 + d) / P`` (inf where ``d`` is inf or ``P`` is 0), elementwise."""
-        with np.errstate(divide="ignore"):
+        with np.errstate(divide="ignore", over="ignore"):  # a tiny P overflows to inf: no bid
             return np.where(belief > 0.0, (1.0 + distances) / belief, np.inf)
 
     def bids(self, cell: Cell, belief: np.ndarray) -> np.ndarray:

@@ -28,7 +28,16 @@ from uavsurv_envs import scenarios
 from ..evaluation.plots import pyplot
 from ..evaluation.runner import Setting
 from .ch5 import CH5_POLICY
-from .common import PANELS, Experiment, Lines, Point, Result, group_by, save_figure
+from .common import (
+    PANELS,
+    Experiment,
+    Lines,
+    Point,
+    Result,
+    group_by,
+    save_figure,
+    setting_table,
+)
 
 __all__ = ["BEYOND_ENV", "EXPERIMENTS", "NO_FLY_ZONE"]
 
@@ -46,14 +55,29 @@ def point(env: Mapping[str, Any], algo: str, label: str | None = None, **over: A
     return tags, Setting(algo, env_kwargs, dict(CH5_POLICY.get(algo, {})))
 
 
-def _lost_ci(summaries: list[dict[str, Any]], rows: list, sweep: Mapping[str, Any]) -> Result:
-    """Adds the 95 % half-width of the mean number of lost UAVs (Student-t over the runs)."""
-    from ..evaluation.stats import mean_ci
+def _lost_table(param: str) -> Any:
+    """``analyse`` of the loss experiments: the 95 % half-width of the mean number of lost UAVs
+    (Student-t over the runs) in the summaries, and a table with the UAVs lost, the runs in
+    which every UAV was lost (counted in T with ``max_cycles``) and the runs that missed the
+    target beside T, e and the truncations."""
 
-    for s, group in zip(summaries, rows, strict=True):
-        lost = [r.get("n_lost", 0) for r in group]
-        s["mean_lost"], _, s["mean_lost_ci95"] = mean_ci(np.array(lost, dtype=float))
-    return Result()
+    def analyse(summaries: list[dict[str, Any]], rows: list, sweep: Mapping[str, Any]) -> Result:
+        from ..evaluation.stats import mean_ci
+
+        for s, group in zip(summaries, rows, strict=True):
+            lost = [r.get("n_lost", 0) for r in group]
+            s["mean_lost"], _, s["mean_lost_ci95"] = mean_ci(np.array(lost, dtype=float))
+        header, table = setting_table(summaries, ["label", param])
+        header = [*header, "lost ± 95% CI", "all lost (%)", "missed (%)"]
+        for row, s in zip(table, summaries, strict=True):
+            row += [
+                f"{s['mean_lost']:.2f} ± {np.nan_to_num(s['mean_lost_ci95']):.2f}",
+                f"{100 * s.get('all_lost_rate', 0.0):.1f}",
+                f"{100 * s['mean_missed_targets']:.1f}",
+            ]
+        return Result(header=header, table=table)
+
+    return analyse
 
 
 FAILURES = (0.0, 0.002, 0.005, 0.01, 0.02)
@@ -76,7 +100,7 @@ BEYOND_FAILURES = Experiment(
         "failure probability per UAV and step",
         panels=("T", "e", "lost"),
     ),
-    analyse=_lost_ci,
+    analyse=_lost_table("uav_failure_prob"),
     csv_params=["label", "uav_failure_prob", "algo"],
     default_runs=200,
 )
@@ -99,7 +123,7 @@ BEYOND_FLIGHT_TIME = Experiment(
         panels=("T", "e", "lost"),
         xticks="flight_times",
     ),
-    analyse=_lost_ci,
+    analyse=_lost_table("flight_time"),
     csv_params=["label", "flight_time", "algo"],
     default_runs=200,
 )
