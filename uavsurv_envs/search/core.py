@@ -154,6 +154,9 @@ class SearchCore:
         self._bi = np.arange(n)[:, None]  # (N, 1)
         self._ai = np.arange(a)[None, :]  # (1, A)
         self.comm = Communication(cfg, n)
+        self._loss_features = cfg.uav_failure_prob > 0.0 or cfg.flight_time is not None
+        self.obs_channels = len(views.channels(cfg))
+        self.inv_max_cycles = np.float32(1.0 / cfg.max_cycles)  # views.staleness's factor
         self.compiled = cfg.kernel == "numba" and compilable(cfg)
         """The compiled step (:mod:`~uavsurv_envs.search.kernels`) is used; it is bypassed for a
         step in which a UAV may be lost (scheduled failures) or with ``comm.column_merge`` off."""
@@ -221,6 +224,7 @@ class SearchCore:
         self.t += 1
         if self.compiled and self.comm.column_merge and not self.losses_possible:
             return self._step_compiled(actions)
+        self._reference_stepped = True
         # 0. losses at the start of the step (only with a loss feature on)
         if self.losses_possible:
             self._losses()
@@ -268,74 +272,85 @@ class SearchCore:
     # ------------------------------------------------------------------ compiled step
     def _kernel_setup(self) -> None:
         """Constants of the compiled step (numpy computes every logarithm it needs)."""
-        from uavsurv_envs.search import kernels  # imports numba only when used
-
-        self._kernels = kernels
+        kernels = self._kernels
         cfg, comm = self.config, self.comm
         rule = comm.rule
-        self._rule_code = kernels.RULE_CODES[cfg.merge]
         with np.errstate(divide="ignore"):
             weight = getattr(rule, "weight", 0.5)
-            self._log_w, self._log_1w = float(np.log(weight)), float(np.log1p(-weight))
+            log_w, log_1w = float(np.log(weight)), float(np.log1p(-weight))
         # log(n) of the averages (merging._log_counts), n <= H members
-        self._log_table = np.log(np.arange(1, self.n_holders + 2, dtype=np.float64))
-        self._topology = np.ascontiguousarray(comm.topology)
+        log_table = np.log(np.arange(1, self.n_holders + 2, dtype=np.float64))
+        self._kconst = (
+            self.move_table, self.p, self.q, self.l_pos, self.l_neg, self.origin_class,
+            self.class_l_pos, self.class_l_neg, np.ascontiguousarray(comm.topology),
+            log_table,
+            np.array([cfg.comm_range, cfg.packet_loss, log_w, log_1w, LOGODDS_CAP,
+                      self.theta_logodds, cfg.reward_correct, cfg.penalty_false,
+                      cfg.penalty_time], dtype=np.float64),
+            np.array([self.gs_cell, self.cols, cfg.zero_range == "same_cell",
+                      cfg.relay == "connected", kernels.RULE_CODES[cfg.merge],
+                      getattr(rule, "unvisited", "ignore") == "literal",
+                      getattr(rule, "receivers", "all") == "all", self.n_active,
+                      cfg.n_targets, cfg.termination == "team", cfg.max_cycles],
+                     dtype=np.int64),
+        )  # fmt: skip
         self._no_drops = np.zeros((self.n_envs, 1, 1))
-        self._n_true = np.zeros(self.n_envs, dtype=np.int64)
-        self._n_false = np.zeros(self.n_envs, dtype=np.int64)
+        self._draw_drops = comm.enabled and cfg.packet_loss > 0.0
+        self._reference_stepped = True  # check the arrays before the first compiled step
+
+    @property
+    def _kernels(self):  # the module, imported (with numba) only when used; never pickled
+        from uavsurv_envs.search import kernels
+
+        return kernels
 
     def _step_compiled(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Steps 1-5 in one compiled pass (:func:`kernels.step`), with the reference's random
         draws: one ``rng.random(A)`` per episode, then ``rng.random((H, H))`` with packet
         loss."""
-        cfg, comm = self.config, self.comm
         n, a, h = self.n_envs, self.n_uavs, self.n_holders
-        u = np.empty((n, a))
-        for b, rng in enumerate(self.rngs):
-            u[b] = rng.random(a)
+        rngs = self.rngs
+        if n == 1:
+            u = rngs[0].random(a).reshape(1, a)
+        else:
+            u = np.empty((n, a))
+            for b, rng in enumerate(rngs):
+                u[b] = rng.random(a)
         drops = self._no_drops
-        if comm.enabled and cfg.packet_loss > 0.0:
+        if self._draw_drops:
             drops = np.empty((n, h, h))
-            for b, rng in enumerate(self.rngs):
+            for b, rng in enumerate(rngs):
                 drops[b] = rng.random((h, h))
-        self.log.reserve(int(self.t.max()))
-        if self.links is getattr(comm, "_const_links", None) or self.adjacency is getattr(
-            comm, "_const_adj", None
-        ):
-            self.links, self.adjacency = self.links.copy(), self.adjacency.copy()
-        for name in ("logodds", "stamps"):  # a reference step may have left a view
-            arr = getattr(self, name)
-            if not arr.flags.c_contiguous or not arr.flags.writeable:
-                setattr(self, name, np.ascontiguousarray(arr).copy())
-        rule = comm.rule
+        self.log.reserve(int(self.t[0] if n == 1 else self.t.max()))
+        if self._reference_stepped:  # a reference step may have left shared or strided arrays
+            comm = self.comm
+            for name in ("links", "adjacency", "logodds", "stamps"):
+                arr = getattr(self, name)
+                shared = arr is getattr(comm, "_const_links", None) or arr is getattr(
+                    comm, "_const_adj", None
+                )
+                if shared or not arr.flags.c_contiguous or not arr.flags.writeable:
+                    setattr(self, name, np.array(arr, order="C"))
+            self._reference_stepped = False
+        if actions.dtype != np.int64 or not actions.flags.c_contiguous:
+            actions = np.ascontiguousarray(actions, dtype=np.int64)
+        rewards = np.empty(n)
         terminated = np.empty(n, dtype=bool)
         truncated = np.empty(n, dtype=bool)
         self._kernels.step(
-            np.ascontiguousarray(actions, dtype=np.int64), u, drops, self.move_table,
-            self.targets, self.p, self.q, self.l_pos, self.l_neg, self.origin_class,
-            self.class_l_pos, self.class_l_neg, self.pos, self.logodds, self.stamps,
+            actions, u, drops, self.targets, self.pos, self.logodds, self.stamps,
             self.log.cell, self.log.det, self.known, self.cnt_pos, self.cnt_neg, self.links,
             self.adjacency, self.detection, self.obs_llr, self.t, self.team_declared,
-            self._topology, self.gs_cell, self.cols, float(cfg.comm_range),
-            cfg.zero_range == "same_cell", float(cfg.packet_loss), cfg.relay == "connected",
-            self._rule_code, getattr(rule, "unvisited", "ignore") == "literal",
-            getattr(rule, "receivers", "all") == "all", self._log_w, self._log_1w,
-            self._log_table, LOGODDS_CAP, self.n_active, self.theta_logodds, cfg.n_targets,
-            cfg.termination == "team", cfg.max_cycles, self._n_true, self._n_false, terminated,
-            truncated,
+            rewards, terminated, truncated, *self._kconst,
         )  # fmt: skip
         self.terminated, self.truncated = terminated, truncated
-        rewards = (
-            cfg.reward_correct * self._n_true - cfg.penalty_false * self._n_false - cfg.penalty_time
-        )
-        return rewards.astype(np.float64), terminated.copy(), truncated.copy()
+        return rewards, terminated.copy(), truncated.copy()
 
     # ------------------------------------------------------------------ losses
     @property
     def losses_possible(self) -> bool:
         """A UAV may be lost: ``uav_failure_prob``, ``flight_time`` or scheduled failures."""
-        cfg = self.config
-        return cfg.uav_failure_prob > 0.0 or cfg.flight_time is not None or any(self.scheduled)
+        return self._loss_features or any(self.scheduled)
 
     def _everyone_alive(self) -> bool:
         return not self.losses_possible or bool(self.alive.all())

@@ -75,6 +75,11 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         n_h = self.config.n_holders
         self._bits = (1 << np.arange(n_h)).astype(np.int64) if n_h <= 62 else None
         self._neighbour_cache: dict[int, tuple[str, ...]] = {}
+        # Reused between steps: the (row, col) of every cell, and the neighbour names of a
+        # graph that is complete in every step (links then never change).
+        self._cells = [divmod(c, cols) for c in range(rows * cols)]
+        const = getattr(self.core.comm, "_const_links", None)
+        self._const_names = None if const is None else self._neighbour_names(const[0, :a])
         self._rng: np.random.Generator | None = None
         self.last_episode: dict[str, Any] | None = None
         """The ``episode`` statistics of the last finished episode (with ``info_format=
@@ -166,6 +171,14 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
 
     def _action_array(self, actions: dict[str, Any]) -> np.ndarray:
         """The validated ``(A,)`` int64 actions of a step."""
+        if type(actions) is dict and len(actions) == len(self.agents) == len(self._index):
+            # the common case: a plain dict of Python ints for every UAV (checked as below)
+            try:
+                values = [actions[a] for a in self.possible_agents]
+            except KeyError:
+                values = None
+            if values is not None and all(type(v) is int and 0 <= v < N_ACTIONS for v in values):
+                return np.array(values, dtype=np.int64)
         if not self.agents:
             if self._rng is None:
                 raise RuntimeError("step() called before reset(); call reset() first")
@@ -234,20 +247,25 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         core = self.core
         b = self._slot
         masks = core.action_masks(b)
-        rows, cols = np.divmod(core.pos[b], core.cols)
-        rows, cols = rows.tolist(), cols.tolist()
-        det = core.detection[b].tolist()
-        t = int(core.t[b])
         if self.config.info_format == "arrays":
-            return self._array_infos(masks, rows, cols, detection)
-        neighbours = self._neighbour_names(core.links[b, : core.n_uavs])
+            rows, cols = np.divmod(core.pos[b], core.cols)
+            return self._array_infos(masks, rows.tolist(), cols.tolist(), detection)
+        cells = self._cells
+        pos = core.pos[b].tolist()
+        det = core.detection[b].tolist() if detection else None
+        t = int(core.t[b])
+        if self._const_names is not None and not core.losses_possible:
+            neighbours = self._const_names  # complete graph: the same sets every step
+        else:
+            neighbours = self._neighbour_names(core.links[b, : core.n_uavs])
         battery = None if core.battery is None else core.battery[b].tolist()
         infos = {}
+        index = self._index
         for a in self.agents:
-            i = self._index[a]
+            i = index[a]
             infos[a] = {
                 "action_mask": masks[i],
-                "cell": (rows[i], cols[i]),
+                "cell": cells[pos[i]],
                 "detection": det[i] if detection else None,
                 "neighbours": neighbours[i],
                 "step": t,

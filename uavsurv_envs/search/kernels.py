@@ -180,14 +180,32 @@ def _merge_cell(
 
 @nb.njit(**_JIT)
 def step(
-    actions, u, drops, move_table, targets, p, q, l_pos, l_neg, origin_class, class_l_pos,
-    class_l_neg, pos, logodds, stamps, log_cell, log_det, known, cnt_pos, cnt_neg, links,
-    adjacency, detection, obs_llr, t, team_declared, topology, gs_cell, cols, comm_range,
-    same_cell_at_zero, packet_loss, relay_connected, rule, unvisited_literal, receivers_all,
-    log_w, log_1w, log_table, cap, n_active, theta, n_targets, termination_team, max_cycles,
-    n_true_out, n_false_out, terminated, truncated,
+    actions, u, drops, targets, pos, logodds, stamps, log_cell, log_det, known, cnt_pos,
+    cnt_neg, links, adjacency, detection, obs_llr, t, team_declared, rewards, terminated,
+    truncated, move_table, p, q, l_pos, l_neg, origin_class, class_l_pos, class_l_neg,
+    topology, log_table, fpar, ipar,
 ):  # fmt: skip
-    """Steps 1-5 of every episode, in place (module docstring); ``t`` is already this step."""
+    """Steps 1-5 of every episode, in place (module docstring); ``t`` is already this step.
+
+    ``fpar``: comm_range, packet_loss, log(w), log(1 - w), the log-odds cap, the declaration
+    threshold in log-odds, reward_correct, penalty_false, penalty_time. ``ipar``: the
+    ground-station cell (-1: none), W, zero_range == "same_cell", relay == "connected", the
+    rule code, avg_unvisited == "literal", merge_receivers == "all", the active holders,
+    n_targets, termination == "team", max_cycles.
+    """
+    comm_range, packet_loss, log_w, log_1w, cap, theta = (
+        fpar[0],
+        fpar[1],
+        fpar[2],
+        fpar[3],
+        fpar[4],
+        fpar[5],
+    )
+    reward_correct, penalty_false, penalty_time = fpar[6], fpar[7], fpar[8]
+    gs_cell, cols = ipar[0], ipar[1]
+    same_cell_at_zero, relay_connected = ipar[2] != 0, ipar[3] != 0
+    rule, unvisited_literal, receivers_all = ipar[4], ipar[5] != 0, ipar[6] != 0
+    n_active, n_targets, termination_team, max_cycles = ipar[7], ipar[8], ipar[9] != 0, ipar[10]
     n_envs, n_uavs = pos.shape
     h = logodds.shape[1]
     n_cells = logodds.shape[2]
@@ -365,17 +383,16 @@ def step(
             finished = team >= n_targets
         else:
             finished = best >= n_targets
-        n_true_out[b] = n_true
-        n_false_out[b] = n_false
+        rewards[b] = reward_correct * n_true - penalty_false * n_false - penalty_time
         terminated[b] = finished
         truncated[b] = (not finished) and now >= max_cycles
 
 
 @nb.njit(**_JIT)
-def observations(obs, pos, links, t, stamps, gs_cell, inv_max_cycles, staleness_ch, team_ch):
+def observations(obs, pos, links, t, stamps, gs_cell, inv_max_cycles):
     """Channels 1-4 of :func:`uavsurv_envs.search.views.observations` into the zeroed float32
-    ``obs`` ``(N, A, K, C)``: position, linked teammates, staleness, ground-station cell (the
-    belief channel is numpy's ``tanh``, :mod:`~uavsurv_envs.search.views`)."""
+    ``obs`` ``(N, A, K, C)``: position, linked teammates, staleness ``(t - stamp) / max_cycles``
+    (1 where never updated), ground-station cell (the belief channel is numpy's ``tanh``)."""
     n_envs, n_uavs = pos.shape
     n_cells = stamps.shape[2]
     for b in range(n_envs):
@@ -384,12 +401,12 @@ def observations(obs, pos, links, t, stamps, gs_cell, inv_max_cycles, staleness_
             obs[b, i, 1, pos[b, i]] = 1.0
             for j in range(n_uavs):
                 if links[b, i, j]:
-                    obs[b, i, team_ch, pos[b, j]] = 1.0
+                    obs[b, i, 2, pos[b, j]] = 1.0
             for c in range(n_cells):
                 s = stamps[b, i, c]
                 if s == 0:
-                    obs[b, i, staleness_ch, c] = 1.0
+                    obs[b, i, 3, c] = 1.0
                 else:
-                    obs[b, i, staleness_ch, c] = np.float32(now - s) * inv_max_cycles
+                    obs[b, i, 3, c] = np.float32(now - s) * inv_max_cycles
             if gs_cell >= 0:
                 obs[b, i, 4, gs_cell] = 1.0

@@ -57,6 +57,8 @@ def observations(core: SearchCore, slots: np.ndarray | list[int] | None = None) 
     own map P, own position, linked teammates, staleness, ground-station cell, then the extra
     channels of :func:`channels` (``K = 5`` without them). A lost UAV's observation is zeros."""
     a, c = core.n_uavs, core.n_cells
+    if core.compiled and slots is None and core.obs_channels == N_CHANNELS:
+        return _observations_compiled(core)
     lo, pos, links, t, stamps = _select(
         slots, core.logodds, core.pos, core.links, core.t, core.stamps
     )
@@ -67,12 +69,16 @@ def observations(core: SearchCore, slots: np.ndarray | list[int] | None = None) 
     np.tanh(lo[:, :a] * 0.5, out=obs[:, :, BELIEF], casting="same_kind")
     obs[:, :, BELIEF] += 1.0
     obs[:, :, BELIEF] *= 0.5
-    obs[np.arange(n)[:, None], np.arange(a)[None, :], POSITION, pos] = 1.0
-    b, i, j = np.nonzero(links[:, :a, :a])  # teammates (no diagonal)
-    obs[b, i, TEAMMATES, pos[b, j]] = 1.0
-    obs[:, :, STALENESS] = staleness(t, stamps[:, :a], core.config.max_cycles)
-    if core.gs_cell >= 0:
-        obs[:, :, GROUND_STATION_CELL, core.gs_cell] = 1.0
+    if core.compiled:  # the same values in one compiled pass (kernels.observations)
+        core._kernels.observations(obs, pos, links, t, stamps, core.gs_cell,
+                                   core.inv_max_cycles)  # fmt: skip
+    else:
+        obs[np.arange(n)[:, None], np.arange(a)[None, :], POSITION, pos] = 1.0
+        b, i, j = np.nonzero(links[:, :a, :a])  # teammates (no diagonal)
+        obs[b, i, TEAMMATES, pos[b, j]] = 1.0
+        obs[:, :, STALENESS] = staleness(t, stamps[:, :a], core.config.max_cycles)
+        if core.gs_cell >= 0:
+            obs[:, :, GROUND_STATION_CELL, core.gs_cell] = 1.0
     k = N_CHANNELS
     if core.battery is not None:
         (battery,) = _select(slots, core.battery)
@@ -87,6 +93,22 @@ def observations(core: SearchCore, slots: np.ndarray | list[int] | None = None) 
         (alive,) = _select(slots, core.alive)
         obs[~alive] = 0.0
     return obs.reshape(n, a, len(names), core.rows, core.cols)
+
+
+def _observations_compiled(core: SearchCore) -> np.ndarray:
+    """:func:`observations` of every episode without extra channels, the same values: the
+    belief as below (numpy's ``tanh``), the other channels in one compiled pass."""
+    n, a = core.n_envs, core.n_uavs
+    obs = np.zeros((n, a, N_CHANNELS, core.n_cells), dtype=np.float32)
+    belief = obs[:, :, BELIEF]
+    np.tanh(core.logodds[:, :a] * 0.5, out=belief, casting="same_kind")
+    belief += 1.0
+    belief *= 0.5
+    core._kernels.observations(obs, core.pos, core.links, core.t, core.stamps, core.gs_cell,
+                               core.inv_max_cycles)  # fmt: skip
+    if core.losses_possible:
+        obs[~core.alive] = 0.0
+    return obs.reshape(n, a, N_CHANNELS, core.rows, core.cols)
 
 
 def state_channels(config: SearchConfig) -> int:
