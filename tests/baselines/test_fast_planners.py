@@ -1,0 +1,118 @@
+"""The compiled planner decisions against their numpy references (issue 13): decision for
+decision over whole episodes, on many configurations (hypothesis), and the invariances the
+fast paths rely on."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from baselines import make_policy
+from baselines.policies.entropy import EntropyTableCache, entropy_reduction_table
+from uavsurv_envs import search_v0
+from uavsurv_envs.search.occupancy import prob_from_logodds
+
+WALL = [(r, 2) for r in range(3)]  # column 2 blocked but for the rows below 3
+
+
+def lockstep(name, seed, policy_kwargs=None, options=None, **env_kwargs):
+    """One episode driven by the fast policy, the reference deciding alongside from the same
+    observations; every step's actions and every generator state must agree. Returns the
+    number of steps."""
+    fast = make_policy(name, **(policy_kwargs or {}))
+    ref = make_policy(name, reference=True, **(policy_kwargs or {}))
+    env = search_v0.parallel_env(**fast.env_kwargs(env_kwargs))
+    obs, infos = env.reset(seed=seed, options=options)
+    fast.reset(env, seed=seed + 1)
+    ref.reset(env, seed=seed + 1)
+    steps = 0
+    while env.agents:
+        actions = fast.act(obs, infos)
+        assert actions == ref.act(obs, infos), (name, steps)
+        assert fast._rng.bit_generator.state == ref._rng.bit_generator.state, (name, steps)
+        obs, _, _, _, infos = env.step(actions)
+        steps += 1
+    return steps
+
+
+MISSIONS = {
+    "plain": {},
+    "limited range": {"comm_range": 2.0},
+    "packet loss": {"comm_range": 3.0, "packet_loss": 0.3},
+    "sensors": {"sensors": "mixed"},
+    "no-fly": {"no_fly_cells": WALL},
+    "occluded": {"occluded_cells": [(1, 1), (2, 3), (4, 4)]},
+    "flight time": {"flight_time": 14, "start": "ground_station"},
+    "failures": {"uav_failure_prob": 0.02},
+    "delay": {"comm_delay": 2, "comm_range": 3.0},
+    "targets": {"n_targets": 3},
+}
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    mission=st.sampled_from(sorted(MISSIONS)),
+    shape=st.tuples(st.integers(3, 7), st.integers(4, 7)),
+    n_uavs=st.integers(1, 4),
+    horizon=st.integers(1, 3),
+    discount=st.sampled_from([0.5, 0.9, 1.0]),
+    start=st.sampled_from(["random", "ground_station"]),
+    seed=st.integers(0, 10_000),
+)
+def test_dcs_fast_equals_reference(mission, shape, n_uavs, horizon, discount, start, seed):
+    env_kwargs = {"grid_shape": shape, "n_uavs": n_uavs, "start": start, "max_cycles": 60}
+    env_kwargs.update(MISSIONS[mission])
+    if env_kwargs.get("sensors") == "mixed":
+        env_kwargs["sensors"] = [(0.9, 0.2), (0.8, 0.1), (0.95, 0.3), (0.7, 0.05)][:n_uavs]
+    lockstep("DCS", seed, {"horizon": horizon, "discount": discount}, **env_kwargs)
+
+
+@pytest.mark.parametrize("n_uavs", [2, 5])
+def test_dcs_fast_equals_reference_on_the_thesis_set_up(n_uavs):
+    for seed in range(3):  # Fig. 5.6: 10 x 10, r = 14, start at the ground station
+        lockstep("DCS", seed, grid_shape=(10, 10), n_uavs=n_uavs, start="ground_station",
+                 comm_range=14.0)  # fmt: skip
+
+
+def test_dcs_reference_argument():
+    assert make_policy("DCS").reference is False
+    assert make_policy("DCS", reference=True).reference is True
+    with pytest.raises(ValueError, match="reference must be True or False"):
+        make_policy("DCS", reference="yes")
+
+
+# --- the invariances of the memo ---------------------------------------------------------------
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    logodds=st.lists(st.floats(-30.0, 30.0), min_size=1, max_size=120),
+    k_max=st.integers(0, 16),
+    extra=st.integers(1, 8),
+    sensor=st.sampled_from([(0.9, 0.2), (0.8, 0.1), (0.6, 0.45), (1.0, 0.0)]),
+    data=st.data(),
+)
+def test_entropy_columns_do_not_depend_on_the_other_cells_nor_on_k_max(
+    logodds, k_max, extra, sensor, data
+):
+    lo = np.array(logodds)
+    prob = prob_from_logodds(lo)
+    full = entropy_reduction_table(prob, k_max, *sensor)
+    subset = data.draw(st.lists(st.integers(0, lo.size - 1), min_size=1, unique=True))
+    assert np.array_equal(prob_from_logodds(lo[subset]), prob[subset])
+    assert np.array_equal(entropy_reduction_table(prob[subset], k_max, *sensor), full[:, subset])
+    wider = entropy_reduction_table(prob, k_max + extra, *sensor)
+    assert np.array_equal(wider[: k_max + 1], full)
+    cache = EntropyTableCache()
+    for part in (lo[subset], lo):
+        columns, index = cache.lookup(part, k_max + extra, *sensor)
+        expected = entropy_reduction_table(prob_from_logodds(part), k_max + extra, *sensor)
+        assert np.array_equal(columns[:, index], expected)
+
+
+def test_a_draw_from_one_choice_takes_nothing_from_the_generator():
+    a, b = np.random.default_rng(7), np.random.default_rng(7)
+    assert all(a.integers(1) == 0 for _ in range(100))
+    assert a.bit_generator.state == b.bit_generator.state
