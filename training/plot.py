@@ -7,6 +7,13 @@
 ``--metric``: a column of ``evaluations.csv`` (``search_time``, ``error_rate``, ``mean_return``,
 ``g`` ...); ``--hline NAME=VALUE`` draws a reference level (a baseline's score).
 
+``--mean LABEL`` draws the runs (training seeds of one config) as one curve: their mean at the
+evaluation timesteps every run reached (each run's curve linearly interpolated there) and the
+band between the lowest and the highest seed, with the seeds' count in the legend::
+
+    python -m training.plot runs/goal1_s0 runs/goal1_s1 runs/goal1_s2 --mean "BC + MaskablePPO" \
+        --metric search_time --hline DDI=52.8 --out docs/figures/goal1_curve.png
+
 ``--from-checkpoints N`` first re-evaluates every checkpoint of each run (``checkpoints/*.zip``
 and the final ``model.zip``) on ``N`` episodes (seeds ``--eval-seed ...``, batched, sampled
 actions unless ``--deterministic``) and writes ``curve.csv`` in the run folder, which is then
@@ -92,6 +99,65 @@ def plot_runs(
     plt.close(fig)
 
 
+def seed_band(
+    runs: list[str], metric: str, csv_name: str = "evaluations.csv"
+) -> tuple[list[float], list[float], list[float], list[float]]:
+    """``(timesteps, mean, lowest, highest)`` of ``metric`` over the runs (see ``--mean``): the
+    first run's evaluation timesteps up to the shortest run's last one, every run interpolated.
+
+    Raises:
+        ValueError: no runs.
+    """
+    import numpy as np
+
+    if not runs:
+        raise ValueError("seed_band needs at least one run")
+    curves = []
+    for run in runs:
+        rows = read_evaluations(run, csv_name)
+        curves.append(
+            (np.array([r["timesteps"] for r in rows]), np.array([r[metric] for r in rows]))
+        )
+    end = min(t[-1] for t, _ in curves)
+    grid = curves[0][0][curves[0][0] <= end]
+    values = np.stack([np.interp(grid, t, v) for t, v in curves])
+    return (grid.tolist(), values.mean(axis=0).tolist(), values.min(axis=0).tolist(),
+            values.max(axis=0).tolist())  # fmt: skip
+
+
+def plot_mean(
+    runs: list[str],
+    metric: str,
+    out: str,
+    label: str,
+    hlines: dict[str, float] | None = None,
+    title: str | None = None,
+    csv_name: str = "evaluations.csv",
+) -> None:
+    """Plot the seeds' mean of ``metric`` with the lowest-highest band (:func:`seed_band`)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    steps, mean, low, high = seed_band(runs, metric, csv_name)
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.plot(steps, mean, marker="o", ms=3, color="C0", label=f"{label} (mean of {len(runs)} seeds)")
+    ax.fill_between(steps, low, high, color="C0", alpha=0.25, label="lowest-highest seed")
+    for k, (name, value) in enumerate((hlines or {}).items()):
+        ax.axhline(value, ls="--", lw=1, color=f"C{k + 1}", label=name)
+    ax.set_xlabel("timesteps (agent-steps in shared mode)")
+    ax.set_ylabel(metric)
+    if title:
+        ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("runs", nargs="+", help="run folders (with evaluations.csv)")
@@ -103,6 +169,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--eval-seed", type=int, default=1_000_000_000)
     parser.add_argument("--deterministic", action="store_true")
     parser.add_argument("--csv", default="evaluations.csv", help="CSV of the run to plot")
+    parser.add_argument("--mean", default=None, metavar="LABEL",
+                        help="one curve: the runs' mean and lowest-highest band")  # fmt: skip
     args = parser.parse_args(argv)
     csv_name = args.csv
     if args.from_checkpoints:
@@ -113,7 +181,10 @@ def main(argv: list[str] | None = None) -> None:
     for item in args.hline:
         name, value = item.split("=", 1)
         hlines[name] = float(value)
-    plot_runs(args.runs, args.metric, args.out, hlines, args.title, csv_name)
+    if args.mean is not None:
+        plot_mean(args.runs, args.metric, args.out, args.mean, hlines, args.title, csv_name)
+    else:
+        plot_runs(args.runs, args.metric, args.out, hlines, args.title, csv_name)
 
 
 if __name__ == "__main__":
