@@ -121,10 +121,10 @@ class ObservationCore:
         self.cost = np.zeros(n, dtype=np.int64)
         self.obs_counts = np.zeros((n, b, eps), dtype=np.int64)
         self._uav_depth = np.zeros((n, a, eps), dtype=np.int64)
-        self._bind_views()
         self._best_uav = np.zeros((n, b), dtype=np.int64)  # index of each target's best observer
         self._normal = np.zeros((n, self._n_normal), dtype=np.float64)
         self._uniform = np.zeros((n, self._n_uniform), dtype=np.float64)
+        self._bind_views()
         self._compiled = config.kernel == "numba"
         if self._compiled:
             self._kernel_tables()
@@ -175,6 +175,8 @@ class ObservationCore:
         unlimited communication, every UAV's picture as a view of the ground station's."""
         self._uav_depth_flat = self._uav_depth.reshape(-1)
         self._obs_counts_flat = self.obs_counts.reshape(-1)
+        self._normal_rows = list(self._normal)  # each slot's draws (a loop over rows is costly)
+        self._uniform_rows = list(self._uniform)
         if not self.config.limited_comm:
             n, a, b = self.n_envs, self.n_uavs, self.n_targets
             self.uav_z = np.broadcast_to(self.team_z[:, None], (n, a, b, 2))
@@ -184,7 +186,7 @@ class ObservationCore:
         """Everything but the views, which :meth:`__setstate__` binds again to the copied arrays
         (a plain copy would detach them: ``pickle`` and ``copy.deepcopy`` copy views as arrays)."""
         state = self.__dict__.copy()
-        views = ["_uav_depth_flat", "_obs_counts_flat"]
+        views = ["_uav_depth_flat", "_obs_counts_flat", "_normal_rows", "_uniform_rows"]
         if not self.config.limited_comm:
             views += ["uav_z", "uav_t"]
         for name in views:
@@ -274,7 +276,7 @@ class ObservationCore:
         lo, hi = actions.min(), actions.max()
         if lo < 0 or hi >= N_MOVES:
             raise ValueError(f"actions must be in [0, {N_MOVES - 1}], got {lo}..{hi}")
-        if any(rng is None for rng in self.rngs):
+        if None in self.rngs:
             raise RuntimeError("reset() must be called before step()")
         return self._advance(actions)
 
@@ -282,10 +284,13 @@ class ObservationCore:
         """:meth:`step` without argument checks (for callers that validated the actions)."""
         cfg, tree = self.config, self.tree
         n, a, b = self.n_envs, self.n_uavs, self.n_targets
-        for i, rng in enumerate(self.rngs):
-            rng.standard_normal(out=self._normal[i])
-            if self._n_uniform:
-                rng.random(out=self._uniform[i])
+        if self._n_uniform:
+            for rng, normal, uniform in zip(self.rngs, self._normal_rows, self._uniform_rows):
+                rng.standard_normal(out=normal)
+                rng.random(out=uniform)
+        else:
+            for rng, normal in zip(self.rngs, self._normal_rows):
+                rng.standard_normal(out=normal)
         if self._compiled:
             return self._advance_compiled(actions)
 
@@ -515,7 +520,7 @@ class ObservationCore:
             "psi_sum": psi,
             "cost_per_uav_step": float(self.cost[slot]) / (max(steps, 1) * self.n_uavs),
             "length": steps,
-            "observations_per_depth": tuple(int(v) for v in counts.sum(axis=0)),
-            "observations_per_target_depth": tuple(tuple(int(v) for v in row) for row in counts),
-            "uav_steps_per_depth": tuple(int(v) for v in self.uav_depth_counts[slot]),
+            "observations_per_depth": tuple(counts.sum(axis=0).tolist()),
+            "observations_per_target_depth": tuple(map(tuple, counts.tolist())),
+            "uav_steps_per_depth": tuple(self._uav_depth[slot].sum(axis=0).tolist()),
         }
