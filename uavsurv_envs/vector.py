@@ -269,6 +269,12 @@ class ObservationVectorEnv(_BatchedVectorEnv):
     config_class = ObservationConfig
     core_class = ObservationCore
 
+    def __init__(self, n_envs: int = 1, seed: int | None = None, **env_kwargs: Any) -> None:
+        super().__init__(n_envs, seed, **env_kwargs)
+        # Every episode gets a new generator at its reset, so each slot may draw its step noise
+        # for several steps at once (the same numbers, fewer generator calls).
+        self.core.draw_ahead(16)
+
     @staticmethod
     def _obs_shape(config: Any) -> tuple[int, ...]:
         return (observation_size(config),)

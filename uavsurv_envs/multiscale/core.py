@@ -36,6 +36,7 @@ from uavsurv_envs.multiscale import kernels
 from uavsurv_envs.multiscale import targets as tgt
 from uavsurv_envs.multiscale.config import ObservationConfig
 from uavsurv_envs.multiscale.quadtree import N_MOVES, QuadTree
+from uavsurv_envs.validation import check_int
 
 OWN_FEATURES = 4  # normalised depth, x, y of the FOV centre, resolution s
 TARGET_FEATURES = 4  # known, x, y, age
@@ -177,6 +178,8 @@ class ObservationCore:
         self._obs_counts_flat = self.obs_counts.reshape(-1)
         self._normal_rows = list(self._normal)  # each slot's draws (a loop over rows is costly)
         self._uniform_rows = list(self._uniform)
+        if getattr(self, "_ahead", 1) > 1:
+            self._ahead_rows = list(self._ahead_buf.reshape(self.n_envs, -1))
         if not self.config.limited_comm:
             n, a, b = self.n_envs, self.n_uavs, self.n_targets
             self.uav_z = np.broadcast_to(self.team_z[:, None], (n, a, b, 2))
@@ -187,6 +190,8 @@ class ObservationCore:
         (a plain copy would detach them: ``pickle`` and ``copy.deepcopy`` copy views as arrays)."""
         state = self.__dict__.copy()
         views = ["_uav_depth_flat", "_obs_counts_flat", "_normal_rows", "_uniform_rows"]
+        if getattr(self, "_ahead", 1) > 1:
+            views.append("_ahead_rows")
         if not self.config.limited_comm:
             views += ["uav_z", "uav_t"]
         for name in views:
@@ -196,6 +201,26 @@ class ObservationCore:
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._bind_views()
+
+    def draw_ahead(self, steps: int) -> None:
+        """Let each slot draw the step noise of ``steps`` steps in one generator call.
+
+        The same numbers in the same order as one call per step (``standard_normal`` of ``n``
+        values is ``n`` single draws), so episodes are unchanged; only each slot's generator runs
+        up to ``steps - 1`` steps ahead of the episode. Use it only when every episode's
+        generator is discarded at its end (the vector env does: each reset seeds a new one),
+        never when a generator goes on to the next episode (the ParallelEnv's
+        ``reset(seed=None)``). Without effect when detection errors are on (their uniforms
+        interleave with the normals each step).
+        """
+        steps = check_int("steps", steps, 1)
+        if self._n_uniform:
+            steps = 1
+        self._ahead = steps
+        if steps > 1:
+            self._ahead_buf = np.zeros((self.n_envs, steps, self._n_normal))
+            self._ahead_pos = np.full(self.n_envs, steps, dtype=np.int64)  # all empty
+            self._bind_views()
 
     # -- episode control ------------------------------------------------------------------------
 
@@ -211,6 +236,8 @@ class ObservationCore:
         uni_init = np.empty((len(slots_arr), n_reset_uniform))
         normal = np.empty((len(slots_arr), 2 * a * b))
         uni_sense = np.empty((len(slots_arr), self._n_uniform))
+        if getattr(self, "_ahead", 1) > 1:
+            self._ahead_pos[slots_arr] = self._ahead  # a new generator: nothing drawn ahead
         for i, (slot, rng) in enumerate(zip(slots_arr, rngs, strict=True)):
             self.rngs[slot] = rng
             rng.random(out=uni_init[i])
@@ -284,12 +311,21 @@ class ObservationCore:
         """:meth:`step` without argument checks (for callers that validated the actions)."""
         cfg, tree = self.config, self.tree
         n, a, b = self.n_envs, self.n_uavs, self.n_targets
-        if self._n_uniform:
-            for rng, normal, uniform in zip(self.rngs, self._normal_rows, self._uniform_rows):
+        if getattr(self, "_ahead", 1) > 1:
+            pos, rows = self._ahead_pos, self._ahead_rows
+            empty = np.flatnonzero(pos >= self._ahead)
+            for k in empty.tolist():
+                self.rngs[k].standard_normal(out=rows[k])
+            pos[empty] = 0
+            self._normal[...] = self._ahead_buf[self._arange_n, pos]
+            pos += 1
+        elif self._n_uniform:
+            rows = zip(self.rngs, self._normal_rows, self._uniform_rows, strict=True)
+            for rng, normal, uniform in rows:
                 rng.standard_normal(out=normal)
                 rng.random(out=uniform)
         else:
-            for rng, normal in zip(self.rngs, self._normal_rows):
+            for rng, normal in zip(self.rngs, self._normal_rows, strict=True):
                 rng.standard_normal(out=normal)
         if self._compiled:
             return self._advance_compiled(actions)

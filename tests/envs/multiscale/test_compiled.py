@@ -149,3 +149,24 @@ def test_vector_env_with_auto_reset_equals_reference(kwargs):
         resets += len(a[4].get("done_slots", ()))
         assert bits(ref.state(), fast.state())
     assert resets >= 12
+
+
+@pytest.mark.parametrize("kernel", ["numba", "numpy"])
+@pytest.mark.parametrize("kwargs", [{"max_cycles": 9}, {"p_detect": 0.5, "comm_range": 800.0}])
+def test_draw_ahead_gives_the_same_episodes(kernel, kwargs):
+    cores = [
+        ObservationCore(ObservationConfig.create(kernel=kernel, **kwargs), 4) for _ in range(2)
+    ]
+    cores[1].draw_ahead(5)  # the vector env's way: several steps of noise per generator call
+    for core in cores:
+        core.reset(np.arange(4), [seeding.np_random(i)[0] for i in range(4)])
+    rng = np.random.default_rng(1)
+    for step in range(23):
+        actions = rng.integers(0, 14, size=(4, 3))
+        assert bits(cores[0].step(actions), cores[1].step(actions))
+        assert same_core(*cores)
+        if step % 4 == 2:  # restarts mid-block discard what was drawn ahead
+            for core in cores:
+                core.reset([step % 4, 3], [seeding.np_random(50 + step + k)[0] for k in (0, 1)])
+    with pytest.raises(ValueError, match="steps"):
+        cores[0].draw_ahead(0)
