@@ -1,0 +1,144 @@
+"""Training seeds against the baselines, on the same evaluation episodes (issue 14's tables).
+
+::
+
+    python -m training.compare runs/goal1_s0 runs/goal1_s1 runs/goal1_s2 --baselines DDI CS \\
+        --runs 1000 --jobs 2 --out docs/figures/goal1_eval.json
+
+Every run (a folder written by :mod:`training.train`) is evaluated through
+:func:`baselines.evaluate.evaluate` as ``ALGO:RUN/MODEL`` (``ALGO`` the run's ``algo``) greedily
+and with sampled actions, on the episodes with seeds ``seed .. seed + runs - 1``, in the run's
+training env (its ``env_kwargs``); each baseline is evaluated once on the same episodes and env.
+The summary has one row per (run, mode) and per baseline, and per mode the mean over the
+training seeds with a 95 % confidence interval (Student's t with ``n - 1`` degrees of freedom,
+``t * sd / sqrt(n)``: the spread between training seeds, not the episodes' sampling error,
+which each row's own ``*_ci95`` gives).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+METRICS = {
+    "search": (
+        "mean_time",
+        "time_ci95",
+        "median_time",
+        "error_rate",
+        "error_ci95",
+        "truncated_rate",
+    ),
+    "observation": ("g", "g_ci", "upsilon", "psi", "cost"),
+}
+_T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262}
+
+
+def t_ci95(values: list[float]) -> tuple[float, float]:
+    """``(mean, half-width)`` of the 95 % Student-t interval of ``values`` (nan for n < 2)."""
+    n = len(values)
+    mean = sum(values) / n
+    if n < 2:
+        return mean, math.nan
+    sd = math.sqrt(sum((v - mean) ** 2 for v in values) / (n - 1))
+    if n - 1 in _T975:
+        t = _T975[n - 1]
+    else:
+        from scipy.stats import t as student
+
+        t = float(student.ppf(0.975, n - 1))
+    return mean, t * sd / math.sqrt(n)
+
+
+def compare(
+    runs: list[str],
+    baselines: list[str],
+    n_runs: int,
+    seed: int = 0,
+    jobs: int = 1,
+    model: str = "model.zip",
+) -> dict[str, Any]:
+    """Evaluate the runs (greedy and sampled) and the baselines; see the module docstring.
+
+    Raises:
+        ValueError: no runs, runs of different envs or env settings, or a bad run folder.
+    """
+    try:
+        from ..baselines.evaluate import evaluate
+    except ImportError:  # run as python -m training.compare: __package__ is 'training'
+        from baselines.evaluate import evaluate
+    from .policy import read_run
+
+    if not runs:
+        raise ValueError("compare needs at least one run folder")
+    cfgs = [read_run(Path(run) / model)[1] for run in runs]
+    env = cfgs[0]["env"]
+    env_kwargs = dict(cfgs[0]["env_kwargs"])
+    for run, cfg in zip(runs, cfgs, strict=True):
+        if cfg["env"] != env or dict(cfg["env_kwargs"]) != env_kwargs:
+            raise ValueError(f"{run} was trained on another env than {runs[0]}; compare one config")
+    if "grid_shape" in env_kwargs:
+        env_kwargs["grid_shape"] = tuple(env_kwargs["grid_shape"])
+    keys = METRICS[env]
+    rows = []
+    for run, cfg in zip(runs, cfgs, strict=True):
+        for mode, deterministic in (("greedy", True), ("sampled", False)):
+            name = f"{cfg['algo']}:{Path(run) / model}"
+            summary = evaluate(name, env_kwargs, n_runs, seed, jobs, env,
+                               policy_kwargs={"deterministic": deterministic})  # fmt: skip
+            rows.append({"run": str(run), "seed": cfg["seed"], "mode": mode,
+                         **{k: summary[k] for k in keys}})  # fmt: skip
+    for name in baselines:
+        summary = evaluate(name, env_kwargs, n_runs, seed, jobs, env)
+        rows.append(
+            {"run": name, "seed": None, "mode": "baseline", **{k: summary[k] for k in keys}}
+        )
+    over_seeds = {}
+    for mode in ("greedy", "sampled"):
+        mine = [r for r in rows if r["mode"] == mode]
+        over_seeds[mode] = {k: t_ci95([float(r[k]) for r in mine]) for k in keys}
+    return {"env": env, "env_kwargs": env_kwargs, "runs": n_runs, "first_seed": seed,
+            "model": model, "rows": rows, "over_seeds": over_seeds}  # fmt: skip
+
+
+def markdown(result: dict[str, Any]) -> str:
+    """The rows and the over-seeds means as a Markdown table."""
+    keys = METRICS[result["env"]]
+    lines = ["| policy | mode | " + " | ".join(keys) + " |", "|---|---|" + "---|" * len(keys)]
+    for mode, stats in result["over_seeds"].items():
+        cells = [f"{m:.4g} ± {h:.2g}" for m, h in (stats[k] for k in keys)]
+        lines.append(f"| **mean of seeds** | {mode} | " + " | ".join(cells) + " |")
+    for row in result["rows"]:
+        cells = [f"{float(row[k]):.4g}" for k in keys]
+        lines.append(f"| {row['run']} | {row['mode']} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m training.compare",
+                                     description=__doc__.split("\n\n")[0])  # fmt: skip
+    parser.add_argument("runs", nargs="+", help="run folders of one config (training seeds)")
+    parser.add_argument("--baselines", nargs="*", default=[], help="e.g. DDI CS")
+    parser.add_argument("--runs", type=int, default=1000, dest="n_runs", help="episodes")
+    parser.add_argument("--seed", type=int, default=0, help="first evaluation seed")
+    parser.add_argument("--jobs", type=int, default=1)
+    parser.add_argument("--model", default="model.zip", help="model file in each run folder")
+    parser.add_argument("--out", default=None, help="JSON file for the result")
+    args = parser.parse_args(argv)
+    try:
+        result = compare(args.runs, args.baselines, args.n_runs, args.seed, args.jobs, args.model)
+    except (ValueError, FileNotFoundError) as exc:
+        print(f"error: {exc}")
+        return 2
+    if args.out:
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps(result, indent=2, default=str) + "\n")
+    print(markdown(result))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
