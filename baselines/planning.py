@@ -45,14 +45,24 @@ Routes and depots:
 
 The ``seed`` argument is accepted for a stable interface; neither solver currently uses
 randomness, so the builtin solver's result depends on the inputs only.
+
+Speed (issue 13). The builtin solver's 2-opt and nearest-neighbour loops are compiled
+(numba, :func:`_two_opt`, :func:`_nearest_neighbour`), and since its result depends on the
+inputs only, :func:`solve_tsp` and :func:`solve_mtsp` memoise it per input (the ordered cells,
+the ends, the vehicles and a named metric; at most :data:`MEMO_SIZE` problems): the planners
+solve the same initial MTSP in every episode of a setting. ``reference=True`` takes the plain
+numpy path (:func:`_reference_two_opt`, :func:`_reference_nearest_neighbour`) without the memo:
+the same routes bit for bit (``tests/baselines/test_fast_planners.py``).
 """
 
 from __future__ import annotations
 
+import functools
 import numbers
 from collections.abc import Callable, Sequence
 from typing import Any
 
+import numba
 import numpy as np
 
 from uavsurv_envs.validation import check_bool, check_choice, check_float, check_int
@@ -85,6 +95,10 @@ ORTOOLS_SCALE = 1000
 TWO_OPT_MAX_ITER = 1000
 """Cap on the builtin 2-opt iterations (each applies one or more improving moves)."""
 
+MEMO_SIZE = 4096
+"""Builtin solutions :func:`solve_tsp` and :func:`solve_mtsp` keep (each, least recently used
+first out)."""
+
 _GAIN_TOL = 1e-9  # a 2-opt move must shorten the path by more than this (cells)
 _SPLIT_RTOL = 1e-9  # relative tolerance of the min-max split bisection
 
@@ -98,7 +112,19 @@ def _as_cell(name: str, value: Any) -> Cell:
     return (check_int(f"{name} row", value[0], 0), check_int(f"{name} col", value[1], 0))
 
 
+def _plain_cells(cells: Any) -> bool:
+    """Whether ``cells`` is a list or tuple of ``(row, col)`` tuples of non-negative Python
+    ints: what :func:`_as_cell` accepts unchanged (checked without its messages, for speed)."""
+    return isinstance(cells, list | tuple) and all(
+        type(c) is tuple and len(c) == 2 and type(c[0]) is int and type(c[1]) is int
+        and c[0] >= 0 and c[1] >= 0
+        for c in cells
+    )  # fmt: skip
+
+
 def _as_cells(name: str, cells: Any, *, distinct: bool = True) -> list[Cell]:
+    if _plain_cells(cells) and (not distinct or len(set(cells)) == len(cells)):
+        return list(cells)
     if isinstance(cells, np.ndarray):
         if cells.size and (cells.ndim != 2 or cells.shape[1] != 2):
             raise ValueError(f"{name} must have shape (n, 2), got {cells.shape}")
@@ -204,7 +230,86 @@ def route_length(
 
 
 def _nearest_neighbour(dist: np.ndarray, n: int, free_start: bool) -> np.ndarray:
-    """Greedy path from node ``n`` (F) through cells ``0..n-1``; returns the cell order (n,)."""
+    """:func:`_reference_nearest_neighbour`, compiled: the same order."""
+    if free_start:  # begin at an extreme cell: the largest total distance to the others
+        first = int(np.argmax(dist[:n, :n].sum(axis=1)))
+    else:
+        first = int(np.argmin(dist[n, :n]))
+    return _nearest_neighbour_kernel(np.ascontiguousarray(dist), n, first)
+
+
+@numba.njit(cache=True)
+def _nearest_neighbour_kernel(dist: np.ndarray, n: int, first: int) -> np.ndarray:
+    order = np.empty(n, dtype=np.int64)
+    visited = np.zeros(n, dtype=np.bool_)
+    cur = first
+    for k in range(n):
+        order[k] = cur
+        visited[cur] = True
+        if k + 1 < n:  # argmin of the unvisited (the first of equal ones, as np.argmin)
+            best, nxt = np.inf, 0
+            for j in range(n):
+                if not visited[j] and dist[cur, j] < best:
+                    best, nxt = dist[cur, j], j
+            cur = nxt
+    return order
+
+
+def _two_opt(dist: np.ndarray, path: np.ndarray, max_iter: int = TWO_OPT_MAX_ITER) -> np.ndarray:
+    """:func:`_reference_two_opt`, compiled: the same moves in the same order, the same gains
+    (the same float operations in the same order), so the same path."""
+    return _two_opt_kernel(np.ascontiguousarray(dist), path.astype(np.int64), max_iter, _GAIN_TOL)
+
+
+@numba.njit(cache=True)
+def _two_opt_kernel(dist: np.ndarray, path: np.ndarray, max_iter: int, tol: float) -> np.ndarray:
+    path = path.copy()
+    n_edges = len(path) - 1
+    if n_edges < 3:
+        return path
+    cost = np.empty(n_edges)
+    k2 = np.zeros(n_edges, dtype=np.int64)
+    best = np.empty(n_edges)
+    used = np.zeros(n_edges, dtype=np.bool_)
+    for _ in range(max_iter):
+        for e in range(n_edges):
+            cost[e] = dist[path[e], path[e + 1]]
+        n_rows = 0
+        for i in range(n_edges):  # row i: argmin over j >= i + 2 of the gain (first of equals)
+            a, b = path[i], path[i + 1]
+            low, arg = np.inf, 0
+            for j in range(i + 2, n_edges):
+                gain = dist[a, path[j]] + dist[b, path[j + 1]]
+                gain = gain - cost[i]
+                gain = gain - cost[j]
+                if gain < low:
+                    low, arg = gain, j
+            k2[i] = arg
+            best[i] = low
+            if low < -tol:
+                n_rows += 1
+        if n_rows == 0:
+            break
+        rows = np.empty(n_rows, dtype=np.int64)
+        r = 0
+        for i in range(n_edges):
+            if best[i] < -tol:
+                rows[r] = i
+                r += 1
+        rows = rows[np.argsort(best[rows], kind="mergesort")]  # stable, as the reference
+        used[:] = False
+        for k1 in rows:
+            j = k2[k1]
+            if used[k1 : j + 1].any():
+                continue
+            path[k1 + 1 : j + 1] = path[k1 + 1 : j + 1][::-1].copy()
+            used[k1 : j + 1] = True
+    return path
+
+
+def _reference_nearest_neighbour(dist: np.ndarray, n: int, free_start: bool) -> np.ndarray:
+    """Greedy path from node ``n`` (F) through cells ``0..n-1``; returns the cell order (n,)
+    (numpy; the reference of :func:`_nearest_neighbour`)."""
     if free_start:  # begin at an extreme cell: the largest total distance to the others
         first = int(np.argmax(dist[:n, :n].sum(axis=1)))
     else:
@@ -221,8 +326,11 @@ def _nearest_neighbour(dist: np.ndarray, n: int, free_start: bool) -> np.ndarray
     return order
 
 
-def _two_opt(dist: np.ndarray, path: np.ndarray, max_iter: int = TWO_OPT_MAX_ITER) -> np.ndarray:
-    """2-opt on ``path`` (N,) whose first and last nodes are fixed; returns the improved path.
+def _reference_two_opt(
+    dist: np.ndarray, path: np.ndarray, max_iter: int = TWO_OPT_MAX_ITER
+) -> np.ndarray:
+    """2-opt on ``path`` (N,) whose first and last nodes are fixed; returns the improved path
+    (numpy; the reference of :func:`_two_opt`).
 
     Edge ``k`` joins ``path[k]`` and ``path[k + 1]``. Reversing ``path[k1 + 1 : k2 + 1]`` replaces
     edges ``k1`` and ``k2`` by ``(path[k1], path[k2])`` and ``(path[k1 + 1], path[k2 + 1])``.
@@ -258,15 +366,18 @@ def _two_opt(dist: np.ndarray, path: np.ndarray, max_iter: int = TWO_OPT_MAX_ITE
 
 
 def _tsp_builtin(
-    xy: np.ndarray, start: Cell | None, end: Cell | None, metric: Metric
+    xy: np.ndarray, start: Cell | None, end: Cell | None, metric: Metric, reference: bool = False
 ) -> np.ndarray:
-    """Order (n,) of the cells ``xy`` (n, 2) by nearest neighbour plus 2-opt."""
+    """Order (n,) of the cells ``xy`` (n, 2) by nearest neighbour plus 2-opt (compiled, or
+    numpy if ``reference``)."""
     n = len(xy)
     if start is None and end is not None:  # grow the path from the fixed end instead
-        return _tsp_builtin(xy, end, None, metric)[::-1]
+        return _tsp_builtin(xy, end, None, metric, reference)[::-1]
     dist = _augmented_matrix(xy, start, end, metric)
-    order = _nearest_neighbour(dist, n, free_start=start is None)
-    path = _two_opt(dist, np.concatenate([[n], order, [n + 1]]))
+    nearest = _reference_nearest_neighbour if reference else _nearest_neighbour
+    order = nearest(dist, n, free_start=start is None)
+    two_opt = _reference_two_opt if reference else _two_opt
+    path = two_opt(dist, np.concatenate([[n], order, [n + 1]]))
     return path[1:-1]
 
 
@@ -318,19 +429,38 @@ def _split_min_max(
 
 
 def _mtsp_builtin(
-    xy: np.ndarray, n_vehicles: int, depot: Cell | None, return_to_depot: bool, metric: Metric
+    xy: np.ndarray,
+    n_vehicles: int,
+    depot: Cell | None,
+    return_to_depot: bool,
+    metric: Metric,
+    reference: bool = False,
 ) -> list[np.ndarray]:
     n = len(xy)
     back = depot if return_to_depot else None
-    tour = _tsp_builtin(xy, depot, back, metric)
+    tour = _tsp_builtin(xy, depot, back, metric, reference)
     dist = _augmented_matrix(xy, depot, back, metric)
     routes = _split_min_max(dist, tour, n_vehicles, dist[n, tour], dist[tour, n + 1])
+    two_opt = _reference_two_opt if reference else _two_opt
     out = []
     for route in routes:
         if len(route) >= 2:
-            route = _two_opt(dist, np.concatenate([[n], route, [n + 1]]))[1:-1]
+            route = two_opt(dist, np.concatenate([[n], route, [n + 1]]))[1:-1]
         out.append(route)
     return out
+
+
+@functools.lru_cache(maxsize=MEMO_SIZE)
+def _memo_tsp(rest: tuple[Cell, ...], start: Cell | None, end: Cell | None, metric: str) -> Any:
+    return tuple(int(i) for i in _tsp_builtin(np.asarray(rest), start, end, metric))
+
+
+@functools.lru_cache(maxsize=MEMO_SIZE)
+def _memo_mtsp(
+    rest: tuple[Cell, ...], n_vehicles: int, depot: Cell | None, back: bool, metric: str
+) -> Any:
+    routes = _mtsp_builtin(np.asarray(rest), n_vehicles, depot, back, metric)
+    return tuple(tuple(int(i) for i in route) for route in routes)
 
 
 # --- OR-Tools solver -------------------------------------------------------------------------
@@ -415,6 +545,7 @@ def solve_tsp(
     time_limit: float = 1.0,
     seed: int = 0,
     warm_start: bool = False,
+    reference: bool = False,
 ) -> list[Cell]:
     """Order in which one UAV visits ``cells`` along a short path (TSP, thesis section 5.2.1).
 
@@ -433,6 +564,8 @@ def solve_tsp(
         warm_start: ``"ortools"`` only: start the search from the builtin solver's path instead
             of ``PATH_CHEAPEST_ARC`` (the result is then never longer than the builtin one, up to
             the integer rounding of :data:`ORTOOLS_SCALE`).
+        reference: ``"builtin"`` only: the plain numpy solver, without the memo (module
+            docstring; the same path).
 
     Returns:
         Every cell of ``cells`` exactly once, in visiting order.
@@ -444,6 +577,7 @@ def solve_tsp(
     """
     _check_common(solver, metric, time_limit, seed)
     check_bool("warm_start", warm_start)
+    check_bool("reference", reference)
     cells = _as_cells("cells", cells)
     start = None if start is None else _as_cell("start", start)
     end = None if end is None else _as_cell("end", end)
@@ -453,8 +587,10 @@ def solve_tsp(
     rest = [c for c in cells if c != first and c != last]
     if len(rest) <= 1:
         order = np.arange(len(rest))
+    elif solver == "builtin" and not reference and not callable(metric):
+        order = _memo_tsp(tuple(rest), start, end, metric)
     elif solver == "builtin":
-        order = _tsp_builtin(np.asarray(rest), start, end, metric)
+        order = _tsp_builtin(np.asarray(rest), start, end, metric, reference)
     else:
         xy = np.asarray(rest)
         initial = [_tsp_builtin(xy, start, end, metric)] if warm_start else None
@@ -474,6 +610,7 @@ def solve_mtsp(
     time_limit: float = 1.0,
     seed: int = 0,
     warm_start: bool = False,
+    reference: bool = False,
 ) -> list[list[Cell]]:
     """Split ``cells`` among ``n_vehicles`` UAVs minimising the longest route (MTSP, min-max).
 
@@ -497,6 +634,8 @@ def solve_mtsp(
             of ``PATH_CHEAPEST_ARC``. Recommended for more than about 100 cells: from
             ``PATH_CHEAPEST_ARC`` (which puts every cell on one vehicle) guided local search needs
             far more than a few seconds to balance the routes (see ``benchmarks/bench_planning``).
+        reference: ``"builtin"`` only: the plain numpy solver, without the memo (module
+            docstring; the same routes).
 
     Returns:
         ``n_vehicles`` lists of cells in visiting order, together holding every cell exactly
@@ -512,6 +651,7 @@ def solve_mtsp(
     n_vehicles = check_int("n_vehicles", n_vehicles, 1)
     check_bool("return_to_depot", return_to_depot)
     check_bool("warm_start", warm_start)
+    check_bool("reference", reference)
     cells = _as_cells("cells", cells)
     depot = None if depot is None else _as_cell("depot", depot)
     at_depot = depot if depot in set(cells) else None
@@ -519,8 +659,11 @@ def solve_mtsp(
     back = depot if return_to_depot else None
     if not rest:
         routes: list[np.ndarray] = [np.arange(0)] * n_vehicles
+    elif solver == "builtin" and not reference and not callable(metric):
+        routes = _memo_mtsp(tuple(rest), n_vehicles, depot, return_to_depot, metric)
     elif solver == "builtin":
-        routes = _mtsp_builtin(np.asarray(rest), n_vehicles, depot, return_to_depot, metric)
+        xy = np.asarray(rest)
+        routes = _mtsp_builtin(xy, n_vehicles, depot, return_to_depot, metric, reference)
     else:
         xy = np.asarray(rest)
         initial = (

@@ -48,12 +48,18 @@ class _PlannerPolicy(SearchPolicy):
     """Policies that plan TSP/MTSP paths (:mod:`baselines.planning`)."""
 
     def __init__(
-        self, solver: str = "builtin", metric: str = "euclidean", time_limit: float = 1.0
+        self,
+        solver: str = "builtin",
+        metric: str = "euclidean",
+        time_limit: float = 1.0,
+        reference: bool = False,
     ) -> None:
         super().__init__()
         self.solver: str | None = check_choice("solver", solver, SOLVERS)
         self.metric = check_choice("metric", metric, METRICS)
         self.time_limit = check_float("time_limit", time_limit, 0.0, low_open=True)
+        # The plain numpy TSP/MTSP solver without its memo (baselines.planning): same plans.
+        self.reference = check_bool("reference", reference)
 
     def _reset(self) -> None:
         gs = getattr(self._env, "ground_station", None)
@@ -77,6 +83,7 @@ class _PlannerPolicy(SearchPolicy):
             "solver": self.solver,
             "metric": metric,
             "time_limit": self.time_limit,
+            "reference": self.reference,
         }
 
     def _tsp(self, cells: Sequence[Cell], start: Cell, end: Cell | None) -> list[Cell]:
@@ -114,6 +121,8 @@ class CCTPolicy(_PlannerPolicy):
         solver: ``"builtin"`` or ``"ortools"`` (:mod:`baselines.planning`).
         metric: TSP/MTSP edge cost, ``"euclidean"`` (section 5.2.1) or ``"manhattan"``.
         time_limit: OR-Tools search time per solve, seconds.
+        reference: plan with the plain numpy solver of :mod:`baselines.planning` (no memo, no
+            compiled loops); the plans, hence the decisions, are the same.
     """
 
     name = "CCT"
@@ -130,8 +139,9 @@ class CCTPolicy(_PlannerPolicy):
         solver: str = "builtin",
         metric: str = "euclidean",
         time_limit: float = 1.0,
+        reference: bool = False,
     ) -> None:
-        super().__init__(solver, metric, time_limit)
+        super().__init__(solver, metric, time_limit, reference)
         self.M = check_int("M", M, 1)
 
     def _plan(self) -> None:
@@ -244,8 +254,9 @@ class _IndividualPlanPolicy(_PlannerPolicy):
         solver: str = "builtin",
         metric: str = "euclidean",
         time_limit: float = 1.0,
+        reference: bool = False,
     ) -> None:
-        super().__init__(solver, metric, time_limit)
+        super().__init__(solver, metric, time_limit, reference)
         self.theta_minus = check_float("theta_minus", theta_minus, 0.0, 1.0, low_open=True)
         self.count_prior = check_choice("count_prior", count_prior, COUNT_PRIORS)
         self.skip_resolved = check_bool("skip_resolved", skip_resolved)
@@ -457,6 +468,7 @@ class CDIPolicy(_IndividualPlanPolicy):
         solver: ``"builtin"`` or ``"ortools"`` (:mod:`baselines.planning`).
         metric: TSP/MTSP edge cost, ``"euclidean"`` (section 5.2.1) or ``"manhattan"``.
         time_limit: OR-Tools search time per solve, seconds.
+        reference: as CCT's (the plain numpy solver; the same decisions).
     """
 
     name = "CDI"

@@ -10,11 +10,12 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from baselines import make_policy
+from baselines.planning import solve_mtsp, solve_tsp
 from baselines.policies.entropy import EntropyTableCache, entropy_reduction_table
 from uavsurv_envs import search_v0
 from uavsurv_envs.search.occupancy import prob_from_logodds
 
-WALL = [(r, 2) for r in range(3)]  # column 2 blocked but for the rows below 3
+WALL = [(0, 2), (1, 2)]  # column 2 blocked but for the rows below 2 (grids of >= 3 rows)
 
 
 def lockstep(name, seed, policy_kwargs=None, options=None, **env_kwargs):
@@ -43,7 +44,7 @@ MISSIONS = {
     "packet loss": {"comm_range": 3.0, "packet_loss": 0.3},
     "sensors": {"sensors": "mixed"},
     "no-fly": {"no_fly_cells": WALL},
-    "occluded": {"occluded_cells": [(1, 1), (2, 3), (4, 4)]},
+    "occluded": {"occluded_cells": [(0, 1), (1, 1), (2, 3)]},
     "flight time": {"flight_time": 14, "start": "ground_station"},
     "failures": {"uav_failure_prob": 0.02},
     "delay": {"comm_delay": 2, "comm_range": 3.0},
@@ -51,7 +52,7 @@ MISSIONS = {
 }
 
 
-@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=80, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     mission=st.sampled_from(sorted(MISSIONS)),
     shape=st.tuples(st.integers(3, 7), st.integers(4, 7)),
@@ -116,3 +117,64 @@ def test_a_draw_from_one_choice_takes_nothing_from_the_generator():
     a, b = np.random.default_rng(7), np.random.default_rng(7)
     assert all(a.integers(1) == 0 for _ in range(100))
     assert a.bit_generator.state == b.bit_generator.state
+
+
+# --- the planners: compiled and memoised TSP/MTSP against the numpy solver --------------------
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    side=st.integers(2, 12),
+    data=st.data(),
+    metric=st.sampled_from(["euclidean", "manhattan"]),
+    ends=st.sampled_from(["open", "closed", "free", "in cells"]),
+    n_vehicles=st.integers(1, 5),
+)
+def test_builtin_solver_fast_equals_reference(side, data, metric, ends, n_vehicles):
+    flat = data.draw(
+        st.lists(st.integers(0, side * side - 1), min_size=1, max_size=60, unique=True)
+    )
+    cells = [(i // side, i % side) for i in flat]
+    start = {"open": (0, 0), "closed": (0, 0), "free": None, "in cells": cells[0]}[ends]
+    end = {"open": None, "closed": (0, 0), "free": None, "in cells": cells[-1]}[ends]
+    for _ in range(2):  # solved, then from the memo
+        assert solve_tsp(cells, start, end, metric=metric) == solve_tsp(
+            cells, start, end, metric=metric, reference=True
+        )
+        for back in (True, False):
+            kw = {"return_to_depot": back, "metric": metric}
+            assert solve_mtsp(cells, n_vehicles, start, **kw) == solve_mtsp(
+                cells, n_vehicles, start, reference=True, **kw
+            )
+
+
+def test_solver_results_are_copies_and_reference_is_checked():
+    cells = [(0, 1), (2, 2), (1, 0), (3, 3)]
+    first = solve_mtsp(cells, 2, (0, 0))
+    first[0].append((9, 9))
+    assert solve_mtsp(cells, 2, (0, 0)) == solve_mtsp(cells, 2, (0, 0), reference=True)
+    with pytest.raises(ValueError, match="reference"):
+        solve_tsp(cells, (0, 0), reference="no")
+
+
+PLANNER_MISSIONS = {
+    "plain": {},
+    "limited range": {"comm_range": 2.0},
+    "targets": {"n_targets": 2},
+    "no-fly": {"no_fly_cells": WALL},
+    "failures": {"uav_failure_prob": 0.02},
+}
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    name=st.sampled_from(["CCT", "CDI", "DDI", "DCI"]),
+    mission=st.sampled_from(sorted(PLANNER_MISSIONS)),
+    shape=st.tuples(st.integers(3, 7), st.integers(4, 7)),
+    n_uavs=st.integers(1, 4),
+    metric=st.sampled_from(["euclidean", "manhattan"]),
+    seed=st.integers(0, 10_000),
+)
+def test_planners_fast_equal_reference(name, mission, shape, n_uavs, metric, seed):
+    env_kwargs = {"grid_shape": shape, "n_uavs": n_uavs, "max_cycles": 80}
+    lockstep(name, seed, {"metric": metric}, **env_kwargs, **PLANNER_MISSIONS[mission])
