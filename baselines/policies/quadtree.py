@@ -29,9 +29,11 @@ How Algorithm 6 is read here (the thesis is ambiguous on these points):
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
+import numba
 import numpy as np
 
 from uavsurv_envs.multiscale import targets as tgt
@@ -45,6 +47,242 @@ __all__ = [
     "QuadtreeGreedyMarginal",
     "StaticRoot",
 ]
+
+_NO_DRAWS = np.zeros((0, 4))
+_NO_PICKS = np.zeros(0, dtype=np.int64)
+
+# -- compiled decisions: the arithmetic of the reference methods, in the same order --------------
+# The random numbers are drawn by the policy with numpy (the same calls in the same order as the
+# reference) and passed in; the kernels only compute. No fastmath: the results are bit for bit
+# those of the numpy reference (tests/baselines/test_fast_quadtree.py).
+
+
+@numba.njit(cache=True)
+def _draw_counts(
+    nodes: np.ndarray,
+    last_t: np.ndarray,
+    times: np.ndarray,
+    node_depth: np.ndarray,
+    node_row: np.ndarray,
+    node_col: np.ndarray,
+    depth: int,
+    free: np.ndarray,
+) -> tuple[int, int, int]:
+    """How many draws :meth:`QuadtreeGreedy.estimate` makes this step: ``(n_known, n_unknown,
+    n_free)``, the targets propagated with noise, those never measured, and the leaves outside
+    every FOV (all leaves if none), whose flat indices are written into ``free`` in increasing
+    order (only when ``n_unknown > 0``)."""
+    n_known = 0
+    n_unknown = 0
+    for j in range(last_t.size):
+        if times[j] > last_t[j]:
+            continue
+        if last_t[j] >= 0:
+            n_known += 1
+        else:
+            n_unknown += 1
+    if n_unknown == 0:
+        return n_known, 0, 0
+    side = 1 << (depth - 1)
+    covered = np.zeros((side, side), dtype=np.bool_)
+    for k in nodes:
+        span = 1 << (depth - node_depth[k])
+        r0 = node_row[k] * span
+        c0 = node_col[k] * span
+        covered[r0 : r0 + span, c0 : c0 + span] = True
+    n_free = 0
+    for leaf in range(side * side):
+        if not covered[leaf // side, leaf % side]:
+            free[n_free] = leaf
+            n_free += 1
+    if n_free == 0:  # the team sees everything: uniform over the region
+        for leaf in range(side * side):
+            free[leaf] = leaf
+        n_free = side * side
+    return n_known, n_unknown, n_free
+
+
+@numba.njit(cache=True)
+def _reflect(pos: float, vel: float, size: float) -> tuple[float, float]:
+    """:func:`uavsurv_envs.multiscale.targets.reflect` of one coordinate (a float ``%`` is
+    Python's and numpy's ``remainder``: ``fmod``, then the divisor's sign)."""
+    m = pos % (2.0 * size)
+    if m > size:
+        vel = -vel
+    return size - abs(m - size), vel
+
+
+@numba.njit(cache=True)
+def _estimate_kernel(
+    est: np.ndarray,
+    last_z: np.ndarray,
+    last_t: np.ndarray,
+    z: np.ndarray,
+    times: np.ndarray,
+    normal: np.ndarray,
+    noise_std: float,
+    add_noise: bool,
+    region: np.ndarray,
+    free: np.ndarray,
+    pick: np.ndarray,
+    uniform: np.ndarray,
+    n_leaf_side: int,
+) -> np.ndarray:
+    """Lines 16-20 of Algorithm 6 as :meth:`QuadtreeGreedy.estimate` (updates ``est``,
+    ``last_z``, ``last_t`` in place); returns the ``(B, 2)`` estimated positions."""
+    n = last_t.size
+    kn = 0
+    un = 0
+    cell_x = region[0] / n_leaf_side
+    cell_y = region[1] / n_leaf_side
+    out = np.empty((n, 2))
+    for j in range(n):
+        if times[j] > last_t[j]:  # measured since the last call (Eq. 3.7)
+            z0 = z[j, 0]
+            z1 = z[j, 1]
+            v0 = 0.0
+            v1 = 0.0
+            if last_t[j] >= 0:
+                dt = float(max(times[j] - last_t[j], 1))
+                v0 = (z0 - last_z[j, 0]) / dt
+                v1 = (z1 - last_z[j, 1]) / dt
+            est[j, 0] = z0
+            est[j, 1] = v0
+            est[j, 2] = z1
+            est[j, 3] = v1
+            last_z[j, 0] = z0
+            last_z[j, 1] = z1
+            last_t[j] = times[j]
+        elif last_t[j] >= 0:  # Eq. 3.2 with Q = q_bar I, reflected at the border
+            x = est[j, 0] + est[j, 1]
+            vx = est[j, 1]
+            y = est[j, 2] + est[j, 3]
+            vy = est[j, 3]
+            if add_noise:
+                x += noise_std * normal[kn, 0]
+                vx += noise_std * normal[kn, 1]
+                y += noise_std * normal[kn, 2]
+                vy += noise_std * normal[kn, 3]
+            kn += 1
+            x, vx = _reflect(x, vx, region[0])
+            y, vy = _reflect(y, vy, region[1])
+            est[j, 0] = x
+            est[j, 1] = vx
+            est[j, 2] = y
+            est[j, 3] = vy
+        else:  # never measured: a uniform point of a leaf outside every FOV
+            leaf = free[pick[un]]
+            row = leaf // n_leaf_side
+            col = leaf % n_leaf_side
+            est[j, 0] = (col + uniform[un, 0]) * cell_x
+            est[j, 1] = 0.0
+            est[j, 2] = (row + uniform[un, 1]) * cell_y
+            est[j, 3] = 0.0
+            un += 1
+        out[j, 0] = est[j, 0]
+        out[j, 1] = est[j, 2]
+    return out
+
+
+@numba.njit(cache=True)
+def _point_nodes(
+    positions: np.ndarray, leaf_scale: np.ndarray, offsets: np.ndarray, depth: int
+) -> np.ndarray:
+    """:meth:`QuadTree.nodes_of_points` of ``(B, 2)`` positions: ``(B, ε)`` flat nodes."""
+    n = positions.shape[0]
+    side = 1 << (depth - 1)
+    out = np.empty((n, depth), dtype=np.int64)
+    for j in range(n):
+        col = min(max(np.int64(positions[j, 0] * leaf_scale[0]), 0), side - 1)
+        row = min(max(np.int64(positions[j, 1] * leaf_scale[1]), 0), side - 1)
+        for d in range(1, depth + 1):
+            shift = depth - d
+            out[j, d - 1] = offsets[d] + (row >> shift) * (1 << (d - 1)) + (col >> shift)
+    return out
+
+
+@numba.njit(cache=True)
+def _first_max(v: np.ndarray) -> int:
+    """``np.argmax`` of an array without NaN: the first maximum."""
+    move = 0
+    for m in range(1, v.size):
+        if v[m] > v[move]:
+            move = m
+    return move
+
+
+@numba.njit(cache=True)
+def _greedy_kernel(
+    nodes: np.ndarray,
+    tnode: np.ndarray,
+    alpha: float,
+    neighbours: np.ndarray,
+    node_resolution: np.ndarray,
+    moves: np.ndarray,
+) -> np.ndarray:
+    """Lines 15, 21-28 of Algorithm 6 as :meth:`QuadtreeGreedy._reference_act`: ``b_k`` from
+    the targets' nodes ``tnode``, ``v_k`` (Eq. 6.3), the sequential assignment; the moves are
+    written into ``moves``, the final ``v_k`` returned."""
+    n_nodes = node_resolution.size
+    b_k = np.zeros(n_nodes, dtype=np.int64)
+    for j in range(tnode.shape[0]):
+        for d in range(tnode.shape[1]):
+            b_k[tnode[j, d]] += 1
+    gain = np.empty(n_nodes)
+    for k in range(n_nodes):
+        gain[k] = alpha * b_k[k] + (1.0 - alpha) * b_k[k] * node_resolution[k]
+    values = gain.copy()
+    a_k = np.zeros(n_nodes, dtype=np.int64)
+    v = np.empty(neighbours.shape[1])
+    for i in range(nodes.size):
+        cand = neighbours[nodes[i]]  # temp, in priority order
+        for m in range(cand.size):
+            v[m] = values[cand[m]] if cand[m] >= 0 else -np.inf
+        move = _first_max(v)  # deeper first, then anti-clockwise
+        k = cand[move]
+        a_k[k] += 1
+        values[k] = gain[k] / (1 + a_k[k])
+        moves[i] = move
+    return values
+
+
+@numba.njit(cache=True)
+def _marginal_kernel(
+    nodes: np.ndarray,
+    tnode: np.ndarray,
+    alpha: float,
+    neighbours: np.ndarray,
+    node_depth: np.ndarray,
+    node_resolution: np.ndarray,
+    moves: np.ndarray,
+) -> None:
+    """:meth:`QuadtreeGreedyMarginal._reference_act`'s loop; the moves written into ``moves``.
+    Each candidate's score is summed over the targets in order (as numpy's ``sum(axis=0)``)."""
+    n_targets = tnode.shape[0]
+    covered = np.zeros(n_targets, dtype=np.bool_)
+    best = np.zeros(n_targets)
+    n_moves = neighbours.shape[1]
+    score = np.empty(n_moves)
+    for i in range(nodes.size):
+        cand = neighbours[nodes[i]]
+        for m in range(n_moves):
+            safe = cand[m] if cand[m] >= 0 else 0
+            col = node_depth[safe] - 1
+            s = node_resolution[safe]
+            total = 0.0
+            for j in range(n_targets):
+                per_target = alpha * (not covered[j]) + (1.0 - alpha) * max(s - best[j], 0.0)
+                total += per_target if tnode[j, col] == safe else 0.0
+            score[m] = total if cand[m] >= 0 else -np.inf
+        move = _first_max(score)
+        k = cand[move] if cand[move] >= 0 else 0
+        col = node_depth[k] - 1
+        s = node_resolution[k]
+        for j in range(n_targets):
+            if tnode[j, col] == k:
+                covered[j] = True
+                best[j] = max(best[j], s)
+        moves[i] = move
 
 
 class ObservationPolicy(Policy):
@@ -87,13 +325,20 @@ class QuadtreeGreedy(ObservationPolicy):
     Args:
         q_bar: ``Q̄ = q_bar·I₄``, the process noise used to propagate unobserved targets
             (1.0 in section 6.3; larger than the env's Q).
+        reference: decide with the plain numpy implementation (:meth:`_reference_act`)
+            instead of the compiled one (:func:`_estimate_kernel`, :func:`_greedy_kernel`).
+            Both take the same decisions bit for bit, with the same draws from the policy's
+            generator in the same order.
     """
 
     name: ClassVar[str] = "quadtree-greedy"
     centralized: ClassVar[bool] = True
 
-    def __init__(self, q_bar: float = 1.0) -> None:
+    def __init__(self, q_bar: float = 1.0, reference: bool = False) -> None:
         self.q_bar = check_float("q_bar", q_bar, 0.0)
+        if not isinstance(reference, bool | np.bool_):
+            raise ValueError(f"reference must be True or False, got {reference!r}")
+        self.reference = bool(reference)
         self.values: np.ndarray | None = None
 
     def reset(self, env: Any, seed: int | None = None) -> None:
@@ -104,6 +349,14 @@ class QuadtreeGreedy(ObservationPolicy):
         self._last_z = np.zeros((b, 2))
         self._last_t = np.full(b, -1, dtype=np.int64)
         self._region = np.asarray(self.config.region_size, dtype=np.float64)
+        tree = self.tree
+        width, height = tree.region_size
+        self._leaf_scale = np.array([tree.n_leaf_side / width, tree.n_leaf_side / height])
+        self._free = np.empty(tree.n_leaf_side**2, dtype=np.int64)
+        self._moves = np.empty(len(self.agents), dtype=np.int64)
+        self._noise_std = math.sqrt(self.q_bar)
+        self._index_offsets = tree.offsets.tolist()  # flat index = offsets[d] + row * side[d] + col
+        self._index_sides = [2 ** max(d - 1, 0) for d in range(tree.depth + 2)]
 
     # -- lines 16-20: estimates of every target --------------------------------------------------
 
@@ -155,6 +408,77 @@ class QuadtreeGreedy(ObservationPolicy):
         self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
     ) -> dict[str, int]:
         """Assign UAVs ``U_1 .. U_A`` in turn to the best of their 14 neighbours (Alg. 6)."""
+        if self.reference:
+            return self._reference_act(observations, infos)
+        nodes = self._fast_nodes(infos)
+        tree = self.tree
+        self.values = _greedy_kernel(
+            nodes,
+            self._fast_target_nodes(nodes),
+            self.config.alpha,
+            tree.neighbours,
+            tree.node_resolution,
+            self._moves,
+        )
+        return self._action_dict(observations)
+
+    # -- the compiled path's steps (same draws, same arithmetic as the reference) ---------------
+
+    def _fast_nodes(self, infos: Mapping[str, Mapping[str, Any]]) -> np.ndarray:
+        """:meth:`_nodes` by integer arithmetic on the ``(depth, row, column)`` of the infos."""
+        offsets, sides = self._index_offsets, self._index_sides
+        flat = []
+        for agent in self.agents:
+            d, row, col = infos[agent]["node"]
+            flat.append(offsets[d] + row * sides[d] + col)
+        return np.array(flat, dtype=np.int64)
+
+    def _fast_target_nodes(self, nodes: np.ndarray) -> np.ndarray:
+        """:meth:`estimate` then the ``(B, ε)`` nodes containing the estimated positions; the
+        draws are :meth:`estimate`'s, with the same calls in the same order."""
+        tree, rng = self.tree, self.rng
+        meas = self.env.measurements()
+        n_known, n_unknown, n_free = _draw_counts(
+            nodes,
+            self._last_t,
+            meas.times,
+            tree.node_depth,
+            tree.node_row,
+            tree.node_col,
+            tree.depth,
+            self._free,
+        )
+        normal = rng.standard_normal((n_known, 4)) if n_known else _NO_DRAWS
+        if n_unknown:
+            pick = rng.integers(n_free, size=n_unknown)
+            uniform = rng.random((n_unknown, 2))
+        else:
+            pick, uniform = _NO_PICKS, _NO_DRAWS
+        positions = _estimate_kernel(
+            self.estimates,
+            self._last_z,
+            self._last_t,
+            meas.positions,
+            meas.times,
+            normal,
+            self._noise_std,
+            self.q_bar > 0.0,
+            self._region,
+            self._free,
+            pick,
+            uniform,
+            tree.n_leaf_side,
+        )
+        return _point_nodes(positions, self._leaf_scale, tree.offsets, tree.depth)
+
+    def _action_dict(self, observations: Mapping[str, Any]) -> dict[str, int]:
+        actions = dict(zip(self.agents, self._moves.tolist(), strict=True))
+        return {agent: actions[agent] for agent in observations}
+
+    def _reference_act(
+        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, int]:
+        """The plain numpy :meth:`act` (the reference of the compiled path)."""
         tree, alpha = self.tree, self.config.alpha
         nodes = self._nodes(infos)
         b_k = self.target_counts(self.estimate(nodes))
@@ -192,6 +516,25 @@ class QuadtreeGreedyMarginal(QuadtreeGreedy):
         self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
     ) -> dict[str, int]:
         """Assign UAVs in turn to the candidate with the largest marginal gain."""
+        if self.reference:
+            return self._reference_act(observations, infos)
+        nodes = self._fast_nodes(infos)
+        tree = self.tree
+        _marginal_kernel(
+            nodes,
+            self._fast_target_nodes(nodes),
+            self.config.alpha,
+            tree.neighbours,
+            tree.node_depth,
+            tree.node_resolution,
+            self._moves,
+        )
+        return self._action_dict(observations)
+
+    def _reference_act(
+        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, int]:
+        """The plain numpy :meth:`act` (the reference of the compiled path)."""
         tree, alpha = self.tree, self.config.alpha
         nodes = self._nodes(infos)
         positions = self.estimate(nodes)
