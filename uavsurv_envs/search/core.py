@@ -46,6 +46,7 @@ from uavsurv_envs.search.occupancy import (
 )
 
 N_ACTIONS = actions.N_ACTIONS
+_KERNELS = None  # uavsurv_envs.search.kernels once a compiled core is built
 
 
 def compilable(config: SearchConfig) -> bool:
@@ -300,9 +301,12 @@ class SearchCore:
 
     @property
     def _kernels(self):  # the module, imported (with numba) only when used; never pickled
-        from uavsurv_envs.search import kernels
+        global _KERNELS
+        if _KERNELS is None:
+            from uavsurv_envs.search import kernels
 
-        return kernels
+            _KERNELS = kernels
+        return _KERNELS
 
     def _step_compiled(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Steps 1-5 in one compiled pass (:func:`kernels.step`), with the reference's random

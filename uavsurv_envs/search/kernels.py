@@ -389,15 +389,22 @@ def step(
 
 
 @nb.njit(**_JIT)
-def observations(obs, pos, links, t, stamps, gs_cell, inv_max_cycles):
-    """Channels 1-4 of :func:`uavsurv_envs.search.views.observations` into the zeroed float32
-    ``obs`` ``(N, A, K, C)``: position, linked teammates, staleness ``(t - stamp) / max_cycles``
-    (1 where never updated), ground-station cell (the belief channel is numpy's ``tanh``)."""
+def observations(obs, pos, links, t, stamps, gs_cell, inv_max_cycles, tanh):
+    """The channels of :func:`uavsurv_envs.search.views.observations` into the zeroed float32
+    ``obs`` ``(N, A, K, C)``: the belief ``(float32(tanh) + 1) * 0.5`` from numpy's float64
+    ``tanh(l / 2)`` ``(N, A, C)`` (skipped when ``tanh`` has no cells), position, linked
+    teammates, staleness ``(t - stamp) / max_cycles`` (1 where never updated), ground-station
+    cell."""
     n_envs, n_uavs = pos.shape
     n_cells = stamps.shape[2]
+    with_belief = tanh.shape[2] == n_cells
+    one, half = np.float32(1.0), np.float32(0.5)
     for b in range(n_envs):
         now = t[b]
         for i in range(n_uavs):
+            if with_belief:
+                for c in range(n_cells):
+                    obs[b, i, 0, c] = (np.float32(tanh[b, i, c]) + one) * half
             obs[b, i, 1, pos[b, i]] = 1.0
             for j in range(n_uavs):
                 if links[b, i, j]:

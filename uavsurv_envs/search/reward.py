@@ -69,12 +69,14 @@ def episode_stats(core: SearchCore, b: int) -> dict[str, Any]:
         per_holder = declared_by(core, b)
         counts = per_holder.sum(axis=1)
         declared_holder = int(np.argmax(counts >= cfg.n_targets))
-        cells = np.flatnonzero(per_holder[declared_holder])
+        chosen = per_holder[declared_holder]
     else:
-        cells = np.flatnonzero(core.team_declared[b])
-    targets = np.flatnonzero(core.targets[b])
-    false = np.setdiff1d(cells, targets)
-    missed = np.setdiff1d(targets, cells)
+        chosen = core.team_declared[b]
+    cells = np.flatnonzero(chosen)
+    target_mask = core.targets[b]
+    targets = np.flatnonzero(target_mask)
+    n_false = int(np.count_nonzero(chosen & ~target_mask))  # declared cells without a target
+    n_missed = int(np.count_nonzero(target_mask & ~chosen))
     lost = core.lost_at[b]
     until = np.where(lost > 0, lost - 1, int(core.t[b]))  # a lost UAV's last reading
     true_counts = core.log.cell_counts(b, int(core.t[b]), core.n_cells, until)
@@ -90,10 +92,10 @@ def episode_stats(core: SearchCore, b: int) -> dict[str, Any]:
         "declared_by": None if declared_holder is None else holder_names[declared_holder],
         "declared_cells": as_cells(cells),
         "n_declared": int(cells.size),
-        "false_declarations": int(false.size),
-        "missed_targets": int(missed.size),
-        "error": bool(false.size > 0),
-        "fdr": float(false.size / cfg.n_targets) if cfg.n_targets > 0 else 0.0,
+        "false_declarations": n_false,
+        "missed_targets": n_missed,
+        "error": n_false > 0,
+        "fdr": float(n_false / cfg.n_targets) if cfg.n_targets > 0 else 0.0,
         "target_cells": as_cells(targets),
         "obs_std": float(true_counts.std()),
         "obs_mean": float(true_counts.mean()),

@@ -45,6 +45,9 @@ def staleness(t: np.ndarray, stamps: np.ndarray, max_cycles: int) -> np.ndarray:
     return age
 
 
+_NO_CELLS = np.zeros((0, 0, 0))
+
+
 def _select(slots: np.ndarray | list[int] | None, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
     if slots is None:
         return arrays
@@ -71,7 +74,7 @@ def observations(core: SearchCore, slots: np.ndarray | list[int] | None = None) 
     obs[:, :, BELIEF] *= 0.5
     if core.compiled:  # the same values in one compiled pass (kernels.observations)
         core._kernels.observations(obs, pos, links, t, stamps, core.gs_cell,
-                                   core.inv_max_cycles)  # fmt: skip
+                                   core.inv_max_cycles, _NO_CELLS)  # fmt: skip
     else:
         obs[np.arange(n)[:, None], np.arange(a)[None, :], POSITION, pos] = 1.0
         b, i, j = np.nonzero(links[:, :a, :a])  # teammates (no diagonal)
@@ -100,12 +103,9 @@ def _observations_compiled(core: SearchCore) -> np.ndarray:
     belief as below (numpy's ``tanh``), the other channels in one compiled pass."""
     n, a = core.n_envs, core.n_uavs
     obs = np.zeros((n, a, N_CHANNELS, core.n_cells), dtype=np.float32)
-    belief = obs[:, :, BELIEF]
-    np.tanh(core.logodds[:, :a] * 0.5, out=belief, casting="same_kind")
-    belief += 1.0
-    belief *= 0.5
+    tanh = np.tanh(core.logodds[:, :a] * 0.5)  # float64, cast to float32 in the kernel
     core._kernels.observations(obs, core.pos, core.links, core.t, core.stamps, core.gs_cell,
-                               core.inv_max_cycles)  # fmt: skip
+                               core.inv_max_cycles, tanh)  # fmt: skip
     if core.losses_possible:
         obs[~core.alive] = 0.0
     return obs.reshape(n, a, N_CHANNELS, core.rows, core.cols)

@@ -1,0 +1,80 @@
+"""Large teams and areas: env steps/s and peak memory of the search env's batched core.
+
+Each figure is measured in a fresh interpreter (``SearchCore`` with one episode, random
+actions, ``n_targets=0`` so the episode never ends, ``max_cycles`` past the run): steps/s of
+``core.step`` + ``core.observations()`` (what an agent sees), and the peak resident memory of
+that process (``resource.getrusage``, ``ru_maxrss``) beside the same interpreter's after import
+and set-up, so the difference is what the run itself needed. Printed:
+
+* the goals: 100x100, A = 20, r = 10 (BU); 100x100, A = 100, r = 10, BU;
+* the cost curve over A = 5, 10, 20, 50, 100, 200 (100x100, r = 10, BU);
+* the cost curve over grid sizes 10^2, 20^2, 50^2, 100^2, 200^2 (A = 20, r = 10, BU).
+
+    python -m benchmarks.bench_scale              # a few minutes
+    python -m benchmarks.bench_scale --seconds 1  # quicker
+    python -m benchmarks.bench_scale --kernel numpy
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+
+CHILD = """
+import json, resource, sys, time
+import numpy as np
+from gymnasium.utils import seeding
+from uavsurv_envs.search import SearchConfig, SearchCore
+kw, seconds = json.loads(sys.argv[1]), float(sys.argv[2])
+cfg = SearchConfig.create(n_targets=0, max_cycles=10**9, **kw)
+core = SearchCore(cfg, 1)
+core.reset([0], [seeding.np_random(0)[0]])
+actions = np.random.default_rng(0).integers(0, 5, size=(64, 1, cfg.n_uavs))
+core.step(actions[0]); core.observations()  # compiled code loaded
+base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+steps, start = 0, time.perf_counter()
+while time.perf_counter() - start < seconds:
+    core.step(actions[steps % 64]); core.observations()
+    steps += 1
+rate = steps / (time.perf_counter() - start)
+peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+print(json.dumps({"rate": rate, "peak_mib": peak / 1024, "base_mib": base / 1024}))
+"""
+
+
+def measure(kw: dict, seconds: float) -> dict:
+    out = subprocess.run([sys.executable, "-c", CHILD, json.dumps(kw), str(seconds)],
+                         capture_output=True, text=True, check=True)  # fmt: skip
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def row(label: str, kw: dict, seconds: float, goal: str = "") -> None:
+    m = measure(kw, seconds)
+    print(f"{label:<34} {m['rate']:>10,.0f} {m['peak_mib']:>10.0f} "
+          f"{m['peak_mib'] - m['base_mib']:>10.0f}  {goal}")  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=3.0, help="per measurement")
+    parser.add_argument("--kernel", choices=("numba", "numpy"), default="numba")
+    args = parser.parse_args()
+    base = {"merge": "bu", "comm_range": 10.0, "kernel": args.kernel}
+    print(f"{'setting (' + args.kernel + ')':<34} {'steps/s':>10} {'peak MiB':>10} "
+          f"{'run MiB':>10}  goal")  # fmt: skip
+    row("100x100, A = 20, r = 10", {**base, "grid_shape": (100, 100), "n_uavs": 20},
+        args.seconds, ">= 2,000 steps/s")  # fmt: skip
+    row("100x100, A = 100, r = 10, BU", {**base, "grid_shape": (100, 100), "n_uavs": 100},
+        args.seconds, ">= 100 steps/s, peak < 1 GiB")  # fmt: skip
+    print("cost over A (100x100, r = 10, BU)")
+    for a in (5, 10, 20, 50, 100, 200):
+        row(f"  A = {a}", {**base, "grid_shape": (100, 100), "n_uavs": a}, args.seconds)
+    print("cost over the grid (A = 20, r = 10, BU)")
+    for side in (10, 20, 50, 100, 200):
+        row(f"  {side}x{side}", {**base, "grid_shape": (side, side), "n_uavs": 20}, args.seconds)
+
+
+if __name__ == "__main__":
+    main()
