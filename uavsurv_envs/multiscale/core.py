@@ -164,6 +164,10 @@ class ObservationCore:
         ip[kernels.IP_LIMITED] = cfg.limited_comm
         self._fp, self._ip = fp, ip
         self._rewards = np.zeros(self.n_envs, dtype=np.float64)
+        # Placeholders of the arguments a mode of kernels.run does not use.
+        self._no_slots = np.zeros(0, dtype=np.int64)
+        self._no_actions = np.zeros((1, 1), dtype=np.int64)
+        self._no_obs = np.zeros((0, 0, 0), dtype=np.float32)
         self._mate32 = np.ascontiguousarray(self._mate_features)
         self._own32 = np.ascontiguousarray(self._own_and_mask)
         if cfg.limited_comm:
@@ -268,12 +272,7 @@ class ObservationCore:
         self.obs_counts[s] = 0
         self._uav_depth[s] = 0
         if self._compiled:
-            uav_z, uav_t = self._k_pictures
-            kernels.sense(
-                s, self.t, self.uav_node, self.targets, normal, 0, uni_sense, self._ntab,
-                self._ftab, self._fp, self._ip, self.seen, self.observed, self.best_resolution,
-                self._best_uav, self.team_z, self.team_t, uav_z, uav_t, self.in_range,
-            )  # fmt: skip
+            self._run(kernels.SENSE, s, self._no_actions, normal, 0, uni_sense, self._no_obs)
         else:
             self._sense(s, normal.reshape(-1, a, b, 2), uni_sense)
 
@@ -307,8 +306,11 @@ class ObservationCore:
             raise RuntimeError("reset() must be called before step()")
         return self._advance(actions)
 
-    def _advance(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`step` without argument checks (for callers that validated the actions)."""
+    def _advance(
+        self, actions: np.ndarray, obs: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`step` without argument checks (for callers that validated the actions); with
+        ``obs`` (``(n_envs, A, obs_dim)`` float32) also writes :meth:`observations` into it."""
         cfg, tree = self.config, self.tree
         n, a, b = self.n_envs, self.n_uavs, self.n_targets
         if getattr(self, "_ahead", 1) > 1:
@@ -328,7 +330,7 @@ class ObservationCore:
             for rng, normal in zip(self.rngs, self._normal_rows, strict=True):
                 rng.standard_normal(out=normal)
         if self._compiled:
-            return self._advance_compiled(actions)
+            return self._advance_compiled(actions, obs)
 
         new = tree.neighbours[self.uav_node, actions]
         self.uav_node = np.where(new >= 0, new, self.uav_node)
@@ -354,20 +356,32 @@ class ObservationCore:
         best_depth = uav_depth[self._mi, self._best_uav]  # (n, B)
         self._obs_counts_flat[(self._slot_target_eps + best_depth - 1)[observed]] += 1
         truncated = self.t >= cfg.max_cycles
+        if obs is not None:
+            obs[...] = self.observations()
         return rewards, np.zeros(n, dtype=bool), truncated
 
-    def _advance_compiled(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The step after the draws, in one call of :func:`.kernels.advance`."""
+    def _run(self, mode: int, slots, actions, normal, n_off: int, uniform, obs) -> None:
+        """One call of :func:`.kernels.run` on this core's state and tables."""
         uav_z, uav_t = self._k_pictures
-        rewards = self._rewards
-        kernels.advance(
-            np.ascontiguousarray(actions, dtype=np.int64), self.t, self.uav_node, self.targets,
-            self._normal, self._uniform, self._ntab, self._ftab, self._fp, self._ip, self.seen,
-            self.observed, self.best_resolution, self._best_uav, self.team_z, self.team_t, uav_z,
-            uav_t, self.in_range, self.upsilon, self.psi, self.cost, self.obs_counts,
-            self._uav_depth, rewards,
+        kernels.run(
+            mode, slots, actions, self.t, self.uav_node, self.targets, normal, n_off, uniform,
+            self._ntab, self._ftab, self._fp, self._ip, self.seen, self.observed,
+            self.best_resolution, self._best_uav, self.team_z, self.team_t, uav_z, uav_t,
+            self.in_range, self.upsilon, self.psi, self.cost, self.obs_counts, self._uav_depth,
+            self._rewards, self._own32, self._mate32, obs,
         )  # fmt: skip
-        return rewards.copy(), np.zeros(self.n_envs, dtype=bool), self.t >= self.config.max_cycles
+
+    def _advance_compiled(
+        self, actions: np.ndarray, obs: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The step after the draws (and with ``obs`` the observations) in one kernel call."""
+        mode = kernels.ADVANCE if obs is None else kernels.ADVANCE | kernels.OBSERVE
+        self._run(
+            mode, self._no_slots, np.ascontiguousarray(actions, dtype=np.int64), self._normal,
+            4 * self.n_targets, self._uniform, self._no_obs if obs is None else obs,
+        )  # fmt: skip
+        n = self.n_envs
+        return self._rewards.copy(), np.zeros(n, dtype=bool), self.t >= self.config.max_cycles
 
     # -- sensing --------------------------------------------------------------------------------
 
@@ -489,10 +503,9 @@ class ObservationCore:
         n, a, b = self.n_envs, self.n_uavs, self.n_targets
         out = np.empty((n, a, self.obs_dim), dtype=np.float32)
         if self._compiled:
-            uav_z, uav_t = self._k_pictures
-            kernels.observations(
-                self.uav_node, self.t, self.team_z, self.team_t, uav_z, uav_t, self.in_range,
-                self._own32, self._mate32, self._fp, self._ip, out,
+            self._run(
+                kernels.OBSERVE, self._no_slots, self._no_actions, self._normal, 0,
+                self._uniform, out,
             )  # fmt: skip
             return out
         t0 = OWN_FEATURES + N_MOVES

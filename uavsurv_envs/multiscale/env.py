@@ -91,7 +91,8 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         self._node_arrays = [np.array(node, dtype=np.int64) for node in self._node_tuples]
         for node in self._node_arrays:
             node.flags.writeable = False
-        self._acts = np.empty((1, self.config.n_uavs), dtype=np.int64)
+        self._acts = np.zeros((1, self.config.n_uavs), dtype=np.int64)
+        self._obs_shape = (self.config.n_uavs, self.core.obs_dim)
         self._rng: np.random.Generator | None = None
         self.last_episode: dict[str, Any] | None = None
         """The ``episode`` statistics of the last finished episode (with ``info_format=
@@ -171,10 +172,12 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         if len(actions) != len(self.possible_agents):
             unknown = sorted(set(actions) - set(self.possible_agents))
             raise ValueError(f"actions given for unknown agents {unknown}")
-        rewards, _terminated, truncated = self.core._advance(acts)  # actions checked above
+        obs_all = np.empty((1, *self._obs_shape), dtype=np.float32)
+        # Actions checked above; one compiled call steps and observes.
+        rewards, _terminated, truncated = self.core._advance(acts, obs_all)
         if self.render_mode is not None:
             self._get_renderer().record(self.core.targets[0][:, ::2])
-        obs, infos = self._observe()
+        obs, infos = self._observe(obs_all[0])
         reward = float(rewards[0])
         done = bool(truncated[0])
         agents = self.agents
@@ -191,11 +194,15 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
             self.render()
         return obs, rews, terms, truncs, infos
 
-    def _observe(self) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
-        """Observations and infos of every agent. The infos' ``action_mask`` (and with
-        ``info_format="arrays"`` ``node``) are read-only arrays shared between steps."""
+    def _observe(
+        self, obs_all: np.ndarray | None = None
+    ) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+        """Observations (``obs_all``, ``(A, obs_dim)``, if already built) and infos of every
+        agent. The infos' ``action_mask`` (and with ``info_format="arrays"`` ``node``) are
+        read-only arrays shared between steps."""
         core = self.core
-        obs_all = core.observations()[0]  # (A, obs_dim)
+        if obs_all is None:
+            obs_all = core.observations()[0]  # (A, obs_dim)
         nodes = core.uav_node[0].tolist()
         agents = self.possible_agents
         masks = self._mask_rows

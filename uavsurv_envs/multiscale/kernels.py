@@ -358,3 +358,26 @@ def observations(uav_node, t, team_z, team_t, uav_z, uav_t, in_range, own, mate,
                     for c in range(4):
                         row[o + c] = mate[other, c]
                 o += 4
+
+
+SENSE, ADVANCE, OBSERVE = 1, 2, 4
+"""Bits of :func:`run`'s ``mode``."""
+
+
+@_njit
+def run(mode, slots, actions, t, uav_node, targets, normal, n_off, uniform, ntab, ftab, fp, ip,
+        seen, observed, best, best_uav, team_z, team_t, uav_z, uav_t, in_range,
+        upsilon, psi, cost, obs_counts, uav_depth, rewards, own, mate, obs):  # fmt: skip
+    """The one entry point from Python (one compilation, one call per step): ``mode`` ORs
+    :data:`SENSE` (sense ``slots`` after a reset, :func:`sense`), :data:`ADVANCE` (a step of
+    every episode, :func:`advance`) and :data:`OBSERVE` (every UAV's observation into ``obs``,
+    :func:`observations`). Arrays a mode does not use may be placeholders of the same types."""
+    if mode & SENSE:
+        sense(slots, t, uav_node, targets, normal, n_off, uniform, ntab, ftab, fp, ip,
+              seen, observed, best, best_uav, team_z, team_t, uav_z, uav_t, in_range)  # fmt: skip
+    if mode & ADVANCE:
+        advance(actions, t, uav_node, targets, normal, uniform, ntab, ftab, fp, ip,
+                seen, observed, best, best_uav, team_z, team_t, uav_z, uav_t, in_range,
+                upsilon, psi, cost, obs_counts, uav_depth, rewards)  # fmt: skip
+    if mode & OBSERVE:
+        observations(uav_node, t, team_z, team_t, uav_z, uav_t, in_range, own, mate, fp, ip, obs)
