@@ -78,7 +78,8 @@ Infos
     ints), ``observations_per_target_depth`` (B × ε), ``uav_steps_per_depth`` (ε ints); the
     same dict is ``env.last_episode``. ``info_format="arrays"`` (for array libraries such as
     TorchRL): ``action_mask`` int8 (14,), ``node`` int64 (3,), ``t`` int64 at every step, and
-    the episode statistics only in ``env.last_episode``.
+    the episode statistics only in ``env.last_episode``. The ``action_mask`` and ``node`` arrays
+    are read-only and shared between steps (copy them to modify).
 
 Accessors for scripted policies
     ``env.config`` (the frozen :class:`ObservationConfig`), ``env.tree`` (the
@@ -91,8 +92,16 @@ Many episodes at once
     batched core :class:`uavsurv_envs.multiscale.ObservationCore` steps many episodes with
     identical per-seed trajectories.
 
+Speed
+    ``kernel="numba"`` (the default) runs the step, the sensing and the observations compiled
+    (:mod:`uavsurv_envs.multiscale.kernels`); ``kernel="numpy"`` runs the numpy reference. Both
+    give bit-identical episodes (tested). The compiled code is cached on disk: the first
+    ``reset()`` after an install compiles it once (seconds), later runs load it.
+    ``python -m benchmarks.bench_observation`` measures both against MPE2 and VMAS.
+
 Version history
-    v0: initial release (uavsurv 0.1.0). uavsurv 0.2.0: no change of the dynamics.
+    v0: initial release (uavsurv 0.1.0). uavsurv 0.2.0: no change of the dynamics. Compiled
+    step (``kernel``): no change of any episode; infos' ``action_mask`` arrays became read-only.
 """
 
 from __future__ import annotations
