@@ -100,8 +100,10 @@ def compare(
     for mode in ("greedy", "sampled"):
         mine = [r for r in rows if r["mode"] == mode]
         over_seeds[mode] = {k: t_ci95([float(r[k]) for r in mine]) for k in keys}
-    return {"env": env, "env_kwargs": env_kwargs, "runs": n_runs, "first_seed": seed,
-            "model": model, "rows": rows, "over_seeds": over_seeds}  # fmt: skip
+    from .train import versions
+
+    return {"versions": versions(), "env": env, "env_kwargs": env_kwargs, "runs": n_runs,
+            "first_seed": seed, "model": model, "rows": rows, "over_seeds": over_seeds}  # fmt: skip
 
 
 def markdown(result: dict[str, Any]) -> str:

@@ -187,3 +187,11 @@ def test_seed_band_of_learning_curves(tmp_path):
     pytest.importorskip("matplotlib")
     plot_mean(runs, "search_time", str(tmp_path / "curve.png"), "test", {"DDI": 2.5})
     assert (tmp_path / "curve.png").stat().st_size > 0
+
+
+def test_seed_confidence_interval_is_student_t():
+    from training.compare import t_ci95
+
+    mean, half = t_ci95([1.0, 2.0, 3.0])
+    assert mean == 2.0 and half == pytest.approx(4.303 * 1.0 / np.sqrt(3))
+    assert np.isnan(t_ci95([5.0])[1])
