@@ -49,6 +49,15 @@ N_ACTIONS = actions.N_ACTIONS
 _KERNELS = None  # uavsurv_envs.search.kernels once a compiled core is built
 
 
+def _pcg64_states(rngs: list) -> np.ndarray | bool:
+    """``(N,)`` uint64 state addresses of the episodes' generators when every one is a
+    ``Generator`` over numpy's ``PCG64`` (the compiled draw applies), else ``False``."""
+    if not all(type(r) is np.random.Generator and type(r.bit_generator) is np.random.PCG64
+               for r in rngs):  # fmt: skip
+        return False
+    return np.array([r.bit_generator.ctypes.state_address for r in rngs], dtype=np.uint64)
+
+
 def compilable(config: SearchConfig) -> bool:
     """Whether the compiled step covers a config (:mod:`~uavsurv_envs.search.kernels`): not
     with ``uav_failure_prob``, ``flight_time``, ``occluded_cells`` or ``comm_delay``, which run
@@ -164,6 +173,11 @@ class SearchCore:
         if self.compiled:
             self._kernel_setup()
 
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["_rng_states"] = None  # addresses of this process's generators
+        return state
+
     def flat(self, cell: tuple[int, int]) -> int:
         """Flat index ``row * W + col`` of a ``(row, col)`` cell."""
         return int(cell[0]) * self.cols + int(cell[1])
@@ -181,6 +195,7 @@ class SearchCore:
         cfg = self.config
         slots = np.asarray(slots, dtype=np.int64)
         pool = self.target_pool
+        self._rng_states = None  # the generators change
         for k, (b, rng) in enumerate(zip(slots, rngs, strict=True)):
             self.rngs[b] = rng
             self.targets[b] = False
@@ -296,6 +311,7 @@ class SearchCore:
                      dtype=np.int64),
         )  # fmt: skip
         self._no_drops = np.zeros((self.n_envs, 1, 1))
+        self._rng_states: np.ndarray | bool | None = None  # see _pcg64_states
         self._draw_drops = comm.enabled and cfg.packet_loss > 0.0
         self._reference_stepped = True  # check the arrays before the first compiled step
 
@@ -314,17 +330,21 @@ class SearchCore:
         loss."""
         n, a, h = self.n_envs, self.n_uavs, self.n_holders
         rngs = self.rngs
-        if n == 1:
+        drops = np.empty((n, h, h)) if self._draw_drops else self._no_drops
+        if self._rng_states is None:
+            self._rng_states = _pcg64_states(rngs)
+        if n == 1 and not self._draw_drops:
             u = rngs[0].random(a).reshape(1, a)
+        elif self._rng_states is not False:  # PCG64: drawn in compiled code, the same values
+            u = np.empty((n, a))
+            self._kernels.draw_uniforms(self._rng_states, u, drops if self._draw_drops else None)
         else:
             u = np.empty((n, a))
             for b, rng in enumerate(rngs):
                 u[b] = rng.random(a)
-        drops = self._no_drops
-        if self._draw_drops:
-            drops = np.empty((n, h, h))
-            for b, rng in enumerate(rngs):
-                drops[b] = rng.random((h, h))
+            if self._draw_drops:
+                for b, rng in enumerate(rngs):
+                    drops[b] = rng.random((h, h))
         self.log.reserve(int(self.t[0] if n == 1 else self.t.max()))
         if self._reference_stepped:  # a reference step may have left shared or strided arrays
             comm = self.comm

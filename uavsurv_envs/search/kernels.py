@@ -12,9 +12,11 @@ The numpy implementation (:mod:`~uavsurv_envs.search.core`,
 :mod:`~uavsurv_envs.search.communication`, :mod:`~uavsurv_envs.search.merging`) is the
 reference; this module reproduces it bit for bit (``tests/envs/search/test_compiled.py``):
 
-* random numbers are drawn by the caller with the reference's generator calls, in its order
-  (one ``rng.random(A)`` per episode and step, then one ``rng.random((H, H))`` with packet
-  loss), and passed in;
+* random numbers are the reference's generator calls, in its order (one ``rng.random(A)`` per
+  episode and step, then one ``rng.random((H, H))`` with packet loss): for numpy's PCG64 (every
+  generator the envs make) drawn in compiled code through the bit generator's ``next_double``
+  (:func:`draw_uniforms`, the values ``Generator.random`` returns), otherwise by ``rng.random``
+  in Python, and passed in;
 * sums run in the reference's order (ascending holder index, ascending member value), no
   fastmath; ``logaddexp`` is numpy's formula (``max + log1p(exp(-|x - y|))``, libm's ``exp`` and
   ``log1p`` as numpy's scalar loop calls them); the logarithms of numpy's SIMD loops
@@ -32,15 +34,42 @@ The compiled code is cached on disk (``cache=True``, in ``__pycache__`` beside t
 
 from __future__ import annotations
 
+import ctypes
+
 import numba as nb
 import numpy as np
 
 LOGE2 = float(np.log(2.0))
 
+_PCG64_NEXT_DOUBLE = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_uint64)(
+    ctypes.cast(np.random.PCG64(0).ctypes.next_double, ctypes.c_void_p).value
+)
+"""numpy's PCG64 ``next_double`` (what ``Generator.random`` calls once per value), callable
+from compiled code with a bit generator's ``ctypes.state_address``."""
+
 RULE_NONE, RULE_BU, RULE_AVG, RULE_WIOG, RULE_SDM = range(5)
 RULE_CODES = {"none": RULE_NONE, "bu": RULE_BU, "avg": RULE_AVG, "wiog": RULE_WIOG, "sdm": RULE_SDM}
 
 _JIT = dict(cache=True, nogil=True, fastmath=False)
+
+
+def draw_uniforms(states: np.ndarray, u: np.ndarray, drops: np.ndarray | None) -> None:
+    """Fill ``u`` ``(N, A)`` and then ``drops`` ``(N, H, H)`` (if given) from the PCG64
+    generators whose state addresses are ``states`` ``(N,)``: exactly the values (and the
+    generator states after) of ``u[b] = rng_b.random(A)`` for every ``b``, then ``drops[b] =
+    rng_b.random((H, H))`` for every ``b`` (the reference's calls, in its order)."""
+    _draw(_PCG64_NEXT_DOUBLE, states, u, np.empty((0, 0, 0)) if drops is None else drops)
+
+
+@nb.njit(**_JIT)
+def _draw(next_double, states, u, drops):
+    for b in range(u.shape[0]):
+        for i in range(u.shape[1]):
+            u[b, i] = next_double(states[b])
+    for b in range(drops.shape[0]):
+        for i in range(drops.shape[1]):
+            for j in range(drops.shape[2]):
+                drops[b, i, j] = next_double(states[b])
 
 
 @nb.njit(**_JIT)
@@ -72,22 +101,21 @@ def _clip(x, cap):
 
 @nb.njit(**_JIT)
 def _merge_cell(
-    rule, b, i, c, lo, st, adj, pos, obs_llr, now, n_uavs, cap, unvisited_literal,
+    rule, b, i, c, lo, st, nbr, deg, pos, obs_llr, now, n_uavs, cap, unvisited_literal,
     receivers_all, log_w, log_1w, log_table, buf_lo, buf_st, buf_fr, buf_val,
 ):  # fmt: skip
     """Merged ``(value, stamp)`` of receiver ``i`` in cell ``c`` of episode ``b`` from the
-    pre-merge maps: ``merging.Groups`` semantics (one group, neighbours in ascending index)."""
-    h = adj.shape[1]
-    m = 0
-    for j in range(h):
-        if adj[b, i, j]:
-            buf_lo[m] = lo[b, j, c]
-            buf_st[m] = st[b, j, c]
-            fr = 0.0
-            if j < n_uavs and pos[b, j] == c:
-                fr = obs_llr[b, j]
-            buf_fr[m] = fr
-            m += 1
+    pre-merge maps: ``merging.Groups`` semantics (one group; ``nbr[i, :deg[i]]`` the neighbours
+    in ascending index, ``i`` included)."""
+    m = deg[i]
+    for e in range(m):
+        j = nbr[i, e]
+        buf_lo[e] = lo[b, j, c]
+        buf_st[e] = st[b, j, c]
+        fr = 0.0
+        if j < n_uavs and pos[b, j] == c:
+            fr = obs_llr[b, j]
+        buf_fr[e] = fr
     own_lo = lo[b, i, c]
     own_st = st[b, i, c]
     tmax = buf_st[0]
@@ -222,6 +250,8 @@ def step(
     buf_st = np.empty(h, dtype=np.int64)
     buf_fr = np.empty(h)
     buf_val = np.empty(h)
+    nbr = np.empty((h, h), dtype=np.int64)
+    deg = np.empty(h, dtype=np.int64)
     new_cell = np.zeros(n_cells, dtype=np.bool_)
     for b in range(n_envs):
         now = t[b]
@@ -320,6 +350,13 @@ def step(
                     v += cnt_neg[b, i, k, cell] * class_l_neg[k]
                 logodds[b, i, cell] = _clip(v, cap)
         elif enabled:
+            for i in range(h):  # neighbour lists, ascending
+                m = 0
+                for j in range(h):
+                    if adjacency[b, i, j]:
+                        nbr[i, m] = j
+                        m += 1
+                deg[i] = m
             n_trig = 0
             for i in range(h):
                 for j in range(i + 1, h):
@@ -341,7 +378,7 @@ def step(
                                 n_trig += 1
             for g in range(n_trig):
                 v, s = _merge_cell(
-                    rule, b, trig_h[g], trig_c[g], logodds, stamps, adjacency, pos, obs_llr,
+                    rule, b, trig_h[g], trig_c[g], logodds, stamps, nbr, deg, pos, obs_llr,
                     now, n_uavs, cap, unvisited_literal, receivers_all, log_w, log_1w,
                     log_table, buf_lo, buf_st, buf_fr, buf_val,
                 )  # fmt: skip
