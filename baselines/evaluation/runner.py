@@ -358,8 +358,10 @@ def run_observation_episode(
 ) -> dict[str, Any]:
     """Run one episode of ``policy`` on ``observation_v0.parallel_env``.
 
-    The env is built with ``policy.env_kwargs(env_kwargs)``; env and policy are reset with
-    ``seed`` (the policy derives its own, independent stream from it).
+    The env is built with ``policy.env_kwargs(env_kwargs)`` (or, without a render mode, the
+    env of an earlier episode with the same arguments is reused: ``reset(seed)`` starts it
+    afresh, as the vector env's auto-reset does); env and policy are reset with ``seed`` (the
+    policy derives its own, independent stream from it).
 
     Args:
         policy: an observation-env policy (:func:`baselines.make_policy`).
@@ -379,9 +381,7 @@ def run_observation_episode(
         by the best observer's depth), ``uav_depth_1 .. uav_depth_ε`` (UAV-steps per depth),
         ``steps``, and ``g_t`` / ``episode`` when asked.
     """
-    from uavsurv_envs import observation_v0
-
-    env = observation_v0.parallel_env(**policy.env_kwargs(env_kwargs))
+    env = _observation_env(policy.env_kwargs(env_kwargs))
     obs, infos = env.reset(seed=seed)
     policy.reset(env, seed=seed)
     rewards = []
@@ -419,3 +419,32 @@ def run_observation_episode(
     if record_paths:
         row["paths"] = paths
     return row
+
+
+_OBSERVATION_ENVS: collections.OrderedDict[str, Any] = collections.OrderedDict()
+_OBSERVATION_ENVS_KEPT = 8
+
+
+def _observation_env(env_kwargs: Mapping[str, Any]) -> Any:
+    """An ``observation_v0.parallel_env(**env_kwargs)``, reused between the episodes of a
+    process (building one, its spaces included, costs about as much as 100 steps)."""
+    from uavsurv_envs import observation_v0
+
+    plain = all(_is_plain(v) for v in env_kwargs.values())  # repr is then a faithful key
+    if env_kwargs.get("render_mode") is not None or not plain:
+        return observation_v0.parallel_env(**env_kwargs)
+    key = repr(sorted(env_kwargs.items()))
+    env = _OBSERVATION_ENVS.pop(key, None)
+    if env is None:
+        env = observation_v0.parallel_env(**env_kwargs)
+    _OBSERVATION_ENVS[key] = env  # the most recently used last
+    while len(_OBSERVATION_ENVS) > _OBSERVATION_ENVS_KEPT:
+        _OBSERVATION_ENVS.popitem(last=False)
+    return env
+
+
+def _is_plain(value: Any) -> bool:
+    """Whether ``value`` is built of Python scalars, strings, tuples and lists only."""
+    if isinstance(value, tuple | list):
+        return all(_is_plain(v) for v in value)
+    return value is None or type(value) in (bool, int, float, str)

@@ -10,6 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from baselines import make_policy
+from baselines.evaluation import runner
 from baselines.evaluation.runner import run_episode
 from uavsurv_envs import observation_v0
 
@@ -126,3 +127,12 @@ def test_reference_argument():
     assert make_policy("quadtree-greedy-marginal", reference=True).reference is True
     with pytest.raises(ValueError, match="reference must be True or False"):
         make_policy("quadtree-greedy", reference="yes")
+
+
+def test_reused_env_gives_the_rows_of_a_fresh_one():
+    # run_observation_episode keeps the env of the last episodes with the same arguments.
+    env_kwargs = {"scenario": "ch6", "n_uavs": 2, "start": "random_leaves", "max_cycles": 60}
+    rows = [run_episode("quadtree-greedy", env_kwargs, s, env="observation") for s in (4, 9, 4)]
+    assert rows[0] == rows[2] != rows[1]
+    runner._OBSERVATION_ENVS.clear()
+    assert run_episode("quadtree-greedy", env_kwargs, 9, env="observation") == rows[1]
