@@ -85,12 +85,11 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
                 strict=True,
             )
         )
-        # Per node, what the infos give and never changes: the action mask row (a read-only
-        # view of the tree's table) and, for info_format="arrays", the node as an array.
-        self._mask_rows = list(tree.masks)
-        self._node_arrays = [np.array(node, dtype=np.int64) for node in self._node_tuples]
-        for node in self._node_arrays:
-            node.flags.writeable = False
+        # Per node visited, what the infos give and never changes: the action mask row (a
+        # read-only view of the tree's table) and, for info_format="arrays", the node as a
+        # read-only array; built on first visit (a deep tree has 4**(ε-1) leaves).
+        self._mask_rows: dict[int, np.ndarray] = {}
+        self._node_arrays: dict[int, np.ndarray] = {}
         self._acts = np.zeros((1, self.config.n_uavs), dtype=np.int64)
         self._obs_shape = (self.config.n_uavs, self.core.obs_dim)
         self._rng: np.random.Generator | None = None
@@ -206,10 +205,17 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         nodes = core.uav_node[0].tolist()
         agents = self.possible_agents
         masks = self._mask_rows
+        for k in nodes:
+            if k not in masks:
+                masks[k] = self.tree.masks[k]
         cfg = self.config
         if cfg.info_format == "arrays":
             t = np.int64(core.t[0])
             arrays = self._node_arrays
+            for k in nodes:
+                if k not in arrays:
+                    arrays[k] = node = np.array(self._node_tuples[k], dtype=np.int64)
+                    node.flags.writeable = False
             infos = {
                 agent: {"action_mask": masks[k], "node": arrays[k], "t": t}
                 for agent, k in zip(agents, nodes, strict=True)
