@@ -127,19 +127,21 @@ def core_rate(kwargs: dict, n_envs: int, seconds: float) -> float:
 
 FIRST_STEP = """
 import json, time
-t0 = time.perf_counter()
+t0, c0 = time.perf_counter(), time.process_time()
 from uavsurv_envs import observation_v0
-t1 = time.perf_counter()
+t1, c1 = time.perf_counter(), time.process_time()
 env = observation_v0.parallel_env()
 env.reset(seed=0)
 env.step({a: 4 for a in env.agents})
-t2 = time.perf_counter()
-print(json.dumps({"import": t1 - t0, "first": t2 - t1}))
+t2, c2 = time.perf_counter(), time.process_time()
+times = {"import": t1 - t0, "first": t2 - t1, "import_cpu": c1 - c0, "first_cpu": c2 - c1}
+print(json.dumps(times))
 """
 
 
 def first_step_times() -> dict[str, dict[str, float]]:
-    """Import time and first reset()+step() in fresh interpreters, cold and warm cache."""
+    """Import time and first reset()+step() in fresh interpreters, cold and warm cache (wall
+    and CPU time: on shared cores the wall time also counts the other processes' share)."""
     out = {}
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "NUMBA_CACHE_DIR": cache}
@@ -211,8 +213,10 @@ def main() -> None:
     # JIT cost for a user: fresh interpreters, cold then warm numba cache.
     print("\nFirst reset()+step() after import (fresh interpreter, default config)")
     for label, t in first_step_times().items():
-        imp, first = t["import"], t["first"]
-        print(f"  {label} numba cache: import {imp:.2f} s, then first reset()+step() {first:.2f} s")
+        print(
+            f"  {label} numba cache: import {t['import']:.2f} s (CPU {t['import_cpu']:.2f} s), "
+            f"then first reset()+step() {t['first']:.2f} s (CPU {t['first_cpu']:.2f} s)"
+        )
 
     print("\nLarger set-ups (kernel=numba), env steps/s")
     for kwargs in LARGE:
