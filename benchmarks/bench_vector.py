@@ -7,6 +7,12 @@ auto-reset, observations, infos and action masks, as training sees them); option
 SB3 parameter-sharing view (``--sb3``). Actions are uniformly random; agent-steps = episode
 steps x A.
 
+The peer (``--vmas``, on by default when VMAS is installed: ``pip install -e ".[bench]"``):
+VMAS 1.5.2 ``simple_spread`` (N = 3, 1,024 envs, torch CPU, discrete actions, ``max_steps=100``
+with a reset of the finished envs), measured in alternating bursts with the search vector env of
+1,024 episodes (observations and masks as training sees them, auto-reset), so that both see the
+same stretch of the machine's load; the ratio of their agent-steps/s is printed.
+
     python benchmarks/bench_vector.py                  # ~1 minute
     python benchmarks/bench_vector.py --seconds 1      # quicker, noisier
     python benchmarks/bench_vector.py --sb3            # also the SB3 VecEnv view
@@ -75,12 +81,87 @@ def bench_sb3(env: str, kwargs: dict, n_actions: int, n_envs: int, seconds: floa
     return steps * sb3.num_envs / (time.perf_counter() - start)
 
 
+class _Bursts:
+    """Steps ``step()`` for about a given time, returning ``(agent-steps, elapsed)``."""
+
+    def __init__(self, step, agents_per_step: int) -> None:
+        self.step, self.agents = step, agents_per_step
+        self.step()
+
+    def run(self, seconds: float) -> tuple[float, float]:
+        steps, start = 0, time.perf_counter()
+        while time.perf_counter() - start < seconds:
+            self.step()
+            steps += 1
+        return steps * self.agents, time.perf_counter() - start
+
+
+def search_bursts(n_envs: int = 1024) -> _Bursts:
+    _, kwargs, n_actions = SCENARIOS["search"]
+    venv = make_vector_env("search", n_envs, 0, **kwargs)
+    venv.reset()
+    actions = np.random.default_rng(0).integers(0, n_actions, size=(8, n_envs, venv.n_uavs))
+    k = [0]
+
+    def step() -> None:
+        _, _, _, _, infos = venv.step(actions[k[0] % 8])
+        infos["action_mask"]  # the masks training reads, built every step
+        k[0] += 1
+
+    return _Bursts(step, n_envs * venv.n_uavs)
+
+
+def vmas_bursts(threads: int, n_envs: int = 1024, n_agents: int = 3) -> _Bursts | None:
+    try:
+        import torch
+        import vmas
+    except ImportError:
+        return None
+    torch.set_num_threads(threads)
+    env = vmas.make_env("simple_spread", num_envs=n_envs, device="cpu", continuous_actions=False,
+                        n_agents=n_agents, seed=0, max_steps=100)  # fmt: skip
+    env.reset()
+
+    def step() -> None:
+        actions = [torch.randint(0, 5, (n_envs,)) for _ in range(n_agents)]
+        _, _, dones, _ = env.step(actions)
+        if bool(dones.all()):
+            env.reset()
+        elif bool(dones.any()):
+            for i in torch.nonzero(dones).flatten().tolist():
+                env.reset_at(i)
+
+    return _Bursts(step, n_envs * n_agents)
+
+
+def versus_vmas(seconds: float, threads: int, rounds: int = 8) -> None:
+    peer = vmas_bursts(threads)
+    if peer is None:
+        print("VMAS not installed (pip install -e '.[bench]'): no peer ratio")
+        return
+    ours = search_bursts()
+    totals = np.zeros((2, 2))
+    for _ in range(rounds):
+        for k, runner in enumerate((ours, peer)):
+            totals[k] += runner.run(seconds / rounds)
+    rate, peer_rate = totals[0, 0] / totals[0, 1], totals[1, 0] / totals[1, 1]
+    print(f"search vector env 8x8, A = 2, 1,024 episodes: {rate:,.0f} agent-steps/s")
+    print(f"VMAS simple_spread N = 3, 1,024 envs, torch CPU, {threads} thread(s): "
+          f"{peer_rate:,.0f} agent-steps/s")  # fmt: skip
+    print(f"ratio to VMAS: {rate / peer_rate:.2f}x")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=4.0, help="per measurement")
     parser.add_argument("--env", choices=[*SCENARIOS, "all"], default="all")
     parser.add_argument("--sb3", action="store_true", help="also the SB3 VecEnv view")
+    parser.add_argument("--no-vmas", action="store_true", help="skip the VMAS comparison")
+    parser.add_argument("--torch-threads", type=int, default=1,
+                        help="VMAS torch threads (1: as the search env)")  # fmt: skip
     args = parser.parse_args()
+    if not args.no_vmas and args.env in ("search", "all"):
+        versus_vmas(2 * args.seconds, args.torch_threads)
     envs = list(SCENARIOS) if args.env == "all" else [args.env]
     header = f"{'env':<12} {'runner':<28} {'agent-steps/s':>14} {'x ParallelEnv':>14}"
     print(header)

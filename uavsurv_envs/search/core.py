@@ -195,7 +195,7 @@ class SearchCore:
         cfg = self.config
         slots = np.asarray(slots, dtype=np.int64)
         pool = self.target_pool
-        self._rng_states = None  # the generators change
+        self._update_rng_states(slots, rngs)
         for k, (b, rng) in enumerate(zip(slots, rngs, strict=True)):
             self.rngs[b] = rng
             self.targets[b] = False
@@ -323,6 +323,19 @@ class SearchCore:
 
             _KERNELS = kernels
         return _KERNELS
+
+    def _update_rng_states(self, slots: np.ndarray, rngs: list) -> None:
+        """The compiled draw's state addresses of the episodes ``slots`` now playing
+        ``rngs`` (:func:`_pcg64_states`)."""
+        states = getattr(self, "_rng_states", None)
+        if not isinstance(states, np.ndarray):
+            self._rng_states = None  # recomputed for every episode at the next step
+            return
+        new = _pcg64_states(rngs)
+        if new is False:
+            self._rng_states = False
+        else:
+            states[slots] = new
 
     def _step_compiled(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Steps 1-5 in one compiled pass (:func:`kernels.step`), with the reference's random

@@ -426,12 +426,13 @@ def step(
 
 
 @nb.njit(**_JIT)
-def observations(obs, pos, links, t, stamps, gs_cell, inv_max_cycles, tanh):
+def observations(obs, pos, links, t, stamps, gs_cell, inv_max_cycles, tanh, clear):
     """The channels of :func:`uavsurv_envs.search.views.observations` into the zeroed float32
     ``obs`` ``(N, A, K, C)``: the belief ``(float32(tanh) + 1) * 0.5`` from numpy's float64
     ``tanh(l / 2)`` ``(N, A, C)`` (skipped when ``tanh`` has no cells), position, linked
     teammates, staleness ``(t - stamp) / max_cycles`` (1 where never updated), ground-station
-    cell."""
+    cell; with ``clear``, ``obs`` may hold anything: the position, teammates and ground-station
+    channels are zeroed first."""
     n_envs, n_uavs = pos.shape
     n_cells = stamps.shape[2]
     with_belief = tanh.shape[2] == n_cells
@@ -439,6 +440,10 @@ def observations(obs, pos, links, t, stamps, gs_cell, inv_max_cycles, tanh):
     for b in range(n_envs):
         now = t[b]
         for i in range(n_uavs):
+            if clear:
+                obs[b, i, 1] = 0.0
+                obs[b, i, 2] = 0.0
+                obs[b, i, 4] = 0.0
             if with_belief:
                 for c in range(n_cells):
                     obs[b, i, 0, c] = (np.float32(tanh[b, i, c]) + one) * half

@@ -74,7 +74,7 @@ def observations(core: SearchCore, slots: np.ndarray | list[int] | None = None) 
     obs[:, :, BELIEF] *= 0.5
     if core.compiled:  # the same values in one compiled pass (kernels.observations)
         core._kernels.observations(obs, pos, links, t, stamps, core.gs_cell,
-                                   core.inv_max_cycles, _NO_CELLS)  # fmt: skip
+                                   core.inv_max_cycles, _NO_CELLS, False)  # fmt: skip
     else:
         obs[np.arange(n)[:, None], np.arange(a)[None, :], POSITION, pos] = 1.0
         b, i, j = np.nonzero(links[:, :a, :a])  # teammates (no diagonal)
@@ -102,10 +102,10 @@ def _observations_compiled(core: SearchCore) -> np.ndarray:
     """:func:`observations` of every episode without extra channels, the same values: the
     belief as below (numpy's ``tanh``), the other channels in one compiled pass."""
     n, a = core.n_envs, core.n_uavs
-    obs = np.zeros((n, a, N_CHANNELS, core.n_cells), dtype=np.float32)
+    obs = np.empty((n, a, N_CHANNELS, core.n_cells), dtype=np.float32)  # the kernel fills all
     tanh = np.tanh(core.logodds[:, :a] * 0.5)  # float64, cast to float32 in the kernel
     core._kernels.observations(obs, core.pos, core.links, core.t, core.stamps, core.gs_cell,
-                               core.inv_max_cycles, tanh)  # fmt: skip
+                               core.inv_max_cycles, tanh, True)  # fmt: skip
     if core.losses_possible:
         obs[~core.alive] = 0.0
     return obs.reshape(n, a, N_CHANNELS, core.rows, core.cols)
