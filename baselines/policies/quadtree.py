@@ -285,6 +285,45 @@ def _marginal_kernel(
         moves[i] = move
 
 
+@numba.njit(cache=True)
+def _decide_kernel(
+    marginal: bool,
+    est: np.ndarray,
+    last_z: np.ndarray,
+    last_t: np.ndarray,
+    z: np.ndarray,
+    times: np.ndarray,
+    normal: np.ndarray,
+    noise_std: float,
+    add_noise: bool,
+    region: np.ndarray,
+    free: np.ndarray,
+    pick: np.ndarray,
+    uniform: np.ndarray,
+    leaf_scale: np.ndarray,
+    offsets: np.ndarray,
+    nodes: np.ndarray,
+    alpha: float,
+    neighbours: np.ndarray,
+    node_depth: np.ndarray,
+    node_resolution: np.ndarray,
+    moves: np.ndarray,
+) -> np.ndarray:
+    """One compiled decision (one call: the dispatch costs as much as a kernel's work):
+    :func:`_estimate_kernel`, :func:`_point_nodes`, then :func:`_marginal_kernel` if
+    ``marginal`` (an empty array returned) or :func:`_greedy_kernel` (its ``v_k`` returned)."""
+    depth = offsets.size - 2
+    positions = _estimate_kernel(
+        est, last_z, last_t, z, times, normal, noise_std, add_noise, region, free, pick,
+        uniform, 1 << (depth - 1),
+    )  # fmt: skip
+    tnode = _point_nodes(positions, leaf_scale, offsets, depth)
+    if marginal:
+        _marginal_kernel(nodes, tnode, alpha, neighbours, node_depth, node_resolution, moves)
+        return np.empty(0)
+    return _greedy_kernel(nodes, tnode, alpha, neighbours, node_resolution, moves)
+
+
 class ObservationPolicy(Policy):
     """Common part of the observation-env policies: binds the env in :meth:`reset`."""
 
@@ -326,7 +365,7 @@ class QuadtreeGreedy(ObservationPolicy):
         q_bar: ``Q̄ = q_bar·I₄``, the process noise used to propagate unobserved targets
             (1.0 in section 6.3; larger than the env's Q).
         reference: decide with the plain numpy implementation (:meth:`_reference_act`)
-            instead of the compiled one (:func:`_estimate_kernel`, :func:`_greedy_kernel`).
+            instead of the compiled one (:func:`_decide_kernel`).
             Both take the same decisions bit for bit, with the same draws from the policy's
             generator in the same order.
     """
@@ -410,16 +449,7 @@ class QuadtreeGreedy(ObservationPolicy):
         """Assign UAVs ``U_1 .. U_A`` in turn to the best of their 14 neighbours (Alg. 6)."""
         if self.reference:
             return self._reference_act(observations, infos)
-        nodes = self._fast_nodes(infos)
-        tree = self.tree
-        self.values = _greedy_kernel(
-            nodes,
-            self._fast_target_nodes(nodes),
-            self.config.alpha,
-            tree.neighbours,
-            tree.node_resolution,
-            self._moves,
-        )
+        self.values = self._decide(infos, marginal=False)
         return self._action_dict(observations)
 
     # -- the compiled path's steps (same draws, same arithmetic as the reference) ---------------
@@ -433,10 +463,11 @@ class QuadtreeGreedy(ObservationPolicy):
             flat.append(offsets[d] + row * sides[d] + col)
         return np.array(flat, dtype=np.int64)
 
-    def _fast_target_nodes(self, nodes: np.ndarray) -> np.ndarray:
-        """:meth:`estimate` then the ``(B, ε)`` nodes containing the estimated positions; the
-        draws are :meth:`estimate`'s, with the same calls in the same order."""
+    def _decide(self, infos: Mapping[str, Mapping[str, Any]], marginal: bool) -> np.ndarray:
+        """The compiled decision (:func:`_decide_kernel`), its moves written into ``_moves``.
+        The draws are :meth:`estimate`'s, with the same calls in the same order."""
         tree, rng = self.tree, self.rng
+        nodes = self._fast_nodes(infos)
         meas = self.env.measurements()
         n_known, n_unknown, n_free = _draw_counts(
             nodes,
@@ -454,7 +485,8 @@ class QuadtreeGreedy(ObservationPolicy):
             uniform = rng.random((n_unknown, 2))
         else:
             pick, uniform = _NO_PICKS, _NO_DRAWS
-        positions = _estimate_kernel(
+        return _decide_kernel(
+            marginal,
             self.estimates,
             self._last_z,
             self._last_t,
@@ -467,12 +499,21 @@ class QuadtreeGreedy(ObservationPolicy):
             self._free,
             pick,
             uniform,
-            tree.n_leaf_side,
+            self._leaf_scale,
+            tree.offsets,
+            nodes,
+            self.config.alpha,
+            tree.neighbours,
+            tree.node_depth,
+            tree.node_resolution,
+            self._moves,
         )
-        return _point_nodes(positions, self._leaf_scale, tree.offsets, tree.depth)
 
     def _action_dict(self, observations: Mapping[str, Any]) -> dict[str, int]:
+        """The moves of the live agents (every agent, in this env, but after the end)."""
         actions = dict(zip(self.agents, self._moves.tolist(), strict=True))
+        if observations.keys() == actions.keys():
+            return actions
         return {agent: actions[agent] for agent in observations}
 
     def _reference_act(
@@ -518,17 +559,7 @@ class QuadtreeGreedyMarginal(QuadtreeGreedy):
         """Assign UAVs in turn to the candidate with the largest marginal gain."""
         if self.reference:
             return self._reference_act(observations, infos)
-        nodes = self._fast_nodes(infos)
-        tree = self.tree
-        _marginal_kernel(
-            nodes,
-            self._fast_target_nodes(nodes),
-            self.config.alpha,
-            tree.neighbours,
-            tree.node_depth,
-            tree.node_resolution,
-            self._moves,
-        )
+        self._decide(infos, marginal=True)
         return self._action_dict(observations)
 
     def _reference_act(
