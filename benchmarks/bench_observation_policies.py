@@ -10,6 +10,12 @@ Part 2, per episode: CPU time of ``run_episode(algo, env_kwargs, seed, env="obse
 (env, policy and the runner's bookkeeping) with the compiled and the reference policy,
 alternating, the mean over ``--episodes`` seeds.
 
+Part 3 (``--experiments fig6_6,fig6_7 --runs N``): the episodes of chapter-6 experiments (their
+settings, seeds 0 .. N-1, as ``python -m baselines.reproduce fig6_6 --runs N``) run by the
+runner as before this speed-up (reference policy, a new env per episode) and as now (compiled
+policy, the env reused), the two alternating setting by setting; the total CPU time of each and
+the rows compared.
+
 The first compiled decision of the process (numba loads its cache, or compiles on a fresh
 checkout) is printed separately and left out of both parts.
 
@@ -17,6 +23,7 @@ Run from the repository root::
 
     python -m benchmarks.bench_observation_policies           # about a minute
     python -m benchmarks.bench_observation_policies --quick   # 200 steps, 2 episodes
+    python -m benchmarks.bench_observation_policies --quick --experiments fig6_6 --runs 5
 """
 
 from __future__ import annotations
@@ -26,6 +33,7 @@ import time
 from typing import Any
 
 from baselines import make_policy
+from baselines.evaluation import runner
 from baselines.evaluation.runner import run_episode
 from uavsurv_envs import observation_v0
 from uavsurv_envs.scenarios import get
@@ -85,12 +93,45 @@ def per_episode(name: str, env_kwargs: dict[str, Any], episodes: int) -> tuple[f
     return spent[False] / episodes, spent[True] / episodes
 
 
+def experiment(name: str, runs: int) -> tuple[float, float, bool]:
+    """CPU seconds of a chapter-6 experiment's episodes the old way and the new way; whether
+    the rows agree."""
+    from baselines.reproduction.ch6 import EXPERIMENTS
+
+    exp = EXPERIMENTS[name]
+    spent = {True: 0.0, False: 0.0}
+    same = True
+    for i, (_, setting) in enumerate(exp.points(exp.sweep, exp.env)):
+        rows = {}
+        for reference in (i % 2 == 0, i % 2 == 1):
+            start = time.process_time()
+            rows[reference] = []
+            for seed in range(runs):
+                if reference:
+                    runner._OBSERVATION_ENVS.clear()  # a new env per episode, as before
+                rows[reference].append(
+                    run_episode(
+                        setting.algo,
+                        setting.env_kwargs,
+                        seed,
+                        env="observation",
+                        policy_kwargs={**setting.policy_kwargs, "reference": reference},
+                        record=setting.record,
+                    )
+                )
+            spent[reference] += time.process_time() - start
+        same = same and rows[True] == rows[False]
+    return spent[False], spent[True], same
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="200 steps, 2 episodes")
     parser.add_argument("--steps", type=int, default=1000, help="E of part 1 (1000 = thesis)")
     parser.add_argument("--episodes", type=int, default=4, help="episodes per policy, part 2")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--experiments", default="", help="part 3: chapter-6 experiments")
+    parser.add_argument("--runs", type=int, default=5, help="part 3: runs per setting")
     args = parser.parse_args(argv)
     steps = 200 if args.quick else args.steps
     episodes = 2 if args.quick else args.episodes
@@ -113,6 +154,16 @@ def main(argv: list[str] | None = None) -> None:
         label, over = CASES[1]
         fast, ref = per_episode(name, {**ch6, **over}, episodes)
         print(f"{name:<26} {label:<18} {fast * 1e3:9.1f} {ref * 1e3:10.1f} {ref / fast:6.1f}x")
+    names = [name for name in args.experiments.split(",") if name]
+    if names:
+        print()
+        print(f"Chapter-6 experiments, {args.runs} runs per setting: CPU s of the episodes")
+        print(f"{'experiment':<10} {'before':>8} {'now':>8} {'ratio':>7}  rows identical")
+    for name in names:
+        fast, ref, same = experiment(name, args.runs)
+        print(f"{name:<10} {ref:8.1f} {fast:8.1f} {ref / fast:6.1f}x  {same}")
+    if names:
+        print("(before: reference policy, a new env per episode; now: compiled, env reused)")
 
 
 if __name__ == "__main__":
