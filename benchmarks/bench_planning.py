@@ -1,4 +1,15 @@
-"""Wall time and quality of the TSP / MTSP solvers of ``baselines.planning``.
+"""Per-decision time of the planners, compiled against their references, and wall time and
+quality of the TSP / MTSP solvers of ``baselines.planning``.
+
+Decisions (issue 13). Each planner (DCS, CCT, CDI, DDI, DCI) plays ``--episodes`` episodes of
+Fig. 5.6's set-up (10 x 10, A = 4, r = 14, B = 1, all UAVs at the ground station) twice, as the
+default policy (compiled kernels, memoised plans) and with ``reference=True`` (the plain numpy
+implementation), episode by episode in turn so that both see the same machine load. The time
+is the policy's CPU time (``reset`` with its initial plan, plus every ``act``) per UAV
+decision; the ratio is reference / default, in the same run. Both must take the same
+decisions: the episodes' search times are compared and a difference is reported. The default
+policies memoise across episodes (as in an evaluation, where a fresh policy plays every
+episode), so the first episode of each, which also loads the compiled code, is left out.
 
 For 100, 400 and 1,600 distinct random cells of a 50 x 50 grid (fixed seed) it times
 
@@ -13,8 +24,9 @@ cells, so quality can be compared; "no solution" means OR-Tools found none withi
 
 Run from the repository root::
 
-    python -m benchmarks.bench_planning            # about 1 minute
-    python -m benchmarks.bench_planning --quick    # 100 and 400 cells, 0.5 s limit, seconds
+    python -m benchmarks.bench_planning            # about 2 minutes
+    python -m benchmarks.bench_planning --quick    # 5 episodes; 100 and 400 cells, 0.5 s limit
+    python -m benchmarks.bench_planning --decisions-only --episodes 40
 """
 
 from __future__ import annotations
@@ -27,9 +39,58 @@ from collections.abc import Callable
 
 import numpy as np
 
+from baselines import make_policy
 from baselines.planning import route_length, solve_mtsp, solve_tsp
+from uavsurv_envs import search_v0
 
 DEPOT = (0, 0)
+PLANNERS = ("DCS", "CCT", "CDI", "DDI", "DCI")
+FIG5_6 = {"grid_shape": (10, 10), "n_uavs": 4, "comm_range": 14.0, "start": "ground_station"}
+
+
+def policy_episode(name: str, seed: int, reference: bool) -> tuple[float, int, int]:
+    """One episode of ``name`` on Fig. 5.6's set-up: (policy CPU seconds, UAV decisions,
+    search time)."""
+    kwargs = {"reference": True} if reference else {}
+    policy = make_policy(name, **kwargs)
+    env = search_v0.parallel_env(**policy.env_kwargs(FIG5_6))
+    obs, infos = env.reset(seed=seed)
+    t0 = time.process_time()
+    policy.reset(env, seed=seed)
+    cpu = time.process_time() - t0
+    decisions = 0
+    while env.agents:
+        t0 = time.process_time()
+        actions = policy.act(obs, infos)
+        cpu += time.process_time() - t0
+        decisions += len(actions)
+        obs, _, _, _, infos = env.step(actions)
+    return cpu, decisions, int(env.last_episode["search_time"])
+
+
+def bench_decisions(episodes: int, seed: int) -> None:
+    """The decision table (module docstring)."""
+    print(
+        f"Fig. 5.6 set-up (10x10, A=4, r=14), {episodes} episodes per planner and variant, "
+        "interleaved; policy CPU time per UAV decision"
+    )
+    print(f"{'planner':<8} {'default [us]':>12} {'reference [us]':>15} {'ratio':>7}  decisions")
+    for name in PLANNERS:
+        policy_episode(name, seed, False)  # loads the compiled code; warms the memo
+        totals = {False: [0.0, 0], True: [0.0, 0]}
+        same = True
+        for k in range(1, episodes + 1):
+            times = {}
+            for reference in (False, True):
+                cpu, n, search_time = policy_episode(name, seed + k, reference)
+                totals[reference][0] += cpu
+                totals[reference][1] += n
+                times[reference] = search_time
+            same &= times[False] == times[True]
+        fast = 1e6 * totals[False][0] / totals[False][1]
+        ref = 1e6 * totals[True][0] / totals[True][1]
+        verdict = "identical" if same else "DIFFERENT SEARCH TIMES"
+        print(f"{name:<8} {fast:>12.1f} {ref:>15.1f} {ref / fast:>6.1f}x  {verdict}", flush=True)
 
 
 def random_cells(n: int, side: int, seed: int) -> list[tuple[int, int]]:
@@ -54,7 +115,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--repeats", type=int, default=3, help="builtin repeats (median)")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--side", type=int, default=50, help="grid side length")
+    parser.add_argument("--episodes", type=int, default=None, help="episodes per planner (20)")
+    parser.add_argument("--decisions-only", action="store_true", help="skip the solver table")
     args = parser.parse_args(argv)
+    if args.episodes is not None and args.episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {args.episodes}")
+    bench_decisions(args.episodes or (5 if args.quick else 20), args.seed)
+    if args.decisions_only:
+        return
+    print()
     sizes = (100, 400) if args.quick else (100, 400, 1600)
     time_limit = 0.5 if args.quick else args.time_limit
     repeats = 1 if args.quick else args.repeats

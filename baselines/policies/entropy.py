@@ -141,30 +141,52 @@ class EntropyTableCache:
 
 
 @numba.njit(cache=True)
+def _insert(top_value: np.ndarray, top_cell: np.ndarray, a: float, c: int) -> None:
+    """Put ``a`` (of cell ``c``) into the decreasing ``top_value`` if it beats the last."""
+    k = top_value.size
+    if a <= top_value[k - 1]:
+        return
+    j = k - 1
+    while j > 0 and a > top_value[j - 1]:
+        top_value[j] = top_value[j - 1]
+        top_cell[j] = top_cell[j - 1]
+        j -= 1
+    top_value[j] = a
+    top_cell[j] = c
+
+
+@numba.njit(cache=True)
 def _dcs_best(
     columns: np.ndarray,
     values: np.ndarray,
     logodds: np.ndarray,
     index: np.ndarray,
     intended: np.ndarray,
-    flat: np.ndarray,
-    visits: np.ndarray,
-    weights: np.ndarray,
-    end_index: np.ndarray,
+    paths: np.ndarray,
+    ends: np.ndarray,
     decay: np.ndarray,
+    pow_step: np.ndarray,
+    pow_dist: np.ndarray,
+    n_cols: int,
+    monotone: bool,
     tail: float,
     allowed: np.ndarray,
-    first_action: np.ndarray,
     best: np.ndarray,
 ) -> int:
     """The DCS look-ahead score of every sequence (see :meth:`DCSPolicy._reference_decide`, the
     same arithmetic in the same order) and the indices of the best ones (within 1e-12) written
-    into ``best``; returns their number. ``table[k, c]`` is ``columns[k, index[c]]``; if
-    ``values`` (the memo's sorted log-odds, the order of ``columns``) is not empty, ``index`` is
-    filled here with the position of each cell's ``logodds`` in ``values``, and -1 is returned
-    if one is missing. ``intended``: the cells the teammates intend to visit (with
-    repetitions), whose counts are the reference's ``teammates``. An empty ``allowed`` allows
-    every first move.
+    into ``best``; returns their number.
+
+    ``table[k, c]`` is ``columns[k, index[c]]``; if ``values`` (the memo's sorted log-odds, the
+    order of ``columns``) is not empty, ``index`` is filled here with the position of each
+    cell's ``logodds`` in ``values``, and -1 is returned if one is missing. ``intended``: the
+    cells the teammates intend to visit (with repetitions), whose counts are the reference's
+    ``teammates``. ``paths`` (N', 3h + 2): per sequence its ``h`` flat cells, their visit
+    counts, their first-visit flags, its first action and the index of its end cell in
+    ``ends``. The reference's weights are ``pow_step[j]`` at first visits, else 0. ``decay``
+    (E, cells) is the reference's, or empty on an open grid, where it is ``pow_dist[d]`` of the
+    Manhattan distance ``d`` (the reference's values: the same numpy power). An empty
+    ``allowed`` allows every first move.
 
     Beyond the horizon the reference takes the best of the ``horizon + 1`` most attractive
     cells (from the path's end) that are not on the path. That is the maximum attraction over
@@ -172,7 +194,8 @@ def _dcs_best(
     has ``horizon`` cells), and a cell off the path outside them is no better than any of
     them. Here the maximum is taken from each end's ``horizon + 1`` best values directly.
     """
-    n_paths, h = flat.shape
+    n_paths = paths.shape[0]
+    h = pow_step.size
     n_cells = index.size
     if values.size:
         for c in range(n_cells):
@@ -187,49 +210,65 @@ def _dcs_best(
     for c in range(n_cells):
         m = teammates[c]
         value[c] = columns[m + 1, index[c]] - columns[m, index[c]]
-    n_ends = decay.shape[0]
+    n_ends = ends.size
     k = min(h + 1, n_cells)
     top_value = np.full((n_ends, k), -np.inf)  # attractions are finite
     top_cell = np.zeros((n_ends, k), dtype=np.int64)
+    n_rows = n_cells // n_cols
+    row_max = np.zeros(n_rows)  # max(0, value) per row: bounds the attraction of its cells
+    for c in range(n_cells):
+        row_max[c // n_cols] = max(row_max[c // n_cols], value[c])
+    top = row_max.max()
     for e in range(n_ends):  # the k largest attractions of each end, in decreasing order
-        row = decay[e]
         tv = top_value[e]
         tc = top_cell[e]
-        for c in range(n_cells):
-            a = row[c] * value[c]
-            if a <= tv[k - 1]:
-                continue
-            j = k - 1
-            while j > 0 and a > tv[j - 1]:
-                tv[j] = tv[j - 1]
-                tc[j] = tc[j - 1]
-                j -= 1
-            tv[j] = a
-            tc[j] = c
+        if decay.shape[0]:
+            for c in range(n_cells):
+                _insert(tv, tc, decay[e, c] * value[c], c)
+            continue
+        # Open grid: rows by distance from the end's row. decay <= pow_dist[dr] in a row at
+        # row distance dr, and rounded products are monotone, so pow_dist[dr] * row_max bounds
+        # the row's attractions: a row whose bound is not above the k-th best cannot change
+        # the top k, nor can any farther row once the bound of ``top`` is not (when
+        # ``monotone``: pow_dist non-increasing).
+        end_row, end_col = ends[e] // n_cols, ends[e] % n_cols
+        for dr in range(n_rows):
+            if monotone and pow_dist[dr] * top <= tv[k - 1]:
+                break
+            for row in (end_row - dr, end_row + dr) if dr else (end_row, -1):
+                if row < 0 or row >= n_rows:
+                    continue
+                if monotone and pow_dist[dr] * row_max[row] <= tv[k - 1]:
+                    continue
+                base = row * n_cols
+                for col in range(n_cols):
+                    a = pow_dist[dr + abs(col - end_col)] * value[base + col]
+                    if a > tv[k - 1]:
+                        _insert(tv, tc, a, base + col)
     score = np.empty(n_paths)
     high = -np.inf
     for i in range(n_paths):
         total = 0.0
         for j in range(h):
-            f = flat[i, j]
+            f = paths[i, j]
             m = teammates[f]
-            gain = columns[visits[i, j] + m, index[f]] - columns[m, index[f]]
-            term = gain * weights[i, j]
+            gain = columns[paths[i, h + j] + m, index[f]] - columns[m, index[f]]
+            term = gain * (pow_step[j] if paths[i, 2 * h + j] else 0.0)
             total = term if j == 0 else total + term
-        e = end_index[i]
+        e = paths[i, 3 * h + 1]
         beyond = 0.0
         for t in range(k):
             c = top_cell[e, t]
             on_path = False
             for j in range(h):
-                if flat[i, j] == c:
+                if paths[i, j] == c:
                     on_path = True
                     break
             if not on_path:
                 beyond = top_value[e, t]
                 break
         total = total + tail * beyond
-        if allowed.size and not allowed[first_action[i]]:
+        if allowed.size and not allowed[paths[i, 3 * h]]:
             total = -np.inf
         score[i] = total
         if total > high:
@@ -316,15 +355,18 @@ class DCSPolicy(SearchPolicy):
             self._range = self._mission_cells(self._guard.ground_station).reshape(-1)
         self._sequences: dict[Cell, tuple[np.ndarray, ...]] = {}
         if not self.reference:  # the sequences of earlier episodes on the same grid
-            self._sequences = _shared_sequences(
-                (
-                    self._shape,
-                    h,
-                    self.discount,
-                    self._enterable.tobytes() if self._obstacles else None,
-                    None if self._range is None else self._range.tobytes(),
-                )
+            key = (
+                self._shape,
+                h,
+                self.discount,
+                self._enterable.tobytes() if self._obstacles else None,
+                None if self._range is None else self._range.tobytes(),
             )
+            self._sequences = _shared_sequences(key)
+            self._packed = _shared_sequences((*key, "packed"))
+            self._pow_step = self.discount ** np.arange(h)  # the reference's weights
+            self._pow_dist = self.discount ** np.arange(n_rows + n_cols).astype(np.float64)
+            self._monotone = bool(np.all(np.diff(self._pow_dist) <= 0.0))
         self._intentions: dict[str, list[int]] = {agent: [] for agent in self._agents}
 
     def _paths_from(self, cell: Cell) -> tuple[np.ndarray, ...]:
@@ -397,6 +439,19 @@ class DCSPolicy(SearchPolicy):
         intended = np.repeat(np.arange(teammates.size), teammates)
         return self._fast_decide(agent, cell, intended, mask)
 
+    def _packed_from(self, cell: Cell) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`_paths_from` packed for :func:`_dcs_best`: ``(paths, ends, decay)`` (decay
+        empty on an open grid, where the kernel computes it)."""
+        flat, visits, weights, first_action, end_index, decay = self._paths_from(cell)
+        paths = np.concatenate(
+            [flat, visits, weights != 0.0, first_action[:, None], end_index[:, None]], axis=1
+        ).astype(np.int64)
+        ends = np.unique(flat[:, -1])
+        if not self._obstacles and self._range is None:
+            decay = np.zeros((0, 0))
+        packed = self._packed[cell] = (paths, ends, decay)
+        return packed
+
     def _fast_decide(
         self, agent: str, cell: Cell, intended: np.ndarray, mask: Any
     ) -> tuple[int, list[int]]:
@@ -405,20 +460,22 @@ class DCSPolicy(SearchPolicy):
         ``integers(1)`` draws nothing). ``intended``: the cells the neighbours intend to visit,
         repeated per visit."""
         p, q = self._sensors[self._index[agent]]
-        paths = self._sequences.get(cell)
-        flat, visits, weights, first_action, end_index, decay = paths or self._paths_from(cell)
+        paths, ends, decay = self._packed.get(cell) or self._packed_from(cell)
         logodds = self._env.logodds(agent).ravel()
         allowed = self._no_mask
         if self._obstacles and mask is not None:
             allowed = np.asarray(mask, dtype=bool)
         k_max = self._k_max  # every row a sequence may need (the memo's columns do not vary)
-        args = (intended, flat, visits, weights, end_index, decay, self._tail, allowed)
+        args = (paths, ends, decay, self._pow_step, self._pow_dist, self._shape[1])
+        args += (self._monotone, self._tail)
         count = -1
         if self._occluded is None:  # the kernel finds each cell's column in the memo
             values, columns = _ENTROPY_TABLES.known(k_max, p, q)
             if values.size:
                 index = self._index_buffer
-                count = _dcs_best(columns, values, logodds, index, *args, first_action, self._best)
+                count = _dcs_best(
+                    columns, values, logodds, index, intended, *args, allowed, self._best
+                )
         if count < 0:  # new values in the map, or occluded cells: the memo learns them first
             columns, index = _ENTROPY_TABLES.lookup(logodds, k_max, p, q)
             if self._occluded is not None and self._occluded.any():
@@ -427,9 +484,10 @@ class DCSPolicy(SearchPolicy):
                 )
                 index[self._occluded] = occ_index + columns.shape[1]
                 columns = np.concatenate([columns, occ_columns], axis=1)
-            count = _dcs_best(columns, _EMPTY, logodds, index, *args, first_action, self._best)
+            count = _dcs_best(columns, _EMPTY, logodds, index, intended, *args, allowed, self._best)
         choice = int(self._best[self._rng.integers(count) if count > 1 else 0])
-        return int(first_action[choice]), flat[choice].tolist()
+        h = self.horizon
+        return int(paths[choice, 3 * h]), paths[choice, :h].tolist()
 
     def _reference_decide(
         self, agent: str, cell: Cell, teammates: np.ndarray, mask: Any = None
