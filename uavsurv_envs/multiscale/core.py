@@ -380,8 +380,14 @@ class ObservationCore:
             mode, self._no_slots, np.ascontiguousarray(actions, dtype=np.int64), self._normal,
             4 * self.n_targets, self._uniform, self._no_obs if obs is None else obs,
         )  # fmt: skip
-        n = self.n_envs
-        return self._rewards.copy(), np.zeros(n, dtype=bool), self.t >= self.config.max_cycles
+        n, b = self.n_envs, self.n_targets
+        if b <= 128:
+            rewards = self._rewards.copy()
+        else:  # numpy's recursive pairwise sums, as in the reference
+            observed, best, alpha = self.observed, self.best_resolution, self.config.alpha
+            rewards = np.add.reduce(alpha * observed + (1.0 - alpha) * best, axis=1) / b
+            self.psi += np.add.reduce(best, axis=1)
+        return rewards, np.zeros(n, dtype=bool), self.t >= self.config.max_cycles
 
     # -- sensing --------------------------------------------------------------------------------
 

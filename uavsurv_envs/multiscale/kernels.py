@@ -12,7 +12,8 @@ Bit-identity rules kept here:
 * no ``fastmath`` (no reassociation, no FMA contraction), and no transcendental function: the
   target's initial heading (``cos``/``sin``, Eq. 3.1) stays in numpy, in ``reset``;
 * sums over targets follow numpy's pairwise summation (:func:`_pairwise_sum`), the order of
-  ``np.add.reduce`` on a contiguous float64 row, so rewards, Υ and Ψ match to the last bit;
+  ``np.add.reduce`` on a contiguous float64 row, so rewards, Υ and Ψ match to the last bit
+  (above 128 targets the core sums with numpy after the kernel);
 * the constant-velocity product ``Φ x`` (Eq. 3.2) is ``x + ẋ`` and ``ẋ + 0.0`` (the zeros of
   ``Φ`` are exact; ``+ 0.0`` turns ``-0.0`` into ``+0.0`` as the matrix product does);
 * ``np.remainder`` is ``fmod`` with the sign fix of numpy's ``npy_divmod``.
@@ -67,9 +68,11 @@ def _njit(func):
 
 
 @_njit
-def _block_sum(a, lo, n):
-    """numpy's pairwise summation of at most 128 values ``a[lo:lo + n]``: sequential below 8
-    values, else 8 accumulators combined pairwise, then the rest."""
+def _pairwise_sum(a, lo, n):
+    """``np.add.reduce`` of the float64 row ``a[lo:lo + n]`` for ``n <= 128`` (PW_BLOCKSIZE),
+    to the last bit: sequential below 8 values, else 8 accumulators combined pairwise, then
+    the rest. Longer rows (numpy halves them recursively) are summed by numpy itself, after
+    the kernel (:meth:`ObservationCore._advance_compiled`)."""
     if n < 8:
         res = -0.0
         for i in range(n):
@@ -94,39 +97,6 @@ def _block_sum(a, lo, n):
         res += a[lo + i]
         i += 1
     return res
-
-
-@_njit
-def _pairwise_sum(a, lo, n):
-    """``np.add.reduce`` of the float64 row ``a[lo:lo + n]``, to the last bit: numpy's pairwise
-    summation, blocks of at most 128 (:func:`_block_sum`) and above that the sum of two halves
-    (the first a multiple of 8). The recursion is unrolled on an explicit stack (numba's cache
-    does not keep recursive functions)."""
-    if n <= 128:
-        return _block_sum(a, lo, n)
-    seg_lo = np.empty(192, dtype=np.int64)
-    seg_n = np.empty(192, dtype=np.int64)
-    seg_done = np.zeros(192, dtype=np.bool_)
-    vals = np.empty(96, dtype=np.float64)
-    top, nv = 1, 0
-    seg_lo[0], seg_n[0], seg_done[0] = lo, n, False
-    while top > 0:
-        top -= 1
-        s_lo, s_n, done = seg_lo[top], seg_n[top], seg_done[top]
-        if s_n <= 128:
-            vals[nv] = _block_sum(a, s_lo, s_n)
-            nv += 1
-        elif done:
-            nv -= 1
-            vals[nv - 1] = vals[nv - 1] + vals[nv]
-        else:
-            n2 = s_n // 2
-            n2 -= n2 % 8
-            seg_lo[top], seg_n[top], seg_done[top] = s_lo, s_n, True
-            seg_lo[top + 1], seg_n[top + 1], seg_done[top + 1] = s_lo + n2, s_n - n2, False
-            seg_lo[top + 2], seg_n[top + 2], seg_done[top + 2] = s_lo, n2, False
-            top += 3
-    return vals[0]
 
 
 @_njit
@@ -287,15 +257,17 @@ def advance(actions, t, uav_node, targets, normal, uniform, ntab, ftab, fp, ip,
           seen, observed, best, best_uav, team_z, team_t, uav_z, uav_t, in_range)  # fmt: skip
     alpha, beta = fp[FP_ALPHA], fp[FP_BETA]
     vals = np.empty(b, dtype=np.float64)
+    short = b <= 128  # else rewards and Ψ are numpy's sums, after the kernel
     for k in range(n):
         count = 0
         for j in range(b):
             o = 1.0 if observed[k, j] else 0.0
             vals[j] = alpha * o + beta * best[k, j]
             count += observed[k, j]
-        rewards[k] = _pairwise_sum(vals, 0, b) / b
         upsilon[k] += count
-        psi[k] += _pairwise_sum(best[k], 0, b)
+        if short:
+            rewards[k] = _pairwise_sum(vals, 0, b) / b
+            psi[k] += _pairwise_sum(best[k], 0, b)
         used = 0
         for i in range(a):
             d = ntab[uav_node[k, i], NI_DEPTH]
