@@ -135,6 +135,10 @@ class EntropyTableCache:
         empty = (_EMPTY, np.zeros((int(k_max) + 1, 0)))
         return self._known.get((int(k_max), float(p), float(q)), empty)
 
+    def known_for(self, key: tuple[int, float, float]) -> tuple[np.ndarray, np.ndarray] | None:
+        """:meth:`known` for the key ``(k_max, p, q)`` (ints and floats), None if none yet."""
+        return self._known.get(key)
+
     def clear(self) -> None:
         """Forget every memoised column."""
         self._known.clear()
@@ -161,7 +165,8 @@ def _dcs_best(
     values: np.ndarray,
     logodds: np.ndarray,
     index: np.ndarray,
-    intended: np.ndarray,
+    intents: np.ndarray,
+    counted: np.ndarray,
     paths: np.ndarray,
     ends: np.ndarray,
     decay: np.ndarray,
@@ -179,14 +184,14 @@ def _dcs_best(
 
     ``table[k, c]`` is ``columns[k, index[c]]``; if ``values`` (the memo's sorted log-odds, the
     order of ``columns``) is not empty, ``index`` is filled here with the position of each
-    cell's ``logodds`` in ``values``, and -1 is returned if one is missing. ``intended``: the
-    cells the teammates intend to visit (with repetitions), whose counts are the reference's
-    ``teammates``. ``paths`` (N', 3h + 2): per sequence its ``h`` flat cells, their visit
-    counts, their first-visit flags, its first action and the index of its end cell in
-    ``ends``. The reference's weights are ``pow_step[j]`` at first visits, else 0. ``decay``
-    (E, cells) is the reference's, or empty on an open grid, where it is ``pow_dist[d]`` of the
-    Manhattan distance ``d`` (the reference's values: the same numpy power). An empty
-    ``allowed`` allows every first move.
+    cell's ``logodds`` in ``values``, and -1 is returned if one is missing. The reference's
+    ``teammates`` counts the cells ``intents[j, counted[j, 0]:counted[j, 1]]`` of every UAV
+    ``j`` (its intention, (A, h), and the part of it to count). ``paths`` (N', 3h + 2): per
+    sequence its ``h`` flat cells, their visit counts, their first-visit flags, its first
+    action and the index of its end cell in ``ends``. The reference's weights are
+    ``pow_step[j]`` at first visits, else 0. ``decay`` (E, cells) is the reference's, or empty
+    on an open grid, where it is ``pow_dist[d]`` of the Manhattan distance ``d`` (the
+    reference's values: the same numpy power). An empty ``allowed`` allows every first move.
 
     Beyond the horizon the reference takes the best of the ``horizon + 1`` most attractive
     cells (from the path's end) that are not on the path. That is the maximum attraction over
@@ -204,8 +209,9 @@ def _dcs_best(
                 return -1
             index[c] = i
     teammates = np.zeros(n_cells, dtype=np.int64)
-    for c in intended:
-        teammates[c] += 1
+    for other in range(intents.shape[0]):
+        for t in range(counted[other, 0], counted[other, 1]):
+            teammates[intents[other, t]] += 1
     value = np.empty(n_cells)
     for c in range(n_cells):
         m = teammates[c]
@@ -343,6 +349,9 @@ class DCSPolicy(SearchPolicy):
         # Rows of g_k a decision reads: k <= h visits by the UAV + h by each teammate (the
         # memo keeps them all, so its columns serve every step; rows do not depend on k_max).
         self._k_max = h * len(self._agents)
+        self._memo_keys = {  # the memo's key of each UAV: (k_max, p, q)
+            agent: (self._k_max, *self._sensors[self._index[agent]]) for agent in self._agents
+        }
         # Missions (off by default): blocked cells, occluded cells' sensor, battery range.
         self._obstacles = not self._paths.obstacle_free
         self._enterable = self._paths.enterable.reshape(-1)
@@ -368,6 +377,8 @@ class DCSPolicy(SearchPolicy):
             self._pow_dist = self.discount ** np.arange(n_rows + n_cols).astype(np.float64)
             self._monotone = bool(np.all(np.diff(self._pow_dist) <= 0.0))
         self._intentions: dict[str, list[int]] = {agent: [] for agent in self._agents}
+        self._intents = np.zeros((len(self._agents), h), dtype=np.int64)  # the fast path's
+        self._intent_len = [0] * len(self._agents)
 
     def _paths_from(self, cell: Cell) -> tuple[np.ndarray, ...]:
         """On-grid sequences from ``cell``: flat cells (N', h), visits, weights, first action,
@@ -437,7 +448,11 @@ class DCSPolicy(SearchPolicy):
         if self.reference:
             return self._reference_decide(agent, cell, teammates, mask)
         intended = np.repeat(np.arange(teammates.size), teammates)
-        return self._fast_decide(agent, cell, intended, mask)
+        intents = np.zeros((1, max(1, intended.size)), dtype=np.int64)
+        intents[0, : intended.size] = intended
+        counted = np.array([[0, intended.size]], dtype=np.int64)
+        action, choice = self._fast_decide(agent, cell, intents, counted, mask)
+        return action, self._packed[cell][0][choice, : self.horizon].tolist()
 
     def _packed_from(self, cell: Cell) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`_paths_from` packed for :func:`_dcs_best`: ``(paths, ends, decay)`` (decay
@@ -453,41 +468,44 @@ class DCSPolicy(SearchPolicy):
         return packed
 
     def _fast_decide(
-        self, agent: str, cell: Cell, intended: np.ndarray, mask: Any
-    ) -> tuple[int, list[int]]:
+        self, agent: str, cell: Cell, intents: np.ndarray, counted: np.ndarray, mask: Any
+    ) -> tuple[int, int]:
         """:meth:`_reference_decide`, compiled (:func:`_dcs_best`): the same decision bit for
         bit, the same draw from the generator (none when one sequence is best:
-        ``integers(1)`` draws nothing). ``intended``: the cells the neighbours intend to visit,
-        repeated per visit."""
-        p, q = self._sensors[self._index[agent]]
+        ``integers(1)`` draws nothing). ``intents`` and ``counted``: the teammates' intentions
+        (see :func:`_dcs_best`). Returns the action and the index of the sequence in the
+        cell's packed sequences."""
+        key = self._memo_keys[agent]
         paths, ends, decay = self._packed.get(cell) or self._packed_from(cell)
         logodds = self._env.logodds(agent).ravel()
         allowed = self._no_mask
         if self._obstacles and mask is not None:
             allowed = np.asarray(mask, dtype=bool)
-        k_max = self._k_max  # every row a sequence may need (the memo's columns do not vary)
+        best = self._best
         args = (paths, ends, decay, self._pow_step, self._pow_dist, self._shape[1])
         args += (self._monotone, self._tail)
         count = -1
-        if self._occluded is None:  # the kernel finds each cell's column in the memo
-            values, columns = _ENTROPY_TABLES.known(k_max, p, q)
+        known = _ENTROPY_TABLES.known_for(key)
+        if self._occluded is None and known is not None:  # the kernel looks the memo up
+            values, columns = known
             if values.size:
                 index = self._index_buffer
                 count = _dcs_best(
-                    columns, values, logodds, index, intended, *args, allowed, self._best
+                    columns, values, logodds, index, intents, counted, *args, allowed, best
                 )
         if count < 0:  # new values in the map, or occluded cells: the memo learns them first
-            columns, index = _ENTROPY_TABLES.lookup(logodds, k_max, p, q)
+            columns, index = _ENTROPY_TABLES.lookup(logodds, *key)
             if self._occluded is not None and self._occluded.any():
                 occ_columns, occ_index = _ENTROPY_TABLES.lookup(
-                    logodds[self._occluded], k_max, *self._occ_sensor
+                    logodds[self._occluded], key[0], *self._occ_sensor
                 )
                 index[self._occluded] = occ_index + columns.shape[1]
                 columns = np.concatenate([columns, occ_columns], axis=1)
-            count = _dcs_best(columns, _EMPTY, logodds, index, intended, *args, allowed, self._best)
-        choice = int(self._best[self._rng.integers(count) if count > 1 else 0])
-        h = self.horizon
-        return int(paths[choice, 3 * h]), paths[choice, :h].tolist()
+            count = _dcs_best(
+                columns, _EMPTY, logodds, index, intents, counted, *args, allowed, best
+            )
+        choice = int(best[self._rng.integers(count) if count > 1 else 0])
+        return int(paths[choice, 3 * self.horizon]), choice
 
     def _reference_decide(
         self, agent: str, cell: Cell, teammates: np.ndarray, mask: Any = None
@@ -529,9 +547,11 @@ class DCSPolicy(SearchPolicy):
     ) -> None:
         for agent in lost:  # a lost UAV intends nothing any more
             self._intentions[agent] = []
+            self._intent_len[self._index[agent]] = 0
 
     def _on_guard(self, agent: str) -> None:
         self._intentions[agent] = []  # flying home: its look-ahead is void
+        self._intent_len[self._index[agent]] = 0
 
     def _act(
         self,
@@ -559,23 +579,29 @@ class DCSPolicy(SearchPolicy):
     def _fast_act(
         self, agents: list[str], infos: Mapping[str, Mapping[str, Any]]
     ) -> dict[str, int]:
-        """:meth:`_act` with the compiled decision (:meth:`_fast_decide`): the same loop, the
-        teammates' intended cells gathered in Python (a few cells)."""
+        """:meth:`_act` with the compiled decision (:meth:`_fast_decide`): the same loop, with
+        the intentions in an (A, h) array: ``counted[j]`` is the part of UAV ``j``'s intention
+        that the deciding UAV counts (all of it if ``j`` decided in this step, without its
+        first cell, which ``j`` has entered, if not; none if ``j`` is no neighbour)."""
         actions = {}
         fresh: set[str] = set()
-        intentions = self._intentions
+        intents, lengths, h = self._intents, self._intent_len, self.horizon
+        index, packed = self._index, self._packed
         for agent in agents:
             info = infos[agent]
             row, col = info["cell"]
-            intended: list[int] = []
+            counted = np.zeros((len(self._agents), 2), dtype=np.int64)
             for other in info.get("neighbours") or ():
-                cells = intentions.get(other)
-                if other != agent and cells:
-                    intended += cells if other in fresh else cells[1:]
+                if other != agent and other in index:
+                    j = index[other]
+                    counted[j, 0] = 0 if other in fresh else 1
+                    counted[j, 1] = lengths[j]
             mask = info.get("action_mask") if self._obstacles else None
-            cells = np.array(intended, dtype=np.int64) if intended else self._no_cells
-            action, intention = self._fast_decide(agent, (int(row), int(col)), cells, mask)
-            intentions[agent] = intention
+            cell = (int(row), int(col))
+            action, choice = self._fast_decide(agent, cell, intents, counted, mask)
+            i = index[agent]
+            intents[i] = packed[cell][0][choice, :h]
+            lengths[i] = h
             fresh.add(agent)
             actions[agent] = action
         return actions
