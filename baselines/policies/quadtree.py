@@ -25,6 +25,16 @@ How Algorithm 6 is read here (the thesis is ambiguous on these points):
   SE, SW, the current node, the eight same-level neighbours anti-clockwise from the east, the
   parent, i.e. deeper first and then anti-clockwise, which is the env's action order. The node
   chosen is the first maximum of ``v`` over the available entries of ``temp``.
+
+Speed (issue 13): a decision is compiled (numba, :func:`_decide_kernel`, cached on disk; about
+5 s to compile once per checkout). The policy draws its random numbers with numpy, the same
+calls in the same order as the reference, and passes them in; the kernels do the reference's
+arithmetic in its order, without fastmath, so the actions, the estimates and the generator's
+state are those of the numpy reference (``reference=True``) bit for bit
+(``tests/baselines/test_fast_quadtree.py``). Plain vectorised numpy was not the way: the
+reference is already vectorised, and its cost is dozens of small array operations per decision
+(``benchmarks/bench_observation_policies.py``: the compiled one is 5-7x faster for
+``quadtree-greedy``, 8-10x for ``quadtree-greedy-marginal``).
 """
 
 from __future__ import annotations
