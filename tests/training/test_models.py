@@ -28,10 +28,11 @@ def test_shipped_model_evaluates_to_its_documented_numbers(folder):
     from baselines.evaluate import evaluate
 
     check = json.loads((folder / "check.json").read_text())
+    env_kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in check["env_kwargs"].items()}
     for mode, expected in check["expected"].items():
         summary = evaluate(
             f"{check['algo']}:{folder / 'model.zip'}",
-            {},
+            env_kwargs,
             runs=check["runs"],
             seed=check["seed"],
             env=check["env"],

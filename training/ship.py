@@ -1,0 +1,78 @@
+"""Copy a trained run into ``models/NAME/`` small enough to ship in the repository.
+
+::
+
+    python -m training.ship runs/goal1_s0 models/search8x8_a2_bc_maskable_ppo --runs 5
+
+Writes ``model.zip`` (the run's model with an empty optimizer state: Adam's moment estimates are
+two thirds of a saved PPO model and are not needed to act; fine-tuning from a shipped model
+starts Adam afresh), the run's ``config.yaml`` and ``versions.json``, and ``check.json``: the
+evaluation through :func:`baselines.evaluate.evaluate` of the shipped model on ``--runs``
+episodes from ``--seed`` in the run's training env, greedy and sampled, which
+``tests/training/test_models.py`` reproduces.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+CHECK_KEYS = {"search": ("mean_time", "error_rate"), "observation": ("g",)}
+
+
+def ship(run: str | Path, dest: str | Path, runs: int = 5, seed: int = 0,
+         model: str = "model.zip") -> dict[str, Any]:  # fmt: skip
+    """Copy ``run/model`` to ``dest`` (module docstring); returns the ``check.json`` content.
+
+    Raises:
+        FileNotFoundError: no model or config in ``run``.
+    """
+    try:
+        from ..baselines.evaluate import evaluate
+    except ImportError:  # run as python -m training.ship: __package__ is 'training'
+        from baselines.evaluate import evaluate
+    from .policy import _tuples, algo_class, read_run
+
+    model_path, cfg = read_run(Path(run) / model)
+    dest = Path(dest)
+    dest.mkdir(parents=True, exist_ok=True)
+    loaded = algo_class(cfg["algo"]).load(model_path, device="cpu")
+    old = loaded.policy.optimizer
+    loaded.policy.optimizer = type(old)(loaded.policy.parameters(), **old.defaults)
+    loaded.save(dest / "model.zip")
+    for name in ("config.yaml", "versions.json"):
+        shutil.copyfile(model_path.parent / name, dest / name)
+    env_kwargs = {k: _tuples(v) for k, v in cfg["env_kwargs"].items()}  # the training env
+    expected = {}
+    for mode in ("greedy", "sampled"):
+        kwargs = {"deterministic": mode == "greedy"}
+        name = f"{cfg['algo']}:{dest / 'model.zip'}"
+        summary = evaluate(
+            name, env_kwargs, runs=runs, seed=seed, env=cfg["env"], policy_kwargs=kwargs
+        )
+        expected[mode] = {k: summary[k] for k in CHECK_KEYS[cfg["env"]]}
+    check = {"algo": cfg["algo"], "env": cfg["env"], "env_kwargs": cfg["env_kwargs"],
+             "runs": runs, "seed": seed,
+             "source": f"{Path(run).name}/{model}", "expected": expected}  # fmt: skip
+    (dest / "check.json").write_text(json.dumps(check, indent=2) + "\n")
+    return check
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m training.ship",
+                                     description=__doc__.split("\n\n")[0])  # fmt: skip
+    parser.add_argument("run", help="run folder written by training.train")
+    parser.add_argument("dest", help="models/NAME")
+    parser.add_argument("--runs", type=int, default=5, help="episodes of check.json")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--model", default="model.zip")
+    args = parser.parse_args(argv)
+    print(json.dumps(ship(args.run, args.dest, args.runs, args.seed, args.model), indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
