@@ -39,6 +39,7 @@ bench: $(VENV)/.test-installed
 	$(BIN)/python -m benchmarks.bench_search
 	$(BIN)/python -m benchmarks.bench_observation
 	$(BIN)/python -m benchmarks.bench_vector
+	$(BIN)/python -m benchmarks.bench_scale
 	$(BIN)/python -m benchmarks.bench_planning --quick
 
 ## reproduce: regenerate every thesis experiment (long: see docs/reproduction.md)

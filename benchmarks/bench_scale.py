@@ -34,13 +34,18 @@ core.reset([0], [seeding.np_random(0)[0]])
 actions = np.random.default_rng(0).integers(0, 5, size=(64, 1, cfg.n_uavs))
 core.step(actions[0]); core.observations()  # compiled code loaded
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-steps, start = 0, time.perf_counter()
-while time.perf_counter() - start < seconds:
-    core.step(actions[steps % 64]); core.observations()
-    steps += 1
-rate = steps / (time.perf_counter() - start)
+rates = []
+for with_obs in (False, True):
+    steps, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        core.step(actions[steps % 64])
+        if with_obs:
+            core.observations()
+        steps += 1
+    rates.append(steps / (time.perf_counter() - start))
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-print(json.dumps({"rate": rate, "peak_mib": peak / 1024, "base_mib": base / 1024}))
+print(json.dumps({"step": rates[0], "rate": rates[1], "peak_mib": peak / 1024,
+                  "base_mib": base / 1024}))
 """
 
 
@@ -52,8 +57,8 @@ def measure(kw: dict, seconds: float) -> dict:
 
 def row(label: str, kw: dict, seconds: float, goal: str = "") -> None:
     m = measure(kw, seconds)
-    print(f"{label:<34} {m['rate']:>10,.0f} {m['peak_mib']:>10.0f} "
-          f"{m['peak_mib'] - m['base_mib']:>10.0f}  {goal}")  # fmt: skip
+    print(f"{label:<30} {m['step']:>9,.0f} {m['rate']:>9,.0f} {m['peak_mib']:>9.0f} "
+          f"{m['peak_mib'] - m['base_mib']:>8.0f}  {goal}")  # fmt: skip
 
 
 def main() -> None:
@@ -62,8 +67,8 @@ def main() -> None:
     parser.add_argument("--kernel", choices=("numba", "numpy"), default="numba")
     args = parser.parse_args()
     base = {"merge": "bu", "comm_range": 10.0, "kernel": args.kernel}
-    print(f"{'setting (' + args.kernel + ')':<34} {'steps/s':>10} {'peak MiB':>10} "
-          f"{'run MiB':>10}  goal")  # fmt: skip
+    print(f"{'setting (' + args.kernel + ')':<30} {'step/s':>9} {'+obs/s':>9} {'peak MiB':>9} "
+          f"{'run MiB':>8}  goal")  # fmt: skip
     row("100x100, A = 20, r = 10", {**base, "grid_shape": (100, 100), "n_uavs": 20},
         args.seconds, ">= 2,000 steps/s")  # fmt: skip
     row("100x100, A = 100, r = 10, BU", {**base, "grid_shape": (100, 100), "n_uavs": 100},
