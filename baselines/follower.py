@@ -156,6 +156,12 @@ class WaypointFollower:
             current = waypoint
         return cells
 
+    @property
+    def at_leg_start(self) -> bool:
+        """Whether :meth:`prune` may drop a waypoint now: no dwell, no route in progress and a
+        waypoint left."""
+        return not self.dwell and not self._route and bool(self._waypoints)
+
     def prune(self, drop: Callable[[Cell], bool]) -> int:
         """Drop waypoints from the front of the path while ``drop(waypoint)`` is true.
 

@@ -427,7 +427,7 @@ class _IndividualPlanPolicy(_PlannerPolicy):
                 if belief[cell] >= self._theta_plus:
                     follower.dwell = 0  # declared: the visit is over
             skip = self.skip_resolved and not self._reinitialised[i]
-            if skip and follower.dwell == 0:
+            if skip and follower.dwell == 0 and follower.at_leg_start:  # else prune drops none
                 if belief is None:
                     belief = self._env.belief(agent)
                 follower.prune(lambda c, b=belief: not self._is_candidate(b[c]))
