@@ -232,11 +232,12 @@ def _dcs_best(
             for c in range(n_cells):
                 _insert(tv, tc, decay[e, c] * value[c], c)
             continue
-        # Open grid: rows by distance from the end's row. decay <= pow_dist[dr] in a row at
-        # row distance dr, and rounded products are monotone, so pow_dist[dr] * row_max bounds
-        # the row's attractions: a row whose bound is not above the k-th best cannot change
-        # the top k, nor can any farther row once the bound of ``top`` is not (when
-        # ``monotone``: pow_dist non-increasing).
+        # Open grid: rows by distance dr from the end's row, in a row the columns by distance
+        # dc from its column. A cell's attraction is pow_dist[dr + dc] * value; if pow_dist is
+        # non-increasing (``monotone``), since rounded products are monotone,
+        # pow_dist[dr + dc] * row_max bounds the attractions of the row's cells at column
+        # distance >= dc, and pow_dist[dr] * top those of every row at distance >= dr: once a
+        # bound is not above the k-th best, none of those cells can enter the top k.
         end_row, end_col = ends[e] // n_cols, ends[e] % n_cols
         for dr in range(n_rows):
             if monotone and pow_dist[dr] * top <= tv[k - 1]:
@@ -244,13 +245,16 @@ def _dcs_best(
             for row in (end_row - dr, end_row + dr) if dr else (end_row, -1):
                 if row < 0 or row >= n_rows:
                     continue
-                if monotone and pow_dist[dr] * row_max[row] <= tv[k - 1]:
-                    continue
                 base = row * n_cols
-                for col in range(n_cols):
-                    a = pow_dist[dr + abs(col - end_col)] * value[base + col]
-                    if a > tv[k - 1]:
-                        _insert(tv, tc, a, base + col)
+                bound = row_max[row]
+                for dc in range(n_cols):  # columns by distance from the end's column
+                    if monotone and pow_dist[dr + dc] * bound <= tv[k - 1]:
+                        break  # no farther cell of the row can enter the top k
+                    for col in (end_col - dc, end_col + dc) if dc else (end_col, -1):
+                        if 0 <= col < n_cols:
+                            a = pow_dist[dr + dc] * value[base + col]
+                            if a > tv[k - 1]:
+                                _insert(tv, tc, a, base + col)
     score = np.empty(n_paths)
     high = -np.inf
     for i in range(n_paths):
