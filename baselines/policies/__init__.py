@@ -47,8 +47,11 @@ DCS        distributed  ``horizon=3``, ``discount=0.9``          ``merge="bu"``,
 
 Planner args (CCT, CDI, DDI, DCI): ``solver="builtin"|"ortools"``, ``metric="euclidean"``
 (thesis section 5.2.1) ``|"manhattan"``, ``time_limit=1.0`` (seconds, OR-Tools only); see
-:mod:`baselines.planning`. Every policy exposes ``policy.solver`` (None for the policies that do
-not plan), so that results can state it.
+:mod:`baselines.planning`. ``reference=False`` (CCT, CDI, DDI, DCI, DCS): ``True`` decides with
+the plain numpy implementation instead of the compiled (numba) and memoised one; the decisions
+are the same bit for bit (``tests/baselines/test_fast_planners.py``), only slower. Every
+policy exposes ``policy.solver`` (None for the policies that do not plan), so that results can
+state it.
 
 Why these settings. US and CS are the thesis's uncoordinated and coordinated (belief update)
 sweeps (section 5.4.1); ``sweep`` is the same mobility with whatever merge the caller sets, for
