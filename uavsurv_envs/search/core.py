@@ -196,6 +196,8 @@ class SearchCore:
         slots = np.asarray(slots, dtype=np.int64)
         pool = self.target_pool
         self._update_rng_states(slots, rngs)
+        if self.compiled:
+            self._w_valid[slots] = False
         for k, (b, rng) in enumerate(zip(slots, rngs, strict=True)):
             self.rngs[b] = rng
             self.targets[b] = False
@@ -241,6 +243,8 @@ class SearchCore:
         if self.compiled and self.comm.column_merge and not self.losses_possible:
             return self._step_compiled(actions)
         self._reference_stepped = True
+        if self.compiled:
+            self._w_valid[:] = False  # the next compiled step compares whole maps
         # 0. losses at the start of the step (only with a loss feature on)
         if self.losses_possible:
             self._losses()
@@ -310,6 +314,12 @@ class SearchCore:
                       cfg.n_targets, cfg.termination == "team", cfg.max_cycles],
                      dtype=np.int64),
         )  # fmt: skip
+        n, h, c = self.n_envs, self.n_holders, self.n_cells
+        # cells written in the last compiled step (kernels.step), for the incremental pair scan
+        self._w_cells = np.zeros((n, h, c + 1), dtype=np.int32)
+        self._w_n = np.zeros((n, h), dtype=np.int64)
+        self._w_valid = np.zeros(n, dtype=bool)
+        self._prev_adj = np.zeros((n, h, h), dtype=bool)
         self._no_drops = np.zeros((self.n_envs, 1, 1))
         self._rng_states: np.ndarray | bool | None = None  # see _pcg64_states
         self._draw_drops = comm.enabled and cfg.packet_loss > 0.0
@@ -378,7 +388,8 @@ class SearchCore:
             actions, u, drops, self.targets, self.pos, self.logodds, self.stamps,
             self.log.cell, self.log.det, self.known, self.cnt_pos, self.cnt_neg, self.links,
             self.adjacency, self.detection, self.obs_llr, self.t, self.team_declared,
-            rewards, terminated, truncated, *self._kconst,
+            rewards, terminated, truncated, *self._kconst, self._w_cells, self._w_n,
+            self._w_valid, self._prev_adj,
         )  # fmt: skip
         self.terminated, self.truncated = terminated, truncated
         return rewards, terminated.copy(), truncated.copy()

@@ -207,11 +207,31 @@ def _merge_cell(
 
 
 @nb.njit(**_JIT)
+def _trigger(stamps, b, i, j, c, now, mark, trig_h, trig_c, n_trig):
+    """Cell ``c`` triggers for the linked pair ``(i, j)`` (different stamps, or both observed
+    it now): list ``(i, c)`` and ``(j, c)`` once each; the new list length."""
+    si = stamps[b, i, c]
+    sj = stamps[b, j, c]
+    if si != sj or (si == now and sj == now):
+        if mark[i, c] == 0:
+            mark[i, c] = 1
+            trig_h[n_trig] = i
+            trig_c[n_trig] = c
+            n_trig += 1
+        if mark[j, c] == 0:
+            mark[j, c] = 1
+            trig_h[n_trig] = j
+            trig_c[n_trig] = c
+            n_trig += 1
+    return n_trig
+
+
+@nb.njit(**_JIT)
 def step(
     actions, u, drops, targets, pos, logodds, stamps, log_cell, log_det, known, cnt_pos,
     cnt_neg, links, adjacency, detection, obs_llr, t, team_declared, rewards, terminated,
     truncated, move_table, p, q, l_pos, l_neg, origin_class, class_l_pos, class_l_neg,
-    topology, log_table, fpar, ipar,
+    topology, log_table, fpar, ipar, w_cells, w_n, w_valid, prev_adj,
 ):  # fmt: skip
     """Steps 1-5 of every episode, in place (module docstring); ``t`` is already this step.
 
@@ -220,6 +240,11 @@ def step(
     ground-station cell (-1: none), W, zero_range == "same_cell", relay == "connected", the
     rule code, avg_unvisited == "literal", merge_receivers == "all", the active holders,
     n_targets, termination == "team", max_cycles.
+
+    ``w_cells[b, h, :w_n[b, h]]`` the cells holder ``h`` wrote in the last step (its own
+    reading and its merged cells), ``prev_adj`` that step's neighbour sets, ``w_valid[b]``
+    whether they describe episode ``b``'s last step (False after a reset or a reference step):
+    a pair linked in both steps is compared on those cells only.
     """
     comm_range, packet_loss, log_w, log_1w, cap, theta = (
         fpar[0],
@@ -358,24 +383,25 @@ def step(
                         m += 1
                 deg[i] = m
             n_trig = 0
+            valid = w_valid[b]
             for i in range(h):
                 for j in range(i + 1, h):
                     if not (adjacency[b, i, j] or adjacency[b, j, i]):
                         continue
-                    for c in range(n_cells):
-                        si = stamps[b, i, c]
-                        sj = stamps[b, j, c]
-                        if si != sj or (si == now and sj == now):
-                            if mark[i, c] == 0:
-                                mark[i, c] = 1
-                                trig_h[n_trig] = i
-                                trig_c[n_trig] = c
-                                n_trig += 1
-                            if mark[j, c] == 0:
-                                mark[j, c] = 1
-                                trig_h[n_trig] = j
-                                trig_c[n_trig] = c
-                                n_trig += 1
+                    if valid and (prev_adj[b, i, j] or prev_adj[b, j, i]):
+                        # linked in the last step too: only cells either wrote since then can
+                        # differ (the last step merged every other difference of the pair)
+                        for src in (i, j):
+                            for e in range(w_n[b, src]):
+                                n_trig = _trigger(stamps, b, i, j, w_cells[b, src, e], now,
+                                                  mark, trig_h, trig_c, n_trig)  # fmt: skip
+                            if src < n_uavs:
+                                n_trig = _trigger(stamps, b, i, j, pos[b, src], now, mark,
+                                                  trig_h, trig_c, n_trig)  # fmt: skip
+                    else:
+                        for c in range(n_cells):
+                            n_trig = _trigger(stamps, b, i, j, c, now, mark, trig_h, trig_c,
+                                              n_trig)  # fmt: skip
             for g in range(n_trig):
                 v, s = _merge_cell(
                     rule, b, trig_h[g], trig_c[g], logodds, stamps, nbr, deg, pos, obs_llr,
@@ -384,12 +410,23 @@ def step(
                 )  # fmt: skip
                 res_lo[g] = v
                 res_st[g] = s
+            for i in range(h):  # the cells written in this step, for the next one
+                w_n[b, i] = 0
+                if i < n_uavs:
+                    w_cells[b, i, 0] = pos[b, i]
+                    w_n[b, i] = 1
             for g in range(n_trig):
                 i = trig_h[g]
                 c = trig_c[g]
                 mark[i, c] = 0
                 logodds[b, i, c] = res_lo[g]
                 stamps[b, i, c] = res_st[g]
+                w_cells[b, i, w_n[b, i]] = c
+                w_n[b, i] += 1
+            for i in range(h):
+                for j in range(h):
+                    prev_adj[b, i, j] = adjacency[b, i, j]
+            w_valid[b] = True
         # 5. declarations (Eq. 3.9), the end of the search (Eq. 3.8)
         n_true = 0
         n_false = 0
