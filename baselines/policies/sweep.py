@@ -181,6 +181,8 @@ class SweepPolicy(SearchPolicy):
         infos: Mapping[str, Mapping[str, Any]],
     ) -> dict[str, int]:
         """The next sweep move of every live UAV."""
+        if self._paths.obstacle_free and self._ranged is None:
+            return self._open_act(agents, infos)
         actions = {}
         for agent in agents:
             cell = self._cell(infos, agent)
@@ -189,6 +191,36 @@ class SweepPolicy(SearchPolicy):
             goal = self._goal(agent, cell)
             nxt = self._paths.next_step(cell, goal)
             actions[agent] = action_towards(cell, cell if nxt is None else nxt)
+        return actions
+
+    def _open_act(
+        self, agents: list[str], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, int]:
+        """:meth:`_act` on an obstacle-free grid without the battery guard's range, inlined
+        (every goal is worth it, the step is the Manhattan route's first): the same moves."""
+        actions = {}
+        sweeps, goals = self._sweeps, self._goals
+        for agent in agents:
+            row, col = infos[agent]["cell"]
+            cell = (int(row), int(col))
+            sweep = sweeps.get(agent)
+            if sweep is None:
+                sweep = sweeps[agent] = LawnmowerSweep(self._shape, cell, self._rng)
+            goal = goals.get(agent)
+            for _ in range(self._skip_limit):  # as _goal
+                if goal is not None and goal != cell:
+                    break
+                goal = sweep.next_cell()
+            else:
+                goal = cell
+            goals[agent] = goal
+            if goal[1] != cell[1]:  # GridPaths.next_step: the column first, then the row
+                nxt = (cell[0], cell[1] + (1 if goal[1] > cell[1] else -1))
+            elif goal[0] != cell[0]:
+                nxt = (cell[0] + (1 if goal[0] > cell[0] else -1), cell[1])
+            else:
+                nxt = cell
+            actions[agent] = action_towards(cell, nxt)
         return actions
 
 

@@ -178,3 +178,18 @@ PLANNER_MISSIONS = {
 def test_planners_fast_equal_reference(name, mission, shape, n_uavs, metric, seed):
     env_kwargs = {"grid_shape": shape, "n_uavs": n_uavs, "max_cycles": 80}
     lockstep(name, seed, {"metric": metric}, **env_kwargs, **PLANNER_MISSIONS[mission])
+
+
+@pytest.mark.parametrize("name", ["sweep", "US", "CS"])
+def test_sweep_open_grid_path_equals_the_general_loop(name):
+    for seed in range(4):
+        fast, general = make_policy(name), make_policy(name)
+        env = search_v0.parallel_env(**fast.env_kwargs({"grid_shape": (6, 7), "n_uavs": 3}))
+        obs, infos = env.reset(seed=seed)
+        fast.reset(env, seed=seed)
+        general.reset(env, seed=seed)
+        general._ranged = np.ones(env.grid_shape, dtype=bool)  # forces the general loop
+        while env.agents:
+            actions = fast.act(obs, infos)
+            assert actions == general.act(obs, infos)
+            obs, _, _, _, infos = env.step(actions)
