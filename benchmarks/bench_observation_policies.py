@@ -12,9 +12,10 @@ alternating, the mean over ``--episodes`` seeds.
 
 Part 3 (``--experiments fig6_6,fig6_7 --runs N``): the episodes of chapter-6 experiments (their
 settings, seeds 0 .. N-1, as ``python -m baselines.reproduce fig6_6 --runs N``) run by the
-runner as before this speed-up (reference policy, a new env per episode) and as now (compiled
-policy, the env reused), the two alternating setting by setting; the total CPU time of each and
-the rows compared.
+runner as before this speed-up (reference policy, a new env per ParallelEnv episode) and as now
+(``run_chunk`` of the setting's episodes: the compiled policy, 16 episodes on one batched core,
+:func:`baselines.evaluation.runner.run_observation_batch`), the two alternating setting by
+setting; the total CPU time of each and the rows compared.
 
 The first compiled decision of the process (numba loads its cache, or compiles on a fresh
 checkout) is printed separately and left out of both parts.
@@ -105,20 +106,26 @@ def experiment(name: str, runs: int) -> tuple[float, float, bool]:
         rows = {}
         for reference in (i % 2 == 0, i % 2 == 1):
             start = time.process_time()
-            rows[reference] = []
-            for seed in range(runs):
-                if reference:
+            if reference:
+                rows[True] = []
+                for seed in range(runs):
                     runner._OBSERVATION_ENVS.clear()  # a new env per episode, as before
-                rows[reference].append(
-                    run_episode(
-                        setting.algo,
-                        setting.env_kwargs,
-                        seed,
-                        env="observation",
-                        policy_kwargs={**setting.policy_kwargs, "reference": reference},
-                        record=setting.record,
+                    rows[True].append(
+                        run_episode(
+                            setting.algo,
+                            setting.env_kwargs,
+                            seed,
+                            env="observation",
+                            policy_kwargs={**setting.policy_kwargs, "reference": True},
+                            record=setting.record,
+                        )
                     )
-                )
+            else:  # as the reproduction runs them (one chunk of the setting's episodes)
+                done = runner.run_chunk([(0, seed, setting, seed) for seed in range(runs)])
+                hidden = {"run", *setting.tags}
+                rows[False] = [
+                    {k: v for k, v in row.items() if k not in hidden} for *_, row, _ in done
+                ]
             spent[reference] += time.process_time() - start
         same = same and rows[True] == rows[False]
     return spent[False], spent[True], same
@@ -163,7 +170,7 @@ def main(argv: list[str] | None = None) -> None:
         fast, ref, same = experiment(name, args.runs)
         print(f"{name:<10} {ref:8.1f} {fast:8.1f} {ref / fast:6.1f}x  {same}")
     if names:
-        print("(before: reference policy, a new env per episode; now: compiled, env reused)")
+        print("(before: reference policy, a ParallelEnv per episode; now: run_chunk, batched)")
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ __all__ = [
     "Setting",
     "run_chunk",
     "run_episode",
+    "run_observation_batch",
     "run_observation_episode",
     "run_search_batch",
 ]
@@ -328,6 +329,8 @@ def _run_chunk(chunk: Sequence[Task]) -> list[tuple[int, int, dict[str, Any], fl
         group, k = chunk[k:end], end
         if setting.env == "search" and ":" not in setting.algo and len(group) > 1:
             results = run_search_batch(setting, [seed for *_, seed in group])
+        elif setting.env == "observation" and len(group) > 1 and _batchable_observation(setting):
+            results = run_observation_batch(setting, [seed for *_, seed in group])
         else:
             results = []
             for *_, seed in group:
@@ -384,41 +387,183 @@ def run_observation_episode(
     env = _observation_env(policy.env_kwargs(env_kwargs))
     obs, infos = env.reset(seed=seed)
     policy.reset(env, seed=seed)
-    rewards = []
-    paths: dict[str, list] = {"depth": [], "centre": [], "targets": []}
-    tree, cfg = env.tree, env.config
-    truth = slice(1 + 4 * cfg.n_uavs, 1 + 4 * cfg.n_uavs + 4 * cfg.n_targets)
+    record = _ObservationRecord(env.tree, env.config, record_paths)
     while env.agents:
         obs, rew, _terms, _truncs, infos = env.step(policy.act(obs, infos))
-        rewards.append(next(iter(rew.values())))
-        if record_paths:
-            nodes = env.uav_nodes()
-            paths["depth"].append(tree.node_depth[nodes].tolist())
-            paths["centre"].append(tree.centre[nodes].tolist())
-            xy = env.state()[truth].reshape(cfg.n_targets, 4)[:, :2] * cfg.region_size
-            paths["targets"].append(xy.tolist())
+        record.step(next(iter(rew.values())), env.uav_nodes, env.state)
     episode = next(iter(infos.values()))["episode"]
     env.close()
-    row: dict[str, Any] = {
-        "seed": seed,
-        "g": episode["g"],
-        "upsilon": episode["upsilon"],
-        "psi": episode["psi"],
-        "cost": episode["cost"],
-        "cost_per_uav_step": episode["cost_per_uav_step"],
-        "steps": episode["length"],
-    }
-    for d, count in enumerate(episode["observations_per_depth"], start=1):
-        row[f"obs_depth_{d}"] = count
-    for d, count in enumerate(episode["uav_steps_per_depth"], start=1):
-        row[f"uav_depth_{d}"] = count
-    if record_rewards:
-        row["g_t"] = rewards
-    if record_episode:
-        row["episode"] = episode
-    if record_paths:
-        row["paths"] = paths
-    return row
+    return record.row(seed, episode, record_rewards, record_episode)
+
+
+class _ObservationRecord:
+    """What an observation episode records step by step, and its row."""
+
+    def __init__(self, tree: Any, config: Any, paths: bool) -> None:
+        self.tree, self.config = tree, config
+        self.rewards: list[float] = []
+        self.paths: dict[str, list] | None = (
+            {"depth": [], "centre": [], "targets": []} if paths else None
+        )
+        a, b = config.n_uavs, config.n_targets
+        self._truth = slice(1 + 4 * a, 1 + 4 * a + 4 * b)
+
+    def step(self, reward: float, uav_nodes: Any, state: Any) -> None:
+        """Record ``g_t``; with paths, read ``uav_nodes()`` and ``state()`` after the step."""
+        self.rewards.append(reward)
+        if self.paths is not None:
+            tree, cfg = self.tree, self.config
+            nodes = uav_nodes()
+            self.paths["depth"].append(tree.node_depth[nodes].tolist())
+            self.paths["centre"].append(tree.centre[nodes].tolist())
+            xy = state()[self._truth].reshape(cfg.n_targets, 4)[:, :2] * cfg.region_size
+            self.paths["targets"].append(xy.tolist())
+
+    def row(
+        self, seed: int, episode: Mapping[str, Any], rewards: bool, full_episode: bool
+    ) -> dict[str, Any]:
+        """The row of :func:`run_observation_episode` from the final ``episode`` statistics."""
+        row: dict[str, Any] = {
+            "seed": seed,
+            "g": episode["g"],
+            "upsilon": episode["upsilon"],
+            "psi": episode["psi"],
+            "cost": episode["cost"],
+            "cost_per_uav_step": episode["cost_per_uav_step"],
+            "steps": episode["length"],
+        }
+        for d, count in enumerate(episode["observations_per_depth"], start=1):
+            row[f"obs_depth_{d}"] = count
+        for d, count in enumerate(episode["uav_steps_per_depth"], start=1):
+            row[f"uav_depth_{d}"] = count
+        if rewards:
+            row["g_t"] = self.rewards
+        if full_episode:
+            row["episode"] = episode
+        if self.paths is not None:
+            row["paths"] = self.paths
+        return row
+
+
+def run_observation_batch(
+    setting: Setting, seeds: Sequence[int], slots: int = BATCH_SLOTS
+) -> list[tuple[dict[str, Any], float]]:
+    """Run the observation episodes of ``setting`` with ``seeds``, ``slots`` at a time on one
+    :class:`~uavsurv_envs.multiscale.ObservationCore`.
+
+    For policies whose decisions read only ``infos[agent]["node"]`` and the env's documented
+    accessors (``reads_node_infos_only``: the Algorithm 6 baselines); each episode is the one
+    :func:`run_episode` gives for its seed (the core's slot gets the generator the ParallelEnv
+    makes in ``reset(seed)``; the policy is built and seeded the same way): the batch only saves
+    the ParallelEnv's per-step work (its dicts, one core step per episode). Every episode of a
+    setting lasts ``max_cycles`` steps, so the slots end together.
+
+    Returns:
+        ``(row, cpu_seconds)`` per seed, in order; the batch's CPU time shared out equally.
+
+    Raises:
+        ValueError: the policy is not one of those, or the setting is not an observation one.
+    """
+    from gymnasium.utils import seeding
+
+    from uavsurv_envs.multiscale import ObservationConfig, ObservationCore
+
+    if setting.env != "observation" or not _batchable_observation(setting):
+        raise ValueError(
+            f"run_observation_batch needs an observation setting of a policy that reads only "
+            f"the infos' nodes, without render_mode; got {setting.algo!r} on {setting.env!r}"
+        )
+    check_int("slots", slots, 1)
+    unknown = sorted(set(setting.record) - set(RECORDS))
+    if unknown:
+        raise ValueError(f"record must be a subset of {RECORDS}, got {unknown}")
+    out: list[tuple[dict[str, Any], float]] = []
+    config = None
+    for first in range(0, len(seeds), slots):
+        start = time.process_time()
+        group = list(seeds[first : first + slots])
+        policies = [_build_policy(setting.algo, setting.policy_kwargs) for _ in group]
+        if config is None:
+            config = ObservationConfig.create(**policies[0].env_kwargs(setting.env_kwargs))
+        core = ObservationCore(config, n_envs=len(group))
+        core.reset(range(len(group)), [seeding.np_random(seed)[0] for seed in group])
+        views = [_ObservationSlot(core, k) for k in range(len(group))]
+        records = [_ObservationRecord(core.tree, config, "paths" in setting.record) for _ in group]
+        for policy, view, seed in zip(policies, views, group, strict=True):
+            policy.reset(view, seed=seed)
+        agents = views[0].possible_agents
+        no_obs = dict.fromkeys(agents)  # these policies read only the observations' keys
+        nodes = views[0].node_tuples
+        actions = np.empty((len(group), len(agents)), dtype=np.int64)
+        for _ in range(config.max_cycles):
+            for k, (policy, flat) in enumerate(zip(policies, core.uav_node.tolist(), strict=True)):
+                infos = {agent: {"node": nodes[n]} for agent, n in zip(agents, flat, strict=True)}
+                act = policy.act(no_obs, infos)
+                actions[k] = [act[agent] for agent in agents]
+            rewards = core.step(actions)[0].tolist()
+            for reward, record, view in zip(rewards, records, views, strict=True):
+                record.step(reward, view.uav_nodes, view.state)
+        cpu = (time.process_time() - start) / len(group)
+        for k, (record, seed) in enumerate(zip(records, group, strict=True)):
+            row = record.row(
+                seed,
+                core.episode_stats(k),
+                "rewards" in setting.record,
+                "episode" in setting.record,
+            )
+            out.append((row, cpu))
+    return out
+
+
+def _batchable_observation(setting: Setting) -> bool:
+    """Whether :func:`run_observation_batch` can run ``setting``'s episodes."""
+    if ":" in setting.algo or setting.env_kwargs.get("render_mode") is not None:
+        return False
+    policy = _build_policy(setting.algo, setting.policy_kwargs)
+    return bool(getattr(policy, "reads_node_infos_only", False))
+
+
+class _ObservationSlot:
+    """One slot of a batched core as the ``reads_node_infos_only`` policies see an env: the
+    documented accessors of :class:`~uavsurv_envs.multiscale.MultiScaleObservationEnv` that
+    they read, computed as the env computes them."""
+
+    def __init__(self, core: Any, slot: int) -> None:
+        self.core, self.slot = core, slot
+        self.config, self.tree = core.config, core.tree
+        self.possible_agents = [f"uav_{i}" for i in range(self.config.n_uavs)]
+        tree = self.tree
+        self.node_tuples = list(
+            zip(
+                tree.node_depth.tolist(),
+                tree.node_row.tolist(),
+                tree.node_col.tolist(),
+                strict=True,
+            )
+        )
+
+    def measurements(self, agent: str | None = None) -> Any:
+        """As :meth:`MultiScaleObservationEnv.measurements`."""
+        from uavsurv_envs.multiscale import Measurements
+
+        core, s = self.core, self.slot
+        if agent is None:
+            z, times = core.team_z[s], core.team_t[s]
+        elif agent in self.possible_agents:
+            i = self.possible_agents.index(agent)
+            z, times = core.uav_z[s, i], core.uav_t[s, i]
+        else:
+            raise ValueError(f"agent must be one of {self.possible_agents}, got {agent!r}")
+        positions = np.where((times >= 0)[:, None], z, np.nan)
+        return Measurements(positions, times.copy(), int(core.t[s]))
+
+    def uav_nodes(self) -> np.ndarray:
+        """As :meth:`MultiScaleObservationEnv.uav_nodes`."""
+        return self.core.uav_node[self.slot].copy()
+
+    def state(self) -> np.ndarray:
+        """As :meth:`MultiScaleObservationEnv.state`."""
+        return self.core.state([self.slot])[0]
 
 
 _OBSERVATION_ENVS: collections.OrderedDict[str, Any] = collections.OrderedDict()

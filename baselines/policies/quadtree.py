@@ -338,6 +338,11 @@ class ObservationPolicy(Policy):
     """Common part of the observation-env policies: binds the env in :meth:`reset`."""
 
     env_name: ClassVar[str] = "observation"
+    reads_node_infos_only: ClassVar[bool] = True
+    """The decisions read the agents' names of the observations, ``infos[agent]["node"]`` and
+    the env's documented accessors only (``config``, ``tree``, ``possible_agents``,
+    ``measurements()``), so the runner may step many episodes of them on one batched core
+    (:func:`baselines.evaluation.runner.run_observation_batch`)."""
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         """Bind ``env`` (already reset) and seed the policy's own generator."""

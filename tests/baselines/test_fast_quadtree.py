@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 
 from baselines import make_policy
 from baselines.evaluation import runner
-from baselines.evaluation.runner import run_episode
+from baselines.evaluation.runner import Setting, run_episode
 from uavsurv_envs import observation_v0
 
 NAMES = ("quadtree-greedy", "quadtree-greedy-marginal")
@@ -136,3 +136,39 @@ def test_reused_env_gives_the_rows_of_a_fresh_one():
     assert rows[0] == rows[2] != rows[1]
     runner._OBSERVATION_ENVS.clear()
     assert run_episode("quadtree-greedy", env_kwargs, 9, env="observation") == rows[1]
+
+
+BATCH_CASES = {
+    "thesis": ("quadtree-greedy", {"n_uavs": 5, "n_targets": 40}, ()),
+    "beyond the thesis": (
+        "quadtree-greedy",
+        {"start": "random_leaves", "comm_range": 500.0, "p_detect": 0.7, "false_alarm_rate": 0.2},
+        ("rewards", "episode", "paths"),
+    ),
+    "marginal, deep": ("quadtree-greedy-marginal", {"depth": 6, "n_targets": 30}, ("rewards",)),
+    "static root": ("static-root", {"n_uavs": 2}, ("episode",)),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BATCH_CASES))
+def test_batched_rows_are_the_episode_rows(case):
+    algo, over, record = BATCH_CASES[case]
+    env_kwargs = {"scenario": "ch6", "max_cycles": 60, **over}
+    setting = Setting(algo, env_kwargs, env="observation", record=record)
+    seeds = [3, 7, 11, 12, 100]
+    batched = runner.run_observation_batch(setting, seeds, slots=2)  # 2 + 2 + 1 slots
+    for (row, cpu), seed in zip(batched, seeds, strict=True):
+        assert row == run_episode(algo, env_kwargs, seed, env="observation", record=record)
+        assert cpu >= 0.0
+    # run_chunk takes the batch for these policies; the rows carry the setting's tags
+    tasks = [(0, run, Setting(algo, env_kwargs, env="observation", tags={"x": 1}, record=record), s)
+             for run, s in enumerate(seeds[:3])]  # fmt: skip
+    for (_, run, row, _), (expected, _) in zip(runner.run_chunk(tasks), batched, strict=False):
+        assert row == {"x": 1, "run": run, **expected}
+
+
+def test_batch_refuses_other_policies():
+    setting = Setting("quadtree-random", {"max_cycles": 5}, env="observation")
+    assert not runner._batchable_observation(setting)
+    with pytest.raises(ValueError, match="reads only the infos' nodes"):
+        runner.run_observation_batch(setting, [0, 1])
