@@ -44,6 +44,34 @@ def observations_on_visit(unvisited: bool, detection: int | None, m_sigma: int, 
     return max(1, int(m_mu))
 
 
+_PROBABILITY: dict[float, float] = {}
+"""``env.belief``'s probability of each log-odds value seen so far (it is elementwise, a
+function of the cell's log-odds), shared by the planners of a process."""
+_PROBABILITY_SIZE = 1 << 16
+
+
+class _CellProbabilities:
+    """``env.belief(agent)[cell]`` for single cells without converting the whole map: the
+    cell's log-odds (``env.logodds``, a copy) looked up in :data:`_PROBABILITY`, which learns
+    the values of a new map from ``env.belief`` itself (so the probabilities are the env's)."""
+
+    def __init__(self, env: Any, agent: str) -> None:
+        self._env, self._agent = env, agent
+        self._logodds = env.logodds(agent)
+
+    def __getitem__(self, cell: Cell) -> float:
+        value = float(self._logodds[cell])
+        prob = _PROBABILITY.get(value)
+        if prob is None:
+            if len(_PROBABILITY) > _PROBABILITY_SIZE:
+                _PROBABILITY.clear()
+            belief = self._env.belief(self._agent)
+            pairs = zip(self._logodds.ravel().tolist(), belief.ravel().tolist(), strict=True)
+            _PROBABILITY.update(pairs)
+            prob = _PROBABILITY[value]
+        return prob
+
+
 class _PlannerPolicy(SearchPolicy):
     """Policies that plan TSP/MTSP paths (:mod:`baselines.planning`)."""
 
@@ -415,7 +443,7 @@ class _IndividualPlanPolicy(_PlannerPolicy):
             i = self._index[agent]
             cell = self._cell(infos, agent)
             follower = self._followers[i]
-            belief: np.ndarray | None = None
+            belief: Any = None
             if self._pending[i] is not None:
                 unvisited, m_sigma, m_mu = self._pending[i]
                 detection = infos[agent].get("detection")
@@ -423,13 +451,13 @@ class _IndividualPlanPolicy(_PlannerPolicy):
                 follower.dwell = total - 1
                 self._pending[i] = None
             if follower.dwell > 0:
-                belief = self._env.belief(agent)
+                belief = self._cell_probabilities(agent)
                 if belief[cell] >= self._theta_plus:
                     follower.dwell = 0  # declared: the visit is over
             skip = self.skip_resolved and not self._reinitialised[i]
             if skip and follower.dwell == 0 and follower.at_leg_start:  # else prune drops none
                 if belief is None:
-                    belief = self._env.belief(agent)
+                    belief = self._cell_probabilities(agent)
                 follower.prune(lambda c, b=belief: not self._is_candidate(b[c]))
             if follower.done:
                 self._replan(i, agent, cell)
@@ -437,7 +465,7 @@ class _IndividualPlanPolicy(_PlannerPolicy):
             action, visit = follower.step(cell)
             if visit is not None:
                 if belief is None:
-                    belief = self._env.belief(agent)
+                    belief = self._cell_probabilities(agent)
                 prob = float(belief[visit])
                 if skip and not self._is_candidate(prob):
                     continue_visit = None  # resolved meanwhile: the entering observation only
@@ -447,6 +475,13 @@ class _IndividualPlanPolicy(_PlannerPolicy):
                 self._pending[i] = continue_visit
             actions[agent] = action
         return actions
+
+    def _cell_probabilities(self, agent: str) -> Any:
+        """The UAV's map for single-cell reads: ``env.belief`` itself with ``reference``, else
+        :class:`_CellProbabilities` (the same values)."""
+        if self.reference or not hasattr(self._env, "logodds"):
+            return self._env.belief(agent)
+        return _CellProbabilities(self._env, agent)
 
     def _is_candidate(self, prob: float) -> bool:
         return self.theta_minus <= prob < self._theta_plus
