@@ -399,9 +399,12 @@ def step(
                                 n_trig = _trigger(stamps, b, i, j, pos[b, src], now, mark,
                                                   trig_h, trig_c, n_trig)  # fmt: skip
                     else:
-                        for c in range(n_cells):
-                            n_trig = _trigger(stamps, b, i, j, c, now, mark, trig_h, trig_c,
-                                              n_trig)  # fmt: skip
+                        for c in range(n_cells):  # the whole rows (a tight loop)
+                            si = stamps[b, i, c]
+                            sj = stamps[b, j, c]
+                            if si != sj or (si == now and sj == now):
+                                n_trig = _trigger(stamps, b, i, j, c, now, mark, trig_h,
+                                                  trig_c, n_trig)  # fmt: skip
             for g in range(n_trig):
                 v, s = _merge_cell(
                     rule, b, trig_h[g], trig_c[g], logodds, stamps, nbr, deg, pos, obs_llr,
