@@ -529,6 +529,9 @@ class _ObservationSlot:
     they read, computed as the env computes them."""
 
     def __init__(self, core: Any, slot: int) -> None:
+        from uavsurv_envs.multiscale import Measurements
+
+        self._measurements = Measurements
         self.core, self.slot = core, slot
         self.config, self.tree = core.config, core.tree
         self.possible_agents = [f"uav_{i}" for i in range(self.config.n_uavs)]
@@ -544,8 +547,6 @@ class _ObservationSlot:
 
     def measurements(self, agent: str | None = None) -> Any:
         """As :meth:`MultiScaleObservationEnv.measurements`."""
-        from uavsurv_envs.multiscale import Measurements
-
         core, s = self.core, self.slot
         if agent is None:
             z, times = core.team_z[s], core.team_t[s]
@@ -555,7 +556,7 @@ class _ObservationSlot:
         else:
             raise ValueError(f"agent must be one of {self.possible_agents}, got {agent!r}")
         positions = np.where((times >= 0)[:, None], z, np.nan)
-        return Measurements(positions, times.copy(), int(core.t[s]))
+        return self._measurements(positions, times.copy(), int(core.t[s]))
 
     def uav_nodes(self) -> np.ndarray:
         """As :meth:`MultiScaleObservationEnv.uav_nodes`."""
