@@ -388,16 +388,18 @@ def step(
                 for j in range(i + 1, h):
                     if not (adjacency[b, i, j] or adjacency[b, j, i]):
                         continue
-                    if valid and (prev_adj[b, i, j] or prev_adj[b, j, i]):
+                    few = 8 * (w_n[b, i] + w_n[b, j] + 2) < n_cells  # else a row scan is cheaper
+                    if valid and few and (prev_adj[b, i, j] or prev_adj[b, j, i]):
                         # linked in the last step too: only cells either wrote since then can
                         # differ (the last step merged every other difference of the pair)
                         for src in (i, j):
-                            for e in range(w_n[b, src]):
-                                n_trig = _trigger(stamps, b, i, j, w_cells[b, src, e], now,
-                                                  mark, trig_h, trig_c, n_trig)  # fmt: skip
-                            if src < n_uavs:
-                                n_trig = _trigger(stamps, b, i, j, pos[b, src], now, mark,
-                                                  trig_h, trig_c, n_trig)  # fmt: skip
+                            for e in range(w_n[b, src] + (1 if src < n_uavs else 0)):
+                                c = w_cells[b, src, e] if e < w_n[b, src] else pos[b, src]
+                                si = stamps[b, i, c]
+                                sj = stamps[b, j, c]
+                                if si != sj or (si == now and sj == now):
+                                    n_trig = _trigger(stamps, b, i, j, c, now, mark, trig_h,
+                                                      trig_c, n_trig)  # fmt: skip
                     else:
                         for c in range(n_cells):  # the whole rows (a tight loop)
                             si = stamps[b, i, c]
