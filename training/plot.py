@@ -159,7 +159,9 @@ def plot_mean(
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = argparse.ArgumentParser(
+        prog="python -m training.plot", description=__doc__.split("\n\n")[0]
+    )
     parser.add_argument("runs", nargs="+", help="run folders (with evaluations.csv)")
     parser.add_argument("--metric", default="mean_return")
     parser.add_argument("--out", required=True, help="PNG file")
