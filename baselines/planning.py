@@ -263,6 +263,8 @@ def _two_opt(dist: np.ndarray, path: np.ndarray, max_iter: int = TWO_OPT_MAX_ITE
 
 @numba.njit(cache=True)
 def _two_opt_kernel(dist: np.ndarray, path: np.ndarray, max_iter: int, tol: float) -> np.ndarray:
+    # Plain loops only (no numpy sorting or slicing helpers): they would cost seconds of
+    # compilation on first use.
     path = path.copy()
     n_edges = len(path) - 1
     if n_edges < 3:
@@ -271,6 +273,7 @@ def _two_opt_kernel(dist: np.ndarray, path: np.ndarray, max_iter: int, tol: floa
     k2 = np.zeros(n_edges, dtype=np.int64)
     best = np.empty(n_edges)
     used = np.zeros(n_edges, dtype=np.bool_)
+    rows = np.empty(n_edges, dtype=np.int64)
     for _ in range(max_iter):
         for e in range(n_edges):
             cost[e] = dist[path[e], path[e + 1]]
@@ -286,24 +289,34 @@ def _two_opt_kernel(dist: np.ndarray, path: np.ndarray, max_iter: int, tol: floa
                     low, arg = gain, j
             k2[i] = arg
             best[i] = low
-            if low < -tol:
+            if low < -tol:  # insertion sort by gain, stable (as the reference's argsort)
+                r = n_rows
+                while r > 0 and best[rows[r - 1]] > low:
+                    rows[r] = rows[r - 1]
+                    r -= 1
+                rows[r] = i
                 n_rows += 1
         if n_rows == 0:
             break
-        rows = np.empty(n_rows, dtype=np.int64)
-        r = 0
-        for i in range(n_edges):
-            if best[i] < -tol:
-                rows[r] = i
-                r += 1
-        rows = rows[np.argsort(best[rows], kind="mergesort")]  # stable, as the reference
-        used[:] = False
-        for k1 in rows:
+        for e in range(n_edges):
+            used[e] = False
+        for r in range(n_rows):
+            k1 = rows[r]
             j = k2[k1]
-            if used[k1 : j + 1].any():
+            free = True
+            for e in range(k1, j + 1):
+                if used[e]:
+                    free = False
+                    break
+            if not free:
                 continue
-            path[k1 + 1 : j + 1] = path[k1 + 1 : j + 1][::-1].copy()
-            used[k1 : j + 1] = True
+            lo, hi = k1 + 1, j  # reverse path[k1 + 1 : j + 1]
+            while lo < hi:
+                path[lo], path[hi] = path[hi], path[lo]
+                lo += 1
+                hi -= 1
+            for e in range(k1, j + 1):
+                used[e] = True
     return path
 
 

@@ -202,12 +202,18 @@ def _dcs_best(
     n_paths = paths.shape[0]
     h = pow_step.size
     n_cells = index.size
-    if values.size:
+    if values.size:  # binary search (np.searchsorted's first i with values[i] >= x)
         for c in range(n_cells):
-            i = np.searchsorted(values, logodds[c])
-            if i == values.size or values[i] != logodds[c]:
+            x, lo, hi = logodds[c], 0, values.size
+            while lo < hi:
+                mid = (lo + hi) // 2
+                if values[mid] < x:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            if lo == values.size or values[lo] != x:
                 return -1
-            index[c] = i
+            index[c] = lo
     teammates = np.zeros(n_cells, dtype=np.int64)
     for other in range(intents.shape[0]):
         for t in range(counted[other, 0], counted[other, 1]):
@@ -218,13 +224,19 @@ def _dcs_best(
         value[c] = columns[m + 1, index[c]] - columns[m, index[c]]
     n_ends = ends.size
     k = min(h + 1, n_cells)
-    top_value = np.full((n_ends, k), -np.inf)  # attractions are finite
+    top_value = np.empty((n_ends, k))
     top_cell = np.zeros((n_ends, k), dtype=np.int64)
+    for e in range(n_ends):
+        for t in range(k):
+            top_value[e, t] = -np.inf  # attractions are finite
     n_rows = n_cells // n_cols
     row_max = np.zeros(n_rows)  # max(0, value) per row: bounds the attraction of its cells
+    top = 0.0
     for c in range(n_cells):
-        row_max[c // n_cols] = max(row_max[c // n_cols], value[c])
-    top = row_max.max()
+        if value[c] > row_max[c // n_cols]:
+            row_max[c // n_cols] = value[c]
+        if value[c] > top:
+            top = value[c]
     for e in range(n_ends):  # the k largest attractions of each end, in decreasing order
         tv = top_value[e]
         tc = top_cell[e]
@@ -242,7 +254,8 @@ def _dcs_best(
         for dr in range(n_rows):
             if monotone and pow_dist[dr] * top <= tv[k - 1]:
                 break
-            for row in (end_row - dr, end_row + dr) if dr else (end_row, -1):
+            for side in range(2 if dr else 1):
+                row = end_row + dr if side else end_row - dr
                 if row < 0 or row >= n_rows:
                     continue
                 base = row * n_cols
@@ -250,7 +263,8 @@ def _dcs_best(
                 for dc in range(n_cols):  # columns by distance from the end's column
                     if monotone and pow_dist[dr + dc] * bound <= tv[k - 1]:
                         break  # no farther cell of the row can enter the top k
-                    for col in (end_col - dc, end_col + dc) if dc else (end_col, -1):
+                    for col_side in range(2 if dc else 1):
+                        col = end_col + dc if col_side else end_col - dc
                         if 0 <= col < n_cols:
                             a = pow_dist[dr + dc] * value[base + col]
                             if a > tv[k - 1]:
