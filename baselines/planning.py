@@ -72,6 +72,7 @@ __all__ = [
     "ORTOOLS_SCALE",
     "SOLVERS",
     "TWO_OPT_MAX_ITER",
+    "clear_memo",
     "route_length",
     "solve_mtsp",
     "solve_tsp",
@@ -461,6 +462,12 @@ def _mtsp_builtin(
             route = two_opt(dist, np.concatenate([[n], route, [n + 1]]))[1:-1]
         out.append(route)
     return out
+
+
+def clear_memo() -> None:
+    """Forget the memoised builtin solutions (module docstring), e.g. to time the solver."""
+    _memo_tsp.cache_clear()
+    _memo_mtsp.cache_clear()
 
 
 @functools.lru_cache(maxsize=MEMO_SIZE)

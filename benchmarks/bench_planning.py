@@ -16,7 +16,8 @@ For 100, 400 and 1,600 distinct random cells of a 50 x 50 grid (fixed seed) it t
 * ``solve_tsp(cells, (0, 0), (0, 0))``: a closed tour from the ground station at (0, 0), and
 * ``solve_mtsp(cells, 3, (0, 0))``: three UAVs, routes from and back to (0, 0), min-max,
 
-with the builtin solver (median of ``--repeats`` runs), OR-Tools as specified (first solution
+with the builtin solver (median of ``--repeats`` runs, each without the memo of the earlier
+ones: ``baselines.planning.clear_memo``), OR-Tools as specified (first solution
 ``PATH_CHEAPEST_ARC``, guided local search for ``--time-limit`` seconds) and OR-Tools warm-started
 from the builtin solution (``warm_start=True``). OR-Tools always uses its whole time limit, so it
 is run once per case. The length column is the tour length (TSP) or the longest route (MTSP), in
@@ -40,7 +41,7 @@ from collections.abc import Callable
 import numpy as np
 
 from baselines import make_policy
-from baselines.planning import route_length, solve_mtsp, solve_tsp
+from baselines.planning import clear_memo, route_length, solve_mtsp, solve_tsp
 from uavsurv_envs import search_v0
 
 DEPOT = (0, 0)
@@ -102,6 +103,7 @@ def random_cells(n: int, side: int, seed: int) -> list[tuple[int, int]]:
 def timed(fn: Callable[[], object], repeats: int) -> tuple[float, object]:
     times, result = [], None
     for _ in range(repeats):
+        clear_memo()  # time the solver, not the memo of an earlier run
         t0 = time.perf_counter()
         result = fn()
         times.append(time.perf_counter() - t0)
