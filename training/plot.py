@@ -25,6 +25,7 @@ from __future__ import annotations
 import argparse
 import csv
 from pathlib import Path
+from typing import Any
 
 
 def read_evaluations(run: str | Path, name: str = "evaluations.csv") -> list[dict[str, float]]:
@@ -66,6 +67,25 @@ def evaluate_checkpoints(
     return rows
 
 
+def _finish(fig: Any, ax: Any, metric: str, out: str, hlines: dict[str, float] | None,
+            title: str | None) -> None:  # fmt: skip
+    """Reference levels, labels, legend; save ``out`` and close the figure."""
+    import matplotlib.pyplot as plt
+
+    for k, (name, value) in enumerate((hlines or {}).items()):
+        ax.axhline(value, ls="--", lw=1, color=f"C{k + 1}", label=name)
+    ax.set_xlabel("timesteps (agent-steps in shared mode)")
+    ax.set_ylabel(metric)
+    if title:
+        ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+
+
 def plot_runs(
     runs: list[str],
     metric: str,
@@ -85,18 +105,7 @@ def plot_runs(
         rows = read_evaluations(run, csv_name)
         ax.plot([r["timesteps"] for r in rows], [r[metric] for r in rows], marker="o", ms=3,
                 label=Path(run).name)  # fmt: skip
-    for k, (name, value) in enumerate((hlines or {}).items()):
-        ax.axhline(value, ls="--", lw=1, color=f"C{k + 1}", label=name)
-    ax.set_xlabel("timesteps (agent-steps in shared mode)")
-    ax.set_ylabel(metric)
-    if title:
-        ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    Path(out).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
+    _finish(fig, ax, metric, out, hlines, title)
 
 
 def seed_band(
@@ -144,18 +153,7 @@ def plot_mean(
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     ax.plot(steps, mean, marker="o", ms=3, color="C0", label=f"{label} (mean of {len(runs)} seeds)")
     ax.fill_between(steps, low, high, color="C0", alpha=0.25, label="lowest-highest seed")
-    for k, (name, value) in enumerate((hlines or {}).items()):
-        ax.axhline(value, ls="--", lw=1, color=f"C{k + 1}", label=name)
-    ax.set_xlabel("timesteps (agent-steps in shared mode)")
-    ax.set_ylabel(metric)
-    if title:
-        ax.set_title(title)
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    Path(out).parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=120)
-    plt.close(fig)
+    _finish(fig, ax, metric, out, hlines, title)
 
 
 def main(argv: list[str] | None = None) -> None:
