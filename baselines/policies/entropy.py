@@ -478,7 +478,7 @@ class DCSPolicy(SearchPolicy):
         flat, visits, weights, first_action, end_index, decay = self._paths_from(cell)
         paths = np.concatenate(
             [flat, visits, weights != 0.0, first_action[:, None], end_index[:, None]], axis=1
-        ).astype(np.int64)
+        ).astype(np.int32)  # small: the kernel reads it with cold caches after env steps
         ends = np.unique(flat[:, -1])
         if not self._obstacles and self._range is None:
             decay = np.zeros((0, 0))
