@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import importlib.util
 import inspect
 import math
 from collections.abc import Callable, Mapping, Sequence
@@ -26,6 +27,30 @@ from dataclasses import dataclass
 from typing import Any
 
 Check = Callable[[str, Any, Mapping[str, Any]], Any]
+
+KERNELS = ("numba", "numpy")
+"""Values of both envs' ``kernel`` parameter: the compiled step or the numpy reference."""
+
+
+def numba_available() -> bool:
+    """numba is installed (found without importing it)."""
+    return importlib.util.find_spec("numba") is not None
+
+
+DEFAULT_KERNEL = "numba" if numba_available() else "numpy"
+"""``kernel`` default: the compiled step where numba is installed (a core dependency)."""
+
+
+def check_kernel(name: str, value: Any, ctx: Mapping[str, Any] | None = None) -> str:
+    """Validate ``kernel`` (both envs): one of :data:`KERNELS`; ``"numba"`` needs numba."""
+    if value not in KERNELS:
+        raise ValueError(f"{name} must be one of {KERNELS}, got {value!r}")
+    if value == "numba" and not numba_available():
+        raise ValueError(
+            f'{name}="numba" needs the numba package (pip install numba), which is not '
+            'installed; install it or pass kernel="numpy" (the slower reference)'
+        )
+    return str(value)
 
 
 @dataclass(frozen=True)

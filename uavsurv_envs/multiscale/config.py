@@ -13,8 +13,7 @@ from typing import Any
 
 from uavsurv_envs import scenarios as _scenarios
 from uavsurv_envs._core import params as _params
-from uavsurv_envs._core.params import Param
-from uavsurv_envs.multiscale.kernels import DEFAULT_KERNEL, KERNELS, check_kernel
+from uavsurv_envs._core.params import DEFAULT_KERNEL, KERNELS, Param, check_kernel
 from uavsurv_envs.multiscale.quadtree import MAX_DEPTH, QuadTree
 from uavsurv_envs.validation import (
     as_sequence,

@@ -33,8 +33,6 @@ try:
 except ImportError:  # pragma: no cover - numba is a core dependency
     numba = None
 
-KERNELS = ("numba", "numpy")
-DEFAULT_KERNEL = "numba" if numba is not None else "numpy"
 
 # Columns of the integer node table (``node_table``) and the float one (``node_ftable``).
 NI_DEPTH, NI_ROW, NI_COL = 14, 15, 16  # after the 14 neighbours
@@ -47,18 +45,6 @@ NF_RES, NF_FOV, NF_CENTRE = 0, 1, 5  # resolution, fov x0 y0 x1 y1, centre x y
 N_FPARAMS = 16
 IP_DEPTH, IP_LEAF_SIDE, IP_NOISE, IP_DETECT, IP_FALSE_ALARM, IP_LIMITED = range(6)
 N_IPARAMS = 6
-
-
-def check_kernel(name: str, value: object, ctx: object = None) -> str:
-    """Validate ``kernel``: one of :data:`KERNELS`; ``"numba"`` needs numba importable."""
-    if value not in KERNELS:
-        raise ValueError(f"{name} must be one of {KERNELS}, got {value!r}")
-    if value == "numba" and numba is None:
-        raise ValueError(
-            f'{name}="numba" needs the numba package (pip install numba), which does not '
-            'import here; install it or pass kernel="numpy" (the slower reference)'
-        )
-    return str(value)
 
 
 def _njit(func):

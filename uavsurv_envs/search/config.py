@@ -9,14 +9,13 @@ adding one :class:`~uavsurv_envs._core.params.Param` here and the code that uses
 
 from __future__ import annotations
 
-import importlib.util
 import math
 from collections.abc import Mapping
 from typing import Any
 
 from uavsurv_envs import scenarios as _scenarios
 from uavsurv_envs._core import params as _params
-from uavsurv_envs._core.params import Param
+from uavsurv_envs._core.params import DEFAULT_KERNEL, Param, check_kernel
 from uavsurv_envs.search import comms
 from uavsurv_envs.search.merging import RECEIVER_RULES, UNVISITED_RULES
 from uavsurv_envs.validation import (
@@ -43,9 +42,6 @@ TERMINATIONS = ("any_holder", "team")
 STARTS = ("random", "ground_station")
 RENDER_MODES = ("human", "rgb_array")
 INFO_FORMATS = ("python", "arrays")
-KERNELS = ("numba", "numpy")
-DEFAULT_KERNEL = "numba" if importlib.util.find_spec("numba") is not None else "numpy"
-"""``kernel`` default: the compiled step where numba is installed (a core dependency)."""
 GROUND_STATION = "ground_station"
 
 
@@ -166,14 +162,6 @@ def _occluded_sensor(kind: str) -> Any:
     return check
 
 
-def _kernel(name: str, value: Any, ctx: Mapping[str, Any]) -> str:
-    value = choice(KERNELS)(name, value, ctx)
-    if value == "numba" and importlib.util.find_spec("numba") is None:
-        raise ValueError(f"{name}='numba' needs the numba package (pip install numba), which is "
-                         "not installed; use kernel='numpy'")  # fmt: skip
-    return value
-
-
 def _render_map(name: str, value: Any, ctx: Mapping[str, Any]) -> str:
     holders = [f"uav_{i}" for i in range(ctx["n_uavs"])]
     if ctx["ground_station"] is not None:
@@ -269,7 +257,7 @@ PARAMS: tuple[Param, ...] = (
           choice(INFO_FORMATS)),
     Param("kernel", DEFAULT_KERNEL, "str",
           'the step: compiled ("numba", bit-identical) or the numpy reference ("numpy").',
-          _kernel),
+          check_kernel),
     Param("render_mode", None, "str | None", '"rgb_array" or "human".',
           render_mode(RENDER_MODES)),
     Param("render_map", "uav_0", "str", 'whose map the frame shows ("uav_i" or "ground_station").',

@@ -13,6 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from uavsurv_envs import observation_v0
+from uavsurv_envs._core import params
 from uavsurv_envs.multiscale import ObservationConfig, ObservationCore, kernels
 from uavsurv_envs.vector import ObservationVectorEnv
 
@@ -70,7 +71,7 @@ def test_default_kernel_is_numba_and_bad_values_are_refused(monkeypatch):
     assert ObservationConfig.create().kernel == "numba"
     with pytest.raises(ValueError, match=r"kernel must be one of \('numba', 'numpy'\)"):
         ObservationConfig.create(kernel="cython")
-    monkeypatch.setattr(kernels, "numba", None)
+    monkeypatch.setattr(params, "numba_available", lambda: False)
     with pytest.raises(ValueError, match=r'kernel="numba" needs the numba package'):
         ObservationConfig.create(kernel="numba")
 

@@ -178,5 +178,14 @@ def test_a_copy_mid_episode_continues_alike():
 def test_kernel_parameter():
     assert search_v0.parallel_env().config.kernel == "numba"  # numba is a core dependency
     assert not SearchCore(SearchConfig.create(kernel="numpy")).compiled
-    with pytest.raises(ValueError, match="kernel"):
+    with pytest.raises(ValueError, match=r"kernel must be one of \('numba', 'numpy'\), got 'cuda'"):
         search_v0.parallel_env(kernel="cuda")
+
+
+def test_kernel_numba_without_numba_is_a_clear_error(monkeypatch):
+    from uavsurv_envs._core import params
+
+    monkeypatch.setattr(params, "numba_available", lambda: False)
+    with pytest.raises(ValueError, match=r'kernel="numba" needs the numba package'):
+        search_v0.parallel_env(kernel="numba")
+    assert search_v0.parallel_env(kernel="numpy").config.kernel == "numpy"
