@@ -18,7 +18,10 @@ Pretraining (before ``model.learn``)
     ``epochs`` passes of Adam (``learning_rate``, ``batch_size``) on
     ``cross_entropy(actor logits, expert move) + value_coef * (V - target)^2``. For a masked
     algorithm (``maskable_ppo``) the logits of forbidden moves are excluded, as its sampling
-    excludes them; for plain PPO they are not (it can pick them).
+    excludes them; for plain PPO they are not (it can pick them). ``class_weights: balanced``
+    weights each move's pairs by the inverse of its share of the demonstrations (each move
+    present weighs as much in total): for an expert that mostly stays (the marginal planner
+    stays in 99 % of the UAV-steps), plain cross-entropy learns "stay" and misses the moves.
 
 Imitation loss beside PPO's (``loss_coef > 0``)
     After every rollout, before PPO's update, ``steps_per_rollout`` minibatch steps of
@@ -50,6 +53,7 @@ IMITATION_KEYS = {
     "loss_coef": 0.0,
     "fade_timesteps": 1_000_000,
     "steps_per_rollout": 4,
+    "class_weights": "none",
 }
 """Keys of a config's ``imitation:`` mapping and their defaults (``expert: None``: no cloning)."""
 
@@ -78,6 +82,10 @@ def imitation_settings(values: Mapping[str, Any] | None) -> dict[str, Any]:
         value = out[key]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
             raise ValueError(f"imitation.{key} must be a number >= 0, got {value!r}")
+    if out["class_weights"] not in ("none", "balanced"):
+        raise ValueError(
+            f"imitation.class_weights must be 'none' or 'balanced', got {out['class_weights']!r}"
+        )
     if out["learning_rate"] == 0:
         raise ValueError("imitation.learning_rate must be > 0")
     return out
@@ -104,6 +112,15 @@ class Demonstrations:
     masks: np.ndarray
     returns: np.ndarray
     episodes: int
+
+    def class_weights(self, n_actions: int) -> np.ndarray:
+        """``(n_actions,)`` inverse-frequency weights of the moves present (0 for absent ones),
+        normalised so that the pairs' mean weight is 1."""
+        counts = np.bincount(self.actions, minlength=n_actions).astype(np.float64)
+        present = counts > 0
+        weights = np.zeros(n_actions)
+        weights[present] = len(self.actions) / (present.sum() * counts[present])
+        return weights
 
 
 def collect(cfg: Mapping[str, Any], settings: Mapping[str, Any]) -> Demonstrations:
@@ -182,8 +199,8 @@ def _raw(ob: Any) -> np.ndarray:
 
 
 def _batch_loss(policy: Any, demo: Demonstrations, idx: np.ndarray, masked: bool,
-                value_coef: float) -> tuple[Any, Any]:  # fmt: skip
-    """``(total loss, accuracy)`` of a minibatch: cross-entropy (+ value MSE)."""
+                value_coef: float, weights: Any = None) -> tuple[Any, Any]:  # fmt: skip
+    """``(total loss, accuracy)`` of a minibatch: (weighted) cross-entropy (+ value MSE)."""
     import torch
 
     obs = torch.as_tensor(demo.x[idx], device=policy.device)
@@ -193,7 +210,7 @@ def _batch_loss(policy: Any, demo: Demonstrations, idx: np.ndarray, masked: bool
     if masked:
         mask = torch.as_tensor(demo.masks[idx], device=policy.device) > 0
         logits = logits.masked_fill(~mask, -1e8)
-    loss = torch.nn.functional.cross_entropy(logits, target)
+    loss = torch.nn.functional.cross_entropy(logits, target, weight=weights)
     if value_coef > 0:
         vf = policy.extract_features(obs, policy.vf_features_extractor)
         values = policy.value_net(policy.mlp_extractor.forward_critic(vf)).flatten()
@@ -201,6 +218,17 @@ def _batch_loss(policy: Any, demo: Demonstrations, idx: np.ndarray, masked: bool
         loss = loss + value_coef * torch.nn.functional.mse_loss(values, returns)
     accuracy = (logits.argmax(dim=1) == target).float().mean()
     return loss, accuracy
+
+
+def _weights(policy: Any, demo: Demonstrations, settings: Mapping[str, Any]) -> Any:
+    """The cross-entropy's class weights (a tensor) or None (``class_weights: none``)."""
+    if settings.get("class_weights", "none") != "balanced":
+        return None
+    import torch
+
+    n_actions = int(policy.action_space.n)
+    weights = demo.class_weights(n_actions)
+    return torch.as_tensor(weights, dtype=torch.float32, device=policy.device)
 
 
 def pretrain(model: Any, demo: Demonstrations, settings: Mapping[str, Any], masked: bool,
@@ -219,6 +247,7 @@ def pretrain(model: Any, demo: Demonstrations, settings: Mapping[str, Any], mask
     rng = np.random.default_rng(seed)
     n = len(demo.actions)
     size = min(int(settings["batch_size"]), n)
+    weights = _weights(policy, demo, settings)
     start = time.perf_counter()
     loss_sum = acc_sum = math.nan
     for _ in range(int(settings["epochs"])):
@@ -227,7 +256,7 @@ def pretrain(model: Any, demo: Demonstrations, settings: Mapping[str, Any], mask
         batches = 0
         for lo in range(0, n - size + 1, size):
             loss, acc = _batch_loss(policy, demo, order[lo : lo + size], masked,
-                                    float(settings["value_coef"]))  # fmt: skip
+                                    float(settings["value_coef"]), weights)  # fmt: skip
             optimizer.zero_grad()
             loss.backward()
             torch.nn.utils.clip_grad_norm_(policy.parameters(), 0.5)
@@ -258,6 +287,10 @@ def imitation_callback(demo: Demonstrations, settings: Mapping[str, Any], masked
         def __init__(self) -> None:
             super().__init__()
             self.rng = np.random.default_rng(seed)
+            self.weights: Any = None
+
+        def _on_training_start(self) -> None:
+            self.weights = _weights(self.model.policy, demo, settings)
 
         def _on_step(self) -> bool:
             return True
@@ -274,7 +307,7 @@ def imitation_callback(demo: Demonstrations, settings: Mapping[str, Any], masked
             size = min(int(settings["batch_size"]), len(demo.actions))
             for _ in range(int(settings["steps_per_rollout"])):
                 idx = self.rng.integers(0, len(demo.actions), size)
-                loss, acc = _batch_loss(policy, demo, idx, masked, 0.0)
+                loss, acc = _batch_loss(policy, demo, idx, masked, 0.0, self.weights)
                 policy.optimizer.zero_grad()
                 (coef * loss).backward()
                 torch.nn.utils.clip_grad_norm_(policy.parameters(), 0.5)

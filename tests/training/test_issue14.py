@@ -195,3 +195,15 @@ def test_seed_confidence_interval_is_student_t():
     mean, half = t_ci95([1.0, 2.0, 3.0])
     assert mean == 2.0 and half == pytest.approx(4.303 * 1.0 / np.sqrt(3))
     assert np.isnan(t_ci95([5.0])[1])
+
+
+def test_balanced_class_weights():
+    from training.imitation import Demonstrations, imitation_settings
+
+    demo = Demonstrations(np.zeros((4, 1), np.float32), np.array([4, 4, 4, 1]),
+                          np.ones((4, 5), np.int8), np.zeros(4, np.float32), 1)  # fmt: skip
+    weights = demo.class_weights(5)
+    assert weights.tolist() == pytest.approx([0, 2.0, 0, 0, 4 / 6])
+    assert weights[demo.actions].mean() == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="class_weights must be 'none' or 'balanced'"):
+        imitation_settings({"class_weights": "inverse"})
