@@ -6,8 +6,9 @@ Demonstrations
     the run's training env with the seeds ``seed, seed + 1, ...`` (the seeds the vector env's
     slots start with); the expert draws from its own stream (``policy.reset(env, seed=s)``).
     Every live UAV's step gives one pair: the shared policy's input
-    (:class:`training.features.ObsFeatures`, exactly as in training), the expert's move and the
-    UAV's action mask. The value target is the discounted return from that step,
+    (:class:`training.features.ObsFeatures`, exactly as in training, with the global picture
+    appended for ``critic: central``), the expert's move and the UAV's action mask. The value
+    target is the discounted return from that step,
     ``G_t = sum_k gamma^k r_{t+k}`` of the env's team reward, minus the shaping potential
     ``Phi(s_t)`` when the run shapes its rewards: with potential-based shaping and ``Phi = 0``
     at the end, the shaped return telescopes to ``G_t - Phi(s_t)`` (:mod:`training.features`),
@@ -163,6 +164,9 @@ def collect(cfg: Mapping[str, Any], settings: Mapping[str, Any]) -> Demonstratio
             raw = np.stack([_raw(obs[a]) if a in obs else np.zeros(features.obs_shape, np.float32)
                             for a in agents])  # fmt: skip
             x = features(raw, index)
+            if cfg.get("critic", "local") == "central":  # the critic's part, as in training
+                x = np.concatenate([x, np.repeat(_picture(env, cfg["env"], infos), len(agents), 0)],
+                                   axis=1)  # fmt: skip
             phi = 0.0
             if cfg["env"] == "search" and (w_h or w_c):
                 n_cells = features.raw_dim // features.obs_shape[0]
@@ -192,6 +196,19 @@ def collect(cfg: Mapping[str, Any], settings: Mapping[str, Any]) -> Demonstratio
         np.asarray(rets, dtype=np.float32),
         int(settings["episodes"]),
     )
+
+
+def _picture(env: Any, name: str, infos: Mapping[str, Any]) -> np.ndarray:
+    """``(1, S)`` the central critic's input of a ParallelEnv (:mod:`training.mappo`): the
+    coordinator's observation, whose layout the batched :func:`~training.mappo.critic_inputs`
+    shares."""
+    from uavsurv_envs.coordinator import observation_coordinator_obs, search_coordinator_obs
+
+    if name == "search":
+        picture = search_coordinator_obs(env.unwrapped)
+    else:
+        picture = observation_coordinator_obs(env.unwrapped, dict(infos))
+    return np.asarray(picture, dtype=np.float32).reshape(1, -1)
 
 
 def _raw(ob: Any) -> np.ndarray:

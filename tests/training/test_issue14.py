@@ -207,3 +207,23 @@ def test_balanced_class_weights():
     assert weights[demo.actions].mean() == pytest.approx(1.0)
     with pytest.raises(ValueError, match="class_weights must be 'none' or 'balanced'"):
         imitation_settings({"class_weights": "inverse"})
+
+
+def test_cloning_into_a_central_critic(tmp_path):
+    """Demonstrations carry the critic's part too: the ParallelEnv's picture is the batched one."""
+    from training.imitation import _picture
+    from training.mappo import critic_inputs
+    from uavsurv_envs import search_v0
+    from uavsurv_envs.vector import make_vector_env
+
+    out = tmp_path / "bc_central"
+    sets = ["critic=central", "imitation.episodes=2", "imitation.epochs=1"]
+    main(_tiny(out, sets))
+    assert json.loads((out / "imitation.json").read_text())["pairs"] > 0
+    kwargs = {"grid_shape": (8, 8), "n_uavs": 2, "start": "ground_station"}
+    env = search_v0.parallel_env(**kwargs)
+    _, infos = env.reset(seed=5)
+    venv = make_vector_env("search", 1, 5, **kwargs)
+    venv.reset()
+    assert np.array_equal(np.repeat(_picture(env, "search", infos), 2, 0),
+                          critic_inputs(venv, "search"))  # fmt: skip
