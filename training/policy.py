@@ -187,8 +187,11 @@ class TrainedPolicy(Policy):
             ValueError: a shape key (:data:`SHAPE_KEYS`) differs from training.
         """
         kwargs = super().env_kwargs(user_kwargs)
+        given = {k: _tuples(v) for k, v in self.cfg["env_kwargs"].items()}
+        final = {**{k: v for k, v in given.items() if k not in kwargs}, **kwargs}
+        # compare what the env will run with (training values where the user gave none)
         trained = self.training_env_kwargs
-        resolved = training_env_kwargs({**self.cfg, "env_kwargs": kwargs})
+        resolved = training_env_kwargs({**self.cfg, "env_kwargs": final})
         shifted = {k: (trained[k], v) for k, v in resolved.items()
                    if k in trained and v != trained[k] and k != "info_format"}  # fmt: skip
         if shifted:
@@ -196,8 +199,7 @@ class TrainedPolicy(Policy):
                              for k, (old, new) in shifted.items())  # fmt: skip
             warnings.warn(f"{self.name} evaluated off its training env: {text}", EnvShiftWarning,
                           stacklevel=2)  # fmt: skip
-        given = {k: _tuples(v) for k, v in self.cfg["env_kwargs"].items()}
-        return {**{k: v for k, v in given.items() if k not in kwargs}, **kwargs}
+        return final
 
 
 class LearnedPolicy(TrainedPolicy):

@@ -263,3 +263,31 @@ def test_time_limit_stops_training_and_still_saves(tmp_path):
     assert result["timing"]["stopped_by_time_limit"]
     assert result["timing"]["timesteps"] < 10**5
     assert (out / "model.zip").exists()
+
+
+def test_env_shift_warning_compares_what_the_env_runs_with():
+    """Arguments the user leaves out take the training values, so they never warn; only what
+    differs from training does (the CLI used to warn start='random' for an env started at the
+    ground station)."""
+    import warnings
+
+    from baselines.base import EnvShiftWarning
+    from training.policy import TrainedPolicy
+
+    env_kwargs = {"grid_shape": [8, 8], "n_uavs": 2, "start": "ground_station"}
+    cfg = {"env": "search", "mode": "shared", "env_kwargs": env_kwargs}
+
+    class Probe(TrainedPolicy):  # the env-argument logic without a model
+        def reset(self, env, seed=None):
+            pass
+
+        def act(self, observations, infos):
+            return {}
+
+    policy = Probe(cfg)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", EnvShiftWarning)
+        kwargs = policy.env_kwargs({"n_uavs": 2})
+    assert kwargs["start"] == "ground_station" and kwargs["grid_shape"] == (8, 8)
+    with pytest.warns(EnvShiftWarning, match=r"start='random' \(trained with 'ground_station'\)"):
+        assert policy.env_kwargs({"start": "random"})["start"] == "random"
