@@ -41,6 +41,7 @@ bench: $(VENV)/.test-installed
 	$(BIN)/python -m benchmarks.bench_vector
 	$(BIN)/python -m benchmarks.bench_scale
 	$(BIN)/python -m benchmarks.bench_planning --quick
+	$(BIN)/python -m benchmarks.bench_observation_policies
 
 ## reproduce: regenerate every thesis experiment (long: see docs/reproduction.md)
 reproduce: $(VENV)/.test-installed
