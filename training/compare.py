@@ -8,7 +8,9 @@
 Every run (a folder written by :mod:`training.train`) is evaluated through
 :func:`baselines.evaluate.evaluate` as ``ALGO:RUN/MODEL`` (``ALGO`` the run's ``algo``) greedily
 and with sampled actions, on the episodes with seeds ``seed .. seed + runs - 1``, in the run's
-training env (its ``env_kwargs``); each baseline is evaluated once on the same episodes and env.
+training env (its ``env_kwargs``); each baseline is evaluated once on the same episodes and env,
+with the communication its algorithm requires where that differs (e.g. CCT through the ground
+station; the row's ``own_env_kwargs`` says what differed).
 The summary has one row per (run, mode) and per baseline, and per mode the mean over the
 training seeds with a 95 % confidence interval (Student's t with ``n - 1`` degrees of freedom,
 ``t * sd / sqrt(n)``: the spread between training seeds, not the episodes' sampling error,
@@ -67,8 +69,10 @@ def compare(
         ValueError: no runs, runs of different envs or env settings, or a bad run folder.
     """
     try:
+        from ..baselines import make_policy
         from ..baselines.evaluate import evaluate
     except ImportError:  # run as python -m training.compare: __package__ is 'training'
+        from baselines import make_policy
         from baselines.evaluate import evaluate
     from .policy import read_run
 
@@ -92,10 +96,14 @@ def compare(
             rows.append({"run": str(run), "seed": cfg["seed"], "mode": mode,
                          **{k: summary[k] for k in keys}})  # fmt: skip
     for name in baselines:
-        summary = evaluate(name, env_kwargs, n_runs, seed, jobs, env)
-        rows.append(
-            {"run": name, "seed": None, "mode": "baseline", **{k: summary[k] for k in keys}}
-        )
+        # a baseline keeps the communication its algorithm prescribes (CCT and DCI through the
+        # ground station, as in the thesis's comparisons); every other setting is the runs'
+        required = make_policy(name).required_env_kwargs
+        own = {k: v for k, v in required.items() if env_kwargs.get(k, v) != v}
+        kwargs = {k: v for k, v in env_kwargs.items() if k not in own}
+        summary = evaluate(name, kwargs, n_runs, seed, jobs, env)
+        rows.append({"run": name, "seed": None, "mode": "baseline",
+                     **{k: summary[k] for k in keys}, "own_env_kwargs": own})  # fmt: skip
     over_seeds = {}
     for mode in ("greedy", "sampled"):
         mine = [r for r in rows if r["mode"] == mode]

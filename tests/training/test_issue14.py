@@ -227,3 +227,17 @@ def test_cloning_into_a_central_critic(tmp_path):
     venv.reset()
     assert np.array_equal(np.repeat(_picture(env, "search", infos), 2, 0),
                           critic_inputs(venv, "search"))  # fmt: skip
+
+
+def test_compare_runs_baselines_with_their_own_communication(tmp_path):
+    """CCT goes through the ground station (its requirement) while the runs and DDI link the UAVs;
+    the row says what differed; the other settings and the episodes are the runs'."""
+    from training.compare import compare
+
+    out = tmp_path / "g2"
+    main(_tiny(out, _no_imitation(), config="search_goal2.yaml", total_timesteps=256))
+    result = compare([str(out)], ["DDI", "CCT"], n_runs=2)
+    rows = {r["run"]: r for r in result["rows"]}
+    assert rows["DDI"]["own_env_kwargs"] == {}
+    assert rows["CCT"]["own_env_kwargs"] == {"comm_topology": "ground_station"}
+    assert {r["mode"] for r in result["rows"]} == {"greedy", "sampled", "baseline"}
