@@ -48,6 +48,38 @@ _CHUNK_ELEMENTS = 1 << 21
 """Pair comparisons are cut into pieces of about this many elements."""
 
 
+class _Layout:
+    """The groups of a triggered merge: receivers ``(episode, holder, cell)`` (flat indices
+    ``(b * H + h) * C + c``) and, per receiver, its entries over ``links[b, h]`` in ascending
+    index, after the receiver's own entry if ``own_first``.
+
+    Attributes: ``b_g, h_g, c_g`` (per receiver), ``starts`` (first entry of each group),
+    ``group`` (receiver of each entry), ``sender``, ``b_e``, ``c_e`` (per entry), ``own`` (the
+    receiver's own entry; only with ``own_first``).
+    """
+
+    def __init__(
+        self, receivers: np.ndarray, links: np.ndarray, h: int, c: int, own_first: bool
+    ) -> None:
+        self.b_g, rest = np.divmod(receivers, h * c)
+        self.h_g, self.c_g = np.divmod(rest, c)
+        degree = links.sum(axis=2).reshape(-1)  # (N H,)
+        row_start = np.concatenate([[0], np.cumsum(degree)])
+        linked = np.nonzero(links)[2]
+        key = self.b_g * h + self.h_g
+        lengths = degree[key] + int(own_first)
+        self.starts = np.cumsum(lengths) - lengths
+        self.group = np.repeat(np.arange(receivers.size), lengths)
+        offsets = np.arange(self.group.size) - self.starts[self.group]
+        index = row_start[key][self.group] + offsets
+        if own_first:
+            self.own = offsets == 0
+            self.sender = np.where(self.own, self.h_g[self.group], linked[index - 1])
+        else:
+            self.sender = linked[index]
+        self.b_e, self.c_e = self.b_g[self.group], self.c_g[self.group]
+
+
 class Communication:
     """Links, neighbour sets and merging of ``n_envs`` episodes of one config.
 
@@ -262,29 +294,30 @@ class Communication:
         receivers = np.unique(np.concatenate(found))
         if receivers.size == 0:
             return
-        b_g, rest = np.divmod(receivers, h * c)
-        h_g, c_g = np.divmod(rest, c)
         # Each group: the receiver's own entry first, then what arrived, in ascending sender.
-        degree = arriving.sum(axis=2).reshape(-1)  # (N H,)
-        row_start = np.concatenate([[0], np.cumsum(degree)])
-        senders = np.nonzero(arriving)[2]
-        key = b_g * h + h_g
-        lengths = degree[key] + 1
-        starts = np.cumsum(lengths) - lengths
-        group = np.repeat(np.arange(receivers.size), lengths)
-        offsets = np.arange(group.size) - starts[group]
-        own = offsets == 0
-        sender = np.where(own, h_g[group], senders[row_start[key][group] + offsets - 1])
-        b_e, c_e = b_g[group], c_g[group]
-        values = np.where(own, lo[b_e, sender, c_e], lo_d[b_e, sender, c_e])
-        stamps = np.where(own, st[b_e, sender, c_e], st_d[b_e, sender, c_e])
-        fresh = np.zeros(group.size)
-        mine = own & (sender < core.n_uavs)
-        bu, su = b_e[mine], sender[mine]
-        fresh[mine] = np.where(core.pos[bu, su] == c_e[mine], core.obs_llr[bu, su], 0.0)
+        lay = _Layout(receivers, arriving, h, c, own_first=True)
+        sender, b_e, c_e = lay.sender, lay.b_e, lay.c_e
+        values = np.where(lay.own, lo[b_e, sender, c_e], lo_d[b_e, sender, c_e])
+        stamps = np.where(lay.own, st[b_e, sender, c_e], st_d[b_e, sender, c_e])
+        self._merge_groups(core, lay, values, stamps, lay.own)
+
+    def _merge_groups(
+        self, core: SearchCore, lay: _Layout, values: np.ndarray, stamps: np.ndarray,
+        observers: np.ndarray,
+    ) -> None:  # fmt: skip
+        """Merge each receiver's group by the rule (:class:`~merging.Groups`), in place; the
+        entries ``observers`` carry their UAV's own reading of this step where it is in the
+        cell."""
+        lo, st = core.logodds, core.stamps
+        sender, b_e, c_e = lay.sender, lay.b_e, lay.c_e
+        fresh = np.zeros(sender.size)
+        uav = observers & (sender < core.n_uavs)
+        bu, su = b_e[uav], sender[uav]
+        fresh[uav] = np.where(core.pos[bu, su] == c_e[uav], core.obs_llr[bu, su], 0.0)
+        b_g, h_g, c_g = lay.b_g, lay.h_g, lay.c_g
         groups = merging.Groups(
-            starts=starts,
-            group=group,
+            starts=lay.starts,
+            group=lay.group,
             sender=sender,
             logodds=values,
             stamps=stamps,
@@ -390,34 +423,8 @@ class Communication:
         receivers = np.unique(np.concatenate(found))
         if receivers.size == 0:
             return
-        b_g, rest = np.divmod(receivers, h * c)
-        h_g, c_g = np.divmod(rest, c)
         # Neighbour lists (the receiver included), in ascending holder index.
-        degree = adj.sum(axis=2).reshape(-1)  # (N H,)
-        row_start = np.concatenate([[0], np.cumsum(degree)])
-        neighbours = np.nonzero(adj)[2]
-        key = b_g * h + h_g
-        lengths = degree[key]
-        starts = np.cumsum(lengths) - lengths
-        group = np.repeat(np.arange(receivers.size), lengths)
-        offsets = np.arange(group.size) - starts[group]
-        sender = neighbours[row_start[key][group] + offsets]
-        b_e, c_e = b_g[group], c_g[group]
-        fresh = np.zeros(group.size)
-        uav = sender < core.n_uavs
-        bu, su = b_e[uav], sender[uav]
-        fresh[uav] = np.where(core.pos[bu, su] == c_e[uav], core.obs_llr[bu, su], 0.0)
-        groups = merging.Groups(
-            starts=starts,
-            group=group,
-            sender=sender,
-            logodds=lo[b_e, sender, c_e],
-            stamps=st[b_e, sender, c_e],
-            fresh_llr=fresh,
-            own_logodds=lo[b_g, h_g, c_g],
-            own_stamps=st[b_g, h_g, c_g],
-            now=core.t[b_g],
-        )
-        new_lo, new_st = self.rule.groups(groups)
-        lo[b_g, h_g, c_g] = new_lo
-        st[b_g, h_g, c_g] = new_st
+        lay = _Layout(receivers, adj, h, c, own_first=False)
+        sender, b_e, c_e = lay.sender, lay.b_e, lay.c_e
+        observers = np.ones(sender.size, dtype=bool)
+        self._merge_groups(core, lay, lo[b_e, sender, c_e], st[b_e, sender, c_e], observers)
