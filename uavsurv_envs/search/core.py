@@ -158,6 +158,7 @@ class SearchCore:
         self.lost_at = np.zeros((n, a), dtype=np.int64)
         self.battery = None if cfg.flight_time is None else np.zeros((n, a))
         self.scheduled = [dict() for _ in range(n)]  # per episode {uav index: step of loss}
+        self._any_scheduled = False  # any(self.scheduled), kept by reset (the only writer)
         self.terminated = np.zeros(n, dtype=bool)
         self.truncated = np.zeros(n, dtype=bool)
         self.rngs: list[np.random.Generator | None] = [None] * n
@@ -176,7 +177,18 @@ class SearchCore:
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_rng_states"] = None  # addresses of this process's generators
+        state.pop("_scratch_buffers", None)  # work space only (see _scratch)
         return state
+
+    def _scratch(self, name: str, shape: tuple[int, ...], dtype: Any) -> np.ndarray:
+        """A work buffer of ``shape`` kept between steps (never returned to a caller: whatever
+        it held is overwritten by its next user), so that a per-step temporary of the maps'
+        size is not a fresh allocation each step."""
+        buffers = self.__dict__.setdefault("_scratch_buffers", {})
+        buf = buffers.get(name)
+        if buf is None or buf.shape != shape or buf.dtype != dtype:
+            buf = buffers[name] = np.empty(shape, dtype=dtype)
+        return buf
 
     def flat(self, cell: tuple[int, int]) -> int:
         """Flat index ``row * W + col`` of a ``(row, col)`` cell."""
@@ -216,6 +228,7 @@ class SearchCore:
             else:
                 self.pos[b] = rng.integers(0, self.n_cells, size=self.n_uavs)
             self.scheduled[b] = dict(failures[k]) if failures else {}
+        self._any_scheduled = any(self.scheduled)
         self.alive[slots] = True
         self.lost_at[slots] = 0
         if self.battery is not None:
@@ -398,7 +411,7 @@ class SearchCore:
     @property
     def losses_possible(self) -> bool:
         """A UAV may be lost: ``uav_failure_prob``, ``flight_time`` or scheduled failures."""
-        return self._loss_features or any(self.scheduled)
+        return self._loss_features or self._any_scheduled
 
     def _everyone_alive(self) -> bool:
         return not self.losses_possible or bool(self.alive.all())

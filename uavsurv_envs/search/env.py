@@ -17,6 +17,7 @@ from uavsurv_envs.search.views import channels
 from uavsurv_envs.validation import check_action, check_action_dict, check_int, check_seed
 
 _NEIGHBOUR_CACHE_SIZE = 4096
+_WHOLE_LINKS_MAX = 16  # see CooperativeSearchEnv._neighbour_names
 
 
 class CooperativeSearchEnv(ParallelEnv, EzPickle):
@@ -74,7 +75,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         # int64 (up to 62 holders); the cache is bounded (it is cleared when full).
         n_h = self.config.n_holders
         self._bits = (1 << np.arange(n_h)).astype(np.int64) if n_h <= 62 else None
-        self._neighbour_cache: dict[int, tuple[str, ...]] = {}
+        self._neighbour_cache: dict[Any, Any] = {}
         # Reused between steps: the (row, col) of every cell, and the neighbour names of a
         # graph that is complete in every step (links then never change).
         self._cells = [divmod(c, cols) for c in range(rows * cols)]
@@ -298,17 +299,30 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         return infos
 
     def _neighbour_names(self, links: np.ndarray) -> list[tuple[str, ...]]:
-        """Each UAV's directly linked holders, as name tuples, from its ``(A, H)`` link rows."""
-        if self._bits is None:
-            return [tuple(self._holders[j] for j in np.flatnonzero(row)) for row in links]
+        """Each UAV's directly linked holders, as name tuples, from its ``(A, H)`` link rows.
+
+        Memoised in a bounded cache (cleared when full): small teams (up to
+        ``_WHOLE_LINKS_MAX`` UAVs) on the bytes of the whole link matrix (a team has few link
+        patterns: one lookup a step), larger ones row by row on each row's bit code while it
+        fits in an int64 (up to 62 holders)."""
         cache = self._neighbour_cache
         if len(cache) > _NEIGHBOUR_CACHE_SIZE:
             cache.clear()
+        holders = self._holders
+        if len(links) <= _WHOLE_LINKS_MAX:
+            key = links.tobytes()
+            names = cache.get(key)
+            if names is None:
+                names = [tuple(holders[j] for j in np.flatnonzero(row)) for row in links]
+                cache[key] = names
+            return names
+        if self._bits is None:
+            return [tuple(holders[j] for j in np.flatnonzero(row)) for row in links]
         out = []
         for code in (links @ self._bits).tolist():
             names = cache.get(code)
             if names is None:
-                names = tuple(h for j, h in enumerate(self._holders) if code >> j & 1)
+                names = tuple(h for j, h in enumerate(holders) if code >> j & 1)
                 cache[code] = names
             out.append(names)
         return out

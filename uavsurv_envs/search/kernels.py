@@ -99,7 +99,7 @@ def _clip(x, cap):
     return x
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline="always", **_JIT)
 def _merge_cell(
     rule, b, i, c, lo, st, nbr, deg, pos, obs_llr, now, n_uavs, cap, unvisited_literal,
     receivers_all, log_w, log_1w, log_table, buf_lo, buf_st, buf_fr, buf_val,
@@ -206,7 +206,7 @@ def _merge_cell(
     return own_lo, tmax
 
 
-@nb.njit(**_JIT)
+@nb.njit(inline="always", **_JIT)
 def _trigger(stamps, b, i, j, c, now, mark, trig_h, trig_c, n_trig):
     """Cell ``c`` triggers for the linked pair ``(i, j)`` (different stamps, or both observed
     it now): list ``(i, c)`` and ``(j, c)`` once each; the new list length."""
@@ -465,6 +465,26 @@ def step(
         rewards[b] = reward_correct * n_true - penalty_false * n_false - penalty_time
         terminated[b] = finished
         truncated[b] = (not finished) and now >= max_cycles
+
+
+@nb.njit(**_JIT)
+def changed_halves(logodds, seen, index, values):
+    """The UAVs' log-odds ``logodds[:, :A]`` that differ from ``seen`` ``(N, A, C)`` (NaN: never
+    seen): their flat indices into ``seen`` go to ``index``, half their values to ``values``
+    (the input of the belief's ``tanh``), and ``seen`` takes the new values; returns how many."""
+    n_envs, n_uavs, n_cells = seen.shape
+    k = 0
+    for b in range(n_envs):
+        for i in range(n_uavs):
+            base = (b * n_uavs + i) * n_cells
+            for c in range(n_cells):
+                v = logodds[b, i, c]
+                if v != seen[b, i, c]:
+                    seen[b, i, c] = v
+                    index[k] = base + c
+                    values[k] = v * 0.5
+                    k += 1
+    return k
 
 
 @nb.njit(**_JIT)

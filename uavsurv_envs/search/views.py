@@ -60,8 +60,11 @@ def observations(core: SearchCore, slots: np.ndarray | list[int] | None = None) 
     own map P, own position, linked teammates, staleness, ground-station cell, then the extra
     channels of :func:`channels` (``K = 5`` without them). A lost UAV's observation is zeros."""
     a, c = core.n_uavs, core.n_cells
-    if core.compiled and slots is None and core.obs_channels == N_CHANNELS:
-        return _observations_compiled(core)
+    if core.compiled and core.obs_channels == N_CHANNELS:
+        if slots is None:
+            return _observations_compiled(core)
+        if 2 * len(slots) >= core.n_envs:  # most of the batch: every episode is cheaper
+            return _observations_compiled(core)[np.asarray(slots, dtype=np.int64)]
     lo, pos, links, t, stamps = _select(
         slots, core.logodds, core.pos, core.links, core.t, core.stamps
     )
@@ -103,12 +106,47 @@ def _observations_compiled(core: SearchCore) -> np.ndarray:
     belief as below (numpy's ``tanh``), the other channels in one compiled pass."""
     n, a = core.n_envs, core.n_uavs
     obs = np.empty((n, a, N_CHANNELS, core.n_cells), dtype=np.float32)  # the kernel fills all
-    tanh = np.tanh(core.logodds[:, :a] * 0.5)  # float64, cast to float32 in the kernel
+    tanh = _belief_tanh(core)
     core._kernels.observations(obs, core.pos, core.links, core.t, core.stamps, core.gs_cell,
                                core.inv_max_cycles, tanh, True)  # fmt: skip
     if core.losses_possible:
         obs[~core.alive] = 0.0
     return obs.reshape(n, a, N_CHANNELS, core.rows, core.cols)
+
+
+INCREMENTAL_TANH_MIN = 4096
+"""From this many (episode, UAV, cell) values on, :func:`_belief_tanh` recomputes ``tanh`` only
+where the log-odds changed since the last call (below it the whole map is cheaper)."""
+
+
+def _belief_tanh(core: SearchCore) -> np.ndarray:
+    """``np.tanh(logodds[:, :A] * 0.5)`` ``(N, A, C)`` float64, the belief channel's input.
+
+    Large batches keep the last call's log-odds and ``tanh`` beside the core and pass only the
+    values that changed since (a step writes a few cells of each map) through ``np.tanh``: the
+    same ufunc on the same float64 inputs gives the same values element by element, so the
+    result is the whole map's ``np.tanh`` (tests compare both). The cache checks itself: a cell
+    is recomputed whenever its log-odds differs from the cached one (a reset, a reference step, a
+    copy of the core), never trusted on a flag. Small maps use the whole-map call, in a buffer
+    kept between steps (two fresh allocations of the map's size per step cost more than the
+    ``tanh`` itself).
+    """
+    n, a, c = core.n_envs, core.n_uavs, core.n_cells
+    out = core._scratch("tanh", (n, a, c), np.float64)
+    if n * a * c < INCREMENTAL_TANH_MIN:
+        np.multiply(core.logodds[:, :a], 0.5, out=out)
+        return np.tanh(out, out=out)
+    seen = core.__dict__.get("_scratch_buffers", {}).get("tanh_logodds")
+    if seen is None or seen.shape != (n, a, c):
+        seen = core._scratch("tanh_logodds", (n, a, c), np.float64)
+        seen.fill(np.nan)  # nothing seen: every cell differs
+    index = core._scratch("tanh_index", (n * a * c,), np.int64)
+    values = core._scratch("tanh_values", (n * a * c,), np.float64)
+    k = core._kernels.changed_halves(core.logodds, seen, index, values)
+    changed = values[:k]
+    np.tanh(changed, out=changed)
+    out.reshape(-1)[index[:k]] = changed
+    return out
 
 
 def state_channels(config: SearchConfig) -> int:

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import pickle
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -14,7 +15,7 @@ from hypothesis import strategies as st
 
 from tests.helpers import deep_equal, random_actions
 from uavsurv_envs import search_v0
-from uavsurv_envs.search import SearchConfig, SearchCore
+from uavsurv_envs.search import SearchConfig, SearchCore, views
 from uavsurv_envs.search.core import compilable
 from uavsurv_envs.vector import SearchVectorEnv
 
@@ -101,8 +102,15 @@ def test_compiled_step_is_bit_identical_larger(kw, seed):
 
 
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(kw=setting(), seed=st.integers(0, 1000), n_envs=st.integers(1, 6))
-def test_vector_env_with_auto_reset_is_bit_identical(kw, seed, n_envs):
+@given(kw=setting(), seed=st.integers(0, 1000), n_envs=st.integers(1, 6), incremental=st.booleans())
+def test_vector_env_with_auto_reset_is_bit_identical(kw, seed, n_envs, incremental):
+    # incremental: the belief's tanh of changed cells only (views._belief_tanh), as large
+    # batches use it, also on these small ones
+    with mock.patch.object(views, "INCREMENTAL_TANH_MIN", 0 if incremental else 1 << 62):
+        _vector_episodes(kw, seed, n_envs)
+
+
+def _vector_episodes(kw, seed, n_envs):
     venvs = [SearchVectorEnv(n_envs, seed=seed, kernel=k, **kw) for k in ("numpy", "numba")]
     out = [v.reset() for v in venvs]
     assert deep_equal(out[0], out[1])
@@ -189,3 +197,21 @@ def test_kernel_numba_without_numba_is_a_clear_error(monkeypatch):
     with pytest.raises(ValueError, match=r'kernel="numba" needs the numba package'):
         search_v0.parallel_env(kernel="numba")
     assert search_v0.parallel_env(kernel="numpy").config.kernel == "numpy"
+
+
+@pytest.mark.parametrize("extra", [{}, {"comm_delay": 1}, {"merge": "sdm", "comm_range": 2.0}])
+def test_incremental_belief_tanh_equals_the_whole_map(extra):
+    """views._belief_tanh on a large batch (changed cells only) is np.tanh(logodds / 2) of the
+    whole map after every step, across auto-resets, reference steps (comm_delay) and a copy."""
+    venv = SearchVectorEnv(64, seed=3, grid_shape=(6, 6), n_uavs=3, max_cycles=40, **extra)
+    assert 64 * 3 * 36 >= views.INCREMENTAL_TANH_MIN
+    venv.reset()
+    rng = np.random.default_rng(0)
+    for k in range(100):
+        venv.step(rng.integers(5, size=(64, 3)))
+        core = venv.core
+        if k == 50:
+            venv = pickle.loads(pickle.dumps(venv))  # the cache is not pickled: rebuilt
+            core = venv.core
+        want = np.tanh(core.logodds[:, :3] * 0.5)
+        assert np.array_equal(views._belief_tanh(core), want)
