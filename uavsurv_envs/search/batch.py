@@ -15,6 +15,10 @@ once::
     out = batch.step({0: {"uav_0": 1, "uav_1": 4, "uav_2": 0}})
     obs, rewards, terminations, truncations, infos = out[0]
 
+:meth:`SearchEpisodeBatch.step_actions` steps the slots with an ``(N, A)`` action array and
+builds none of the dicts (the same episodes, for callers that need no observations: the
+evaluation replays the sweep's fixed moves this way).
+
 Slots that are not given actions in a step (idle, or finished and not reset yet) are stepped
 with the stay action and their state is meaningless until their next ``reset``; only the
 episodes of the slots in ``actions`` advance in the sense of the API.
@@ -32,6 +36,7 @@ from typing import Any
 
 import numpy as np
 
+from uavsurv_envs.search.actions import N_ACTIONS
 from uavsurv_envs.search.core import SearchCore
 from uavsurv_envs.search.env import CooperativeSearchEnv
 from uavsurv_envs.validation import check_int
@@ -102,6 +107,64 @@ class SearchEpisodeBatch:
             )
             for i, k in enumerate(slots)
         }
+
+    def step_actions(self, actions: Any, slots: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Step every slot with an ``(N, A)`` action array and build none of the ParallelEnv's
+        dicts, for callers that read what they need from the slots' envs (``agents``,
+        ``last_episode``, ``belief`` ...): the same episodes as :meth:`step` with those actions.
+
+        Args:
+            actions: ``(n_envs, A)`` integers in ``[0, 5)``; the rows of slots not in ``slots``
+                are ignored (those slots stay).
+            slots: the slots whose episodes advance (each running: reset, not ended).
+
+        Returns:
+            ``(rewards, terminated, truncated)``, each ``(n_envs,)`` (meaningful for
+            ``slots``). A slot whose episode ends has ``agents == []`` and its
+            ``last_episode`` set, as after :meth:`step`.
+
+        Raises:
+            ValueError: bad ``actions`` or ``slots``, or a config in which a UAV may be lost
+                (``uav_failure_prob``, ``flight_time``, scheduled failures: use :meth:`step`,
+                which reports who is lost).
+            RuntimeError: a slot whose episode has ended (reset it first).
+        """
+        given = np.asarray(slots)
+        if given.dtype.kind in "iu" and given.ndim == 1 and given.size:
+            if given.min() < 0 or given.max() >= self.n_envs:
+                raise ValueError(
+                    f"slots must be in [0, {self.n_envs - 1}], got {given.min()}..{given.max()}"
+                )
+            slots = np.unique(given).tolist()
+        else:
+            slots = sorted({self._check_slot(k) for k in given.reshape(-1).tolist()})
+        acts = np.asarray(actions)
+        shape = (self.n_envs, self.config.n_uavs)
+        if acts.shape != shape or acts.dtype.kind not in "iu":
+            raise ValueError(
+                f"actions must be an integer array of shape {shape}, got {acts.dtype} {acts.shape}"
+            )
+        if self.core.losses_possible:
+            raise ValueError(
+                "step_actions does not support UAV loss (uav_failure_prob, flight_time, "
+                "scheduled failures); use step()"
+            )
+        for k in slots:
+            if not self.envs[k].agents:
+                raise RuntimeError(f"slot {k} has no running episode; reset it first")
+        act = self._stay.copy()
+        act[slots] = acts[slots]
+        if act.size and (act.min() < 0 or act.max() >= N_ACTIONS):
+            raise ValueError(
+                f"actions must be in [0, {N_ACTIONS - 1}], got {act.min()}..{act.max()}"
+            )
+        rewards, terminated, truncated = self.core.step(act)
+        for k in slots:
+            if terminated[k] or truncated[k]:
+                env = self.envs[k]
+                env.last_episode = self.core.episode_stats(k)
+                env.agents = []
+        return rewards, terminated, truncated
 
     def _check_slot(self, slot: Any) -> int:
         return check_int("slot", slot, 0, self.n_envs - 1)

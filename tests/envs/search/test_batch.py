@@ -94,3 +94,48 @@ def test_batch_errors():
         batch.step({0: {"uav_0": 0}})
     with pytest.raises(RuntimeError, match="reset"):
         batch.step({1: {"uav_0": 0, "uav_1": 0, "uav_2": 0}})  # never reset: no live agents
+
+
+@pytest.mark.parametrize("merge", ["bu", "avg", "sdm"])
+def test_step_actions_gives_the_episodes_of_step(merge):
+    # step_actions (arrays, no dicts) and step (dicts) drive two batches to the same states,
+    # the same (rewards, terminated, truncated) and the same last_episode of every slot.
+    kw = {**KW, "merge": merge}
+    batches = [SearchEpisodeBatch(3, **kw) for _ in range(2)]
+    for b in batches:
+        for k in range(3):
+            b.reset(k, seed=40 + k)
+    rng = np.random.default_rng(0)
+    live = [0, 1, 2]
+    while live:
+        act = rng.integers(5, size=(3, KW["n_uavs"]))
+        agents = batches[0].possible_agents
+        out = batches[0].step({k: dict(zip(agents, act[k].tolist(), strict=True)) for k in live})
+        rewards, term, trunc = batches[1].step_actions(act, np.array(live))
+        for k in live:
+            _obs, r, te, tr, _infos = out[k]
+            assert r["uav_0"] == rewards[k] and te["uav_0"] == term[k] and tr["uav_0"] == trunc[k]
+        for name in ("pos", "logodds", "stamps", "team_declared", "t"):
+            assert np.array_equal(getattr(batches[0].core, name), getattr(batches[1].core, name))
+        live = [k for k in live if batches[0].envs[k].agents]
+        assert live == [k for k in range(3) if batches[1].envs[k].agents]
+    for k in range(3):
+        assert batches[0].envs[k].last_episode == batches[1].envs[k].last_episode
+
+
+def test_step_actions_errors():
+    batch = SearchEpisodeBatch(2, **KW)
+    batch.reset(0, seed=1)
+    good = np.zeros((2, KW["n_uavs"]), dtype=np.int64)
+    with pytest.raises(ValueError, match="shape"):
+        batch.step_actions(good[:1], [0])
+    with pytest.raises(ValueError, match=r"in \[0, 4\]"):
+        batch.step_actions(good + 5, [0])
+    with pytest.raises(ValueError, match=r"slots must be in \[0, 1\]"):
+        batch.step_actions(good, np.array([2]))
+    with pytest.raises(RuntimeError, match="slot 1 has no running episode"):
+        batch.step_actions(good, [0, 1])
+    lossy = SearchEpisodeBatch(1, **KW, uav_failure_prob=0.1)
+    lossy.reset(0, seed=1)
+    with pytest.raises(ValueError, match="does not support UAV loss"):
+        lossy.step_actions(np.zeros((1, KW["n_uavs"]), dtype=np.int64), [0])
