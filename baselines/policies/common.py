@@ -228,6 +228,18 @@ class SearchPolicy(Policy):
         order)."""
         raise NotImplementedError
 
+    def fixed_moves(
+        self, infos: Mapping[str, Mapping[str, Any]] | None, start: int, n: int
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """The moves of steps ``start .. start + n - 1`` of the episode (0 is its first step)
+        when they are fixed in advance, whatever the UAVs observe: ``(actions, cells)``, each
+        ``(A, n)`` int64 (row-major flat cells: where each UAV is before each of those moves),
+        exactly the actions :meth:`act` returns at those steps as long as every UAV is in its
+        cell of ``cells`` (a caller checks that). ``None`` when the moves depend on the
+        episode (the default: most algorithms). ``infos`` are the reset's, needed at ``start =
+        0`` (before the first :meth:`act`); calling this changes nothing :meth:`act` does."""
+        return None
+
     def _on_lost(
         self, lost: list[str], live: list[str], infos: Mapping[str, Mapping[str, Any]]
     ) -> None:

@@ -40,6 +40,7 @@ grid on its own.
 
 from __future__ import annotations
 
+import copy
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
@@ -134,6 +135,125 @@ class LawnmowerSweep:
         return self.cell
 
 
+class _SweepMoves:
+    """The cells and moves of a :class:`LawnmowerSweep` past its initial leg, computed once and
+    shared by every sweep in the same state (grid, cell, axis, lane and across directions, no
+    leg left: they determine the rest of the path). ``cells[k]`` is where the UAV is after ``k``
+    of these moves and ``actions[k]`` its next move (the
+    :func:`~uavsurv_envs.search.actions.action_towards` of the next sweep cell); both grow on
+    demand."""
+
+    _table: ClassVar[dict[tuple, _SweepMoves]] = {}
+    _stored: ClassVar[list[int]] = [0]  # moves held by the table
+    _MAX_STORED = 1_000_000  # then the table is cleared (plans keep their own references)
+
+    def __init__(self, sweep: LawnmowerSweep) -> None:
+        self._sweep = copy.copy(sweep)  # advanced as the moves grow (its fields are values)
+        self.cells: list[Cell] = [sweep.cell]
+        self.actions: list[int] = []
+
+    @classmethod
+    def of(cls, sweep: LawnmowerSweep) -> _SweepMoves:
+        """The shared moves from ``sweep``'s state (its initial leg done)."""
+        key = (sweep.grid_shape, sweep.cell, sweep.axis, sweep.lane_dir, sweep.across_dir)
+        moves = cls._table.get(key)
+        if moves is None:
+            moves = cls._table[key] = cls(sweep)
+        return moves
+
+    def arrays(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """``actions[:n]`` and ``cells[:n]`` (row-major flat) as int64 arrays (at least ``n``
+        long)."""
+        if len(self.actions) < n:
+            self.extend(n - 1)
+        arrays = self.__dict__.get("_arrays")
+        if arrays is None or len(arrays[0]) < n:
+            cols = self._sweep.grid_shape[1]
+            m = len(self.actions)
+            arrays = self._arrays = (
+                np.array(self.actions, dtype=np.int64),
+                np.array([r * cols + c for r, c in self.cells[:m]], dtype=np.int64),
+            )
+        return arrays
+
+    def extend(self, k: int) -> None:
+        """Compute the moves up to ``actions[k]`` (in blocks of 64)."""
+        sweep, cells, actions = self._sweep, self.cells, self.actions
+        n = len(actions)
+        while len(actions) <= k + 63:
+            nxt = sweep.next_cell()
+            actions.append(action_towards(cells[-1], nxt))
+            cells.append(nxt)
+        self._stored[0] += len(actions) - n
+        if self._stored[0] > self._MAX_STORED:
+            self._table.clear()
+            self._stored[0] = 0
+
+
+class _SweepPlan:
+    """One UAV's sweep as moves: its initial leg, then the shared :class:`_SweepMoves`."""
+
+    __slots__ = ("k", "leg_actions", "leg_cells", "moves", "start")
+
+    def __init__(self, sweep: LawnmowerSweep) -> None:
+        self.start = copy.copy(sweep)
+        walker = copy.copy(sweep)
+        self.leg_cells: list[Cell] = [sweep.cell]
+        self.leg_actions: list[int] = []
+        for _ in range(sweep._leg_left):
+            nxt = walker.next_cell()
+            self.leg_actions.append(action_towards(self.leg_cells[-1], nxt))
+            self.leg_cells.append(nxt)
+        self.leg_cells.pop()  # the leg's end is the shared moves' first cell
+        self.moves = _SweepMoves.of(walker)
+        self.k = 0
+
+    def next_action(self, cell: Cell) -> int | None:
+        """The next move from ``cell``, or ``None`` if the UAV is not where the plan's moves
+        have taken it."""
+        k = self.k
+        n_leg = len(self.leg_actions)
+        if k < n_leg:
+            if self.leg_cells[k] != cell:
+                return None
+            self.k = k + 1
+            return self.leg_actions[k]
+        j = k - n_leg
+        moves = self.moves
+        if j >= len(moves.actions):
+            moves.extend(j)  # cells[j] and actions[j] exist from here on
+        if moves.cells[j] != cell:
+            return None
+        self.k = k + 1
+        return moves.actions[j]
+
+    def window(self, start: int, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Moves ``start .. start + n - 1`` of the plan and the flat cells they start from."""
+        actions = np.empty(n, dtype=np.int64)
+        cells = np.empty(n, dtype=np.int64)
+        n_leg = len(self.leg_actions)
+        m = max(0, min(n_leg - start, n))  # still in the initial leg
+        if m:
+            cols = self.start.grid_shape[1]
+            actions[:m] = self.leg_actions[start : start + m]
+            cells[:m] = [r * cols + c for r, c in self.leg_cells[start : start + m]]
+        if m < n:
+            j = max(0, start - n_leg)
+            moves, at = self.moves.arrays(j + n - m)
+            actions[m:] = moves[j : j + n - m]
+            cells[m:] = at[j : j + n - m]
+        return actions, cells
+
+    def replay(self) -> tuple[LawnmowerSweep, Cell | None]:
+        """The reference's state after this plan's moves: the sweep advanced ``k`` cells and
+        the goal it heads for (the last of them; ``None`` before the first move)."""
+        sweep = copy.copy(self.start)
+        goal = None
+        for _ in range(self.k):
+            goal = sweep.next_cell()
+        return sweep, goal
+
+
 @register_policy("sweep")
 class SweepPolicy(SearchPolicy):
     """Lawnmower sweep with the thesis's initial randomness (sections 3.2.5 and 5.4.1).
@@ -145,9 +265,22 @@ class SweepPolicy(SearchPolicy):
 
     name = "sweep"
 
+    def __init__(self, reference: bool = False) -> None:
+        """Args:
+        reference: on an obstacle-free grid without the battery guard, step each UAV's
+            :class:`LawnmowerSweep` itself every step (:meth:`_reference_open_act`)
+            instead of replaying its moves from the table shared by equal sweeps
+            (:meth:`_open_act`): the same moves, slower.
+        """
+        super().__init__()
+        if not isinstance(reference, bool | np.bool_):
+            raise ValueError(f"reference must be True or False, got {reference!r}")
+        self.reference = bool(reference)
+
     def _reset(self) -> None:
         self._sweeps: dict[str, LawnmowerSweep] = {}
         self._goals: dict[str, Cell] = {}
+        self._plans: dict[str, list] = {}  # agent -> [_SweepMoves, moves made] (_open_act)
         self._skip_limit = 2 * self._shape[0] * self._shape[1] + 4  # > one whole sweep
         self._ranged: np.ndarray | None = None
         if self._guard.active:
@@ -194,6 +327,70 @@ class SweepPolicy(SearchPolicy):
         return actions
 
     def _open_act(
+        self, agents: list[str], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, int]:
+        """:meth:`_reference_open_act`, replayed: on an obstacle-free grid every sweep cell is
+        a neighbour of the last and is entered in one move, so a UAV's moves are its sweep's
+        moves, fixed by the sweep's start (:class:`_SweepMoves`, shared by the episodes whose
+        sweeps start alike). A UAV that is not where its moves have taken it (a wrapper changed
+        an action) goes on as the reference would from there."""
+        if self.reference:
+            return self._reference_open_act(agents, infos)
+        actions = {}
+        plans = self._plans
+        off_plan = []
+        for agent in agents:
+            row, col = infos[agent]["cell"]
+            cell = (int(row), int(col))
+            plan = plans.get(agent)
+            if plan is None:
+                if agent in self._sweeps:  # off its plan since an earlier step
+                    off_plan.append(agent)
+                    continue
+                plan = plans[agent] = _SweepPlan(LawnmowerSweep(self._shape, cell, self._rng))
+            action = plan.next_action(cell)
+            if action is None:  # hand it to the reference with the state it would have
+                self._sweeps[agent], goal = plan.replay()
+                if goal is not None:
+                    self._goals[agent] = goal
+                del plans[agent]
+                off_plan.append(agent)
+                continue
+            actions[agent] = action
+        if off_plan:
+            actions.update(self._reference_open_act(off_plan, infos))
+            actions = {agent: actions[agent] for agent in agents}  # the agents' order
+        return actions
+
+    def fixed_moves(
+        self, infos: Mapping[str, Mapping[str, Any]] | None, start: int, n: int
+    ) -> tuple[np.ndarray, np.ndarray] | None:
+        """The sweep's moves are fixed in advance on an obstacle-free grid without the battery
+        guard and without UAV loss (:meth:`SearchPolicy.fixed_moves`): every UAV's
+        :class:`_SweepPlan`, made at ``start = 0`` as the first :meth:`act` would make them
+        (the same draws, in the UAVs' order). ``None`` otherwise, with ``reference=True``,
+        or once a UAV has left its plan."""
+        cfg = self._config
+        if (self.reference or not self._paths.obstacle_free or self._ranged is not None
+                or cfg.uav_failure_prob > 0.0 or cfg.flight_time is not None):  # fmt: skip
+            return None
+        plans = self._plans
+        if start == 0 and not plans and not self._sweeps:
+            if infos is None or any(agent not in infos for agent in self._agents):
+                return None
+            for agent in self._agents:
+                row, col = infos[agent]["cell"]
+                cell = (int(row), int(col))
+                plans[agent] = _SweepPlan(LawnmowerSweep(self._shape, cell, self._rng))
+        if len(plans) != len(self._agents):
+            return None
+        actions = np.empty((len(self._agents), n), dtype=np.int64)
+        cells = np.empty((len(self._agents), n), dtype=np.int64)
+        for i, agent in enumerate(self._agents):
+            actions[i], cells[i] = plans[agent].window(start, n)
+        return actions, cells
+
+    def _reference_open_act(
         self, agents: list[str], infos: Mapping[str, Mapping[str, Any]]
     ) -> dict[str, int]:
         """:meth:`_act` on an obstacle-free grid without the battery guard's range, inlined

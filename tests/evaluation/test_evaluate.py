@@ -6,13 +6,16 @@ from __future__ import annotations
 import csv
 import json
 import math
+from unittest import mock
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from baselines import evaluate as ev
 from baselines import reproduce as rp
-from baselines.evaluation import stats
+from baselines.evaluation import runner, stats
 from baselines.evaluation.stats import summarize_observation
 
 SMALL = {"grid_shape": (4, 5), "n_uavs": 2}
@@ -99,6 +102,48 @@ def test_batched_episodes_equal_single_episodes(algo, env_kwargs, policy_kwargs,
         single = ev.run_episode(algo, kw, seed, policy_kwargs=policy_kwargs, **extra)
         assert row == single
         assert cpu > 0
+
+
+@settings(max_examples=20, deadline=None)
+@given(
+    shape=st.sampled_from([(1, 1), (1, 5), (3, 4), (6, 6)]),
+    n_uavs=st.integers(1, 4),
+    algo=st.sampled_from(["sweep", "US", "CS"]),
+    merge=st.sampled_from(["bu", "avg", "wiog", "sdm"]),
+    comm_range=st.sampled_from([0.0, 1.5, math.inf]),
+    window=st.integers(1, 9),
+    seed=st.integers(0, 1000),
+)
+def test_replayed_sweep_rows_equal_single_episodes(
+    shape, n_uavs, algo, merge, comm_range, window, seed
+):
+    # The sweep on an open grid is replayed from its fixed moves (runner._replay_fixed_moves,
+    # no dicts, windows of `window` steps): every row is run_episode's.
+    kw = {"grid_shape": shape, "n_uavs": n_uavs, "n_targets": 1, "max_cycles": 25}
+    if algo == "sweep":
+        kw.update(merge=merge, comm_range=comm_range)
+    setting = ev.Setting(algo, kw)
+    seeds = [seed + k for k in range(5)]
+    with mock.patch.object(runner, "REPLAY_WINDOW", window):
+        batched = ev.run_search_batch(setting, seeds, slots=2)
+    for s_, (row, _cpu) in zip(seeds, batched, strict=True):
+        assert row == ev.run_episode(algo, kw, s_)
+
+
+def test_replay_is_used_for_the_sweep_only_where_its_moves_are_fixed():
+    calls = []
+    real = runner._replay_fixed_moves
+
+    def spy(batch, queue, running, rows, start_next):
+        before = len(queue)
+        real(batch, queue, running, rows, start_next)
+        calls.append(before - len(queue) - len(running))  # episodes finished by the replay
+
+    with mock.patch.object(runner, "_replay_fixed_moves", spy):
+        ev.run_search_batch(ev.Setting("sweep", SMALL), [1, 2, 3])
+        ev.run_search_batch(ev.Setting("DDI", SMALL), [1, 2, 3])
+        ev.run_search_batch(ev.Setting("sweep", {**SMALL, "no_fly_cells": [(1, 1)]}), [1, 2])
+    assert calls == [3, 0, 0]
 
 
 def test_trace_ends_at_the_episode_statistic():
