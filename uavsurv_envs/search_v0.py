@@ -142,7 +142,9 @@ Accessors for scripted planners
 Many episodes at once
     :class:`uavsurv_envs.vector.SearchVectorEnv` (arrays, auto-reset, for learning) and
     :class:`uavsurv_envs.search.SearchEpisodeBatch` (ParallelEnvs sharing one batched core,
-    stepped together; for policies written against the ParallelEnv, as the evaluation does).
+    stepped together; for policies written against the ParallelEnv, as the evaluation does;
+    ``step_actions`` steps them with an ``(N, A)`` array and builds no dicts, for callers that
+    need no observations).
 
 Version history
     v0: initial release (uavsurv 0.1.0). uavsurv 0.2.0: merging follows the thesis's time-stamp
