@@ -210,6 +210,7 @@ class SearchCore:
         self._update_rng_states(slots, rngs)
         if self.compiled:
             self._w_valid[slots] = False
+            self._dirty_n[slots] = self._dirty.shape[1] + 1  # a new map: recompute it all
         for k, (b, rng) in enumerate(zip(slots, rngs, strict=True)):
             self.rngs[b] = rng
             self.targets[b] = False
@@ -258,6 +259,7 @@ class SearchCore:
         self._reference_stepped = True
         if self.compiled:
             self._w_valid[:] = False  # the next compiled step compares whole maps
+            self._dirty_n[:] = self._dirty.shape[1] + 1  # and the belief is recomputed
         # 0. losses at the start of the step (only with a loss feature on)
         if self.losses_possible:
             self._losses()
@@ -333,6 +335,11 @@ class SearchCore:
         self._w_n = np.zeros((n, h), dtype=np.int64)
         self._w_valid = np.zeros(n, dtype=bool)
         self._prev_adj = np.zeros((n, h, h), dtype=bool)
+        # (UAV, cell) log-odds changed since the belief's tanh was last computed
+        # (kernels.gather_dirty); more than the capacity, or a reset or reference step, marks
+        # the whole episode
+        self._dirty = np.zeros((n, 4 * self.n_uavs + 16), dtype=np.int64)
+        self._dirty_n = np.full(n, self._dirty.shape[1] + 1, dtype=np.int64)
         self._no_drops = np.zeros((self.n_envs, 1, 1))
         self._rng_states: np.ndarray | bool | None = None  # see _pcg64_states
         self._draw_drops = comm.enabled and cfg.packet_loss > 0.0
@@ -402,7 +409,7 @@ class SearchCore:
             self.log.cell, self.log.det, self.known, self.cnt_pos, self.cnt_neg, self.links,
             self.adjacency, self.detection, self.obs_llr, self.t, self.team_declared,
             rewards, terminated, truncated, *self._kconst, self._w_cells, self._w_n,
-            self._w_valid, self._prev_adj,
+            self._w_valid, self._prev_adj, self._dirty, self._dirty_n,
         )  # fmt: skip
         self.terminated, self.truncated = terminated, truncated
         return rewards, terminated.copy(), truncated.copy()

@@ -207,6 +207,19 @@ def _merge_cell(
 
 
 @nb.njit(inline="always", **_JIT)
+def _mark_dirty(dirty, dirty_n, b, i, c, n_cells):
+    """Note that UAV ``i``'s log-odds of cell ``c`` changed in episode ``b`` (the belief's
+    ``tanh`` is recomputed there, :func:`uavsurv_envs.search.views._belief_tanh`); a full list
+    marks the whole episode (``dirty_n[b] > capacity``)."""
+    k = dirty_n[b]
+    if k < dirty.shape[1]:
+        dirty[b, k] = i * n_cells + c
+        dirty_n[b] = k + 1
+    else:
+        dirty_n[b] = dirty.shape[1] + 1
+
+
+@nb.njit(inline="always", **_JIT)
 def _trigger(stamps, b, i, j, c, now, mark, trig_h, trig_c, n_trig):
     """Cell ``c`` triggers for the linked pair ``(i, j)`` (different stamps, or both observed
     it now): list ``(i, c)`` and ``(j, c)`` once each; the new list length."""
@@ -231,7 +244,7 @@ def step(
     actions, u, drops, targets, pos, logodds, stamps, log_cell, log_det, known, cnt_pos,
     cnt_neg, links, adjacency, detection, obs_llr, t, team_declared, rewards, terminated,
     truncated, move_table, p, q, l_pos, l_neg, origin_class, class_l_pos, class_l_neg,
-    topology, log_table, fpar, ipar, w_cells, w_n, w_valid, prev_adj,
+    topology, log_table, fpar, ipar, w_cells, w_n, w_valid, prev_adj, dirty, dirty_n,
 ):  # fmt: skip
     """Steps 1-5 of every episode, in place (module docstring); ``t`` is already this step.
 
@@ -245,6 +258,9 @@ def step(
     reading and its merged cells), ``prev_adj`` that step's neighbour sets, ``w_valid[b]``
     whether they describe episode ``b``'s last step (False after a reset or a reference step):
     a pair linked in both steps is compared on those cells only.
+
+    ``dirty[b, :dirty_n[b]]`` collects the flat ``(UAV, cell)`` indices whose log-odds this
+    step changes (:func:`_mark_dirty`; the caller empties the lists when it has read them).
     """
     comm_range, packet_loss, log_w, log_1w, cap, theta = (
         fpar[0],
@@ -291,6 +307,7 @@ def step(
             obs_llr[b, i] = llr
             if merges_values:
                 logodds[b, i, cell] = _clip(logodds[b, i, cell] + llr, cap)
+                _mark_dirty(dirty, dirty_n, b, i, cell, n_cells)
             stamps[b, i, cell] = now
             log_cell[b, i, now - 1] = cell
             log_det[b, i, now - 1] = det
@@ -374,6 +391,8 @@ def step(
                     v += cnt_pos[b, i, k, cell] * class_l_pos[k]
                     v += cnt_neg[b, i, k, cell] * class_l_neg[k]
                 logodds[b, i, cell] = _clip(v, cap)
+                if i < n_uavs:
+                    _mark_dirty(dirty, dirty_n, b, i, cell, n_cells)
         elif enabled:
             for i in range(h):  # neighbour lists, ascending
                 m = 0
@@ -425,6 +444,8 @@ def step(
                 c = trig_c[g]
                 mark[i, c] = 0
                 logodds[b, i, c] = res_lo[g]
+                if i < n_uavs:
+                    _mark_dirty(dirty, dirty_n, b, i, c, n_cells)
                 stamps[b, i, c] = res_st[g]
                 w_cells[b, i, w_n[b, i]] = c
                 w_n[b, i] += 1
@@ -468,22 +489,32 @@ def step(
 
 
 @nb.njit(**_JIT)
-def changed_halves(logodds, seen, index, values):
-    """The UAVs' log-odds ``logodds[:, :A]`` that differ from ``seen`` ``(N, A, C)`` (NaN: never
-    seen): their flat indices into ``seen`` go to ``index``, half their values to ``values``
-    (the input of the belief's ``tanh``), and ``seen`` takes the new values; returns how many."""
-    n_envs, n_uavs, n_cells = seen.shape
+def gather_dirty(logodds, n_uavs, dirty, dirty_n, index, values):
+    """The UAVs' log-odds listed as changed by :func:`step` (``dirty``/``dirty_n``; a full list
+    means every cell of the episode): their flat indices into ``(N, A, C)`` go to ``index``
+    and half their values to ``values`` (the input of the belief's ``tanh``); the lists are
+    emptied. Returns how many (a cell may be listed twice)."""
+    n_envs = dirty.shape[0]
+    n_cells = logodds.shape[2]
+    cap = dirty.shape[1]
     k = 0
     for b in range(n_envs):
-        for i in range(n_uavs):
-            base = (b * n_uavs + i) * n_cells
-            for c in range(n_cells):
-                v = logodds[b, i, c]
-                if v != seen[b, i, c]:
-                    seen[b, i, c] = v
-                    index[k] = base + c
-                    values[k] = v * 0.5
+        m = dirty_n[b]
+        if m > cap:
+            for i in range(n_uavs):
+                for c in range(n_cells):
+                    index[k] = (b * n_uavs + i) * n_cells + c
+                    values[k] = logodds[b, i, c] * 0.5
                     k += 1
+        else:
+            for e in range(m):
+                flat = dirty[b, e]
+                i = flat // n_cells
+                c = flat - i * n_cells
+                index[k] = (b * n_uavs + i) * n_cells + c
+                values[k] = logodds[b, i, c] * 0.5
+                k += 1
+        dirty_n[b] = 0
     return k
 
 

@@ -122,27 +122,28 @@ where the log-odds changed since the last call (below it the whole map is cheape
 def _belief_tanh(core: SearchCore) -> np.ndarray:
     """``np.tanh(logodds[:, :A] * 0.5)`` ``(N, A, C)`` float64, the belief channel's input.
 
-    Large batches keep the last call's log-odds and ``tanh`` beside the core and pass only the
-    values that changed since (a step writes a few cells of each map) through ``np.tanh``: the
-    same ufunc on the same float64 inputs gives the same values element by element, so the
-    result is the whole map's ``np.tanh`` (tests compare both). The cache checks itself: a cell
-    is recomputed whenever its log-odds differs from the cached one (a reset, a reference step, a
-    copy of the core), never trusted on a flag. Small maps use the whole-map call, in a buffer
-    kept between steps (two fresh allocations of the map's size per step cost more than the
-    ``tanh`` itself).
+    Large batches keep the last call's ``tanh`` beside the core and pass only the log-odds that
+    the compiled step changed since (a step writes a few cells of each map; its lists,
+    :func:`kernels.gather_dirty`, mark the whole episode after a reset, a reference step or an
+    overflow) through ``np.tanh``: the same ufunc on the same float64 inputs gives the same
+    values element by element, so the result is the whole map's ``np.tanh`` (tests compare
+    both). The kept ``tanh`` is not pickled or copied: a copy of the core starts over from
+    the whole map. Small maps use the whole-map call, in a buffer kept between steps (two fresh
+    allocations of the map's size per step cost more than the ``tanh`` itself).
     """
     n, a, c = core.n_envs, core.n_uavs, core.n_cells
+    buffers = core.__dict__.get("_scratch_buffers", {})
+    fresh = "tanh" not in buffers
     out = core._scratch("tanh", (n, a, c), np.float64)
-    if n * a * c < INCREMENTAL_TANH_MIN:
+    if n * a * c < INCREMENTAL_TANH_MIN or fresh:
         np.multiply(core.logodds[:, :a], 0.5, out=out)
-        return np.tanh(out, out=out)
-    seen = core.__dict__.get("_scratch_buffers", {}).get("tanh_logodds")
-    if seen is None or seen.shape != (n, a, c):
-        seen = core._scratch("tanh_logodds", (n, a, c), np.float64)
-        seen.fill(np.nan)  # nothing seen: every cell differs
-    index = core._scratch("tanh_index", (n * a * c,), np.int64)
-    values = core._scratch("tanh_values", (n * a * c,), np.float64)
-    k = core._kernels.changed_halves(core.logodds, seen, index, values)
+        np.tanh(out, out=out)
+        core._dirty_n[:] = 0  # out is the whole map's: nothing is stale
+        return out
+    size = n * (a * c + core._dirty.shape[1])
+    index = core._scratch("tanh_index", (size,), np.int64)
+    values = core._scratch("tanh_values", (size,), np.float64)
+    k = core._kernels.gather_dirty(core.logodds, a, core._dirty, core._dirty_n, index, values)
     changed = values[:k]
     np.tanh(changed, out=changed)
     out.reshape(-1)[index[:k]] = changed

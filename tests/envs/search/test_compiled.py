@@ -199,19 +199,26 @@ def test_kernel_numba_without_numba_is_a_clear_error(monkeypatch):
     assert search_v0.parallel_env(kernel="numpy").config.kernel == "numpy"
 
 
-@pytest.mark.parametrize("extra", [{}, {"comm_delay": 1}, {"merge": "sdm", "comm_range": 2.0}])
+@pytest.mark.parametrize(
+    "extra", [{}, {"merge": "sdm", "comm_range": 2.0}, {"merge": "avg", "ground_station": (0, 0)}]
+)
 def test_incremental_belief_tanh_equals_the_whole_map(extra):
-    """views._belief_tanh on a large batch (changed cells only) is np.tanh(logodds / 2) of the
-    whole map after every step, across auto-resets, reference steps (comm_delay) and a copy."""
+    """views._belief_tanh on a large batch (the cells the compiled step changed) is
+    np.tanh(logodds / 2) of the whole map after every step, across auto-resets, reference steps
+    (the dense merge for a few steps), a pickle and steps without observations."""
     venv = SearchVectorEnv(64, seed=3, grid_shape=(6, 6), n_uavs=3, max_cycles=40, **extra)
     assert 64 * 3 * 36 >= views.INCREMENTAL_TANH_MIN
     venv.reset()
     rng = np.random.default_rng(0)
-    for k in range(100):
-        venv.step(rng.integers(5, size=(64, 3)))
+    for k in range(120):
         core = venv.core
+        core.comm.column_merge = not 20 <= k < 24  # steps 20-23: the reference step
+        if 60 <= k < 70:  # steps whose observations nobody asks for
+            core.step(rng.integers(5, size=(64, 3)))
+            continue
+        venv.step(rng.integers(5, size=(64, 3)))
         if k == 50:
-            venv = pickle.loads(pickle.dumps(venv))  # the cache is not pickled: rebuilt
+            venv = pickle.loads(pickle.dumps(venv))  # the kept tanh is not pickled: rebuilt
             core = venv.core
         want = np.tanh(core.logodds[:, :3] * 0.5)
         assert np.array_equal(views._belief_tanh(core), want)
