@@ -230,6 +230,7 @@ def _dcs_best(
         for t in range(k):
             top_value[e, t] = -np.inf  # attractions are finite
     n_rows = n_cells // n_cols
+    seen = np.zeros(n_cells, dtype=np.int64)  # e + 1: cell considered for end e (warm start)
     row_max = np.zeros(n_rows)  # max(0, value) per row: bounds the attraction of its cells
     top = 0.0
     for c in range(n_cells):
@@ -251,6 +252,20 @@ def _dcs_best(
         # distance >= dc, and pow_dist[dr] * top those of every row at distance >= dr: once a
         # bound is not above the k-th best, none of those cells can enter the top k.
         end_row, end_col = ends[e] // n_cols, ends[e] % n_cols
+        if e > 0 and monotone:
+            # Warm start: the last end's k best cells, at this end's distances, first (ends
+            # are neighbours, so these are near this end's own k best): the bounds below then
+            # prune from the first row. Each cell is considered once per end (seen), so the k
+            # best are exactly those of scanning every cell.
+            for t in range(k):
+                c = top_cell[e - 1, t]
+                if top_value[e - 1, t] == -np.inf or seen[c] == e + 1:
+                    continue
+                seen[c] = e + 1
+                d = abs(c // n_cols - end_row) + abs(c % n_cols - end_col)
+                a = pow_dist[d] * value[c]
+                if a > tv[k - 1]:
+                    _insert(tv, tc, a, c)
         for dr in range(n_rows):
             if monotone and pow_dist[dr] * top <= tv[k - 1]:
                 break
@@ -265,7 +280,7 @@ def _dcs_best(
                         break  # no farther cell of the row can enter the top k
                     for col_side in range(2 if dc else 1):
                         col = end_col + dc if col_side else end_col - dc
-                        if 0 <= col < n_cols:
+                        if 0 <= col < n_cols and seen[base + col] != e + 1:
                             a = pow_dist[dr + dc] * value[base + col]
                             if a > tv[k - 1]:
                                 _insert(tv, tc, a, base + col)
