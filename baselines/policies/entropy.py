@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import ctypes
 import functools
 import itertools
 import math
@@ -321,6 +322,117 @@ def _dcs_best(
     return count
 
 
+_PCG64_NEXT_UINT32 = ctypes.CFUNCTYPE(ctypes.c_uint32, ctypes.c_uint64)(
+    ctypes.cast(np.random.PCG64(0).ctypes.next_uint32, ctypes.c_void_p).value
+)
+"""numpy's PCG64 ``next_uint32`` (buffered halves of its 64-bit outputs, as
+``Generator.integers`` uses it), callable from compiled code with a state address."""
+
+
+@numba.njit(cache=True)
+def _integers(next_uint32: Any, state: int, count: int) -> int:
+    """``Generator.integers(count)`` of a PCG64 generator, ``2 <= count < 2**32``: numpy's
+    ``random_bounded_uint64_fill`` for ``rng = count - 1`` in 32 bits, Lemire's rejection
+    (``buffered_bounded_lemire_uint32``), drawing through the bit generator's own
+    ``next_uint32`` (the same values and generator state after; tests compare them)."""
+    mask32 = np.uint64(0xFFFFFFFF)
+    rng_excl = np.uint64(count)  # rng + 1
+    m = np.uint64(next_uint32(state)) * rng_excl
+    leftover = m & mask32
+    if leftover < rng_excl:
+        threshold = (mask32 - np.uint64(count - 1)) % rng_excl
+        while leftover < threshold:
+            m = np.uint64(next_uint32(state)) * rng_excl
+            leftover = m & mask32
+    return np.int64(m >> np.uint64(32))
+
+
+@numba.njit(cache=True)
+def _dcs_step(
+    columns: np.ndarray,
+    values: np.ndarray,
+    logodds: np.ndarray,
+    index: np.ndarray,
+    rows: np.ndarray,
+    cells: np.ndarray,
+    neighbours: np.ndarray,
+    intents: np.ndarray,
+    lengths: np.ndarray,
+    fresh: np.ndarray,
+    all_paths: np.ndarray,
+    path_start: np.ndarray,
+    all_ends: np.ndarray,
+    end_start: np.ndarray,
+    pow_step: np.ndarray,
+    pow_dist: np.ndarray,
+    n_cols: int,
+    monotone: bool,
+    tail: float,
+    best: np.ndarray,
+    start: int,
+    choice: int,
+    actions: np.ndarray,
+    status: np.ndarray,
+    next_uint32: Any,
+    state: int,
+) -> int:
+    """The decisions of a step's UAVs ``start, start + 1, ...`` in one call (the loop of
+    :meth:`DCSPolicy._fast_act`, open grid, one sensor): for the ``k``-th, UAV ``rows[k]`` in
+    flat cell ``cells[k]`` with map ``logodds[k]`` and linked teammates ``neighbours[k]``
+    ``(A,)``, :func:`_dcs_best` on its cell's sequences (``all_paths[path_start[cell]:
+    path_start[cell + 1]]``, ends likewise) with the teammates' intentions counted as
+    ``_fast_act`` counts them (whole if ``fresh``, else without the entered first cell); a
+    best sequence is applied (``actions[k]``, its intention into ``intents``, ``lengths``,
+    ``fresh``); among several, the draw ``integers(count)`` of the policy's PCG64 generator at
+    ``state`` (:func:`_integers`) picks one, as :meth:`DCSPolicy._fast_decide` does (``state``
+    0: the generator is not a PCG64 one, the caller draws). It stops at a UAV whose decision
+    needs Python, returning its position ``k`` with ``status[0]`` the count (``-1``: values
+    missing from the memo; ``> 1`` without ``state``: a draw); the caller then calls again
+    from ``k`` with ``choice`` (the chosen sequence, or ``-1`` to decide afresh). Returns
+    ``cells.size`` with ``status[0] = 1`` when every UAV has decided."""
+    n = cells.size
+    h = pow_step.size
+    a = intents.shape[0]
+    counted = np.zeros((a, 2), dtype=np.int64)
+    no_decay = np.zeros((0, 0))
+    allowed = np.zeros(0, dtype=np.bool_)
+    for k in range(start, n):
+        i = rows[k]
+        cell = cells[k]
+        paths = all_paths[path_start[cell] : path_start[cell + 1]]
+        if k == start and choice >= 0:
+            c = choice
+        else:
+            for j in range(a):
+                if neighbours[k, j]:
+                    counted[j, 0] = 0 if fresh[j] else 1
+                    counted[j, 1] = lengths[j]
+                else:
+                    counted[j, 0] = 0
+                    counted[j, 1] = 0
+            ends = all_ends[end_start[cell] : end_start[cell + 1]]
+            count = _dcs_best(
+                columns, values, logodds[k], index, intents, counted, paths, ends, no_decay,
+                pow_step, pow_dist, n_cols, monotone, tail, allowed, best,
+            )  # fmt: skip
+            if count < 0 or (count > 1 and state == 0):
+                status[0] = count
+                return k
+            c = best[_integers(next_uint32, state, count)] if count > 1 else best[0]
+        actions[k] = paths[c, 3 * h]
+        for t in range(h):
+            intents[i, t] = paths[c, t]
+        lengths[i] = h
+        fresh[i] = True
+    status[0] = 1
+    return n
+
+
+_FUSED_MAX_ENTRIES = 1 << 23
+"""Largest grid-wide sequence table (cells x sequences x columns, int32) the one-call step of
+:meth:`DCSPolicy._fused_act` builds; beyond it, a call per UAV."""
+
+
 _ENTROPY_TABLES = EntropyTableCache()
 """The fast DCS path's memo, shared by the policies of a process (its columns are a function
 of the log-odds, ``k_max`` and the sensor only)."""
@@ -411,7 +523,19 @@ class DCSPolicy(SearchPolicy):
             self._monotone = bool(np.all(np.diff(self._pow_dist) <= 0.0))
         self._intentions: dict[str, list[int]] = {agent: [] for agent in self._agents}
         self._intents = np.zeros((len(self._agents), h), dtype=np.int64)  # the fast path's
-        self._intent_len = [0] * len(self._agents)
+        self._intent_len = np.zeros(len(self._agents), dtype=np.int64)
+        # One compiled call per step (_fused_act) on an open grid with one sensor, when the
+        # grid-wide table of sequences is small enough; else a call per UAV (_fast_act).
+        self._grid_table: tuple[np.ndarray, ...] | None = None
+        self._fused_buffers: tuple[np.ndarray, ...] | None = None  # _fused_act's arrays
+        self._fused = (
+            not self.reference
+            and not self._obstacles
+            and self._range is None
+            and self._occluded is None
+            and len(set(self._memo_keys.values())) == 1
+            and n_rows * n_cols * len(sequences) * (3 * h + 2) <= _FUSED_MAX_ENTRIES
+        )
 
     def _paths_from(self, cell: Cell) -> tuple[np.ndarray, ...]:
         """On-grid sequences from ``cell``: flat cells (N', h), visits, weights, first action,
@@ -593,6 +717,8 @@ class DCSPolicy(SearchPolicy):
         infos: Mapping[str, Mapping[str, Any]],
     ) -> dict[str, int]:
         """Every UAV's first move of its best look-ahead sequence, in index order."""
+        if self._fused:
+            return self._fused_act(agents, infos)
         if not self.reference:
             return self._fast_act(agents, infos)
         actions = {}
@@ -638,3 +764,91 @@ class DCSPolicy(SearchPolicy):
             fresh.add(agent)
             actions[agent] = action
         return actions
+
+    def _sequence_table(self) -> tuple[np.ndarray, ...]:
+        """Every cell's packed sequences and ends in one array each, with each cell's start
+        (:func:`_dcs_step`); shared by the policies of a grid set-up, built on first use."""
+        if self._grid_table is None:
+            shared = self._packed.get("grid")
+            if shared is None:
+                n_rows, n_cols = self._shape
+                packed = [
+                    self._packed.get((r, c)) or self._packed_from((r, c))
+                    for r in range(n_rows)
+                    for c in range(n_cols)
+                ]
+                sizes = np.array([len(paths) for paths, _, _ in packed])
+                n_ends = np.array([len(ends) for _, ends, _ in packed])
+                shared = self._packed["grid"] = (
+                    np.ascontiguousarray(np.concatenate([paths for paths, _, _ in packed])),
+                    np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
+                    np.concatenate([ends for _, ends, _ in packed]).astype(np.int64),
+                    np.concatenate([[0], np.cumsum(n_ends)]).astype(np.int64),
+                )
+            self._grid_table = shared
+        return self._grid_table
+
+    def _fused_act(
+        self, agents: list[str], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, int]:
+        """:meth:`_fast_act` in one compiled call per step (:func:`_dcs_step`), returning to
+        Python only where a decision needs it: the memo learns a map's new values, or the
+        policy's generator breaks a tie (the same draws, in the same order). The same
+        decisions as :meth:`_fast_act` and the reference (tests)."""
+        n = len(agents)
+        index, n_cols = self._index, self._shape[1]
+        buffers = self._fused_buffers
+        if buffers is None:
+            a, c = len(self._agents), self._shape[0] * n_cols
+            buffers = self._fused_buffers = (
+                np.empty(a, dtype=np.int64), np.empty(a, dtype=np.int64), np.empty((a, c)),
+                np.zeros((a, a), dtype=bool), np.zeros(a, dtype=bool),
+                np.empty(a, dtype=np.int64), np.zeros(1, dtype=np.int64),
+            )  # fmt: skip
+        rows, cells, logodds, neighbours, fresh, actions, status = buffers
+        neighbours[:] = False
+        fresh[:] = False
+        if n < len(self._agents):  # UAVs lost or flying home: the first n rows
+            rows, cells, logodds = rows[:n], cells[:n], logodds[:n]
+            neighbours, actions = neighbours[:n], actions[:n]
+        for k, agent in enumerate(agents):
+            info = infos[agent]
+            row, col = info["cell"]
+            rows[k] = index[agent]
+            cells[k] = int(row) * n_cols + int(col)
+            logodds[k] = self._env.logodds(agent).ravel()
+            for other in info.get("neighbours") or ():
+                if other != agent and other in index:
+                    neighbours[k, index[other]] = True
+        paths, path_start, ends, end_start = self._sequence_table()
+        key = self._memo_keys[agents[0]] if agents else None
+        best, tail = self._best, self._tail
+        bits = self._rng.bit_generator
+        pcg64 = type(self._rng) is np.random.Generator and type(bits) is np.random.PCG64
+        state = bits.ctypes.state_address if pcg64 else 0  # this step's: never kept
+        k, choice, learnt = 0, -1, -1
+        while k < n:
+            known = _ENTROPY_TABLES.known_for(key)
+            if known is None or not known[0].size:
+                _ENTROPY_TABLES.lookup(logodds[k], *key)  # an empty memo learns this map
+                learnt = k
+                continue
+            values, columns = known
+            k = _dcs_step(
+                columns, values, logodds, self._index_buffer, rows, cells, neighbours,
+                self._intents, self._intent_len, fresh, paths, path_start, ends, end_start,
+                self._pow_step, self._pow_dist, n_cols, self._monotone, tail, best, k, choice,
+                actions, status, _PCG64_NEXT_UINT32, state,
+            )  # fmt: skip
+            count = int(status[0])
+            choice = -1
+            if k == n:
+                break
+            if count < 0:  # new values in this map: the memo learns them, then it decides
+                if learnt == k:  # finite log-odds are always found once learnt
+                    raise RuntimeError(f"DCS memo cannot hold the map of {agents[k]!r}")
+                _ENTROPY_TABLES.lookup(logodds[k], *key)
+                learnt = k
+            else:  # a tie (as _fast_decide: integers(count) draws; best[0] if count is 0)
+                choice = int(best[self._rng.integers(count) if count > 1 else 0])
+        return dict(zip(agents, actions.tolist(), strict=True))

@@ -193,3 +193,41 @@ def test_sweep_open_grid_path_equals_the_general_loop(name):
             actions = fast.act(obs, infos)
             assert actions == general.act(obs, infos)
             obs, _, _, _, infos = env.step(actions)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    counts=st.lists(
+        st.one_of(st.integers(2, 200), st.integers(2**31, 2**32 - 1)), min_size=1, max_size=8
+    ),
+    seed=st.integers(0, 10_000),
+    before=st.integers(0, 3),
+)
+def test_compiled_integers_equal_numpy_generator_integers(counts, seed, before):
+    # The compiled tie-break draw (entropy._integers, Lemire's rejection on PCG64's buffered
+    # next_uint32) gives Generator.integers(count)'s values and leaves the same state, also
+    # after other draws (an odd number of 32-bit halves used: before) and for counts near
+    # 2**32, where rejections are frequent.
+    from baselines.policies.entropy import _PCG64_NEXT_UINT32, _integers
+
+    ours, theirs = np.random.default_rng(seed), np.random.default_rng(seed)
+    for g in (ours, theirs):
+        g.integers(2**31, size=before, dtype=np.uint32)  # leaves a buffered half or not
+    for count in counts:
+        address = ours.bit_generator.ctypes.state_address
+        assert _integers(_PCG64_NEXT_UINT32, address, count) == theirs.integers(count)
+        assert ours.bit_generator.state == theirs.bit_generator.state
+
+
+def test_dcs_decides_a_step_in_one_call_where_it_can():
+    def fused(**env_kwargs):
+        policy = make_policy("DCS")
+        env = search_v0.parallel_env(**policy.env_kwargs({"grid_shape": (5, 5), **env_kwargs}))
+        env.reset(seed=0)
+        policy.reset(env, seed=0)
+        return policy._fused
+
+    assert fused(n_uavs=3, comm_range=2.0, packet_loss=0.2)
+    assert not fused(n_uavs=2, sensors=[(0.9, 0.2), (0.8, 0.1)])  # one memo key per sensor
+    assert not fused(n_uavs=2, no_fly_cells=[(2, 2)])  # walking distances: a call per UAV
+    assert not fused(n_uavs=2, occluded_cells=[(2, 2)])
