@@ -338,7 +338,7 @@ class SearchCore:
         # (UAV, cell) log-odds changed since the belief's tanh was last computed
         # (kernels.gather_dirty); more than the capacity, or a reset or reference step, marks
         # the whole episode
-        self._dirty = np.zeros((n, 4 * self.n_uavs + 16), dtype=np.int64)
+        self._dirty = np.zeros((n, 8 * self.n_uavs + 64), dtype=np.int64)
         self._dirty_n = np.full(n, self._dirty.shape[1] + 1, dtype=np.int64)
         self._no_drops = np.zeros((self.n_envs, 1, 1))
         self._rng_states: np.ndarray | bool | None = None  # see _pcg64_states

@@ -202,12 +202,16 @@ def test_kernel_numba_without_numba_is_a_clear_error(monkeypatch):
 @pytest.mark.parametrize(
     "extra", [{}, {"merge": "sdm", "comm_range": 2.0}, {"merge": "avg", "ground_station": (0, 0)}]
 )
-def test_incremental_belief_tanh_equals_the_whole_map(extra):
+@pytest.mark.parametrize("capacity", [None, 2])
+def test_incremental_belief_tanh_equals_the_whole_map(extra, capacity):
     """views._belief_tanh on a large batch (the cells the compiled step changed) is
     np.tanh(logodds / 2) of the whole map after every step, across auto-resets, reference steps
-    (the dense merge for a few steps), a pickle and steps without observations."""
+    (the dense merge for a few steps), a pickle and steps without observations; with a change
+    list of 2 entries most steps overflow it (the whole episode is recomputed)."""
     venv = SearchVectorEnv(64, seed=3, grid_shape=(6, 6), n_uavs=3, max_cycles=40, **extra)
     assert 64 * 3 * 36 >= views.INCREMENTAL_TANH_MIN
+    if capacity is not None:
+        venv.core._dirty = np.zeros((64, capacity), dtype=np.int64)
     venv.reset()
     rng = np.random.default_rng(0)
     for k in range(120):
