@@ -12,6 +12,9 @@ from typing import Any, ClassVar
 
 import numba
 import numpy as np
+from llvmlite import ir
+from numba.core import types
+from numba.extending import intrinsic
 
 from uavsurv_envs.search.actions import D_COL, D_ROW, Cell
 from uavsurv_envs.search.occupancy import bayes_posterior, prob_from_logodds
@@ -322,27 +325,41 @@ def _dcs_best(
     return count
 
 
-_PCG64_NEXT_UINT32 = ctypes.CFUNCTYPE(ctypes.c_uint32, ctypes.c_uint64)(
+_PCG64_NEXT_UINT32 = np.uint64(
     ctypes.cast(np.random.PCG64(0).ctypes.next_uint32, ctypes.c_void_p).value
 )
-"""numpy's PCG64 ``next_uint32`` (buffered halves of its 64-bit outputs, as
-``Generator.integers`` uses it), callable from compiled code with a state address."""
+"""Address of numpy's PCG64 ``next_uint32`` (buffered halves of its 64-bit outputs, as
+``Generator.integers`` uses it), called from compiled code by :func:`_call_uint32`; an
+argument, never a compiled-in constant (the cache outlives the process's addresses)."""
+
+
+@intrinsic
+def _call_uint32(typingctx: Any, address: Any, state: Any) -> Any:
+    """``uint32 f(state)`` for the C function at ``address`` (both uint64), from compiled
+    code: a plain integer argument, not a ctypes object each call has to convert."""
+    sig = types.uint32(types.uint64, types.uint64)
+
+    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
+        fnty = ir.FunctionType(ir.IntType(32), [ir.IntType(64)])
+        return builder.call(builder.inttoptr(args[0], fnty.as_pointer()), [args[1]])
+
+    return sig, codegen
 
 
 @numba.njit(cache=True)
-def _integers(next_uint32: Any, state: int, count: int) -> int:
+def _integers(next_uint32: Any, state: Any, count: int) -> int:
     """``Generator.integers(count)`` of a PCG64 generator, ``2 <= count < 2**32``: numpy's
     ``random_bounded_uint64_fill`` for ``rng = count - 1`` in 32 bits, Lemire's rejection
     (``buffered_bounded_lemire_uint32``), drawing through the bit generator's own
     ``next_uint32`` (the same values and generator state after; tests compare them)."""
     mask32 = np.uint64(0xFFFFFFFF)
     rng_excl = np.uint64(count)  # rng + 1
-    m = np.uint64(next_uint32(state)) * rng_excl
+    m = np.uint64(_call_uint32(next_uint32, state)) * rng_excl
     leftover = m & mask32
     if leftover < rng_excl:
         threshold = (mask32 - np.uint64(count - 1)) % rng_excl
         while leftover < threshold:
-            m = np.uint64(next_uint32(state)) * rng_excl
+            m = np.uint64(_call_uint32(next_uint32, state)) * rng_excl
             leftover = m & mask32
     return np.int64(m >> np.uint64(32))
 
@@ -825,7 +842,7 @@ class DCSPolicy(SearchPolicy):
         best, tail = self._best, self._tail
         bits = self._rng.bit_generator
         pcg64 = type(self._rng) is np.random.Generator and type(bits) is np.random.PCG64
-        state = bits.ctypes.state_address if pcg64 else 0  # this step's: never kept
+        state = np.uint64(bits.ctypes.state_address if pcg64 else 0)  # this step's: never kept
         k, choice, learnt = 0, -1, -1
         while k < n:
             known = _ENTROPY_TABLES.known_for(key)

@@ -214,7 +214,7 @@ def test_compiled_integers_equal_numpy_generator_integers(counts, seed, before):
     for g in (ours, theirs):
         g.integers(2**31, size=before, dtype=np.uint32)  # leaves a buffered half or not
     for count in counts:
-        address = ours.bit_generator.ctypes.state_address
+        address = np.uint64(ours.bit_generator.ctypes.state_address)
         assert _integers(_PCG64_NEXT_UINT32, address, count) == theirs.integers(count)
         assert ours.bit_generator.state == theirs.bit_generator.state
 
