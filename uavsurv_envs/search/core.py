@@ -337,8 +337,9 @@ class SearchCore:
         self._prev_adj = np.zeros((n, h, h), dtype=bool)
         # (UAV, cell) log-odds changed since the belief's tanh was last computed
         # (kernels.gather_dirty); more than the capacity, or a reset or reference step, marks
-        # the whole episode
-        self._dirty = np.zeros((n, 8 * self.n_uavs + 64), dtype=np.int64)
+        # the whole episode. Large teams merge many cells a step: up to 1/16 of the maps.
+        capacity = max(8 * self.n_uavs + 64, self.n_uavs * c // 16)
+        self._dirty = np.zeros((n, capacity), dtype=np.int64)
         self._dirty_n = np.full(n, self._dirty.shape[1] + 1, dtype=np.int64)
         self._no_drops = np.zeros((self.n_envs, 1, 1))
         self._rng_states: np.ndarray | bool | None = None  # see _pcg64_states
