@@ -163,6 +163,195 @@ def _insert(top_value: np.ndarray, top_cell: np.ndarray, a: float, c: int) -> No
     top_cell[j] = c
 
 
+_MAX_CANDIDATES = 24
+"""Above this many candidate cells, :func:`_dcs_best_open` scans the grid per end instead."""
+
+
+@numba.njit(cache=True)
+def _open_end_top(
+    end: int, tv: np.ndarray, tc: np.ndarray, value: np.ndarray, row_max: np.ndarray,
+    top: float, pow_dist: np.ndarray, n_cols: int, seen: np.ndarray, stamp: int,
+) -> None:  # fmt: skip
+    """The ``tv.size`` largest attractions ``pow_dist[d] * value[c]`` from flat cell ``end``
+    on an open grid (``pow_dist`` non-increasing), in decreasing order, into ``tv``/``tc``,
+    which may hold a warm start (cells marked ``seen == stamp``, not considered again): rows by
+    distance from the end's row, in a row the columns by distance, pruned by the bounds
+    ``pow_dist[dr] * top`` and ``pow_dist[dr + dc] * row_max[row]`` (exact: a bound not above
+    the k-th best excludes every farther cell)."""
+    k = tv.size
+    n_rows = value.size // n_cols
+    end_row, end_col = end // n_cols, end % n_cols
+    for dr in range(n_rows):
+        if pow_dist[dr] * top <= tv[k - 1]:
+            break
+        for side in range(2 if dr else 1):
+            row = end_row + dr if side else end_row - dr
+            if row < 0 or row >= n_rows:
+                continue
+            base = row * n_cols
+            bound = row_max[row]
+            for dc in range(n_cols):
+                if pow_dist[dr + dc] * bound <= tv[k - 1]:
+                    break
+                for col_side in range(2 if dc else 1):
+                    col = end_col + dc if col_side else end_col - dc
+                    if 0 <= col < n_cols and seen[base + col] != stamp:
+                        a = pow_dist[dr + dc] * value[base + col]
+                        if a > tv[k - 1]:
+                            _insert(tv, tc, a, base + col)
+
+
+@numba.njit(cache=True)
+def _dcs_best_open(
+    paths: np.ndarray, ends: np.ndarray, value: np.ndarray, teammates: np.ndarray,
+    columns: np.ndarray, index: np.ndarray, pow_step: np.ndarray, pow_dist: np.ndarray,
+    n_cols: int, tail: float, best: np.ndarray,
+) -> int:  # fmt: skip
+    """:func:`_dcs_best`'s scores and best sequences on an open grid with a non-increasing
+    ``pow_dist``, the same values (tests compare them with the reference decision for
+    decision): each end's single most attractive cell first, found among a few candidate
+    cells (below) or by the pruned scan (:func:`_open_end_top`); a sequence whose end's best
+    cell is off its path has that attraction beyond the horizon (the maximum off the path),
+    exactly. Only for the others is the end's ``h + 1`` best computed, and only if the sequence
+    can still be among the best: its score is at most its immediate gain plus ``tail`` times
+    that attraction (rounding is monotone), so one below the best exact score minus the tie
+    tolerance is not (its exact score would be lower still). Ties between cells of equal
+    attraction may list another cell than the scan would, never another value off the path."""
+    n_paths = paths.shape[0]
+    h = pow_step.size
+    n_cells = value.size
+    n_ends = ends.size
+    n_rows = n_cells // n_cols
+    k = min(h + 1, n_cells)
+    row_max = np.zeros(n_rows)
+    top = 0.0
+    for c in range(n_cells):
+        if value[c] > row_max[c // n_cols]:
+            row_max[c // n_cols] = value[c]
+        if value[c] > top:
+            top = value[c]
+    seen = np.zeros(n_cells, dtype=np.int64)
+    one_value = np.empty((n_ends, 1))
+    one_cell = np.zeros((n_ends, 1), dtype=np.int64)
+    # Candidates for every end's best cell, from the UAV's cell u (paths[0] stays there): with
+    # c* u's best cell and R the largest distance from u to an end, every end's best is at
+    # least pow_dist[d(u, c*) + R] * value[c*] (> 0), and a cell c attracts an end at most
+    # pow_dist[max(0, d(u, c) - R)] * value[c]; cells whose bound is below are never best.
+    u = paths[0, 0]
+    u_row, u_col = u // n_cols, u % n_cols
+    reach = 0
+    for e in range(n_ends):
+        reach = max(reach, abs(ends[e] // n_cols - u_row) + abs(ends[e] % n_cols - u_col))
+    u_value = np.full(1, -np.inf)
+    u_cell = np.zeros(1, dtype=np.int64)
+    _open_end_top(u, u_value, u_cell, value, row_max, top, pow_dist, n_cols, seen, -1)
+    c_star = u_cell[0]
+    d_star = abs(c_star // n_cols - u_row) + abs(c_star % n_cols - u_col) + reach
+    candidates = np.empty(n_cells, dtype=np.int64)
+    n_cand = _MAX_CANDIDATES + 1  # none: scan per end
+    if value[c_star] > 0.0 and d_star < pow_dist.size:
+        floor = pow_dist[d_star] * value[c_star]
+        n_cand = 0
+        for c in range(n_cells):
+            if value[c] <= 0.0:
+                continue
+            d = abs(c // n_cols - u_row) + abs(c % n_cols - u_col) - reach
+            if pow_dist[max(d, 0)] * value[c] >= floor:
+                candidates[n_cand] = c
+                n_cand += 1
+                if n_cand > _MAX_CANDIDATES:
+                    break
+    for e in range(n_ends):
+        tv, tc = one_value[e], one_cell[e]
+        tv[0] = -np.inf
+        end_row, end_col = ends[e] // n_cols, ends[e] % n_cols
+        if n_cand <= _MAX_CANDIDATES:
+            for t in range(n_cand):
+                c = candidates[t]
+                d = abs(c // n_cols - end_row) + abs(c % n_cols - end_col)
+                a = pow_dist[d] * value[c]
+                if a > tv[0]:
+                    tv[0], tc[0] = a, c
+            continue
+        stamp = e + 1
+        if e > 0:  # warm start: the last end's best cell (ends are neighbours)
+            c = one_cell[e - 1, 0]
+            seen[c] = stamp
+            d = abs(c // n_cols - end_row) + abs(c % n_cols - end_col)
+            _insert(tv, tc, pow_dist[d] * value[c], c)
+        _open_end_top(ends[e], tv, tc, value, row_max, top, pow_dist, n_cols, seen, stamp)
+    immediate = np.empty(n_paths)
+    score = np.empty(n_paths)
+    pending = np.zeros(n_paths, dtype=np.bool_)
+    high = -np.inf
+    for i in range(n_paths):
+        total = 0.0
+        for j in range(h):
+            f = paths[i, j]
+            m = teammates[f]
+            gain = columns[paths[i, h + j] + m, index[f]] - columns[m, index[f]]
+            term = gain * (pow_step[j] if paths[i, 2 * h + j] else 0.0)
+            total = term if j == 0 else total + term
+        immediate[i] = total
+        e = paths[i, 3 * h + 1]
+        c = one_cell[e, 0]
+        on_path = False
+        for j in range(h):
+            if paths[i, j] == c:
+                on_path = True
+                break
+        if on_path:
+            pending[i] = True
+            score[i] = -np.inf
+            continue
+        total = total + tail * one_value[e, 0]
+        score[i] = total
+        if total > high:
+            high = total
+    top_value = np.empty((n_ends, k))
+    top_cell = np.zeros((n_ends, k), dtype=np.int64)
+    done = np.zeros(n_ends, dtype=np.bool_)
+    stamp = n_ends + 1
+    for i in range(n_paths):
+        if not pending[i]:
+            continue
+        e = paths[i, 3 * h + 1]
+        if immediate[i] + tail * one_value[e, 0] < high - 1e-12:
+            continue  # cannot be among the best
+        if not done[e]:
+            done[e] = True
+            tv, tc = top_value[e], top_cell[e]
+            for t in range(k):
+                tv[t] = -np.inf
+            stamp += 1
+            c = one_cell[e, 0]
+            seen[c] = stamp
+            tv[0], tc[0] = one_value[e, 0], c  # its best cell, known
+            _open_end_top(ends[e], tv, tc, value, row_max, top, pow_dist, n_cols, seen, stamp)
+        beyond = 0.0
+        for t in range(k):
+            c = top_cell[e, t]
+            on_path = False
+            for j in range(h):
+                if paths[i, j] == c:
+                    on_path = True
+                    break
+            if not on_path:
+                beyond = top_value[e, t]
+                break
+        total = immediate[i] + tail * beyond
+        score[i] = total
+        if total > high:
+            high = total
+    limit = high - 1e-12
+    count = 0
+    for i in range(n_paths):
+        if score[i] >= limit:
+            best[count] = i
+            count += 1
+    return count
+
+
 @numba.njit(cache=True)
 def _dcs_best(
     columns: np.ndarray,
@@ -226,6 +415,10 @@ def _dcs_best(
     for c in range(n_cells):
         m = teammates[c]
         value[c] = columns[m + 1, index[c]] - columns[m, index[c]]
+    if decay.shape[0] == 0 and monotone and allowed.size == 0:
+        return _dcs_best_open(
+            paths, ends, value, teammates, columns, index, pow_step, pow_dist, n_cols, tail, best
+        )
     n_ends = ends.size
     k = min(h + 1, n_cells)
     top_value = np.empty((n_ends, k))
