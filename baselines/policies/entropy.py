@@ -163,6 +163,57 @@ def _insert(top_value: np.ndarray, top_cell: np.ndarray, a: float, c: int) -> No
     top_cell[j] = c
 
 
+@numba.njit(inline="always", cache=True)
+def _immediate(
+    paths: np.ndarray, i: int, teammates: np.ndarray, columns: np.ndarray, index: np.ndarray,
+    pow_step: np.ndarray,
+) -> float:  # fmt: skip
+    """Sequence ``i``'s discounted marginal information within the horizon (the reference's
+    ``sum(gain * weights)``, in its order)."""
+    h = pow_step.size
+    total = 0.0
+    for j in range(h):
+        f = paths[i, j]
+        m = teammates[f]
+        gain = columns[paths[i, h + j] + m, index[f]] - columns[m, index[f]]
+        term = gain * (pow_step[j] if paths[i, 2 * h + j] else 0.0)
+        total = term if j == 0 else total + term
+    return total
+
+
+@numba.njit(inline="always", cache=True)
+def _on_path(paths: np.ndarray, i: int, h: int, c: int) -> bool:
+    """Whether flat cell ``c`` is one of sequence ``i``'s ``h`` cells."""
+    for j in range(h):
+        if paths[i, j] == c:
+            return True
+    return False
+
+
+@numba.njit(inline="always", cache=True)
+def _beyond(
+    paths: np.ndarray, i: int, h: int, top_value: np.ndarray, top_cell: np.ndarray, e: int
+) -> float:
+    """The first of end ``e``'s best attractions (decreasing) off sequence ``i``'s path, 0 if
+    every one is on it (the reference's ``-inf`` replaced by 0)."""
+    for t in range(top_value.shape[1]):
+        if not _on_path(paths, i, h, top_cell[e, t]):
+            return top_value[e, t]
+    return 0.0
+
+
+@numba.njit(inline="always", cache=True)
+def _best_of(score: np.ndarray, high: float, best: np.ndarray) -> int:
+    """The sequences within 1e-12 of the best score into ``best``; their number."""
+    limit = high - 1e-12
+    count = 0
+    for i in range(score.size):
+        if score[i] >= limit:
+            best[count] = i
+            count += 1
+    return count
+
+
 _MAX_CANDIDATES = 24
 """Above this many candidate cells, :func:`_dcs_best_open` scans the grid per end instead."""
 
@@ -285,22 +336,10 @@ def _dcs_best_open(
     pending = np.zeros(n_paths, dtype=np.bool_)
     high = -np.inf
     for i in range(n_paths):
-        total = 0.0
-        for j in range(h):
-            f = paths[i, j]
-            m = teammates[f]
-            gain = columns[paths[i, h + j] + m, index[f]] - columns[m, index[f]]
-            term = gain * (pow_step[j] if paths[i, 2 * h + j] else 0.0)
-            total = term if j == 0 else total + term
+        total = _immediate(paths, i, teammates, columns, index, pow_step)
         immediate[i] = total
         e = paths[i, 3 * h + 1]
-        c = one_cell[e, 0]
-        on_path = False
-        for j in range(h):
-            if paths[i, j] == c:
-                on_path = True
-                break
-        if on_path:
+        if _on_path(paths, i, h, one_cell[e, 0]):
             pending[i] = True
             score[i] = -np.inf
             continue
@@ -328,28 +367,11 @@ def _dcs_best_open(
             seen[c] = stamp
             tv[0], tc[0] = one_value[e, 0], c  # its best cell, known
             _open_end_top(ends[e], tv, tc, value, row_max, top, pow_dist, n_cols, seen, stamp)
-        beyond = 0.0
-        for t in range(k):
-            c = top_cell[e, t]
-            on_path = False
-            for j in range(h):
-                if paths[i, j] == c:
-                    on_path = True
-                    break
-            if not on_path:
-                beyond = top_value[e, t]
-                break
-        total = immediate[i] + tail * beyond
+        total = immediate[i] + tail * _beyond(paths, i, h, top_value, top_cell, e)
         score[i] = total
         if total > high:
             high = total
-    limit = high - 1e-12
-    count = 0
-    for i in range(n_paths):
-        if score[i] >= limit:
-            best[count] = i
-            count += 1
-    return count
+    return _best_of(score, high, best)
 
 
 @numba.njit(cache=True)
@@ -390,7 +412,8 @@ def _dcs_best(
     cells (from the path's end) that are not on the path. That is the maximum attraction over
     all cells off the path: the ``horizon + 1`` best cells include one off the path (the path
     has ``horizon`` cells), and a cell off the path outside them is no better than any of
-    them. Here the maximum is taken from each end's ``horizon + 1`` best values directly.
+    them. Here the maximum is taken from each end's ``horizon + 1`` best values directly; on an
+    open grid by :func:`_dcs_best_open`.
     """
     n_paths = paths.shape[0]
     h = pow_step.size
@@ -419,103 +442,32 @@ def _dcs_best(
         return _dcs_best_open(
             paths, ends, value, teammates, columns, index, pow_step, pow_dist, n_cols, tail, best
         )
+    # Walking distances (decay, obstacle grids), a move mask, or a pow_dist that is not
+    # non-increasing (a discount in (0, 1] always gives one that is): every cell for every end.
     n_ends = ends.size
     k = min(h + 1, n_cells)
-    top_value = np.empty((n_ends, k))
+    top_value = np.full((n_ends, k), -np.inf)  # attractions are finite
     top_cell = np.zeros((n_ends, k), dtype=np.int64)
     for e in range(n_ends):
-        for t in range(k):
-            top_value[e, t] = -np.inf  # attractions are finite
-    n_rows = n_cells // n_cols
-    seen = np.zeros(n_cells, dtype=np.int64)  # e + 1: cell considered for end e (warm start)
-    row_max = np.zeros(n_rows)  # max(0, value) per row: bounds the attraction of its cells
-    top = 0.0
-    for c in range(n_cells):
-        if value[c] > row_max[c // n_cols]:
-            row_max[c // n_cols] = value[c]
-        if value[c] > top:
-            top = value[c]
-    for e in range(n_ends):  # the k largest attractions of each end, in decreasing order
-        tv = top_value[e]
-        tc = top_cell[e]
-        if decay.shape[0]:
-            for c in range(n_cells):
-                _insert(tv, tc, decay[e, c] * value[c], c)
-            continue
-        # Open grid: rows by distance dr from the end's row, in a row the columns by distance
-        # dc from its column. A cell's attraction is pow_dist[dr + dc] * value; if pow_dist is
-        # non-increasing (``monotone``), since rounded products are monotone,
-        # pow_dist[dr + dc] * row_max bounds the attractions of the row's cells at column
-        # distance >= dc, and pow_dist[dr] * top those of every row at distance >= dr: once a
-        # bound is not above the k-th best, none of those cells can enter the top k.
         end_row, end_col = ends[e] // n_cols, ends[e] % n_cols
-        if e > 0 and monotone:
-            # Warm start: the last end's k best cells, at this end's distances, first (ends
-            # are neighbours, so these are near this end's own k best): the bounds below then
-            # prune from the first row. Each cell is considered once per end (seen), so the k
-            # best are exactly those of scanning every cell.
-            for t in range(k):
-                c = top_cell[e - 1, t]
-                if top_value[e - 1, t] == -np.inf or seen[c] == e + 1:
-                    continue
-                seen[c] = e + 1
-                d = abs(c // n_cols - end_row) + abs(c % n_cols - end_col)
-                a = pow_dist[d] * value[c]
-                if a > tv[k - 1]:
-                    _insert(tv, tc, a, c)
-        for dr in range(n_rows):
-            if monotone and pow_dist[dr] * top <= tv[k - 1]:
-                break
-            for side in range(2 if dr else 1):
-                row = end_row + dr if side else end_row - dr
-                if row < 0 or row >= n_rows:
-                    continue
-                base = row * n_cols
-                bound = row_max[row]
-                for dc in range(n_cols):  # columns by distance from the end's column
-                    if monotone and pow_dist[dr + dc] * bound <= tv[k - 1]:
-                        break  # no farther cell of the row can enter the top k
-                    for col_side in range(2 if dc else 1):
-                        col = end_col + dc if col_side else end_col - dc
-                        if 0 <= col < n_cols and seen[base + col] != e + 1:
-                            a = pow_dist[dr + dc] * value[base + col]
-                            if a > tv[k - 1]:
-                                _insert(tv, tc, a, base + col)
+        for c in range(n_cells):
+            if decay.shape[0]:
+                a = decay[e, c] * value[c]
+            else:
+                a = pow_dist[abs(c // n_cols - end_row) + abs(c % n_cols - end_col)] * value[c]
+            _insert(top_value[e], top_cell[e], a, c)
     score = np.empty(n_paths)
     high = -np.inf
     for i in range(n_paths):
-        total = 0.0
-        for j in range(h):
-            f = paths[i, j]
-            m = teammates[f]
-            gain = columns[paths[i, h + j] + m, index[f]] - columns[m, index[f]]
-            term = gain * (pow_step[j] if paths[i, 2 * h + j] else 0.0)
-            total = term if j == 0 else total + term
+        total = _immediate(paths, i, teammates, columns, index, pow_step)
         e = paths[i, 3 * h + 1]
-        beyond = 0.0
-        for t in range(k):
-            c = top_cell[e, t]
-            on_path = False
-            for j in range(h):
-                if paths[i, j] == c:
-                    on_path = True
-                    break
-            if not on_path:
-                beyond = top_value[e, t]
-                break
-        total = total + tail * beyond
+        total = total + tail * _beyond(paths, i, h, top_value, top_cell, e)
         if allowed.size and not allowed[paths[i, 3 * h]]:
             total = -np.inf
         score[i] = total
         if total > high:
             high = total
-    limit = high - 1e-12
-    count = 0
-    for i in range(n_paths):
-        if score[i] >= limit:
-            best[count] = i
-            count += 1
-    return count
+    return _best_of(score, high, best)
 
 
 _PCG64_NEXT_UINT32 = np.uint64(
