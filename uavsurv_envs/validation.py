@@ -190,6 +190,25 @@ def check_action(agent: str, value: Any, n: int) -> int:
     return int(np.asarray(value).reshape(-1)[0])
 
 
+def check_action_array(
+    actions: Any, shape: tuple[int, int], n: int, rows: Any = None
+) -> np.ndarray:
+    """Return ``actions`` as an array if it is an integer array of ``shape`` (episodes, UAVs)
+    whose entries (those of ``rows`` only, if given) are in ``[0, n)``, else raise."""
+    acts = np.asarray(actions)
+    if acts.shape != tuple(shape) or acts.dtype.kind not in "iu":
+        raise ValueError(
+            f"actions must be an integer array of shape {tuple(shape)}, "
+            f"got {acts.dtype} {acts.shape}"
+        )
+    checked = acts if rows is None else acts[rows]
+    if checked.size:
+        lo, hi = checked.min(), checked.max()
+        if lo < 0 or hi >= n:
+            raise ValueError(f"actions must be in [0, {n - 1}], got {lo}..{hi}")
+    return acts
+
+
 def check_action_dict(actions: Any) -> Mapping[str, Any]:
     """Return ``actions`` if it is a mapping (agent name -> action), else raise."""
     if not isinstance(actions, Mapping):

@@ -83,7 +83,7 @@ from uavsurv_envs.multiscale.views import observation_size
 from uavsurv_envs.search.config import SearchConfig
 from uavsurv_envs.search.core import N_ACTIONS, SearchCore
 from uavsurv_envs.search.views import channels
-from uavsurv_envs.validation import MAX_SEED, check_int, check_seed
+from uavsurv_envs.validation import MAX_SEED, check_action_array, check_int, check_seed
 
 __all__ = [
     "ObservationVectorEnv",
@@ -197,16 +197,7 @@ class _BatchedVectorEnv:
         """
         if self._needs_reset:
             raise RuntimeError("call reset() before step()")
-        acts = np.asarray(actions)
-        shape = (self.n_envs, self.n_uavs)
-        if acts.shape != shape or acts.dtype.kind not in "iu":
-            raise ValueError(
-                f"actions must be an integer array of shape {shape}, got {acts.dtype} {acts.shape}"
-            )
-        if acts.size and (acts.min() < 0 or acts.max() >= self.n_actions):
-            raise ValueError(
-                f"actions must be in [0, {self.n_actions - 1}], got {acts.min()}..{acts.max()}"
-            )
+        acts = check_action_array(actions, (self.n_envs, self.n_uavs), self.n_actions)
         rewards, terminated, truncated = self.core.step(acts.astype(np.int64, copy=False))
         self.episode_return += rewards
         self.episode_length += 1

@@ -112,3 +112,20 @@ def test_sb3_view_refuses_to_truncate_float_actions():
     # whole-number floats are unambiguous
     obs = view.step(np.array([4.0, 2.0]))[0]
     assert obs.shape[0] == 2
+
+
+def test_check_action_array():
+    # the one check of (episodes, UAVs) action arrays (vector envs, batched cores, step_actions)
+    from uavsurv_envs.validation import check_action_array
+
+    good = np.array([[0, 4], [2, 1]])
+    assert check_action_array(good, (2, 2), 5) is not None
+    assert check_action_array(np.array([[0, 9], [2, 1]]), (2, 2), 5, rows=[1]).shape == (2, 2)
+    with pytest.raises(ValueError, match=r"integer array of shape \(2, 2\), got float64"):
+        check_action_array(good.astype(float), (2, 2), 5)
+    with pytest.raises(ValueError, match=r"shape \(3, 2\)"):
+        check_action_array(good, (3, 2), 5)
+    with pytest.raises(ValueError, match=r"in \[0, 4\], got 0..9"):
+        check_action_array(np.array([[0, 9], [2, 1]]), (2, 2), 5)
+    with pytest.raises(ValueError, match=r"got -1..0"):
+        check_action_array(np.array([[0, 9], [-1, 0]]), (2, 2), 5, rows=[1])

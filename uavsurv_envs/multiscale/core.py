@@ -36,7 +36,7 @@ from uavsurv_envs.multiscale import kernels
 from uavsurv_envs.multiscale import targets as tgt
 from uavsurv_envs.multiscale.config import ObservationConfig
 from uavsurv_envs.multiscale.quadtree import N_MOVES, QuadTree
-from uavsurv_envs.validation import check_int
+from uavsurv_envs.validation import check_action_array, check_int
 
 OWN_FEATURES = 4  # normalised depth, x, y of the FOV centre, resolution s
 TARGET_FEATURES = 4  # known, x, y, age
@@ -292,16 +292,7 @@ class ObservationCore:
         Raises:
             ValueError: wrong shape or a move outside ``[0, 14)``.
         """
-        n, a = self.n_envs, self.n_uavs
-        actions = np.asarray(actions)
-        if actions.shape != (n, a) or actions.dtype.kind not in "iu":
-            raise ValueError(
-                f"actions must be an integer array of shape {(n, a)}, "
-                f"got {actions.dtype} {actions.shape}"
-            )
-        lo, hi = actions.min(), actions.max()
-        if lo < 0 or hi >= N_MOVES:
-            raise ValueError(f"actions must be in [0, {N_MOVES - 1}], got {lo}..{hi}")
+        actions = check_action_array(actions, (self.n_envs, self.n_uavs), N_MOVES)
         if None in self.rngs:
             raise RuntimeError("reset() must be called before step()")
         return self._advance(actions)

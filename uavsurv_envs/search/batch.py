@@ -39,7 +39,7 @@ import numpy as np
 from uavsurv_envs.search.actions import N_ACTIONS
 from uavsurv_envs.search.core import SearchCore
 from uavsurv_envs.search.env import CooperativeSearchEnv
-from uavsurv_envs.validation import check_int
+from uavsurv_envs.validation import check_action_array, check_int
 
 
 class SearchEpisodeBatch:
@@ -138,12 +138,7 @@ class SearchEpisodeBatch:
             slots = np.unique(given).tolist()
         else:
             slots = sorted({self._check_slot(k) for k in given.reshape(-1).tolist()})
-        acts = np.asarray(actions)
-        shape = (self.n_envs, self.config.n_uavs)
-        if acts.shape != shape or acts.dtype.kind not in "iu":
-            raise ValueError(
-                f"actions must be an integer array of shape {shape}, got {acts.dtype} {acts.shape}"
-            )
+        acts = check_action_array(actions, (self.n_envs, self.config.n_uavs), N_ACTIONS, slots)
         if self.core.losses_possible:
             raise ValueError(
                 "step_actions does not support UAV loss (uav_failure_prob, flight_time, "
@@ -154,10 +149,6 @@ class SearchEpisodeBatch:
                 raise RuntimeError(f"slot {k} has no running episode; reset it first")
         act = self._stay.copy()
         act[slots] = acts[slots]
-        if act.size and (act.min() < 0 or act.max() >= N_ACTIONS):
-            raise ValueError(
-                f"actions must be in [0, {N_ACTIONS - 1}], got {act.min()}..{act.max()}"
-            )
         rewards, terminated, truncated = self.core.step(act)
         for k in slots:
             if terminated[k] or truncated[k]:
