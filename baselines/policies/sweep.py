@@ -191,12 +191,13 @@ class _SweepMoves:
 
 
 class _SweepPlan:
-    """One UAV's sweep as moves: its initial leg, then the shared :class:`_SweepMoves`."""
+    """One UAV's sweep as moves (:meth:`SweepPolicy.fixed_moves`): its initial leg, then the
+    shared :class:`_SweepMoves`; made from a copy, so the sweep itself does not move."""
 
-    __slots__ = ("k", "leg_actions", "leg_cells", "moves", "start")
+    __slots__ = ("cols", "leg_actions", "leg_cells", "moves")
 
     def __init__(self, sweep: LawnmowerSweep) -> None:
-        self.start = copy.copy(sweep)
+        self.cols = sweep.grid_shape[1]
         walker = copy.copy(sweep)
         self.leg_cells: list[Cell] = [sweep.cell]
         self.leg_actions: list[int] = []
@@ -206,26 +207,6 @@ class _SweepPlan:
             self.leg_cells.append(nxt)
         self.leg_cells.pop()  # the leg's end is the shared moves' first cell
         self.moves = _SweepMoves.of(walker)
-        self.k = 0
-
-    def next_action(self, cell: Cell) -> int | None:
-        """The next move from ``cell``, or ``None`` if the UAV is not where the plan's moves
-        have taken it."""
-        k = self.k
-        n_leg = len(self.leg_actions)
-        if k < n_leg:
-            if self.leg_cells[k] != cell:
-                return None
-            self.k = k + 1
-            return self.leg_actions[k]
-        j = k - n_leg
-        moves = self.moves
-        if j >= len(moves.actions):
-            moves.extend(j)  # cells[j] and actions[j] exist from here on
-        if moves.cells[j] != cell:
-            return None
-        self.k = k + 1
-        return moves.actions[j]
 
     def window(self, start: int, n: int) -> tuple[np.ndarray, np.ndarray]:
         """Moves ``start .. start + n - 1`` of the plan and the flat cells they start from."""
@@ -234,24 +215,14 @@ class _SweepPlan:
         n_leg = len(self.leg_actions)
         m = max(0, min(n_leg - start, n))  # still in the initial leg
         if m:
-            cols = self.start.grid_shape[1]
             actions[:m] = self.leg_actions[start : start + m]
-            cells[:m] = [r * cols + c for r, c in self.leg_cells[start : start + m]]
+            cells[:m] = [r * self.cols + c for r, c in self.leg_cells[start : start + m]]
         if m < n:
             j = max(0, start - n_leg)
             moves, at = self.moves.arrays(j + n - m)
             actions[m:] = moves[j : j + n - m]
             cells[m:] = at[j : j + n - m]
         return actions, cells
-
-    def replay(self) -> tuple[LawnmowerSweep, Cell | None]:
-        """The reference's state after this plan's moves: the sweep advanced ``k`` cells and
-        the goal it heads for (the last of them; ``None`` before the first move)."""
-        sweep = copy.copy(self.start)
-        goal = None
-        for _ in range(self.k):
-            goal = sweep.next_cell()
-        return sweep, goal
 
 
 @register_policy("sweep")
@@ -267,10 +238,8 @@ class SweepPolicy(SearchPolicy):
 
     def __init__(self, reference: bool = False) -> None:
         """Args:
-        reference: on an obstacle-free grid without the battery guard, step each UAV's
-            :class:`LawnmowerSweep` itself every step (:meth:`_reference_open_act`)
-            instead of replaying its moves from the table shared by equal sweeps
-            (:meth:`_open_act`): the same moves, slower.
+        reference: give no :meth:`fixed_moves`, so that an evaluation steps :meth:`act` every
+            step instead of replaying the moves (the replay's reference: the same episodes).
         """
         super().__init__()
         if not isinstance(reference, bool | np.bool_):
@@ -280,7 +249,7 @@ class SweepPolicy(SearchPolicy):
     def _reset(self) -> None:
         self._sweeps: dict[str, LawnmowerSweep] = {}
         self._goals: dict[str, Cell] = {}
-        self._plans: dict[str, list] = {}  # agent -> [_SweepMoves, moves made] (_open_act)
+        self._plans: dict[str, _SweepPlan] = {}  # fixed_moves's
         self._skip_limit = 2 * self._shape[0] * self._shape[1] + 4  # > one whole sweep
         self._ranged: np.ndarray | None = None
         if self._guard.active:
@@ -326,50 +295,15 @@ class SweepPolicy(SearchPolicy):
             actions[agent] = action_towards(cell, cell if nxt is None else nxt)
         return actions
 
-    def _open_act(
-        self, agents: list[str], infos: Mapping[str, Mapping[str, Any]]
-    ) -> dict[str, int]:
-        """:meth:`_reference_open_act`, replayed: on an obstacle-free grid every sweep cell is
-        a neighbour of the last and is entered in one move, so a UAV's moves are its sweep's
-        moves, fixed by the sweep's start (:class:`_SweepMoves`, shared by the episodes whose
-        sweeps start alike). A UAV that is not where its moves have taken it (a wrapper changed
-        an action) goes on as the reference would from there."""
-        if self.reference:
-            return self._reference_open_act(agents, infos)
-        actions = {}
-        plans = self._plans
-        off_plan = []
-        for agent in agents:
-            row, col = infos[agent]["cell"]
-            cell = (int(row), int(col))
-            plan = plans.get(agent)
-            if plan is None:
-                if agent in self._sweeps:  # off its plan since an earlier step
-                    off_plan.append(agent)
-                    continue
-                plan = plans[agent] = _SweepPlan(LawnmowerSweep(self._shape, cell, self._rng))
-            action = plan.next_action(cell)
-            if action is None:  # hand it to the reference with the state it would have
-                self._sweeps[agent], goal = plan.replay()
-                if goal is not None:
-                    self._goals[agent] = goal
-                del plans[agent]
-                off_plan.append(agent)
-                continue
-            actions[agent] = action
-        if off_plan:
-            actions.update(self._reference_open_act(off_plan, infos))
-            actions = {agent: actions[agent] for agent in agents}  # the agents' order
-        return actions
-
     def fixed_moves(
         self, infos: Mapping[str, Mapping[str, Any]] | None, start: int, n: int
     ) -> tuple[np.ndarray, np.ndarray] | None:
         """The sweep's moves are fixed in advance on an obstacle-free grid without the battery
-        guard and without UAV loss (:meth:`SearchPolicy.fixed_moves`): every UAV's
-        :class:`_SweepPlan`, made at ``start = 0`` as the first :meth:`act` would make them
-        (the same draws, in the UAVs' order). ``None`` otherwise, with ``reference=True``,
-        or once a UAV has left its plan."""
+        guard and without UAV loss (:meth:`SearchPolicy.fixed_moves`): at ``start = 0`` every
+        UAV's :class:`LawnmowerSweep` is made as the first :meth:`act` would make it (the same
+        draws, in the UAVs' order; :meth:`act` then steps them), and its moves are read from a
+        :class:`_SweepPlan` of a copy. ``None`` otherwise, with ``reference=True``, or if
+        :meth:`act` made the sweeps first."""
         cfg = self._config
         if (self.reference or not self._paths.obstacle_free or self._ranged is not None
                 or cfg.uav_failure_prob > 0.0 or cfg.flight_time is not None):  # fmt: skip
@@ -378,10 +312,11 @@ class SweepPolicy(SearchPolicy):
         if start == 0 and not plans and not self._sweeps:
             if infos is None or any(agent not in infos for agent in self._agents):
                 return None
-            for agent in self._agents:
+            for agent in self._agents:  # the sweeps act would make, and their plans
                 row, col = infos[agent]["cell"]
-                cell = (int(row), int(col))
-                plans[agent] = _SweepPlan(LawnmowerSweep(self._shape, cell, self._rng))
+                sweep = LawnmowerSweep(self._shape, (int(row), int(col)), self._rng)
+                self._sweeps[agent] = sweep
+                plans[agent] = _SweepPlan(sweep)
         if len(plans) != len(self._agents):
             return None
         actions = np.empty((len(self._agents), n), dtype=np.int64)
@@ -390,7 +325,7 @@ class SweepPolicy(SearchPolicy):
             actions[i], cells[i] = plans[agent].window(start, n)
         return actions, cells
 
-    def _reference_open_act(
+    def _open_act(
         self, agents: list[str], infos: Mapping[str, Mapping[str, Any]]
     ) -> dict[str, int]:
         """:meth:`_act` on an obstacle-free grid without the battery guard's range, inlined

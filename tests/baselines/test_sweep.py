@@ -104,8 +104,8 @@ shapes = st.sampled_from([(1, 1), (1, 4), (4, 1), (3, 5), (6, 6)])
 @given(shape=shapes, n_uavs=st.integers(1, 4), seed=st.integers(0, 10_000),
        algo=st.sampled_from(["sweep", "US", "CS"]))  # fmt: skip
 def test_replayed_moves_equal_the_reference_sweep(shape, n_uavs, seed, algo):
-    # the shared move tables (_SweepPlan) give the moves of stepping each LawnmowerSweep, and
-    # fixed_moves gives the same moves in advance (windows of any size)
+    # act with and without reference=True gives the same moves, and fixed_moves (the shared
+    # move tables, _SweepPlan) gives them in advance (windows of any size)
     from baselines import make_policy
     from uavsurv_envs import search_v0
 
@@ -138,8 +138,8 @@ def test_replayed_moves_equal_the_reference_sweep(shape, n_uavs, seed, algo):
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 10_000), n_uavs=st.integers(1, 3))
 def test_a_uav_moved_off_its_plan_continues_as_the_reference(seed, n_uavs):
-    # a wrapper that sometimes replaces an action: the planned sweep hands the UAV to the
-    # reference's state and decides exactly as the reference sweep from then on
+    # a wrapper that sometimes replaces an action: act follows the UAV wherever it is, as the
+    # reference does, and once act has made the sweeps there are no fixed moves to replay
     from baselines import make_policy
     from uavsurv_envs import search_v0
 
@@ -159,7 +159,7 @@ def test_a_uav_moved_off_its_plan_continues_as_the_reference(seed, n_uavs):
     hold_uav_0.k = 0
     policy = make_policy("sweep")
     assert _sweep_episode(policy, env, seed, hold_uav_0) == ref
-    assert "uav_0" in policy._sweeps and "uav_0" not in policy._plans  # handed over
+    assert "uav_0" in policy._sweeps and "uav_0" not in policy._plans  # act's sweeps only
     assert policy.fixed_moves(None, 0, 4) is None  # no longer fixed
 
 
