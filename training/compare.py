@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -62,17 +63,24 @@ def compare(
     seed: int = 0,
     jobs: int = 1,
     model: str = "model.zip",
+    env_kwargs: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Evaluate the runs (greedy and sampled) and the baselines; see the module docstring.
+
+    ``env_kwargs`` override the runs' training env for every row (an evaluation off the
+    training env: another grid or team for size-free inputs, another communication range or
+    packet loss); the learned rows then warn (``EnvShiftWarning``) about what differs.
 
     Raises:
         ValueError: no runs, runs of different envs or env settings, or a bad run folder.
     """
     try:
         from ..baselines import make_policy
+        from ..baselines.base import EnvShiftWarning
         from ..baselines.evaluate import evaluate
     except ImportError:  # run as python -m training.compare: __package__ is 'training'
         from baselines import make_policy
+        from baselines.base import EnvShiftWarning
         from baselines.evaluate import evaluate
     from .policy import read_run
 
@@ -80,10 +88,14 @@ def compare(
         raise ValueError("compare needs at least one run folder")
     cfgs = [read_run(Path(run) / model)[1] for run in runs]
     env = cfgs[0]["env"]
+    override = dict(env_kwargs or {})
     env_kwargs = dict(cfgs[0]["env_kwargs"])
+    mix = cfgs[0].get("mix") or []
     for run, cfg in zip(runs, cfgs, strict=True):
-        if cfg["env"] != env or dict(cfg["env_kwargs"]) != env_kwargs:
+        if (cfg["env"] != env or dict(cfg["env_kwargs"]) != env_kwargs
+                or (cfg.get("mix") or []) != mix):  # fmt: skip
             raise ValueError(f"{run} was trained on another env than {runs[0]}; compare one config")
+    env_kwargs.update(override)
     if "grid_shape" in env_kwargs:
         env_kwargs["grid_shape"] = tuple(env_kwargs["grid_shape"])
     keys = METRICS[env]
@@ -91,8 +103,11 @@ def compare(
     for run, cfg in zip(runs, cfgs, strict=True):
         for mode, deterministic in (("greedy", True), ("sampled", False)):
             name = f"{cfg['algo']}:{Path(run) / model}"
-            summary = evaluate(name, env_kwargs, n_runs, seed, jobs, env,
-                               policy_kwargs={"deterministic": deterministic})  # fmt: skip
+            with warnings.catch_warnings():
+                if override:  # asked for: evaluated off the training env on purpose
+                    warnings.simplefilter("ignore", EnvShiftWarning)
+                summary = evaluate(name, env_kwargs, n_runs, seed, jobs, env,
+                                   policy_kwargs={"deterministic": deterministic})  # fmt: skip
             rows.append({"run": str(run), "seed": cfg["seed"], "mode": mode,
                          **{k: summary[k] for k in keys}})  # fmt: skip
     for name in baselines:
@@ -110,7 +125,8 @@ def compare(
         over_seeds[mode] = {k: t_ci95([float(r[k]) for r in mine]) for k in keys}
     from .train import versions
 
-    return {"versions": versions(), "env": env, "env_kwargs": env_kwargs, "runs": n_runs,
+    return {"versions": versions(), "env": env, "env_kwargs": env_kwargs,
+            "env_kwargs_override": override, "training_mix": mix, "runs": n_runs,
             "first_seed": seed, "model": model, "rows": rows, "over_seeds": over_seeds}  # fmt: skip
 
 
@@ -137,9 +153,22 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--jobs", type=int, default=1)
     parser.add_argument("--model", default="model.zip", help="model file in each run folder")
     parser.add_argument("--out", default=None, help="JSON file for the result")
+    parser.add_argument("--env-kwargs", default=None, dest="env_kwargs",
+                        help="JSON overrides of the runs' training env for every row, e.g. "
+                        "'{\"grid_shape\": [12, 12], \"n_uavs\": 5}'")  # fmt: skip
     args = parser.parse_args(argv)
     try:
-        result = compare(args.runs, args.baselines, args.n_runs, args.seed, args.jobs, args.model)
+        override = None
+        if args.env_kwargs:
+            try:
+                override = json.loads(args.env_kwargs)
+            except json.JSONDecodeError as exc:
+                msg = f"--env-kwargs is not JSON ({exc.msg}): {args.env_kwargs!r}"
+                raise ValueError(msg) from None
+            if not isinstance(override, dict):
+                raise ValueError(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
+        result = compare(args.runs, args.baselines, args.n_runs, args.seed, args.jobs, args.model,
+                         env_kwargs=override)  # fmt: skip
     except (ValueError, FileNotFoundError) as exc:
         print(f"error: {exc}")
         return 2

@@ -14,6 +14,23 @@ Observation features of the shared policy (``obs_features`` in the run config)
       "the cell under me looks occupied: stay" or "unvisited cells lie west" far more easily in
       this frame than from a one-hot position channel and an absolute map.
 
+    * ``"marginal"`` (observation only): ``"flat"``, then what the marginal-gain planner
+      (``quadtree-greedy-marginal``) computes, worked out from the UAV's own observation only
+      (:class:`MarginalFeatures`): for each of the 14 moves, whether it is available, its
+      node's resolution ``s`` (Eq. 6.2), the share of the known targets whose last measured
+      position lies in its FOV, its marginal score with the teammates of lower index placed
+      first (the planner's sequential loop) and its score alone, and the one-hot of the move
+      the planner's loop gives this UAV. Issue 14, goal 3: cloning from the flat observation
+      learned "stay" and not the 1 % of moves that make the planner's g.
+
+    Size-free inputs (issue 14, goal 4: one policy for several grids and team sizes)
+    ``ego_window = k`` (odd) fixes the ego window to ``k x k`` cells around the UAV whatever the
+    grid (cells farther than ``(k - 1) / 2`` are not seen; ``k >= 2 max(L, W) - 1`` shows the
+    whole grid, as the default window does), and ``agent_id = "scalar"`` replaces the one-hot
+    (whose length is A) by one input ``i / MAX_SCALAR_ID``. With both (or ``agent_id`` off),
+    the input's length depends on neither the grid nor A (only on the env's channels), so a
+    model runs on grids and teams it was not trained on.
+
     Why the agent index: UAVs that start in the same cell (the ground station, the root) with
     merged maps have identical observations; a shared deterministic policy would move them as
     one forever.
@@ -44,10 +61,43 @@ from uavsurv_envs.search.views import (
     TEAMMATES,
 )
 
-FEATURES = ("flat", "ego")
+FEATURES = ("flat", "ego", "marginal")
 # The ego window's channels: P, teammates, staleness, ground station, inside the grid (the
 # position channel's slot, see ObsFeatures._ego).
 EGO_CHANNELS = [BELIEF, TEAMMATES, STALENESS, GROUND_STATION_CELL, POSITION]
+AGENT_IDS = (True, False, "onehot", "scalar")
+MAX_SCALAR_ID = 8
+"""``agent_id: scalar`` encodes UAV ``i`` as ``i / 8``, in [0, 1] for teams of up to 9."""
+
+
+def check_agent_id(agent_id: Any) -> bool | str:
+    """``True`` / ``"onehot"`` (the one-hot index), ``"scalar"`` or ``False``; else ValueError."""
+    if isinstance(agent_id, bool | np.bool_):
+        return bool(agent_id)
+    if agent_id in ("onehot", "scalar"):
+        return "onehot" if agent_id == "onehot" else "scalar"
+    raise ValueError(f"agent_id must be one of {list(AGENT_IDS)}, got {agent_id!r}")
+
+
+def check_ego_window(ego_window: Any) -> int:
+    """0 (the whole-grid window) or an odd window side >= 1; else ValueError."""
+    if isinstance(ego_window, bool) or not isinstance(ego_window, int | np.integer):
+        raise ValueError(f"ego_window must be 0 or an odd integer >= 1, got {ego_window!r}")
+    if ego_window < 0 or (ego_window and ego_window % 2 == 0):
+        raise ValueError(f"ego_window must be 0 or an odd integer >= 1, got {ego_window!r}")
+    return int(ego_window)
+
+
+def size_free(cfg: Any) -> bool:
+    """Whether a run's inputs have the same length on every grid and team (module docstring):
+    ``ego`` features with a fixed ``ego_window`` and a scalar (or no) agent index."""
+    agent_id = check_agent_id(cfg.get("agent_id", True))
+    return (
+        cfg.get("env") == "search"
+        and cfg.get("obs_features") == "ego"
+        and check_ego_window(cfg.get("ego_window", 0)) > 0
+        and agent_id in (False, "scalar")
+    )
 
 
 class ObsFeatures:
@@ -57,18 +107,44 @@ class ObsFeatures:
         env: ``"search"`` or ``"observation"``.
         obs_shape: one UAV's observation shape (``(5, L, W)`` or ``(D,)``).
         n_uavs: A.
-        kind: ``"flat"`` or ``"ego"``.
-        agent_id: append the one-hot UAV index.
+        kind: ``"flat"``, ``"ego"`` or ``"marginal"``.
+        agent_id: append the one-hot UAV index (``True`` / ``"onehot"``), ``"scalar"`` its
+            index over :data:`MAX_SCALAR_ID`, or ``False`` nothing.
+        config: the env's config (``"marginal"`` only).
+        ego_window: ``"ego"``: 0 for the ``(2L - 1) x (2W - 1)`` window, or an odd side.
     """
 
     def __init__(
-        self, env: str, obs_shape: tuple[int, ...], n_uavs: int, kind: str, agent_id: bool
+        self,
+        env: str,
+        obs_shape: tuple[int, ...],
+        n_uavs: int,
+        kind: str,
+        agent_id: bool | str,
+        config: Any = None,
+        ego_window: int = 0,
     ) -> None:
         if kind not in FEATURES:
             raise ValueError(f"obs_features must be one of {FEATURES}, got {kind!r}")
         if kind == "ego" and env != "search":
             raise ValueError(f"obs_features='ego' is for the search env only, not {env!r}")
-        self.env, self.kind, self.agent_id = env, kind, bool(agent_id)
+        if kind == "marginal" and env != "observation":
+            raise ValueError(
+                f"obs_features='marginal' is for the observation env only, not {env!r}"
+            )
+        if kind == "marginal" and config is None:
+            raise ValueError("obs_features='marginal' needs the env's config (config=...)")
+        agent_id = check_agent_id(agent_id)
+        ego_window = check_ego_window(ego_window)
+        if ego_window and kind != "ego":
+            raise ValueError(f"ego_window is for obs_features='ego', not {kind!r}")
+        self.env, self.kind = env, kind
+        self.agent_id = agent_id is not False
+        self.scalar_id = agent_id == "scalar"
+        if self.scalar_id and n_uavs > MAX_SCALAR_ID + 1:
+            raise ValueError(
+                f"agent_id='scalar' encodes at most {MAX_SCALAR_ID + 1} UAVs, got n_uavs={n_uavs}"
+            )
         self.obs_shape = tuple(int(s) for s in obs_shape)
         self.n_uavs = int(n_uavs)
         self.raw_dim = int(np.prod(self.obs_shape))
@@ -77,14 +153,20 @@ class ObsFeatures:
             self._n_channels = n_channels  # 5, more with the env's extra channels
             self._ego_channels = EGO_CHANNELS + list(range(N_CHANNELS, n_channels))
             self._rows, self._cols = rows, cols
-            self._wr, self._wc = 2 * rows - 1, 2 * cols - 1
+            self._wr = ego_window or 2 * rows - 1
+            self._wc = ego_window or 2 * cols - 1
+            self._hr, self._hc = (self._wr - 1) // 2, (self._wc - 1) // 2
             self._ar = np.arange(self._wr)[None, None, :, None]
             self._ac = np.arange(self._wc)[None, None, None, :]
             self._ch = np.arange(n_channels)[None, :, None, None]
             self.dim = n_channels * self._wr * self._wc + 2
+        elif kind == "marginal":
+            self._marginal = MarginalFeatures(config)
+            self.dim = self.raw_dim + self._marginal.dim
         else:
             self.dim = self.raw_dim
-        self.dim += self.n_uavs if self.agent_id else 0
+        if self.agent_id:
+            self.dim += 1 if self.scalar_id else self.n_uavs
 
     def __call__(self, raw: np.ndarray, agent_index: np.ndarray) -> np.ndarray:
         """Features of ``M`` UAV observations.
@@ -99,7 +181,12 @@ class ObsFeatures:
         raw = np.asarray(raw, dtype=np.float32).reshape(-1, self.raw_dim)
         m = raw.shape[0]
         parts = [self._ego(raw) if self.kind == "ego" else raw]
-        if self.agent_id:
+        if self.kind == "marginal":
+            parts.append(self._marginal(raw, np.asarray(agent_index, dtype=np.int64)))
+        if self.scalar_id:
+            index = np.asarray(agent_index, dtype=np.float32).reshape(m, 1)
+            parts.append(index / np.float32(MAX_SCALAR_ID))
+        elif self.agent_id:
             onehot = np.zeros((m, self.n_uavs), dtype=np.float32)
             onehot[np.arange(m), np.asarray(agent_index, dtype=np.int64)] = 1.0
             parts.append(onehot)
@@ -111,10 +198,12 @@ class ObsFeatures:
         maps = raw.reshape(m, self._n_channels, rows, cols)
         pos = maps[:, POSITION].reshape(m, -1).argmax(axis=1)
         r, c = np.divmod(pos, cols)
-        # Grid placed at offset (L-1, W-1) of a zero canvas; the position channel, no longer
-        # needed in the UAV's own frame, becomes "inside the grid".
-        canvas = np.zeros((m, self._n_channels, 3 * rows - 2, 3 * cols - 2), dtype=np.float32)
-        inner = canvas[:, :, rows - 1 : 2 * rows - 1, cols - 1 : 2 * cols - 1]
+        # Grid placed at offset (h_r, h_c) of a zero canvas (h = half the window, L - 1 for the
+        # whole-grid window); the position channel, no longer needed in the UAV's own frame,
+        # becomes "inside the grid".
+        hr, hc = self._hr, self._hc
+        canvas = np.zeros((m, self._n_channels, rows + 2 * hr, cols + 2 * hc), dtype=np.float32)
+        inner = canvas[:, :, hr : hr + rows, hc : hc + cols]
         inner[:] = maps
         inner[:, POSITION] = 1.0
         idx_r = r[:, None, None, None] + self._ar
@@ -123,6 +212,121 @@ class ObsFeatures:
         window = window[:, self._ego_channels]
         own = np.stack([r / max(rows - 1, 1), c / max(cols - 1, 1)], axis=1).astype(np.float32)
         return np.concatenate([window.reshape(m, -1), own], axis=1)
+
+
+class MarginalFeatures:
+    """The marginal-gain planner's per-move quantities from one UAV's observation.
+
+    ``quadtree-greedy-marginal`` assigns the UAVs in index order, UAV ``U_i`` to the move whose
+    node ``k`` maximises ``Σ_{j in F_k} α·[T_j not covered by U_1..U_{i-1}] + (1 − α)·max(0,
+    s_k − ŝ_j)`` (module docstring of :mod:`baselines.policies.quadtree`). Each UAV's
+    observation holds its node, the teammates' nodes (when in ``comm_range``) and the last
+    measured position of every target it knows, so the UAV can run that loop itself: the
+    teammates of lower index are assigned first (those out of range are skipped), then its
+    own 14 candidates are scored. Differences from the planner, by construction: only known
+    targets count (the planner draws random positions for the others), positions are the
+    observation's float32 ones, and teammates out of range are unknown. Scores are divided by
+    ``B`` (each target adds at most ``α + (1 − α) = 1``), so every feature is in [0, 1].
+
+    Output per row, ``(M, 14 * 5 + 14)``: for each move (in action order) ``[available, s,
+    known targets in its FOV / B, marginal score / B, score without teammates / B]``, then the
+    one-hot of the loop's move for this UAV (first maximum over the available moves, as the
+    planner breaks ties).
+    """
+
+    N_PER_MOVE = 5
+
+    def __init__(self, config: Any) -> None:
+        from uavsurv_envs.multiscale.core import OWN_FEATURES, TARGET_FEATURES, TEAMMATE_FEATURES
+        from uavsurv_envs.multiscale.quadtree import N_MOVES, QuadTree
+
+        self.depth = int(config.depth)
+        self.n_uavs = int(config.n_uavs)
+        self.n_targets = int(config.n_targets)
+        self.alpha = float(config.alpha)
+        self.tree = QuadTree(self.depth, (1.0, 1.0))  # positions arrive divided by the region
+        self.n_moves = N_MOVES
+        self._mask = slice(OWN_FEATURES, OWN_FEATURES + N_MOVES)
+        t0 = OWN_FEATURES + N_MOVES
+        self._targets = slice(t0, t0 + TARGET_FEATURES * self.n_targets)
+        self._mates = t0 + TARGET_FEATURES * self.n_targets
+        self._mate_features = TEAMMATE_FEATURES
+        self.dim = N_MOVES * self.N_PER_MOVE + N_MOVES
+
+    def _node(self, depth_feature: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Flat node of ``(d - 1)/(ε - 1)`` and the FOV centre ``(x, y)`` (normalised)."""
+        d = np.rint(depth_feature * max(self.depth - 1, 0)).astype(np.int64) + 1
+        d = np.clip(d, 1, self.depth)
+        side = 2 ** (d - 1)
+        col = np.clip((x * side).astype(np.int64), 0, side - 1)
+        row = np.clip((y * side).astype(np.int64), 0, side - 1)
+        return self.tree.offsets[d] + row * side + col
+
+    def _scores(
+        self,
+        cand: np.ndarray,
+        tnode: np.ndarray,
+        known: np.ndarray,
+        covered: np.ndarray,
+        best: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Marginal scores ``(M, 14)`` (-inf where unavailable), the members ``(M, 14, B)`` and
+        the candidates' resolutions ``(M, 14)``."""
+        tree = self.tree
+        ok = cand >= 0
+        safe = np.where(ok, cand, 0)
+        col = tree.node_depth[safe] - 1  # (M, 14)
+        m, b = tnode.shape[0], tnode.shape[1]
+        at_depth = tnode[np.arange(m)[:, None, None], np.arange(b)[None, None, :], col[:, :, None]]
+        member = (at_depth == safe[:, :, None]) & known[:, None, :]  # (M, 14, B)
+        s = tree.node_resolution[safe]
+        per_target = self.alpha * ~covered[:, None, :] + (1.0 - self.alpha) * np.maximum(
+            s[:, :, None] - best[:, None, :], 0.0
+        )
+        score = np.where(ok, (member * per_target).sum(axis=2), -np.inf)
+        return score, member, s
+
+    def __call__(self, raw: np.ndarray, agent_index: np.ndarray) -> np.ndarray:
+        """Features of ``(M, raw_dim)`` observations of UAVs ``agent_index`` ``(M,)``."""
+        tree, m, b = self.tree, raw.shape[0], self.n_targets
+        rows = np.arange(m)
+        targets = raw[:, self._targets].reshape(m, b, 4).astype(np.float64)
+        known = targets[:, :, 0] > 0.5
+        tnode = tree.nodes_of_points(targets[:, :, 1], targets[:, :, 2])  # (M, B, ε)
+        covered = np.zeros((m, b), dtype=bool)
+        best = np.zeros((m, b))
+        # Teammates of lower index first, in index order (slot k holds UAV k when k < i).
+        for k in range(self.n_uavs - 1):
+            f = self._mates + k * self._mate_features
+            mate = raw[:, f : f + 4].astype(np.float64)
+            active = (agent_index > k) & (mate[:, 0] > 0.5)
+            if not active.any():
+                continue
+            node = self._node(mate[:, 1], mate[:, 2], mate[:, 3])
+            score, member, s = self._scores(tree.neighbours[node], tnode, known, covered, best)
+            move = score.argmax(axis=1)
+            chosen = member[rows, move] & active[:, None]
+            covered |= chosen
+            best = np.maximum(best, np.where(chosen, s[rows, move][:, None], 0.0))
+        own = raw[:, :4].astype(np.float64)
+        cand = tree.neighbours[self._node(own[:, 0], own[:, 1], own[:, 2])]
+        score, member, s = self._scores(cand, tnode, known, covered, best)
+        alone, _, _ = self._scores(cand, tnode, known, np.zeros_like(covered), np.zeros_like(best))
+        ok = cand >= 0
+        move = score.argmax(axis=1)
+        per_move = np.stack(
+            [
+                ok,
+                np.where(ok, s, 0.0),
+                member.sum(axis=2) / b,
+                np.where(ok, score, 0.0) / b,
+                np.where(ok, alone, 0.0) / b,
+            ],
+            axis=2,
+        )
+        onehot = np.zeros((m, self.n_moves))
+        onehot[rows, move] = 1.0
+        return np.concatenate([per_move.reshape(m, -1), onehot], axis=1).astype(np.float32)
 
 
 def mean_entropy(prob: np.ndarray) -> np.ndarray:

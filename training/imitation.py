@@ -135,10 +135,20 @@ def collect(cfg: Mapping[str, Any], settings: Mapping[str, Any]) -> Demonstratio
         ValueError: coordinator mode, or the expert's settings conflict with the training env.
     """
     from .features import search_potential
+    from .mix import component_cfg, components
     from .policy import _tuples, features_for
 
     if cfg["mode"] != "shared":
         raise ValueError("imitation is implemented for --mode shared only")
+    parts = components(cfg)
+    if len(parts) > 1:  # a mix (training.mix): the episodes split evenly over its components
+        per = max(1, math.ceil(int(settings["episodes"]) / len(parts)))
+        demos = [collect({**component_cfg(cfg, kwargs), "seed": int(cfg["seed"]) + offset},
+                         {**settings, "episodes": per})
+                 for kwargs, _, offset in parts]  # fmt: skip
+        return Demonstrations(*(np.concatenate([getattr(d, f) for d in demos])
+                                for f in ("x", "actions", "masks", "returns")),
+                              sum(d.episodes for d in demos))  # fmt: skip
     features = features_for(cfg)
     expert = make_expert(settings)
     env_kwargs = {k: _tuples(v) for k, v in cfg["env_kwargs"].items()}

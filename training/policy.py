@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from ..baselines.base import EnvShiftWarning, Policy
-from .features import ObsFeatures
+from .features import ObsFeatures, size_free
 
 ALGOS = {"ppo": "PPO", "a2c": "A2C", "dqn": "DQN", "maskable_ppo": "MaskablePPO"}
 """Algorithm names of the configs and of ``--algos NAME:PATH``; ``maskable_ppo`` is sb3-contrib's
@@ -123,26 +123,36 @@ def training_env_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def shape_keys(cfg: Mapping[str, Any]) -> tuple[str, ...]:
-    """:data:`SHAPE_KEYS` of the run's env (with ``state_targets`` for a search coordinator)."""
+    """:data:`SHAPE_KEYS` of the run's env (with ``state_targets`` for a search coordinator);
+    none for size-free inputs (:func:`training.features.size_free`)."""
+    if size_free(cfg):
+        return ()
     keys = SHAPE_KEYS[cfg["env"]]
     if cfg["env"] == "search" and cfg["mode"] == "coordinator":
         keys = (*keys, "state_targets")
     return keys
 
 
-def features_for(cfg: Mapping[str, Any]) -> ObsFeatures | None:
-    """The shared-mode input features of a run (None in coordinator mode)."""
+def features_for(
+    cfg: Mapping[str, Any], env_kwargs: Mapping[str, Any] | None = None
+) -> ObsFeatures | None:
+    """The shared-mode input features of a run (None in coordinator mode), for its training
+    env or, given ``env_kwargs``, for that env (size-free inputs on another grid or team)."""
     if cfg["mode"] != "shared":
         return None
     from uavsurv_envs.vector import make_vector_env
 
-    probe = make_vector_env(cfg["env"], 1, 0, **dict(cfg["env_kwargs"]))
+    kwargs = {k: _tuples(v) for k, v in (cfg["env_kwargs"] if env_kwargs is None
+                                          else env_kwargs).items()}  # fmt: skip
+    probe = make_vector_env(cfg["env"], 1, 0, **kwargs)
     return ObsFeatures(
         cfg["env"],
         probe.single_observation_space.shape,
         probe.n_uavs,
         cfg["obs_features"],
-        cfg["agent_id"],
+        cfg.get("agent_id", True),
+        config=probe.config,
+        ego_window=cfg.get("ego_window", 0),
     )
 
 
@@ -239,6 +249,32 @@ class LearnedPolicy(TrainedPolicy):
         self._env = env
         self._agents = list(env.possible_agents)
         self._rng = self.make_rng(seed)
+        if self.features is not None and size_free(self.cfg):
+            self._size_free_features(env)
+
+    def _size_free_features(self, env: Any) -> None:
+        """Size-free inputs built for ``env``'s grid and team (the model's input length is the
+        same on every grid and team, not its number of channels: checked here)."""
+        space = env.observation_space(env.possible_agents[0])
+        space = space["observation"] if hasattr(space, "spaces") else space
+        feats = self.features
+        if feats.obs_shape == tuple(space.shape) and feats.n_uavs == len(env.possible_agents):
+            return
+        new = ObsFeatures(
+            self.env_name,
+            space.shape,
+            len(env.possible_agents),
+            self.cfg["obs_features"],
+            self.cfg.get("agent_id", True),
+            ego_window=self.cfg["ego_window"],
+        )
+        if new.dim != feats.dim:
+            raise ValueError(
+                f"{self.name}: this env's observations have {space.shape[0]} channels, the model "
+                f"was trained with {feats.obs_shape[0]} (an env feature that adds a channel, "
+                "such as UAV loss or flight time, differs from training)"
+            )
+        self.features = new
 
     def _actions(self, x: np.ndarray, masks: np.ndarray | None = None) -> np.ndarray:
         """Actions ``(M, n_dims)`` for inputs ``(M, ...)``: an actor-critic policy's logits are

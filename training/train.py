@@ -94,9 +94,17 @@ class Args:
     policy_kwargs: dict[str, Any] = field(default_factory=dict)
     """SB3 ``policy_kwargs`` (``net_arch`` ...)."""
     obs_features: str = "flat"
-    """Shared mode: ``flat`` or ``ego`` (search), see :mod:`training.features`."""
-    agent_id: bool = True
-    """Shared mode: append the UAV's one-hot index to its input."""
+    """Shared mode: ``flat``, ``ego`` (search) or ``marginal`` (observation), see
+    :mod:`training.features`."""
+    agent_id: bool | str = True
+    """Shared mode: append the UAV's one-hot index to its input (``"scalar"``: one input
+    ``i / 8``, the same length for every team size)."""
+    ego_window: int = 0
+    """``ego`` features: 0 for the ``(2L - 1) x (2W - 1)`` window, or an odd window side that
+    makes the input independent of the grid (:mod:`training.features`)."""
+    mix: list[dict[str, Any]] = field(default_factory=list)
+    """Shared mode: train on several env configurations at once, each ``env_kwargs``
+    overrides plus its ``n_envs`` (:mod:`training.mix`); needs size-free inputs."""
     shaping: dict[str, float] = field(default_factory=dict)
     """Shared search mode: ``{"entropy": w_H, "confirm": w_C}`` potential-based shaping."""
     critic: str = "local"
@@ -291,6 +299,16 @@ def check_args(args: Args) -> None:
         raise ValueError(f"obs_features must be one of {FEATURES}, got {args.obs_features!r}")
     if args.obs_features == "ego" and args.env != "search":
         raise ValueError("obs_features='ego' is for the search env only")
+    if args.obs_features == "marginal" and args.env != "observation":
+        raise ValueError("obs_features='marginal' is for the observation env only")
+    from .features import check_agent_id, check_ego_window
+
+    check_agent_id(args.agent_id)
+    if check_ego_window(args.ego_window) and args.obs_features != "ego":
+        raise ValueError(f"ego_window is for obs_features='ego', not {args.obs_features!r}")
+    from .mix import check_mix
+
+    check_mix(args)
     bad = sorted(set(args.shaping) - set(SHAPING_KEYS))
     if bad:
         raise ValueError(f"unknown shaping keys {bad}; allowed: {list(SHAPING_KEYS)}")
@@ -357,14 +375,21 @@ def make_train_env(args: Args) -> Any:
         from uavsurv_envs.vector import make_vector_env, to_sb3
 
         from .features import make_training_vec_env
-        from .policy import features_for
+        from .mix import component_cfg, components, make_concat_vec_env
+        from .policy import _tuples, features_for
 
-        venv = make_vector_env(args.env, args.n_envs, args.seed, **args.env_kwargs)
-        features = features_for(dataclasses.asdict(args))
+        cfg = dataclasses.asdict(args)
         gamma = float(args.algo_kwargs.get("gamma", 0.99))
-        sb3 = make_training_vec_env(
-            to_sb3(venv), features, args.shaping, gamma, getattr(venv.config, "theta_plus", 0.99)
-        )
+        parts = []
+        for kwargs, n_envs, offset in components(cfg):
+            env_kwargs = {k: _tuples(v) for k, v in kwargs.items()}
+            venv = make_vector_env(args.env, n_envs, args.seed + offset, **env_kwargs)
+            features = features_for(component_cfg(cfg, kwargs))
+            theta_plus = getattr(venv.config, "theta_plus", 0.99)
+            parts.append(
+                make_training_vec_env(to_sb3(venv), features, args.shaping, gamma, theta_plus)
+            )
+        sb3 = parts[0] if len(parts) == 1 else make_concat_vec_env(parts)
         if args.critic == "central":
             from .mappo import central_critic_vec_env
 
@@ -390,6 +415,7 @@ def make_train_env(args: Args) -> Any:
 def _make_eval_callback(args: Args, out: Path) -> Any:
     from stable_baselines3.common.callbacks import BaseCallback
 
+    from .mix import component_cfg, components
     from .policy import evaluate_batched, summarize
 
     class PeriodicEval(BaseCallback):
@@ -408,14 +434,21 @@ def _make_eval_callback(args: Args, out: Path) -> Any:
 
         def evaluate(self) -> dict[str, float]:
             start = time.perf_counter()
-            rows = evaluate_batched(
-                self.model,
-                self.cfg,
-                args.eval_episodes,
-                args.eval_seed,
-                deterministic=args.eval_deterministic,
-            )
-            summary = {"timesteps": float(self.num_timesteps), **summarize(args.env, rows)}
+            summaries = []
+            for kwargs, _, offset in components(self.cfg):  # one, without a mix
+                rows = evaluate_batched(
+                    self.model,
+                    component_cfg(self.cfg, kwargs),
+                    args.eval_episodes,
+                    args.eval_seed + offset,
+                    deterministic=args.eval_deterministic,
+                )
+                summaries.append(summarize(args.env, rows))
+            # a mix: the means over its components (each of eval_episodes episodes)
+            means = {k: float(np.mean([s[k] for s in summaries])) for k in summaries[0]}
+            summary = {"timesteps": float(self.num_timesteps), **means}
+            if len(summaries) > 1:
+                summary["episodes"] = float(sum(s["episodes"] for s in summaries))
             summary["wall_seconds"] = time.perf_counter() - self.t0
             for key, value in summary.items():
                 if key not in ("timesteps", "episodes", "wall_seconds"):

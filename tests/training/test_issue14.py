@@ -241,3 +241,249 @@ def test_compare_runs_baselines_with_their_own_communication(tmp_path):
     assert rows["DDI"]["own_env_kwargs"] == {}
     assert rows["CCT"]["own_env_kwargs"] == {"comm_topology": "ground_station"}
     assert {r["mode"] for r in result["rows"]} == {"greedy", "sampled", "baseline"}
+
+
+def _observation_config(**kwargs):
+    from uavsurv_envs.multiscale.config import ObservationConfig
+
+    return ObservationConfig.create(**kwargs)
+
+
+def test_marginal_features_hand_computed():
+    """Depth 2 (root + 4 leaves, s = 1/2 and 1), A = 2, B = 2, α = 0.5; both UAVs at the root,
+    T0 in the NW leaf, T1 in the SE leaf (computed by hand from the planner's rule)."""
+    from training.features import MarginalFeatures, ObsFeatures
+    from uavsurv_envs.multiscale.views import observation_size
+
+    cfg = _observation_config(depth=2, n_uavs=2, n_targets=2, alpha=0.5, start="root")
+    feats = MarginalFeatures(cfg)
+    raw = np.zeros((2, observation_size(cfg)), dtype=np.float32)
+    raw[:, 0:4] = [0.0, 0.5, 0.5, 0.5]  # own node: the root (depth feature 0), s = 1/2
+    raw[:, 18:26] = [1.0, 0.1, 0.1, 0.0, 1.0, 0.9, 0.9, 0.0]  # T0 NW, T1 SE, both known now
+    raw[:, 26:30] = [1.0, 0.0, 0.5, 0.5]  # the teammate, in range, at the root
+    out = feats(raw, np.array([0, 1]))
+    per_move = out[:, : 14 * 5].reshape(2, 14, 5)
+    greedy = out[:, 14 * 5 :]
+    # UAV 0 (nobody before it): NW / SE leaf 0.5 + 0.5 * 1 = 1 each, stay 2 * (0.5 + 0.25) = 1.5
+    np.testing.assert_allclose(per_move[0, :5, 3], np.array([1.0, 0, 1.0, 0, 1.5]) / 2)
+    np.testing.assert_allclose(per_move[0, :, 3], per_move[0, :, 4])  # score = score alone
+    assert greedy[0].argmax() == 4 and greedy[0].sum() == 1
+    # UAV 1 after UAV 0 stayed at the root: NW / SE add 0.5 * (1 - 0.5) = 0.25, stay adds 0
+    np.testing.assert_allclose(per_move[1, :5, 3], np.array([0.25, 0, 0.25, 0, 0.0]) / 2)
+    np.testing.assert_allclose(per_move[1, :5, 4], np.array([1.0, 0, 1.0, 0, 1.5]) / 2)
+    assert greedy[1].argmax() == 0  # first maximum: NW before SE
+    np.testing.assert_array_equal(per_move[:, :5, 0], 1)  # children and stay available
+    np.testing.assert_array_equal(per_move[:, 5:, 0], 0)  # the root has no neighbours, parent
+    np.testing.assert_allclose(per_move[0, :5, 1], [1, 1, 1, 1, 0.5])  # resolutions
+    np.testing.assert_allclose(per_move[0, :5, 2], np.array([1, 0, 1, 0, 2]) / 2)  # targets in FOV
+    # the teammate out of range: UAV 1 scores as if alone
+    raw[1, 26] = 0.0
+    alone = feats(raw, np.array([0, 1]))
+    np.testing.assert_allclose(alone[1, : 14 * 5], out[0, : 14 * 5])
+    # the wrapper: flat observation, these features, the index
+    obs_feats = ObsFeatures("observation", raw.shape[1:], 2, "marginal", True, config=cfg)
+    both = obs_feats(raw, np.array([0, 1]))
+    assert both.shape == (2, obs_feats.dim) == (2, raw.shape[1] + feats.dim + 2)
+    assert both.min() >= 0.0 and both.max() <= 1.0
+    with pytest.raises(ValueError, match="observation env only"):
+        ObsFeatures("search", (5, 3, 3), 2, "marginal", True, config=cfg)
+    with pytest.raises(ValueError, match="needs the env's config"):
+        ObsFeatures("observation", raw.shape[1:], 2, "marginal", True)
+
+
+def test_marginal_features_reproduce_the_planner_move_for_move():
+    """Every UAV's loop on its own observation gives the move quadtree-greedy-marginal gives it
+    (full communication, every target known after the first step), over whole episodes."""
+    from baselines.base import make_policy
+    from training.features import MarginalFeatures
+    from uavsurv_envs import observation_v0
+
+    for kwargs, seed in [({"depth": 4, "n_uavs": 2, "n_targets": 6}, 0),
+                         ({"depth": 3, "n_uavs": 3, "n_targets": 4, "alpha": 0.2}, 5)]:  # fmt: skip
+        env = observation_v0.parallel_env(max_cycles=150, **kwargs)
+        obs, infos = env.reset(seed=seed)
+        planner = make_policy("quadtree-greedy-marginal")
+        planner.reset(env, seed=seed + 1)
+        feats = MarginalFeatures(env.config)
+        agents = env.possible_agents
+        steps = 0
+        while env.agents:
+            actions = planner.act(obs, infos)
+            raw = np.stack([obs[a] for a in agents])
+            ours = feats(raw, np.arange(len(agents)))[:, -14:].argmax(axis=1)
+            if all(raw[:, 18::4][:, : env.config.n_targets].min(axis=1) > 0):  # all known
+                assert ours.tolist() == [actions[a] for a in agents]
+                steps += 1
+            obs, _, _, _, infos = env.step(actions)
+        assert steps > 100
+
+
+def test_marginal_features_train_and_evaluate(tmp_path):
+    from baselines.evaluate import evaluate
+
+    out = tmp_path / "g3m"
+    sets = ["env_kwargs.max_cycles=40", "algo_kwargs.n_steps=32", "algo_kwargs.batch_size=64",
+            "algo_kwargs.n_epochs=1", "imitation.episodes=2", "imitation.epochs=2",
+            "imitation.fade_timesteps=600"]  # fmt: skip
+    values = dict(total_timesteps=1024, n_envs=4, out=str(out), eval_freq=512, eval_episodes=2,
+                  checkpoint_freq=0, progress_bar=False, tensorboard=False,
+                  time_limit_minutes=0)  # fmt: skip
+    main(load_args(CONFIGS / "observation_goal3_marginal.yaml", sets, **values))
+    stats = json.loads((out / "imitation.json").read_text())
+    assert stats["expert"] == "quadtree-greedy-marginal" and stats["accuracy"] > 0.5
+    kwargs = {"depth": 4, "n_uavs": 2, "n_targets": 6, "max_cycles": 40}
+    summary = evaluate(f"maskable_ppo:{out}", kwargs, runs=2, seed=0, env="observation")
+    assert summary["runs"] == 2 and 0.0 < summary["g"] <= 1.0
+
+
+# -- goal 4: size-free inputs and training on a mix ----------------------------------------------
+
+
+def test_fixed_ego_window_and_scalar_index():
+    from training.features import ObsFeatures
+
+    feats = ObsFeatures("search", (5, 3, 4), 3, "ego", agent_id="scalar", ego_window=3)
+    assert feats.dim == 5 * 3 * 3 + 2 + 1
+    raw = np.zeros((1, 5, 3, 4), dtype=np.float32)
+    raw[0, 0] = np.arange(12).reshape(3, 4) / 12.0  # P
+    raw[0, 1, 0, 3] = 1.0  # own cell: row 0, col 3 (the north-east corner)
+    out = feats(raw, np.array([2]))
+    window = out[0, :45].reshape(5, 3, 3)
+    # centre = own cell; north and east of it lie outside the grid (all channels 0 there)
+    assert window[0, 1, 1] == pytest.approx(raw[0, 0, 0, 3])
+    assert window[0, 2, 0] == pytest.approx(raw[0, 0, 1, 2])  # south-west neighbour
+    np.testing.assert_array_equal(window[4], [[0, 0, 0], [1, 1, 0], [1, 1, 0]])  # inside
+    assert out[0, -3:] == pytest.approx([0.0, 1.0, 2 / 8])  # row/(L-1), col/(W-1), i / 8
+    # a window of 2L - 1 (here wider: the larger side) is the default whole-grid window
+    default = ObsFeatures("search", (5, 3, 3), 2, "ego", agent_id=True)
+    fixed = ObsFeatures("search", (5, 3, 3), 2, "ego", agent_id=True, ego_window=5)
+    raw3 = np.random.default_rng(0).random((4, 5, 3, 3)).astype(np.float32)
+    raw3[:, 1] = 0.0
+    raw3[np.arange(4), 1, [0, 1, 2, 2], [0, 2, 1, 2]] = 1.0
+    np.testing.assert_array_equal(default(raw3, np.arange(4) % 2), fixed(raw3, np.arange(4) % 2))
+    # one length on every grid and team
+    dims = {ObsFeatures("search", (5, n, n), a, "ego", "scalar", ego_window=9).dim
+            for n, a in [(3, 2), (5, 4), (8, 6)]}  # fmt: skip
+    assert dims == {5 * 81 + 3}
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"agent_id": "index"}, "agent_id must be one of"),
+        ({"ego_window": 4}, "ego_window must be 0 or an odd integer"),
+        ({"ego_window": -1}, "ego_window must be 0 or an odd integer"),
+        ({"ego_window": 3, "kind": "flat"}, "ego_window is for obs_features='ego'"),
+        ({"agent_id": "scalar", "n_uavs": 10}, "at most 9 UAVs"),
+    ],
+)
+def test_size_free_feature_errors(kwargs, match):
+    from training.features import ObsFeatures
+
+    args = {"kind": "ego", "agent_id": True, "n_uavs": 2, **kwargs}
+    with pytest.raises(ValueError, match=match):
+        ObsFeatures("search", (5, 4, 4), args.pop("n_uavs"), args.pop("kind"), **args)
+
+
+def test_concat_vec_env_is_its_parts_row_for_row():
+    from training.mix import make_concat_vec_env
+    from uavsurv_envs.vector import SearchVectorEnv, to_sb3
+
+    def parts():
+        return [
+            to_sb3(SearchVectorEnv(2, 0, grid_shape=(4, 4), n_uavs=2, max_cycles=12)),
+            to_sb3(SearchVectorEnv(3, 7, grid_shape=(4, 4), n_uavs=3, max_cycles=9)),
+        ]
+
+    apart, joint = parts(), make_concat_vec_env(parts())
+    assert joint.num_envs == 4 + 9
+    obs = joint.reset()
+    np.testing.assert_array_equal(obs, np.concatenate([p.reset() for p in apart]))
+    rng = np.random.default_rng(1)
+    for _ in range(15):  # past both max_cycles: auto-resets inside
+        masks = joint.action_masks()
+        np.testing.assert_array_equal(masks, np.concatenate([p.action_masks() for p in apart]))
+        np.testing.assert_array_equal(np.stack(joint.env_method("action_masks")), masks)
+        acts = np.array([rng.choice(np.flatnonzero(m)) for m in masks])
+        joint.step_async(acts)
+        o, r, d, infos = joint.step_wait()
+        outs = []
+        for p, lo, hi in ((apart[0], 0, 4), (apart[1], 4, 13)):
+            p.step_async(acts[lo:hi])
+            outs.append(p.step_wait())
+        np.testing.assert_array_equal(o, np.concatenate([x[0] for x in outs]))
+        np.testing.assert_array_equal(r, np.concatenate([x[1] for x in outs]))
+        np.testing.assert_array_equal(d, np.concatenate([x[2] for x in outs]))
+        assert len(infos) == 13
+    assert joint.get_attr("n_uavs", [0, 5]) == [2, 3]
+
+
+def _mix_sets() -> list[str]:
+    return ["env_kwargs.max_cycles=30", "algo_kwargs.n_steps=16", "algo_kwargs.batch_size=64",
+            "algo_kwargs.n_epochs=1", "imitation.episodes=4", "imitation.epochs=1",
+            "imitation.fade_timesteps=600", "ego_window=11",
+            "mix=[{grid_shape: [5, 5], n_uavs: 2, n_envs: 2}, "
+            "{grid_shape: [6, 6], n_uavs: 3, n_envs: 2}]"]  # fmt: skip
+
+
+def test_mix_trains_and_runs_on_a_held_out_grid_and_team(tmp_path):
+    from baselines.base import EnvShiftWarning, make_policy
+    from baselines.evaluate import evaluate
+    from training.imitation import collect, imitation_settings
+    from training.policy import shape_keys
+
+    out = tmp_path / "g4"
+    args = _tiny(out, _mix_sets(), config="search_goal4.yaml", eval_episodes=2)
+    result = main(args)
+    assert result["timing"]["num_envs"] == 2 * 2 + 2 * 3
+    assert result["final_eval"]["episodes"] == 4  # 2 per component
+    import dataclasses
+
+    cfg = dataclasses.asdict(args)
+    demo = collect(cfg, imitation_settings({**args.imitation, "episodes": 2}))
+    assert demo.episodes == 2 and demo.x.shape[1] == 5 * 11 * 11 + 3
+    assert shape_keys(cfg) == ()
+    held_out = {"grid_shape": (7, 7), "n_uavs": 4, "max_cycles": 20, "packet_loss": 0.3}
+    with pytest.warns(EnvShiftWarning, match="grid_shape"):
+        summary = evaluate(f"maskable_ppo:{out}", held_out, runs=2, seed=0)
+    assert summary["runs"] == 2
+    policy = make_policy(f"maskable_ppo:{out}")
+    from uavsurv_envs import search_v0
+
+    env = search_v0.parallel_env(grid_shape=(7, 7), n_uavs=4, max_cycles=5, flight_time=50)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="channels"):
+        policy.reset(env, seed=0)
+
+
+@pytest.mark.parametrize(
+    ("sets", "extra", "match"),
+    [
+        (["ego_window=0"], {}, "mix needs size-free inputs"),
+        (["agent_id=true"], {}, "mix needs size-free inputs"),
+        (["critic=central"], {}, "mix needs critic='local'"),
+        (["mix=[{grid_shape: [5, 5], n_envs: 0}]"], {}, r"mix\[0\].n_envs must be"),
+        (["mix=[{grid: [5, 5], n_envs: 2}]"], {}, r"unknown env_kwargs \['grid'\] in mix\[0\]"),
+        (["mix=[{grid_shape: [5, 5], n_uavs: 0, n_envs: 2}]"], {}, r"mix\[0\]: n_uavs"),
+        (["mix=[3]"], {}, "mix must be a list of mappings"),
+    ],
+)
+def test_bad_mix_fails_before_training(tmp_path, sets, extra, match):
+    out = tmp_path / "never"
+    with pytest.raises(ValueError, match=match):
+        main(_tiny(out, _mix_sets() + sets, config="search_goal4.yaml", **extra))
+    assert not out.exists()
+
+
+def test_compare_off_the_training_env(tmp_path, capsys):
+    from training.compare import compare
+    from training.compare import main as compare_main
+
+    out = tmp_path / "g4"
+    main(_tiny(out, _mix_sets(), config="search_goal4.yaml", total_timesteps=160))
+    override = {"grid_shape": [7, 7], "n_uavs": 4, "max_cycles": 20}
+    result = compare([str(out)], ["DDI"], n_runs=2, env_kwargs=override)
+    assert result["env_kwargs"]["grid_shape"] == (7, 7) and result["env_kwargs"]["n_uavs"] == 4
+    assert result["env_kwargs_override"] == override and len(result["training_mix"]) == 2
+    assert compare_main([str(out), "--runs", "1", "--env-kwargs", "{grid"]) == 2
+    assert "--env-kwargs is not JSON" in capsys.readouterr().out
