@@ -133,17 +133,14 @@ def shape_keys(cfg: Mapping[str, Any]) -> tuple[str, ...]:
     return keys
 
 
-def features_for(
-    cfg: Mapping[str, Any], env_kwargs: Mapping[str, Any] | None = None
-) -> ObsFeatures | None:
-    """The shared-mode input features of a run (None in coordinator mode), for its training
-    env or, given ``env_kwargs``, for that env (size-free inputs on another grid or team)."""
+def features_for(cfg: Mapping[str, Any]) -> ObsFeatures | None:
+    """The shared-mode input features of a run on its ``env_kwargs`` (None in coordinator
+    mode)."""
     if cfg["mode"] != "shared":
         return None
     from uavsurv_envs.vector import make_vector_env
 
-    kwargs = {k: _tuples(v) for k, v in (cfg["env_kwargs"] if env_kwargs is None
-                                          else env_kwargs).items()}  # fmt: skip
+    kwargs = {k: _tuples(v) for k, v in cfg["env_kwargs"].items()}
     probe = make_vector_env(cfg["env"], 1, 0, **kwargs)
     return ObsFeatures(
         cfg["env"],

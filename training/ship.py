@@ -8,7 +8,8 @@ Writes ``model.zip`` (the run's model with an empty optimizer state: Adam's mome
 two thirds of a saved PPO model and are not needed to act; fine-tuning from a shipped model
 starts Adam afresh), the run's ``config.yaml`` and ``versions.json``, and ``check.json``: the
 evaluation through :func:`baselines.evaluate.evaluate` of the shipped model on ``--runs``
-episodes from ``--seed`` in the run's training env, greedy and sampled, which
+episodes from ``--seed`` in the run's training env (or in it with ``--env-kwargs`` overrides:
+a size-free model on a held-out grid and team), greedy and sampled, which
 ``tests/training/test_models.py`` reproduces.
 """
 
@@ -17,6 +18,7 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -24,15 +26,18 @@ CHECK_KEYS = {"search": ("mean_time", "error_rate"), "observation": ("g",)}
 
 
 def ship(run: str | Path, dest: str | Path, runs: int = 5, seed: int = 0,
-         model: str = "model.zip") -> dict[str, Any]:  # fmt: skip
+         model: str = "model.zip",
+         env_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
     """Copy ``run/model`` to ``dest`` (module docstring); returns the ``check.json`` content.
 
     Raises:
         FileNotFoundError: no model or config in ``run``.
     """
     try:
+        from ..baselines.base import EnvShiftWarning
         from ..baselines.evaluate import evaluate
     except ImportError:  # run as python -m training.ship: __package__ is 'training'
+        from baselines.base import EnvShiftWarning
         from baselines.evaluate import evaluate
     from .policy import _tuples, algo_class, read_run
 
@@ -45,16 +50,21 @@ def ship(run: str | Path, dest: str | Path, runs: int = 5, seed: int = 0,
     loaded.save(dest / "model.zip")
     for name in ("config.yaml", "versions.json"):
         shutil.copyfile(model_path.parent / name, dest / name)
-    env_kwargs = {k: _tuples(v) for k, v in cfg["env_kwargs"].items()}  # the training env
+    override = dict(env_kwargs or {})
+    recorded = {**cfg["env_kwargs"], **override}
+    env_kwargs = {k: _tuples(v) for k, v in recorded.items()}  # the training env (+ overrides)
     expected = {}
     for mode in ("greedy", "sampled"):
         kwargs = {"deterministic": mode == "greedy"}
         name = f"{cfg['algo']}:{dest / 'model.zip'}"
-        summary = evaluate(
-            name, env_kwargs, runs=runs, seed=seed, env=cfg["env"], policy_kwargs=kwargs
-        )
+        with warnings.catch_warnings():
+            if override:  # evaluated off the training env on purpose
+                warnings.simplefilter("ignore", EnvShiftWarning)
+            summary = evaluate(
+                name, env_kwargs, runs=runs, seed=seed, env=cfg["env"], policy_kwargs=kwargs
+            )
         expected[mode] = {k: summary[k] for k in CHECK_KEYS[cfg["env"]]}
-    check = {"algo": cfg["algo"], "env": cfg["env"], "env_kwargs": cfg["env_kwargs"],
+    check = {"algo": cfg["algo"], "env": cfg["env"], "env_kwargs": recorded,
              "runs": runs, "seed": seed,
              "source": f"{Path(run).name}/{model}", "expected": expected}  # fmt: skip
     (dest / "check.json").write_text(json.dumps(check, indent=2) + "\n")
@@ -69,8 +79,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=5, help="episodes of check.json")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--model", default="model.zip")
+    parser.add_argument("--env-kwargs", default=None, dest="env_kwargs", type=json.loads,
+                        help="JSON overrides of the training env for check.json")  # fmt: skip
     args = parser.parse_args(argv)
-    print(json.dumps(ship(args.run, args.dest, args.runs, args.seed, args.model), indent=2))
+    check = ship(args.run, args.dest, args.runs, args.seed, args.model, args.env_kwargs)
+    print(json.dumps(check, indent=2))
     return 0
 
 

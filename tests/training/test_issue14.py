@@ -487,3 +487,20 @@ def test_compare_off_the_training_env(tmp_path, capsys):
     assert result["env_kwargs_override"] == override and len(result["training_mix"]) == 2
     assert compare_main([str(out), "--runs", "1", "--env-kwargs", "{grid"]) == 2
     assert "--env-kwargs is not JSON" in capsys.readouterr().out
+
+
+def test_goal3_headroom_bound_hand_computed():
+    """benchmarks/goal3_headroom.py: Eq. 6.4 at given nodes and its best placement (depth 2,
+    α = 0.5, one target in the NW leaf, one in the SE leaf)."""
+    from benchmarks.goal3_headroom import best_value, step_values
+    from uavsurv_envs.multiscale.quadtree import QuadTree
+
+    tree = QuadTree(2, (1.0, 1.0))
+    xy = np.array([[0.1, 0.1], [0.9, 0.9]])
+    root, nw, se = 0, tree.index(2, 0, 0), tree.index(2, 1, 1)
+    assert step_values(tree, 0.5, xy, np.array([root])) == pytest.approx(0.5 + 0.5 * 0.5)
+    assert step_values(tree, 0.5, xy, np.array([nw])) == pytest.approx(0.25 + 0.25)
+    assert step_values(tree, 0.5, xy, np.array([nw, se])) == pytest.approx(1.0)
+    assert best_value(tree, 0.5, xy, 1) == pytest.approx(0.75)  # the root
+    assert best_value(tree, 0.5, xy, 2) == pytest.approx(1.0)  # both leaves
+    assert best_value(tree, 1.0, xy, 1) == pytest.approx(1.0)  # alpha = 1: coverage only

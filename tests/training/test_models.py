@@ -5,6 +5,7 @@ docs/training.md)."""
 from __future__ import annotations
 
 import json
+import warnings
 from pathlib import Path
 
 import pytest
@@ -25,18 +26,21 @@ def test_every_model_folder_is_complete():
 
 @pytest.mark.parametrize("folder", SHIPPED, ids=[p.name for p in SHIPPED])
 def test_shipped_model_evaluates_to_its_documented_numbers(folder):
+    from baselines.base import EnvShiftWarning
     from baselines.evaluate import evaluate
 
     check = json.loads((folder / "check.json").read_text())
     env_kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in check["env_kwargs"].items()}
     for mode, expected in check["expected"].items():
-        summary = evaluate(
-            f"{check['algo']}:{folder / 'model.zip'}",
-            env_kwargs,
-            runs=check["runs"],
-            seed=check["seed"],
-            env=check["env"],
-            policy_kwargs={"deterministic": mode == "greedy"},
-        )
+        with warnings.catch_warnings():  # a size-free model's check may run off its training env
+            warnings.simplefilter("ignore", EnvShiftWarning)
+            summary = evaluate(
+                f"{check['algo']}:{folder / 'model.zip'}",
+                env_kwargs,
+                runs=check["runs"],
+                seed=check["seed"],
+                env=check["env"],
+                policy_kwargs={"deterministic": mode == "greedy"},
+            )
         for key, value in expected.items():
             assert summary[key] == pytest.approx(value, abs=1e-9), (mode, key)

@@ -11,7 +11,7 @@ env: search
 mode: shared
 algo: maskable_ppo
 total_timesteps: 50000000
-time_limit_minutes: 35   # per run (the issue allows 60)
+time_limit_minutes: 40   # per run (the issue allows 60)
 seed: 0
 n_envs: 16            # unused with a mix: each component has its own n_envs
 env_kwargs:           # shared by the mix's components (goal 1's setting)
