@@ -504,3 +504,16 @@ def test_goal3_headroom_bound_hand_computed():
     assert best_value(tree, 0.5, xy, 1) == pytest.approx(0.75)  # the root
     assert best_value(tree, 0.5, xy, 2) == pytest.approx(1.0)  # both leaves
     assert best_value(tree, 1.0, xy, 1) == pytest.approx(1.0)  # alpha = 1: coverage only
+
+
+def test_flight_stats():
+    """benchmarks/flight_stats.py on two short episodes: CS (a sweep) never stays; DDI's team
+    starts together at the ground station, so it shares cells at the start."""
+    from benchmarks.flight_stats import flight_stats
+
+    kwargs = {"grid_shape": (5, 5), "n_uavs": 2, "n_targets": 1, "start": "ground_station"}
+    cs = flight_stats("CS", kwargs, episodes=2)
+    assert cs["stay_share"] == 0.0 and cs["mean_time"] > 0
+    ddi = flight_stats("DDI", kwargs, episodes=2)
+    assert 0.0 < ddi["shared_cell_share"] <= 1.0 and ddi["mean_pair_distance"] >= 0.0
+    assert 0.0 <= ddi["stay_share"] <= 1.0

@@ -1,0 +1,83 @@
+"""Where a search policy flies: stays, spread of the team, shared cells (issue 14's "what the
+policy learned").
+
+Plays each policy on the same seeded episodes of a search env and prints, over every UAV-step,
+the share of "stay" moves, the mean Manhattan distance between two UAVs, the share of steps in
+which two UAVs share a cell, the mean distance from the ground station, and the mean search
+time::
+
+    M=models/search_mix_size_free_bc_maskable_ppo/model.zip
+    python -m benchmarks.flight_stats --grid 12x12 --n-uavs 5 --episodes 300 \\
+        --algos DDI "maskable_ppo:$M[deterministic=False]"
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import warnings
+
+import numpy as np
+
+
+def flight_stats(algo: str, env_kwargs: dict, episodes: int, seed: int = 0) -> dict[str, float]:
+    """The statistics of the module docstring for ``algo`` on episodes ``seed ...``."""
+    from baselines.base import EnvShiftWarning, make_policy
+    from baselines.evaluation.specs import parse_algo
+    from uavsurv_envs import search_v0
+
+    spec = parse_algo(algo)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", EnvShiftWarning)
+        policy = make_policy(spec.name, **spec.kwargs)
+        env = search_v0.parallel_env(**policy.env_kwargs(env_kwargs))
+    gs = np.asarray(env.unwrapped.ground_station)
+    stays = moves = pairs = shared = 0
+    dist = gs_dist = 0.0
+    times = []
+    for s in range(seed, seed + episodes):
+        obs, infos = env.reset(seed=s)
+        policy.reset(env, seed=s)
+        while env.agents:
+            actions = policy.act(obs, infos)
+            stays += sum(a == env.unwrapped.stay_action for a in actions.values())
+            moves += len(actions)
+            cells = [np.asarray(infos[a]["cell"]) for a in actions]
+            for c1, c2 in itertools.combinations(cells, 2):
+                d = int(np.abs(c1 - c2).sum())
+                dist += d
+                shared += d == 0
+                pairs += 1
+            gs_dist += sum(int(np.abs(c - gs).sum()) for c in cells)
+            obs, _, _, _, infos = env.step(actions)
+        times.append(env.unwrapped.last_episode["search_time"])
+    return {
+        "stay_share": stays / moves,
+        "mean_pair_distance": dist / max(pairs, 1),
+        "shared_cell_share": shared / max(pairs, 1),
+        "mean_distance_from_station": gs_dist / moves,
+        "mean_time": float(np.mean(times)),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--algos", nargs="+", required=True)
+    parser.add_argument("--grid", default="8x8")
+    parser.add_argument("--n-uavs", type=int, default=2)
+    parser.add_argument("--episodes", type=int, default=300)
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    rows, cols = (int(v) for v in args.grid.lower().split("x"))
+    env_kwargs = {"grid_shape": (rows, cols), "n_uavs": args.n_uavs, "n_targets": 1, "p": 0.9,
+                  "q": 0.2, "merge": "bu", "comm_topology": "uav",
+                  "start": "ground_station"}  # fmt: skip
+    print(f"{args.grid}, A = {args.n_uavs}, {args.episodes} episodes from seed {args.seed}")
+    for algo in args.algos:
+        stats = flight_stats(algo, env_kwargs, args.episodes, args.seed)
+        print(f"{algo}: " + ", ".join(f"{k} {v:.3f}" for k, v in stats.items()))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
