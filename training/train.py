@@ -102,6 +102,10 @@ class Args:
     ego_window: int = 0
     """``ego`` features: 0 for the ``(2L - 1) x (2W - 1)`` window, or an odd window side that
     makes the input independent of the grid (:mod:`training.features`)."""
+    init_model: str | None = None
+    """Start from this model's weights (a ``model.zip`` of the same algorithm and input) instead
+    of fresh ones: a run continued (its steps count from 0 again; its budget adds to the first
+    run's)."""
     mix: list[dict[str, Any]] = field(default_factory=list)
     """Shared mode: train on several env configurations at once, each ``env_kwargs``
     overrides plus its ``n_envs`` (:mod:`training.mix`); needs size-free inputs."""
@@ -309,6 +313,8 @@ def check_args(args: Args) -> None:
     from .mix import check_mix
 
     check_mix(args)
+    if args.init_model is not None and not Path(args.init_model).is_file():
+        raise ValueError(f"init_model {args.init_model!r} is not a file (a run's model.zip)")
     bad = sorted(set(args.shaping) - set(SHAPING_KEYS))
     if bad:
         raise ValueError(f"unknown shaping keys {bad}; allowed: {list(SHAPING_KEYS)}")
@@ -539,6 +545,22 @@ def _yaml_safe(value: Any) -> Any:
 # --------------------------------------------------------------------------- main
 
 
+def _load_weights(model: Any, cls: type, path: str, device: str) -> None:
+    """``init_model``: copy the weights of the model at ``path`` into ``model``.
+
+    Raises:
+        ValueError: the saved model's input or action space differs.
+    """
+    saved = cls.load(path, device=device)
+    for name in ("observation_space", "action_space"):
+        if getattr(saved, name) != getattr(model, name):
+            raise ValueError(
+                f"init_model {path!r} has {name} {getattr(saved, name)}, this run "
+                f"{getattr(model, name)}"
+            )
+    model.policy.load_state_dict(saved.policy.state_dict())
+
+
 def _warm_start(args: Args, model: Any, out: Path) -> Any:
     """Behaviour cloning before training (``args.imitation``, :mod:`training.imitation`):
     writes ``imitation.json`` and returns the fading-loss callback (None when off)."""
@@ -609,6 +631,8 @@ def main(args: Args) -> dict[str, Any]:
         policy_kwargs=policy_kwargs or None,
         **args.algo_kwargs,
     )
+    if args.init_model is not None:
+        _load_weights(model, cls, args.init_model, args.device)
     callbacks = []
     imitation = _warm_start(args, model, out)
     if imitation is not None:

@@ -517,3 +517,26 @@ def test_flight_stats():
     ddi = flight_stats("DDI", kwargs, episodes=2)
     assert 0.0 < ddi["shared_cell_share"] <= 1.0 and ddi["mean_pair_distance"] >= 0.0
     assert 0.0 <= ddi["stay_share"] <= 1.0
+
+
+def test_init_model_continues_from_saved_weights(tmp_path):
+    import torch
+
+    from training.policy import algo_class
+
+    first = tmp_path / "first"
+    main(_tiny(first, _no_imitation()))
+    second = tmp_path / "second"
+    args = _tiny(second, _no_imitation(), total_timesteps=64, init_model=str(first / "model.zip"))
+    args.algo_kwargs["learning_rate"] = 0.0  # no update: the weights must be the first run's
+    main(args)
+    cls = algo_class("maskable_ppo")
+    a = cls.load(first / "model.zip", device="cpu").policy.state_dict()
+    b = cls.load(second / "model.zip", device="cpu").policy.state_dict()
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    with pytest.raises(ValueError, match="init_model .* is not a file"):
+        main(_tiny(tmp_path / "never", _no_imitation(), init_model=str(tmp_path / "none.zip")))
+    other = _tiny(tmp_path / "other", [*_no_imitation(), "env_kwargs.grid_shape=[5, 5]"],
+                  init_model=str(first / "model.zip"))  # fmt: skip
+    with pytest.raises(ValueError, match="has observation_space"):
+        main(other)
