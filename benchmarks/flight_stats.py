@@ -67,12 +67,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n-uavs", type=int, default=2)
     parser.add_argument("--episodes", type=int, default=300)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--scenario", default=None, help="a preset, e.g. fig5_6")
     args = parser.parse_args(argv)
     rows, cols = (int(v) for v in args.grid.lower().split("x"))
     env_kwargs = {"grid_shape": (rows, cols), "n_uavs": args.n_uavs, "n_targets": 1, "p": 0.9,
                   "q": 0.2, "merge": "bu", "comm_topology": "uav",
                   "start": "ground_station"}  # fmt: skip
-    print(f"{args.grid}, A = {args.n_uavs}, {args.episodes} episodes from seed {args.seed}")
+    if args.scenario:  # the preset's values, the team size and the UAVs' links
+        env_kwargs = {"scenario": args.scenario, "n_uavs": args.n_uavs, "merge": "bu",
+                      "comm_topology": "uav"}  # fmt: skip
+    where = f"scenario {args.scenario}" if args.scenario else args.grid
+    print(f"{where}, A = {args.n_uavs}, {args.episodes} episodes from seed {args.seed}")
     for algo in args.algos:
         stats = flight_stats(algo, env_kwargs, args.episodes, args.seed)
         print(f"{algo}: " + ", ".join(f"{k} {v:.3f}" for k, v in stats.items()))

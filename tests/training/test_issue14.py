@@ -534,7 +534,7 @@ def test_init_model_continues_from_saved_weights(tmp_path):
     a = cls.load(first / "model.zip", device="cpu").policy.state_dict()
     b = cls.load(second / "model.zip", device="cpu").policy.state_dict()
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
-    with pytest.raises(ValueError, match="init_model .* is not a file"):
+    with pytest.raises(ValueError, match=r"init_model .* is not a file"):
         main(_tiny(tmp_path / "never", _no_imitation(), init_model=str(tmp_path / "none.zip")))
     other = _tiny(tmp_path / "other", [*_no_imitation(), "env_kwargs.grid_shape=[5, 5]"],
                   init_model=str(first / "model.zip"))  # fmt: skip
