@@ -311,14 +311,15 @@ class MarginalFeatures:
         own = raw[:, :4].astype(np.float64)
         cand = tree.neighbours[self._node(own[:, 0], own[:, 1], own[:, 2])]
         score, member, s = self._scores(cand, tnode, known, covered, best)
-        alone, _, _ = self._scores(cand, tnode, known, np.zeros_like(covered), np.zeros_like(best))
         ok = cand >= 0
         move = score.argmax(axis=1)
+        n_in = member.sum(axis=2)
+        alone = n_in * (self.alpha + (1.0 - self.alpha) * s)  # the score with nobody before
         per_move = np.stack(
             [
                 ok,
                 np.where(ok, s, 0.0),
-                member.sum(axis=2) / b,
+                n_in / b,
                 np.where(ok, score, 0.0) / b,
                 np.where(ok, alone, 0.0) / b,
             ],

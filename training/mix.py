@@ -74,8 +74,6 @@ def check_mix(args: Any) -> None:
             "mix needs size-free inputs: obs_features 'ego' with an ego_window > 0 and agent_id "
             "'scalar' or false (training/features.py)"
         )
-    from uavsurv_envs.vector import make_vector_env
-
     from .train import env_arguments
 
     allowed = env_arguments(args.env)
@@ -86,13 +84,26 @@ def check_mix(args: Any) -> None:
         unknown = sorted(set(entry) - {"n_envs"} - set(allowed))
         if unknown:
             raise ValueError(f"unknown env_kwargs {unknown} in mix[{c}]; allowed: {allowed}")
-    for c, (kwargs, _, _) in enumerate(components(cfg)):
-        from .policy import _tuples
+    check_components(cfg)
 
+
+def check_components(cfg: Mapping[str, Any]) -> None:
+    """Shared mode: build each component's input features once (the checks of its env's config
+    and of :class:`~training.features.ObsFeatures`), before anything runs.
+
+    Raises:
+        ValueError: the env's or the features' message, prefixed ``mix[c]:`` in a mix.
+    """
+    from .policy import features_for
+
+    if cfg["mode"] != "shared":
+        return
+    mix = bool(cfg.get("mix"))
+    for c, (kwargs, _, _) in enumerate(components(cfg)):
         try:
-            make_vector_env(args.env, 1, 0, **{k: _tuples(v) for k, v in kwargs.items()})
+            features_for(component_cfg(cfg, kwargs))
         except ValueError as exc:
-            raise ValueError(f"mix[{c}]: {exc}") from None
+            raise ValueError(f"mix[{c}]: {exc}" if mix else str(exc)) from None
 
 
 def component_cfg(cfg: Mapping[str, Any], env_kwargs: Mapping[str, Any]) -> dict[str, Any]:

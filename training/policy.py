@@ -142,13 +142,18 @@ def features_for(cfg: Mapping[str, Any]) -> ObsFeatures | None:
 
     kwargs = {k: _tuples(v) for k, v in cfg["env_kwargs"].items()}
     probe = make_vector_env(cfg["env"], 1, 0, **kwargs)
+    return _features(cfg, probe.single_observation_space.shape, probe.n_uavs, probe.config)
+
+
+def _features(cfg: Mapping[str, Any], obs_shape: Any, n_uavs: int, config: Any) -> ObsFeatures:
+    """A run's :class:`ObsFeatures` for observations of ``obs_shape`` of ``n_uavs`` UAVs."""
     return ObsFeatures(
         cfg["env"],
-        probe.single_observation_space.shape,
-        probe.n_uavs,
+        tuple(obs_shape),
+        n_uavs,
         cfg["obs_features"],
         cfg.get("agent_id", True),
-        config=probe.config,
+        config=config,
         ego_window=cfg.get("ego_window", 0),
     )
 
@@ -257,14 +262,7 @@ class LearnedPolicy(TrainedPolicy):
         feats = self.features
         if feats.obs_shape == tuple(space.shape) and feats.n_uavs == len(env.possible_agents):
             return
-        new = ObsFeatures(
-            self.env_name,
-            space.shape,
-            len(env.possible_agents),
-            self.cfg["obs_features"],
-            self.cfg.get("agent_id", True),
-            ego_window=self.cfg["ego_window"],
-        )
+        new = _features(self.cfg, space.shape, len(env.possible_agents), env.config)
         if new.dim != feats.dim:
             raise ValueError(
                 f"{self.name}: this env's observations have {space.shape[0]} channels, the model "

@@ -305,14 +305,11 @@ def check_args(args: Args) -> None:
         raise ValueError("obs_features='ego' is for the search env only")
     if args.obs_features == "marginal" and args.env != "observation":
         raise ValueError("obs_features='marginal' is for the observation env only")
-    from .features import check_agent_id, check_ego_window
-
-    check_agent_id(args.agent_id)
-    if check_ego_window(args.ego_window) and args.obs_features != "ego":
-        raise ValueError(f"ego_window is for obs_features='ego', not {args.obs_features!r}")
-    from .mix import check_mix
+    from .mix import check_components, check_mix
 
     check_mix(args)
+    if not args.mix:  # (a mix's components are checked by check_mix)
+        check_components(dataclasses.asdict(args))
     if args.init_model is not None and not Path(args.init_model).is_file():
         raise ValueError(f"init_model {args.init_model!r} is not a file (a run's model.zip)")
     bad = sorted(set(args.shaping) - set(SHAPING_KEYS))

@@ -367,6 +367,16 @@ def test_fixed_ego_window_and_scalar_index():
     assert dims == {5 * 81 + 3}
 
 
+def test_size_free_feature_errors_before_training(tmp_path):
+    out = tmp_path / "never"
+    sets = ["imitation.expert=null", "agent_id=scalar", "env_kwargs.n_uavs=10"]
+    with pytest.raises(ValueError, match="agent_id='scalar' encodes at most 9 UAVs"):
+        main(_tiny(out, sets))
+    with pytest.raises(ValueError, match="ego_window is for obs_features='ego'"):
+        main(_tiny(out, ["imitation.expert=null", "obs_features=flat", "ego_window=3"]))
+    assert not out.exists()
+
+
 @pytest.mark.parametrize(
     ("kwargs", "match"),
     [
@@ -466,6 +476,7 @@ def test_mix_trains_and_runs_on_a_held_out_grid_and_team(tmp_path):
         (["mix=[{grid: [5, 5], n_envs: 2}]"], {}, r"unknown env_kwargs \['grid'\] in mix\[0\]"),
         (["mix=[{grid_shape: [5, 5], n_uavs: 0, n_envs: 2}]"], {}, r"mix\[0\]: n_uavs"),
         (["mix=[3]"], {}, "mix must be a list of mappings"),
+        (["mix=[{grid_shape: [5, 5], n_uavs: 10, n_envs: 2}]"], {}, r"mix\[0\]: agent_id='scalar'"),
     ],
 )
 def test_bad_mix_fails_before_training(tmp_path, sets, extra, match):
