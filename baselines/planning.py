@@ -62,9 +62,9 @@ import numbers
 from collections.abc import Callable, Sequence
 from typing import Any
 
-import numba
 import numpy as np
 
+from uavsurv_envs._core.jit import njit
 from uavsurv_envs.validation import check_bool, check_choice, check_float, check_int
 
 __all__ = [
@@ -239,7 +239,7 @@ def _nearest_neighbour(dist: np.ndarray, n: int, free_start: bool) -> np.ndarray
     return _nearest_neighbour_kernel(np.ascontiguousarray(dist), n, first)
 
 
-@numba.njit(cache=True)
+@njit
 def _nearest_neighbour_kernel(dist: np.ndarray, n: int, first: int) -> np.ndarray:
     order = np.empty(n, dtype=np.int64)
     visited = np.zeros(n, dtype=np.bool_)
@@ -262,7 +262,7 @@ def _two_opt(dist: np.ndarray, path: np.ndarray, max_iter: int = TWO_OPT_MAX_ITE
     return _two_opt_kernel(np.ascontiguousarray(dist), path.astype(np.int64), max_iter, _GAIN_TOL)
 
 
-@numba.njit(cache=True)
+@njit
 def _two_opt_kernel(dist: np.ndarray, path: np.ndarray, max_iter: int, tol: float) -> np.ndarray:
     # Plain loops only (no numpy sorting or slicing helpers): they would cost seconds of
     # compilation on first use.

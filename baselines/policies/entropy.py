@@ -10,12 +10,12 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
-import numba
 import numpy as np
 from llvmlite import ir
 from numba.core import types
 from numba.extending import intrinsic
 
+from uavsurv_envs._core.jit import njit
 from uavsurv_envs.search.actions import D_COL, D_ROW, Cell
 from uavsurv_envs.search.occupancy import bayes_posterior, prob_from_logodds
 from uavsurv_envs.validation import check_float, check_int
@@ -148,7 +148,7 @@ class EntropyTableCache:
         self._known.clear()
 
 
-@numba.njit(cache=True)
+@njit
 def _insert(top_value: np.ndarray, top_cell: np.ndarray, a: float, c: int) -> None:
     """Put ``a`` (of cell ``c``) into the decreasing ``top_value`` if it beats the last."""
     k = top_value.size
@@ -163,7 +163,7 @@ def _insert(top_value: np.ndarray, top_cell: np.ndarray, a: float, c: int) -> No
     top_cell[j] = c
 
 
-@numba.njit(inline="always", cache=True)
+@njit(inline="always")
 def _immediate(
     paths: np.ndarray, i: int, teammates: np.ndarray, columns: np.ndarray, index: np.ndarray,
     pow_step: np.ndarray,
@@ -181,7 +181,7 @@ def _immediate(
     return total
 
 
-@numba.njit(inline="always", cache=True)
+@njit(inline="always")
 def _on_path(paths: np.ndarray, i: int, h: int, c: int) -> bool:
     """Whether flat cell ``c`` is one of sequence ``i``'s ``h`` cells."""
     for j in range(h):
@@ -190,7 +190,7 @@ def _on_path(paths: np.ndarray, i: int, h: int, c: int) -> bool:
     return False
 
 
-@numba.njit(inline="always", cache=True)
+@njit(inline="always")
 def _beyond(
     paths: np.ndarray, i: int, h: int, top_value: np.ndarray, top_cell: np.ndarray, e: int
 ) -> float:
@@ -202,7 +202,7 @@ def _beyond(
     return 0.0
 
 
-@numba.njit(inline="always", cache=True)
+@njit(inline="always")
 def _best_of(score: np.ndarray, high: float, best: np.ndarray) -> int:
     """The sequences within 1e-12 of the best score into ``best``; their number."""
     limit = high - 1e-12
@@ -218,7 +218,7 @@ _MAX_CANDIDATES = 24
 """Above this many candidate cells, :func:`_dcs_best_open` scans the grid per end instead."""
 
 
-@numba.njit(cache=True)
+@njit
 def _open_end_top(
     end: int, tv: np.ndarray, tc: np.ndarray, value: np.ndarray, row_max: np.ndarray,
     top: float, pow_dist: np.ndarray, n_cols: int, seen: np.ndarray, stamp: int,
@@ -252,7 +252,7 @@ def _open_end_top(
                             _insert(tv, tc, a, base + col)
 
 
-@numba.njit(cache=True)
+@njit
 def _dcs_best_open(
     paths: np.ndarray, ends: np.ndarray, value: np.ndarray, teammates: np.ndarray,
     columns: np.ndarray, index: np.ndarray, pow_step: np.ndarray, pow_dist: np.ndarray,
@@ -374,7 +374,7 @@ def _dcs_best_open(
     return _best_of(score, high, best)
 
 
-@numba.njit(cache=True)
+@njit
 def _dcs_best(
     columns: np.ndarray,
     values: np.ndarray,
@@ -491,7 +491,7 @@ def _call_uint32(typingctx: Any, address: Any, state: Any) -> Any:
     return sig, codegen
 
 
-@numba.njit(cache=True)
+@njit
 def _integers(next_uint32: Any, state: Any, count: int) -> int:
     """``Generator.integers(count)`` of a PCG64 generator, ``2 <= count < 2**32``: numpy's
     ``random_bounded_uint64_fill`` for ``rng = count - 1`` in 32 bits, Lemire's rejection
@@ -509,7 +509,7 @@ def _integers(next_uint32: Any, state: Any, count: int) -> int:
     return np.int64(m >> np.uint64(32))
 
 
-@numba.njit(cache=True)
+@njit
 def _dcs_step(
     columns: np.ndarray,
     values: np.ndarray,

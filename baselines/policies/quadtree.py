@@ -43,9 +43,9 @@ import math
 from collections.abc import Mapping
 from typing import Any, ClassVar
 
-import numba
 import numpy as np
 
+from uavsurv_envs._core.jit import njit
 from uavsurv_envs.multiscale import targets as tgt
 from uavsurv_envs.multiscale.quadtree import MOVE_STAY
 from uavsurv_envs.validation import check_float
@@ -67,7 +67,7 @@ _NO_PICKS = np.zeros(0, dtype=np.int64)
 # those of the numpy reference (tests/baselines/test_fast_quadtree.py).
 
 
-@numba.njit(cache=True)
+@njit
 def _draw_counts(
     nodes: np.ndarray,
     last_t: np.ndarray,
@@ -112,7 +112,7 @@ def _draw_counts(
     return n_known, n_unknown, n_free
 
 
-@numba.njit(cache=True)
+@njit
 def _reflect(pos: float, vel: float, size: float) -> tuple[float, float]:
     """:func:`uavsurv_envs.multiscale.targets.reflect` of one coordinate (a float ``%`` is
     Python's and numpy's ``remainder``: ``fmod``, then the divisor's sign)."""
@@ -122,7 +122,7 @@ def _reflect(pos: float, vel: float, size: float) -> tuple[float, float]:
     return size - abs(m - size), vel
 
 
-@numba.njit(cache=True)
+@njit
 def _estimate_kernel(
     est: np.ndarray,
     last_z: np.ndarray,
@@ -194,7 +194,7 @@ def _estimate_kernel(
     return out
 
 
-@numba.njit(cache=True)
+@njit
 def _point_nodes(
     positions: np.ndarray, leaf_scale: np.ndarray, offsets: np.ndarray, depth: int
 ) -> np.ndarray:
@@ -211,7 +211,7 @@ def _point_nodes(
     return out
 
 
-@numba.njit(cache=True)
+@njit
 def _first_max(v: np.ndarray) -> int:
     """``np.argmax`` of an array without NaN: the first maximum."""
     move = 0
@@ -221,7 +221,7 @@ def _first_max(v: np.ndarray) -> int:
     return move
 
 
-@numba.njit(cache=True)
+@njit
 def _greedy_kernel(
     nodes: np.ndarray,
     tnode: np.ndarray,
@@ -256,7 +256,7 @@ def _greedy_kernel(
     return values
 
 
-@numba.njit(cache=True)
+@njit
 def _marginal_kernel(
     nodes: np.ndarray,
     tnode: np.ndarray,
@@ -295,7 +295,7 @@ def _marginal_kernel(
         moves[i] = move
 
 
-@numba.njit(cache=True)
+@njit
 def _decide_kernel(
     marginal: bool,
     est: np.ndarray,

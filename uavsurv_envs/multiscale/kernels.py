@@ -19,7 +19,8 @@ Bit-identity rules kept here:
 * ``np.remainder`` is ``fmod`` with the sign fix of numpy's ``npy_divmod``.
 
 Compiled code is cached on disk (``cache=True``), so only the first run after an install pays
-the compilation (measured by ``python -m benchmarks.bench_observation``).
+the compilation (measured by ``python -m benchmarks.bench_observation``); where no cache
+location is writable it is compiled in memory, with one warning (:mod:`uavsurv_envs._core.jit`).
 """
 
 from __future__ import annotations
@@ -28,11 +29,7 @@ import math
 
 import numpy as np
 
-try:
-    import numba
-except ImportError:  # pragma: no cover - numba is a core dependency
-    numba = None
-
+from uavsurv_envs._core.jit import njit
 
 # Columns of the integer node table (``node_table``) and the float one (``node_ftable``).
 NI_DEPTH, NI_ROW, NI_COL = 14, 15, 16  # after the 14 neighbours
@@ -47,10 +44,8 @@ IP_DEPTH, IP_LEAF_SIDE, IP_NOISE, IP_DETECT, IP_FALSE_ALARM, IP_LIMITED = range(
 N_IPARAMS = 6
 
 
-def _njit(func):
-    if numba is None:  # pragma: no cover
-        return func
-    return numba.njit(cache=True, fastmath=False, nogil=True)(func)
+_njit = njit(fastmath=False, nogil=True)
+"""Without numba the functions stay plain Python (:func:`uavsurv_envs._core.jit.njit`)."""
 
 
 @_njit

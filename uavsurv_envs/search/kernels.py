@@ -28,16 +28,18 @@ Not compiled (the core falls back to the numpy reference for the whole step, exa
 and the dense merge (``column_merge=False``, a test switch). Regions and no-fly cells are
 compiled (they only change the move table).
 
-The compiled code is cached on disk (``cache=True``, in ``__pycache__`` beside this file, or in
-``NUMBA_CACHE_DIR``); where that is not writable numba compiles in memory, with a warning.
+The compiled code is cached on disk (``cache=True``, in ``__pycache__`` beside this file, in
+``NUMBA_CACHE_DIR`` or the user's cache directory); where none is writable it is compiled in
+memory, with one warning (:mod:`uavsurv_envs._core.jit`).
 """
 
 from __future__ import annotations
 
 import ctypes
 
-import numba as nb
 import numpy as np
+
+from uavsurv_envs._core.jit import njit
 
 LOGE2 = float(np.log(2.0))
 
@@ -50,7 +52,7 @@ from compiled code with a bit generator's ``ctypes.state_address``."""
 RULE_NONE, RULE_BU, RULE_AVG, RULE_WIOG, RULE_SDM = range(5)
 RULE_CODES = {"none": RULE_NONE, "bu": RULE_BU, "avg": RULE_AVG, "wiog": RULE_WIOG, "sdm": RULE_SDM}
 
-_JIT = dict(cache=True, nogil=True, fastmath=False)
+_JIT = dict(nogil=True, fastmath=False)
 
 
 def draw_uniforms(states: np.ndarray, u: np.ndarray, drops: np.ndarray | None) -> None:
@@ -61,7 +63,7 @@ def draw_uniforms(states: np.ndarray, u: np.ndarray, drops: np.ndarray | None) -
     _draw(_PCG64_NEXT_DOUBLE, states, u, np.empty((0, 0, 0)) if drops is None else drops)
 
 
-@nb.njit(**_JIT)
+@njit(**_JIT)
 def _draw(next_double, states, u, drops):
     for b in range(u.shape[0]):
         for i in range(u.shape[1]):
@@ -72,7 +74,7 @@ def _draw(next_double, states, u, drops):
                 drops[b, i, j] = next_double(states[b])
 
 
-@nb.njit(**_JIT)
+@njit(**_JIT)
 def _logaddexp(x, y):
     """numpy's ``npy_logaddexp`` (the scalar loop of ``np.logaddexp``)."""
     if x == y:
@@ -85,12 +87,12 @@ def _logaddexp(x, y):
     return tmp
 
 
-@nb.njit(**_JIT)
+@njit(**_JIT)
 def _log_sigmoid(x):
     return -_logaddexp(0.0, -x)
 
 
-@nb.njit(**_JIT)
+@njit(**_JIT)
 def _clip(x, cap):
     if x < -cap:
         return -cap
@@ -99,7 +101,7 @@ def _clip(x, cap):
     return x
 
 
-@nb.njit(inline="always", **_JIT)
+@njit(inline="always", **_JIT)
 def _merge_cell(
     rule, b, i, c, lo, st, nbr, deg, pos, obs_llr, now, n_uavs, cap, unvisited_literal,
     receivers_all, log_w, log_1w, log_table, buf_lo, buf_st, buf_fr, buf_val,
@@ -206,7 +208,7 @@ def _merge_cell(
     return own_lo, tmax
 
 
-@nb.njit(inline="always", **_JIT)
+@njit(inline="always", **_JIT)
 def _mark_dirty(dirty, dirty_n, b, i, c, n_cells):
     """Note that UAV ``i``'s log-odds of cell ``c`` changed in episode ``b`` (the belief's
     ``tanh`` is recomputed there, :func:`uavsurv_envs.search.views._belief_tanh`); a full list
@@ -219,7 +221,7 @@ def _mark_dirty(dirty, dirty_n, b, i, c, n_cells):
         dirty_n[b] = dirty.shape[1] + 1
 
 
-@nb.njit(inline="always", **_JIT)
+@njit(inline="always", **_JIT)
 def _trigger(stamps, b, i, j, c, now, mark, trig_h, trig_c, n_trig):
     """Cell ``c`` triggers for the linked pair ``(i, j)`` (different stamps, or both observed
     it now): list ``(i, c)`` and ``(j, c)`` once each; the new list length."""
@@ -239,7 +241,7 @@ def _trigger(stamps, b, i, j, c, now, mark, trig_h, trig_c, n_trig):
     return n_trig
 
 
-@nb.njit(**_JIT)
+@njit(**_JIT)
 def step(
     actions, u, drops, targets, pos, logodds, stamps, log_cell, log_det, known, cnt_pos,
     cnt_neg, links, adjacency, detection, obs_llr, t, team_declared, rewards, terminated,
@@ -488,7 +490,7 @@ def step(
         truncated[b] = (not finished) and now >= max_cycles
 
 
-@nb.njit(**_JIT)
+@njit(**_JIT)
 def gather_dirty(logodds, n_uavs, dirty, dirty_n, index, values):
     """The UAVs' log-odds listed as changed by :func:`step` (``dirty``/``dirty_n``; a full list
     means every cell of the episode): their flat indices into ``(N, A, C)`` go to ``index``
@@ -518,7 +520,7 @@ def gather_dirty(logodds, n_uavs, dirty, dirty_n, index, values):
     return k
 
 
-@nb.njit(**_JIT)
+@njit(**_JIT)
 def observations(obs, pos, links, t, stamps, gs_cell, inv_max_cycles, tanh, clear):
     """The channels of :func:`uavsurv_envs.search.views.observations` into the zeroed float32
     ``obs`` ``(N, A, K, C)``: the belief ``(float32(tanh) + 1) * 0.5`` from numpy's float64
