@@ -10,9 +10,10 @@ One step (thesis Fig. 4.1 and section 3.2.3), for every UAV at once:
 0. (chapter 7's missions, off by default) UAVs scheduled to fail at this step, or failing with
    ``uav_failure_prob``, are lost before they move (:meth:`SearchCore._losses`);
 1. move by its action (:mod:`~uavsurv_envs.search.actions`; a move off the grid or into a cell
-   that cannot be entered stays); with ``flight_time`` a flown step costs one unit of battery,
-   a step parked at the ground station recharges, and a UAV whose battery is empty away from
-   the station is lost here;
+   that cannot be entered stays); with ``flight_time`` a step that starts and ends at the
+   ground station is parked and recharges, any other step costs one unit of battery (never
+   below 0), and a UAV whose battery is empty away from the station is lost here
+   (:meth:`SearchCore._fly`);
 2. take one binary reading of the cell it is in (Eq. 3.4; in an occluded cell with
    ``(occluded_p, occluded_q)``);
 3. update its own map by Bayes' rule (Eq. 4.1 in log-odds,
@@ -33,7 +34,6 @@ from typing import Any
 import numpy as np
 
 from uavsurv_envs.search import actions, reward, sensor_log, views
-from uavsurv_envs.search import actions as actions_module
 from uavsurv_envs.search.communication import Communication
 from uavsurv_envs.search.config import SearchConfig
 from uavsurv_envs.search.occupancy import (
@@ -97,7 +97,8 @@ class SearchCore:
         t: ``(N,)`` int64 steps taken.
         alive: ``(N, A)`` bool, the UAVs not lost (all True unless a loss feature is on).
         lost_at: ``(N, A)`` int64 step at which each UAV was lost (0 = not lost).
-        battery: ``(N, A)`` float64 remaining steps of flight (``flight_time``), or None.
+        battery: ``(N, A)`` float64 remaining steps of flight (``flight_time``), in
+            ``[0, flight_time]``, or None.
         enterable: ``(C,)`` bool cells a UAV may enter; occluded: ``(C,)`` bool occluded cells.
         comm: the :class:`~uavsurv_envs.search.communication.Communication` stage.
     """
@@ -268,7 +269,7 @@ class SearchCore:
         start = self.pos
         self.pos = pos = self.move_table[self.pos, actions]
         if self.battery is not None:
-            self._fly(start, actions)
+            self._fly(start)
         alive = self.alive
         everyone = self._everyone_alive()
         # 2. read the sensor (Eq. 3.4): one uniform per UAV from each episode's generator
@@ -451,17 +452,31 @@ class SearchCore:
                 lost[b] |= rng.random(self.n_uavs) < prob
         self._lose(lost)
 
-    def _fly(self, start: np.ndarray, actions: np.ndarray) -> None:
-        """Battery of step 1: parked at the station (it was there and stayed) recharges
-        ``flight_time / recharge_steps``; any other step of a UAV costs one unit; a UAV whose
-        battery is empty after its move, away from the station, is lost."""
+    def _fly(self, start: np.ndarray) -> None:
+        """Battery of step 1 (``pos`` already moved from ``start``), in ``[0, flight_time]``.
+
+        * *Parked*: a UAV that starts and ends the step at the ground station -- it stayed
+          (action 0), or its move was blocked (off the grid, into a cell that cannot be
+          entered), which leaves it in place like a stay -- recharges ``flight_time /
+          recharge_steps``, up to full.
+        * Any other step of a flying UAV costs one unit, the battery floored at 0 (a fractional
+          remainder, from a fractional recharge, is spent whole).
+        * A UAV whose battery is empty (0) after its move, away from the station, is lost; one
+          that lands empty at the station is not, and may park there.
+
+        So no battery leaves ``[0, flight_time]`` (the observation's and ``state()``'s
+        fractions stay in their ``Box(0, 1)``), and a UAV can neither fly nor hover below
+        empty: a blocked move at the station used to count as flight that never triggered
+        the loss and drove the battery negative.
+        """
         cfg = self.config
         full = float(cfg.flight_time)
-        parked = (start == self.gs_cell) & (actions == actions_module.STAY) & self.alive
+        at_station = self.pos == self.gs_cell
+        parked = (start == self.gs_cell) & at_station & self.alive
         flying = self.alive & ~parked
         self.battery[parked] = np.minimum(full, self.battery[parked] + full / cfg.recharge_steps)
-        self.battery[flying] -= 1.0
-        self._lose(flying & (self.battery <= 0.0) & (self.pos != self.gs_cell))
+        self.battery[flying] = np.maximum(self.battery[flying] - 1.0, 0.0)
+        self._lose(flying & (self.battery <= 0.0) & ~at_station)
 
     # ------------------------------------------------------------------ views
     def action_masks(self, slot: int | None = None) -> np.ndarray:

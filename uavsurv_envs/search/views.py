@@ -25,7 +25,8 @@ BELIEF, POSITION, TEAMMATES, STALENESS, GROUND_STATION_CELL = range(N_CHANNELS)
 EXTRA_CHANNELS = ("battery", "blocked", "occluded")
 """Channels added after :data:`CHANNELS` only when their feature is on (so the thesis's set-ups
 keep their five): ``battery`` (``flight_time``: the UAV's remaining battery as a fraction of a
-full one, the same value in every cell), ``blocked`` (``region_mask`` or ``no_fly_cells``: 1 in
+full one, in [0, 1] (the core keeps the battery in ``[0, flight_time]``), the same value in
+every cell), ``blocked`` (``region_mask`` or ``no_fly_cells``: 1 in
 the cells that cannot be entered) and ``occluded`` (``occluded_cells``: 1 in occluded cells)."""
 
 
