@@ -42,8 +42,9 @@ def test_a_blocked_move_at_the_station_recharges():
     env = search_v0.parallel_env(grid_shape=(1, 3), n_uavs=1, flight_time=4, recharge_steps=4,
                                  start="ground_station", n_targets=0, max_cycles=50)  # fmt: skip
     env.reset(seed=0)
-    for action, battery in [(EAST, 3.0), (EAST, 2.0), (WEST, 1.0), (WEST, 0.0),  # home, empty
-                            (NORTH, 1.0), (WEST, 2.0), (SOUTH, 3.0), (STAY, 4.0), (WEST, 4.0)]:  # fmt: skip
+    out = [(EAST, 3.0), (EAST, 2.0), (WEST, 1.0), (WEST, 0.0)]  # home, empty: not lost
+    blocked = [(NORTH, 1.0), (WEST, 2.0), (SOUTH, 3.0), (STAY, 4.0), (WEST, 4.0)]
+    for action, battery in out + blocked:
         env.step({"uav_0": action})
         assert _battery(env)[0] == battery, action
     assert env.core.alive.all()
