@@ -20,7 +20,10 @@ Each policy declares in :attr:`Policy.required_env_kwargs` the environment setti
 (merge strategy, communication topology, start at the ground station, ...).
 :meth:`Policy.env_kwargs` merges them into the user's kwargs and raises ``ValueError`` when the
 user asked for a conflicting value, so that an algorithm cannot be paired with the wrong
-environment by accident.
+environment by accident. A policy made for one environment (a learned policy: its training env)
+declares the rest of that environment in :attr:`Policy.preferred_env_kwargs`: settings it runs
+best with but does not need. A comparison of several policies runs every row with both, or
+refuses (:func:`baselines.evaluation.scenario.like_for_like`).
 """
 
 from __future__ import annotations
@@ -37,6 +40,18 @@ _REGISTRY: dict[str, Callable[..., Policy]] = {}
 class EnvShiftWarning(UserWarning):
     """A policy is evaluated on other env settings than it was made for (a learned policy off
     its training env): legitimate for robustness studies, and said once per setting."""
+
+
+def same_setting(a: Any, b: Any) -> bool:
+    """Whether two values of an env argument are the same setting (lists as tuples: JSON and
+    YAML give lists where the env configs hold tuples)."""
+
+    def plain(value: Any) -> Any:
+        if isinstance(value, (list, tuple)):
+            return tuple(plain(v) for v in value)
+        return value
+
+    return bool(plain(a) == plain(b))
 
 
 POLICY_STREAM = 0x0B5E
@@ -69,25 +84,35 @@ class Policy(ABC):
         env_name: ``"search"`` or ``"observation"``.
         centralized: whether decisions use the ground station's (global) information.
         required_env_kwargs: environment settings the algorithm needs (see module docstring).
+        preferred_env_kwargs: None, or the environment the policy was made for (a learned
+            policy's training env): every argument but the required ones, those not listed at
+            the env's defaults. Other values are allowed (with an :class:`EnvShiftWarning`).
     """
 
     name: ClassVar[str] = "policy"
     env_name: ClassVar[str] = "search"
     centralized: ClassVar[bool] = False
     required_env_kwargs: ClassVar[Mapping[str, Any]] = {}
+    preferred_env_kwargs: ClassVar[Mapping[str, Any] | None] = None
 
     def env_kwargs(self, user_kwargs: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """Return ``user_kwargs`` completed with :attr:`required_env_kwargs`.
 
         Raises:
-            ValueError: if the user set one of the required keys to another value.
+            ValueError: if the user (or the ``scenario`` preset they named) set one of the
+                required keys to another value.
         """
+        from uavsurv_envs import scenarios
+
         kwargs = dict(user_kwargs or {})
+        preset = scenarios.get(kwargs["scenario"]) if kwargs.get("scenario") else {}
         for key, value in self.required_env_kwargs.items():
-            if key in kwargs and kwargs[key] != value:
+            given = kwargs.get(key, preset.get(key, value))
+            if not same_setting(given, value):
+                source = "" if key in kwargs else f" (by the scenario {kwargs['scenario']!r})"
                 raise ValueError(
                     f"{self.name} needs the environment setting {key}={value!r}, "
-                    f"but {key}={kwargs[key]!r} was given"
+                    f"but {key}={given!r} was given{source}"
                 )
             kwargs[key] = value
         return kwargs

@@ -122,6 +122,27 @@ def training_env_kwargs(cfg: Mapping[str, Any]) -> dict[str, Any]:
     return {k: _tuples(v) for k, v in resolved.items()}
 
 
+def training_arguments(cfg: Mapping[str, Any]) -> dict[str, Any]:
+    """The run's env arguments as its config gives them, its ``scenario`` preset expanded (and
+    the preset's name dropped: what it sets is compared key by key)."""
+    from uavsurv_envs import scenarios
+
+    given = scenarios.apply(cfg["env"], {k: _tuples(v) for k, v in cfg["env_kwargs"].items()})
+    return {k: _tuples(v) for k, v in given.items() if k != "scenario"}
+
+
+def preferred_env_kwargs(cfg: Mapping[str, Any], required: Mapping[str, Any]) -> dict[str, Any]:
+    """Every env argument of the run but ``required``: its :func:`training_arguments`, the others
+    at the env's defaults (``max_cycles=None`` stays None: the env derives it from the grid)."""
+    if cfg["env"] == "search":
+        from uavsurv_envs.search.config import PARAMS
+    else:
+        from uavsurv_envs.multiscale.config import PARAMS
+    given = training_arguments(cfg)
+    skip = {"scenario", "render_mode", *required}
+    return {p.name: given.get(p.name, _tuples(p.default)) for p in PARAMS if p.name not in skip}
+
+
 def shape_keys(cfg: Mapping[str, Any]) -> tuple[str, ...]:
     """:data:`SHAPE_KEYS` of the run's env (with ``state_targets`` for a search coordinator);
     none for size-free inputs (:func:`training.features.size_free`)."""
@@ -174,7 +195,8 @@ def coordinator_batch_obs(venv: Any, env: str) -> np.ndarray:
 class TrainedPolicy(Policy):
     """A policy trained on one env configuration (``cfg``: ``env``, ``mode``, ``env_kwargs``):
     it requires only its shape keys (:func:`shape_keys`) and takes its training values as the
-    defaults of every other env argument; different values are allowed, with an
+    defaults of every other env argument (:attr:`preferred_env_kwargs`, which a comparison
+    applies to every row); different values are allowed, with an
     :class:`~baselines.base.EnvShiftWarning` (module docstring)."""
 
     name = "learned"
@@ -187,6 +209,9 @@ class TrainedPolicy(Policy):
         self.required_env_kwargs = {  # type: ignore[misc]
             k: self.training_env_kwargs[k] for k in shape_keys(cfg)
         }
+        self.preferred_env_kwargs = preferred_env_kwargs(  # type: ignore[misc]
+            cfg, self.required_env_kwargs
+        )
         self.solver = None
 
     def env_kwargs(self, user_kwargs: Mapping[str, Any] | None = None) -> dict[str, Any]:
@@ -198,14 +223,19 @@ class TrainedPolicy(Policy):
         Raises:
             ValueError: a shape key (:data:`SHAPE_KEYS`) differs from training.
         """
+        from uavsurv_envs import scenarios
+
         kwargs = super().env_kwargs(user_kwargs)
-        given = {k: _tuples(v) for k, v in self.cfg["env_kwargs"].items()}
-        final = {**{k: v for k, v in given.items() if k not in kwargs}, **kwargs}
+        preset = scenarios.get(kwargs["scenario"]) if kwargs.get("scenario") else {}
+        given = training_arguments(self.cfg)  # the user's values, and their preset's, win
+        final = {**{k: v for k, v in given.items() if k not in kwargs and k not in preset},
+                 **kwargs}  # fmt: skip
         # compare what the env will run with (training values where the user gave none)
         trained = self.training_env_kwargs
         resolved = training_env_kwargs({**self.cfg, "env_kwargs": final})
+        unshifted = ("info_format", "scenario")  # a preset's name: its values are compared
         shifted = {k: (trained[k], v) for k, v in resolved.items()
-                   if k in trained and v != trained[k] and k != "info_format"}  # fmt: skip
+                   if k in trained and v != trained[k] and k not in unshifted}  # fmt: skip
         if shifted:
             text = ", ".join(f"{k}={new!r} (trained with {old!r})"
                              for k, (old, new) in shifted.items())  # fmt: skip

@@ -3,20 +3,124 @@
 from baselines.evaluate import evaluate
 summary = evaluate("DDI", {"n_uavs": 3}, runs=200, seed=0, jobs=2)
 summary = evaluate("DDI", {"n_uavs": 3}, runs=200, backend="ray")   # the same numbers
+result = evaluate_comparison(["random", "CS", "DDI"], {"grid_shape": (8, 8)}, runs=200,
+                             n_uavs=[2, 3])   # every row on one scenario (like for like)
+
+:func:`evaluate` and :func:`evaluate_comparison` run their rows like for like
+(:func:`~baselines.evaluation.scenario.like_for_like`: the user's values, else what an algorithm
+requires, else a learned policy's training env, for every row, said in ``applied``);
+:func:`evaluate_settings` runs settings as they are given (each with its policy's
+requirements), for studies whose points differ on purpose (the reproduction).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
-from ..base import make_policy
+from ..base import Policy
 from .backends import Journal, execute
-from .runner import ENVS, Setting
+from .runner import ENVS, Setting, build_policy
+from .scenario import argument, common, like_for_like, resolve
+from .specs import AlgoSpec, parse_algo
 from .stats import summarize_observation, summarize_search
 
-__all__ = ["check_setting", "evaluate", "evaluate_settings"]
+__all__ = [
+    "Comparison",
+    "check_setting",
+    "evaluate",
+    "evaluate_comparison",
+    "evaluate_settings",
+    "plan_comparison",
+]
+
+
+def _policy(algo: str, policy_kwargs: Mapping[str, Any], env: str) -> Policy:
+    """The policy of a setting (a learned one loaded once per process), checked for ``env``."""
+    if env not in ENVS:
+        raise ValueError(f"env must be one of {ENVS}, got {env!r}")
+    try:
+        policy = build_policy(algo, policy_kwargs)
+    except (OSError, ImportError) as exc:  # a saved policy's missing file or library
+        raise ValueError(f"{algo}: {exc}") from None
+    policy_env = getattr(policy, "env_name", env)
+    if policy_env not in (env, "any"):
+        raise ValueError(f"{algo} is a policy for the {policy_env!r} environment, not {env!r}")
+    return policy
+
+
+@dataclass(frozen=True)
+class Comparison:
+    """The settings of one comparison, like for like.
+
+    Attributes:
+        settings: per algorithm and team size (tags ``label`` and ``n_uavs``), in that order.
+        env_kwargs: what every row is built with (before its team size and its algorithm's own
+            information sharing).
+        applied: the values algorithms brought to every row (see
+            :func:`~baselines.evaluation.scenario.like_for_like`); each has a one-line ``text``.
+    """
+
+    settings: list[Setting]
+    env_kwargs: dict[str, Any]
+    applied: list[dict[str, Any]] = field(default_factory=list)
+
+
+def plan_comparison(
+    algos: Sequence[str | AlgoSpec],
+    env: str,
+    env_kwargs: Mapping[str, Any] | None,
+    *,
+    n_uavs: Sequence[int] | None = None,
+    defaults: Mapping[str, Any] | None = None,
+    names: Mapping[str, str] | None = None,
+) -> Comparison:
+    """The settings that compare ``algos`` on one scenario (no episode is run).
+
+    Args:
+        algos: :func:`~baselines.make_policy` names or ``NAME[key=value,...]`` items, or
+            :class:`~baselines.evaluation.specs.AlgoSpec` (label, name, policy kwargs).
+        env: ``"search"`` or ``"observation"``.
+        env_kwargs: the user's environment arguments.
+        n_uavs: the team sizes to run every algorithm with (else the one team size of the
+            scenario: the user's, an algorithm's, else the env's or ``defaults``').
+        defaults: the caller's own defaults, below every algorithm's values.
+        names: how the user sets each argument, for the messages (``{"start": "--start"}``).
+
+    Raises:
+        ValueError: unknown algorithms, bad arguments, or settings the rows cannot share (one
+            line: which argument, which values, who asked for them).
+    """
+    specs = [parse_algo(a) if isinstance(a, str) else a for a in algos]
+    if not specs:
+        raise ValueError("no algorithm given")
+    labels = [s.label for s in specs]
+    duplicates = sorted({label for label in labels if labels.count(label) > 1})
+    if duplicates:
+        raise ValueError(f"algorithms given more than once: {duplicates}")
+    kwargs = dict(env_kwargs or {})
+    if n_uavs is not None:
+        if "n_uavs" in kwargs:
+            raise ValueError("give the team sizes once: n_uavs, or env_kwargs['n_uavs']")
+        n_uavs = sorted(set(n_uavs))
+        if not n_uavs:
+            raise ValueError("n_uavs: no team size given")
+    policies = [(s.label, _policy(s.name, s.kwargs, env)) for s in specs]
+    demands = [(label, p.required_env_kwargs, p.preferred_env_kwargs) for label, p in policies]
+    vary = {} if n_uavs is None else {"n_uavs": list(n_uavs)}
+    shared, applied = like_for_like(env, demands, kwargs, vary=vary, defaults=defaults,
+                                    names=names)  # fmt: skip
+    sizes = list(n_uavs) if n_uavs is not None else [argument(env, shared, "n_uavs")]
+    settings = []
+    for spec in specs:
+        for n in sizes:
+            row = {**shared, "n_uavs": n}
+            tags = {"label": spec.label, "n_uavs": n}
+            settings.append(Setting(spec.name, row, dict(spec.kwargs), env, tags))
+    return Comparison(settings, shared, applied)
 
 
 def check_setting(setting: Setting, seed: int) -> dict[str, Any]:
@@ -26,17 +130,7 @@ def check_setting(setting: Setting, seed: int) -> dict[str, Any]:
     Returns:
         ``env_kwargs`` (effective, with the policy's requirements) and ``solver``.
     """
-    if setting.env not in ENVS:
-        raise ValueError(f"env must be one of {ENVS}, got {setting.env!r}")
-    try:
-        policy = make_policy(setting.algo, **setting.policy_kwargs)
-    except (OSError, ImportError) as exc:  # a saved policy's missing file or library
-        raise ValueError(f"{setting.algo}: {exc}") from None
-    policy_env = getattr(policy, "env_name", setting.env)
-    if policy_env not in (setting.env, "any"):
-        raise ValueError(
-            f"{setting.algo} is a policy for the {policy_env!r} environment, not {setting.env!r}"
-        )
+    policy = _policy(setting.algo, setting.policy_kwargs, setting.env)
     env_kwargs = policy.env_kwargs(setting.env_kwargs)
     if setting.env == "search":
         from uavsurv_envs import search_v0 as module
@@ -135,8 +229,9 @@ def evaluate(
 
     Args:
         algo: :func:`~baselines.make_policy` name (``"DDI"``, ``"ppo:runs/model.zip"``, ...).
-        env_kwargs: environment arguments; the policy's required settings are added and a
-            conflicting value raises ``ValueError``.
+        env_kwargs: environment arguments; the policy's required settings are added (a
+            conflicting value raises ``ValueError``), and a learned policy's training values
+            fill in the others (said in ``applied``, as :func:`evaluate_comparison`).
         runs: number of episodes, >= 1.
         seed: seed of the first episode.
         jobs: worker processes, >= 1.
@@ -149,6 +244,7 @@ def evaluate(
 
     Returns:
         Always ``algo``, ``env``, ``env_kwargs`` (as used, with the policy's requirements),
+        ``applied`` (the values the policy brought, :func:`plan_comparison`),
         ``policy_kwargs``, ``solver`` (None for policies that do not plan), ``seed``, ``runs``,
         ``wall_time`` and ``cpu_ms_per_episode`` (mean CPU time of an episode in its worker
         process; these two vary from run to run, everything else is reproducible).
@@ -161,11 +257,73 @@ def evaluate(
     Raises:
         ValueError: unknown ``algo`` or ``env``, invalid arguments or conflicting settings.
     """
-    setting = Setting(algo, dict(env_kwargs or {}), dict(policy_kwargs or {}), env)
+    spec = AlgoSpec(algo, algo, dict(policy_kwargs or {}))
+    plan = plan_comparison([spec], env, env_kwargs)
+    setting = dataclasses.replace(plan.settings[0], tags={})
     summaries, rows = evaluate_settings([setting], runs, seed, jobs, progress=progress, desc=algo,
                                         backend=backend, ray_address=ray_address)  # fmt: skip
     summary = summaries[0]
     summary["wall_time"] = summary.pop("wall_time_all_settings")
+    summary["applied"] = plan.applied
     if return_rows:
         summary["rows"] = rows[0]
     return summary
+
+
+def evaluate_comparison(
+    algos: Sequence[str | AlgoSpec],
+    env_kwargs: Mapping[str, Any] | None,
+    runs: int,
+    seed: int = 0,
+    jobs: int = 1,
+    env: str = "search",
+    *,
+    n_uavs: Sequence[int] | None = None,
+    progress: bool = False,
+    return_rows: bool = False,
+    backend: str = "local",
+    ray_address: str | None = None,
+) -> dict[str, Any]:
+    """Compare ``algos`` on one scenario, like for like, on the same episodes.
+
+    Every row (algorithm x team size) runs with the same env arguments but the team size and
+    its algorithm's own information sharing: the user's ``env_kwargs``, else what an algorithm
+    requires, else a learned policy's training env (:func:`plan_comparison`); settings the rows
+    cannot share are refused before any episode runs.
+
+    Args:
+        algos: names, ``NAME[key=value,...,label=...]`` items or
+            :class:`~baselines.evaluation.specs.AlgoSpec`.
+        env_kwargs, runs, seed, jobs, env, progress, backend, ray_address: as :func:`evaluate`.
+        n_uavs: team sizes to run every algorithm with (default: the scenario's one size).
+        return_rows: also return the episodes' rows (per summary) under ``"rows"``.
+
+    Returns:
+        ``summaries`` (as :func:`evaluate`'s, with ``label`` and ``n_uavs``, per algorithm
+        then team size), ``env_kwargs`` (every row's, before its team size and own settings),
+        ``applied`` (what algorithms brought to every row, each with a one-line ``text``),
+        ``scenario`` (the resolved arguments every row shares), ``varied`` (those that differ:
+        the team size and the algorithms' own), ``wall_time``.
+
+    Raises:
+        ValueError: as :func:`plan_comparison` and :func:`evaluate`.
+    """
+    plan = plan_comparison(algos, env, env_kwargs, n_uavs=n_uavs)
+    summaries, rows = evaluate_settings(plan.settings, runs, seed, jobs, progress=progress,
+                                        backend=backend, ray_address=ray_address)  # fmt: skip
+    wall = summaries[0].pop("wall_time_all_settings")
+    for summary in summaries:
+        summary.pop("wall_time_all_settings", None)
+    scenarios = [resolve(env, s["env_kwargs"]) for s in summaries]
+    shared = common(env, scenarios)
+    result: dict[str, Any] = {
+        "summaries": summaries,
+        "env_kwargs": plan.env_kwargs,
+        "applied": plan.applied,
+        "scenario": shared,
+        "varied": [k for k in scenarios[0] if k not in shared],
+        "wall_time": wall,
+    }
+    if return_rows:
+        result["rows"] = rows
+    return result

@@ -16,13 +16,13 @@ from uavsurv_envs.multiscale.config import PARAMS as OBSERVATION_PARAMS
 from uavsurv_envs.search.config import PARAMS as SEARCH_PARAMS
 
 from ..base import available_policies
-from .api import check_setting, evaluate_settings
+from .api import Comparison, check_setting, evaluate_settings, plan_comparison
 from .backends import BACKENDS, Journal, WorkerDied
 from .io import file_digest, write_csv, write_json
 from .plots import plot_comparison
 from .runner import ENVS, Setting
 from .scenario import common, resolve, scenario_line, scenario_title
-from .specs import accepts, check_names, parse_algos
+from .specs import AlgoSpec, accepts, check_names, parse_algos
 from .tables import observation_table, search_table
 
 SEARCH_PARAMS_BY_NAME = {p.name: p for p in SEARCH_PARAMS}
@@ -30,6 +30,7 @@ SEARCH_PARAMS_BY_NAME = {p.name: p for p in SEARCH_PARAMS}
 __all__ = [
     "DEFAULT_OBSERVATION_ALGOS",
     "DEFAULT_SEARCH_ALGOS",
+    "build_comparison",
     "build_parser",
     "build_settings",
     "main",
@@ -148,8 +149,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--n-uavs",
         nargs="+",
         default=None,
-        help="team sizes A: 3 | 2 3 5 | 2-5 (default: a listed learned policy's, the "
-        "--scenario's, else 3)",
+        help="team sizes A: 3 | 2 3 5 | 2-5 (default: the --scenario's, else a listed learned "
+        "policy's, else 3)",
     )
     # The env options' help comes from the env's parameter table (one source of truth).
     for flag, name, kind in ENV_FLAGS:
@@ -197,9 +198,8 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _user_env_kwargs(args: argparse.Namespace, learned: bool = False) -> dict[str, Any]:
-    """Environment arguments the user gave (plus the search env's ground-station start, unless
-    a learned policy is listed: it brings its training values)."""
+def _user_env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """The environment arguments the user gave (``--scenario`` included)."""
     search_only = {
         "grid_shape": args.grid,
         "p": args.p,
@@ -213,8 +213,8 @@ def _user_env_kwargs(args: argparse.Namespace, learned: bool = False) -> dict[st
         kwargs["scenario"] = args.scenario  # the preset's values, under the options below
     if args.env == "search":
         kwargs.update({k: v for k, v in search_only.items() if v is not None})
-        if args.start is not None or not (learned or args.scenario):
-            kwargs["start"] = args.start if args.start is not None else "ground_station"
+        if args.start is not None:
+            kwargs["start"] = args.start
     else:
         given = [k for k, v in search_only.items() if v is not None]
         if given:
@@ -243,15 +243,36 @@ def _user_env_kwargs(args: argparse.Namespace, learned: bool = False) -> dict[st
 
 
 def build_settings(args: argparse.Namespace) -> list[Setting]:
-    """The settings (algorithm x team size) of a command line, validated for names.
+    """The settings (algorithm x team size) of a command line: :func:`build_comparison`'s."""
+    return build_comparison(args).settings
 
-    When a learned policy (``PREFIX:PATH``) is listed, an unspecified ``--n-uavs`` and
-    ``--grid`` default to its (the first listed one's) training values, for every algorithm
-    listed; the learned policy also brings its training values for every other env argument
-    the command line leaves unspecified (see :class:`training.policy.LearnedPolicy`).
+
+def _defaults(env: str) -> dict[str, Any]:
+    """The command's own defaults, below every algorithm's values: three UAVs, and the search
+    env's UAVs start at the ground station (the chapter-5 set-up, which the planners need)."""
+    return {"n_uavs": 3, **({"start": "ground_station"} if env == "search" else {})}
+
+
+def _flag_names(env: str) -> dict[str, str]:
+    """How the command line sets each env argument (for the messages)."""
+    params = SEARCH_PARAMS if env == "search" else OBSERVATION_PARAMS
+    names = {p.name: "--env-kwargs" for p in params}
+    names.update({name: flag for flag, name, _ in ENV_FLAGS if name in names})
+    names["n_uavs"] = "--n-uavs"
+    return names
+
+
+def build_comparison(args: argparse.Namespace) -> Comparison:
+    """The settings (algorithm x team size) of a command line, like for like: every row shares
+    every env argument but the team size (``--n-uavs``) and its algorithm's own information
+    sharing (:func:`baselines.evaluation.scenario.like_for_like`). A value an algorithm
+    requires (DDI's ``start="ground_station"``, a learned policy's input shape) or a learned
+    policy's training value is applied to every row (and said in ``applied``) unless the
+    command line sets it; settings the rows cannot share are refused.
 
     Raises:
-        ValueError: unknown algorithms, malformed items, unusable global options.
+        ValueError: unknown algorithms, malformed items, unusable global options, settings the
+            rows cannot share.
     """
     _resolve_env(args)
     default_algos = DEFAULT_SEARCH_ALGOS if args.env == "search" else DEFAULT_OBSERVATION_ALGOS
@@ -268,41 +289,10 @@ def build_settings(args: argparse.Namespace) -> list[Setting]:
             raise ValueError(f"{option} is not an argument of any of {[s.label for s in specs]}")
         for spec in takers:
             policy_kwargs[spec.label].setdefault(key, value)
-    learned = [s for s in specs if ":" in s.name]
-    env_kwargs = _user_env_kwargs(args, learned=bool(learned))
-    trained = _load_learned(learned[0]).required_env_kwargs if learned else {}
-    preset_uavs = None
-    if args.scenario is not None:
-        from uavsurv_envs import scenarios
-
-        preset_uavs = scenarios.get(args.scenario).get("n_uavs")
-    if args.n_uavs is not None:
-        team_sizes = _team_sizes(args.n_uavs)
-    else:  # a learned policy's training value, else the scenario's, else 3
-        team_sizes = [int(trained.get("n_uavs", preset_uavs or 3))]
-    if "grid_shape" in trained and "grid_shape" not in env_kwargs:
-        env_kwargs["grid_shape"] = tuple(trained["grid_shape"])  # every row on one grid
-    return [
-        Setting(
-            spec.name,
-            {**env_kwargs, "n_uavs": n_uavs},
-            policy_kwargs[spec.label],
-            args.env,
-            tags={"label": spec.label, "n_uavs": n_uavs},
-        )
-        for spec in specs
-        for n_uavs in team_sizes
-    ]
-
-
-def _load_learned(spec: Any) -> Any:
-    """A listed learned policy (a missing file or a malformed config is a one-line error)."""
-    from ..base import make_policy
-
-    try:
-        return make_policy(spec.name, **spec.kwargs)
-    except (OSError, ImportError) as exc:
-        raise ValueError(f"{spec.name}: {exc}") from None
+    specs = [AlgoSpec(s.label, s.name, policy_kwargs[s.label]) for s in specs]
+    team_sizes = _team_sizes(args.n_uavs) if args.n_uavs is not None else None
+    return plan_comparison(specs, args.env, _user_env_kwargs(args), n_uavs=team_sizes,
+                           defaults=_defaults(args.env), names=_flag_names(args.env))  # fmt: skip
 
 
 def _check_out(out: str, name: str) -> Path:
@@ -374,7 +364,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.runs < 1 or args.jobs < 1:
             raise ValueError(f"--runs and --jobs must be >= 1, got {args.runs} and {args.jobs}")
         stem = _check_out(args.out, args.name)
-        settings = build_settings(args)
+        comparison = build_comparison(args)
+        settings = comparison.settings
         labels = list(dict.fromkeys(s.tags["label"] for s in settings))
         reference = args.reference
         if reference is None and args.env == "search":
@@ -469,6 +460,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "wall_time": wall,
             "scenario": shared,
             "varied": varied,
+            "applied": comparison.applied,
             "csv": csv_path.name,
             "csv_sha256": file_digest(csv_path),
             "rows": sum(len(group) for group in rows),
@@ -482,6 +474,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     else:
         table = observation_table(summaries)
     print(scenario_line(args.env, shared, varied))
+    for note in comparison.applied:
+        print(note["text"])
     print(table)
     if args.env == "search":
         print(f"gain % = ((T_ref - T) / T_ref) * 100 with T_ref the mean T of {reference}")

@@ -27,6 +27,7 @@ __all__ = [
     "ENVS",
     "SEARCH_ROW_KEYS",
     "Setting",
+    "build_policy",
     "run_chunk",
     "run_episode",
     "run_observation_batch",
@@ -87,7 +88,7 @@ class Setting:
 _LEARNED_CACHE: dict[tuple[str, str], Policy] = {}
 
 
-def _build_policy(algo: str, policy_kwargs: Mapping[str, Any]) -> Policy:
+def build_policy(algo: str, policy_kwargs: Mapping[str, Any]) -> Policy:
     """A fresh scripted policy per episode; learned models are loaded once per process."""
     if ":" not in algo:
         return make_policy(algo, **policy_kwargs)
@@ -95,6 +96,9 @@ def _build_policy(algo: str, policy_kwargs: Mapping[str, Any]) -> Policy:
     if key not in _LEARNED_CACHE:
         _LEARNED_CACHE[key] = make_policy(algo, **policy_kwargs)
     return _LEARNED_CACHE[key]
+
+
+_build_policy = build_policy  # the name video.py imports
 
 
 def _cells_text(cells: Iterable[Sequence[int]]) -> str:
@@ -139,7 +143,7 @@ def run_episode(
         Search env: the keys of :data:`SEARCH_ROW_KEYS` but ``run`` (cells as ``"r,c;r,c"``).
         Observation env: the row of ``run_observation_episode``.
     """
-    policy = _build_policy(algo, policy_kwargs or {})
+    policy = build_policy(algo, policy_kwargs or {})
     if env == "observation":
         unknown = sorted(set(record) - set(RECORDS))
         if unknown:
@@ -229,7 +233,7 @@ def run_search_batch(
         return []
     check_int("slots", slots, 1)
     start = time.process_time()
-    env_kwargs = _build_policy(setting.algo, setting.policy_kwargs).env_kwargs(setting.env_kwargs)
+    env_kwargs = build_policy(setting.algo, setting.policy_kwargs).env_kwargs(setting.env_kwargs)
     batch = SearchEpisodeBatch(min(slots, len(seeds)), **env_kwargs)
     queue = collections.deque(enumerate(seeds))
     running: dict[int, tuple[int, _SearchEpisode]] = {}
@@ -238,7 +242,7 @@ def run_search_batch(
     def start_next(slot: int) -> None:
         if queue:
             index, seed = queue.popleft()
-            policy = _build_policy(setting.algo, setting.policy_kwargs)  # fresh, as run_episode
+            policy = build_policy(setting.algo, setting.policy_kwargs)  # fresh, as run_episode
             episode = _SearchEpisode(
                 policy, batch.envs[slot], seed, setting.trace, setting.premerge
             )
@@ -558,7 +562,7 @@ def run_observation_batch(
     for first in range(0, len(seeds), slots):
         start = time.process_time()
         group = list(seeds[first : first + slots])
-        policies = [_build_policy(setting.algo, setting.policy_kwargs) for _ in group]
+        policies = [build_policy(setting.algo, setting.policy_kwargs) for _ in group]
         if config is None:
             config = ObservationConfig.create(**policies[0].env_kwargs(setting.env_kwargs))
         core = ObservationCore(config, n_envs=len(group))
@@ -595,7 +599,7 @@ def _batchable_observation(setting: Setting) -> bool:
     """Whether :func:`run_observation_batch` can run ``setting``'s episodes."""
     if ":" in setting.algo or setting.env_kwargs.get("render_mode") is not None:
         return False
-    policy = _build_policy(setting.algo, setting.policy_kwargs)
+    policy = build_policy(setting.algo, setting.policy_kwargs)
     return bool(getattr(policy, "reads_node_infos_only", False))
 
 

@@ -21,8 +21,8 @@ from baselines.evaluation.stats import summarize_observation
 SMALL = {"grid_shape": (4, 5), "n_uavs": 2}
 
 SEARCH_KEYS = set(
-    "algo env env_kwargs policy_kwargs solver seed runs wall_time cpu_ms_per_episode mean_time "
-    "std_time time_ci95 median_time error_rate error_ci95 fdr fdr_ci95 truncated_rate "
+    "algo env env_kwargs applied policy_kwargs solver seed runs wall_time cpu_ms_per_episode "
+    "mean_time std_time time_ci95 median_time error_rate error_ci95 fdr fdr_ci95 truncated_rate "
     "mean_obs_std mean_false_declarations mean_missed_targets".split()
 )
 
