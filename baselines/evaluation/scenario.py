@@ -261,7 +261,7 @@ def _applied_notes(
             "env_kwargs": dict(values),
             "required_by": list(by),
             "trained_with": list(trained),
-            "text": f"{pairs} for every row: {' and '.join(reasons)}",
+            "text": f"{pairs} for every row: {'; '.join(reasons)}",
         })  # fmt: skip
     return notes
 

@@ -169,7 +169,7 @@ def test_a_learned_policy_and_the_baselines_share_one_start(tmp_path, capsys):
     header, note = out.splitlines()[:2]
     assert header.startswith("scenario (search):") and "start='ground_station'" in header
     assert "varying" not in header
-    reason = f"required by DDI and the training value of {MODEL}"
+    reason = f"required by DDI; the training value of {MODEL}"
     assert note == f"start='ground_station' for every row: {reason}"
     data = json.loads((tmp_path / "evaluate.json").read_text())
     assert {s["env_kwargs"]["start"] for s in data["summaries"]} == {"ground_station"}
