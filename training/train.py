@@ -250,6 +250,13 @@ def check_args(args: Args) -> None:
     Raises:
         ValueError: with a message naming the bad value and what is allowed.
     """
+    from .batched_policy import BATCHED_ALGOS
+
+    if str(args.algo).lower() in BATCHED_ALGOS:  # MAPPO / IPPO: training.batched_ppo's checks
+        from .batched_ppo import check_args as check_batched_args
+
+        check_batched_args(args)
+        return
     from .policy import ALGOS, algo_class
 
     if args.env not in ENVS:
@@ -585,6 +592,12 @@ def main(args: Args) -> dict[str, Any]:
     Raises:
         ValueError: invalid arguments (checked before anything is built or written).
     """
+    from .batched_policy import BATCHED_ALGOS
+
+    if str(args.algo).lower() in BATCHED_ALGOS:  # MAPPO / IPPO on the batched TorchRL env
+        from .batched_ppo import main as batched_main
+
+        return batched_main(args)
     check_args(args)
     import torch
     import yaml
@@ -677,7 +690,7 @@ def parse_args(argv: list[str] | None = None) -> Args:
     )
     parser.add_argument("--env", choices=ENVS)
     parser.add_argument("--mode", choices=MODES)
-    parser.add_argument("--algo", help="ppo, a2c, dqn or maskable_ppo")
+    parser.add_argument("--algo", help="ppo, a2c, dqn, maskable_ppo, mappo or ippo")
     parser.add_argument("--config", help="YAML file (training/configs/*.yaml)")
     parser.add_argument("--total-timesteps", type=int, dest="total_timesteps")
     parser.add_argument("--seed", type=int)

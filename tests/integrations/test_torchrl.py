@@ -48,3 +48,44 @@ def test_array_infos_have_fixed_dtypes_and_shapes(name):
         for agent, info in infos.items():
             assert {k: (np.asarray(v).dtype, np.shape(v)) for k, v in info.items()} == shapes[agent]
     assert env.last_episode is not None and "episode" not in infos["uav_0"]
+
+
+def test_a_collector_over_the_batched_env_auto_resets_finished_episodes():
+    """TorchRL's Collector over the native batched env (uavsurv_envs.torchrl_env): the partial
+    resets of finished episodes go through, a trajectory ends where its episode does."""
+    import torch
+    from tensordict.nn import TensorDictModule
+    from torchrl.collectors import Collector
+    from torchrl.modules import MaskedCategorical, ProbabilisticActor
+
+    from uavsurv_envs.torchrl_env import GROUP, SearchTorchRLEnv
+
+    env = SearchTorchRLEnv(n_envs=4, seed=0, grid_shape=(5, 4), n_uavs=2, max_cycles=10)
+    uniform = TensorDictModule(lambda mask: torch.zeros(mask.shape),
+                               in_keys=[(GROUP, "action_mask")],
+                               out_keys=[(GROUP, "logits")])  # fmt: skip
+    policy = ProbabilisticActor(uniform, in_keys={"logits": (GROUP, "logits"),
+                                                 "mask": (GROUP, "action_mask")},
+                                out_keys=[(GROUP, "action")],
+                                distribution_class=MaskedCategorical)  # fmt: skip
+    torch.manual_seed(0)
+    collector = Collector(
+        env,
+        policy,
+        frames_per_batch=4 * 25,
+        total_frames=4 * 50,
+        auto_register_policy_transforms=False,
+    )
+    batches = list(collector)
+    collector.shutdown()
+    assert len(batches) == 2 and batches[0].batch_size == (4, 25)
+    for data in batches:
+        actions, masks = data[GROUP, "action"], data[GROUP, "action_mask"]
+        assert bool(masks.gather(-1, actions.unsqueeze(-1)).all())
+        done = data["next", "done"][..., 0]
+        assert bool(done.any())
+        traj = data["collector", "traj_ids"]
+        # a new trajectory starts right after every end of an episode
+        assert bool((traj[:, 1:] != traj[:, :-1])[done[:, :-1]].all())
+        seeds = data["episode_seed"]
+        assert bool((seeds[:, 1:] != seeds[:, :-1])[done[:, :-1]].all())

@@ -1,0 +1,705 @@
+"""MAPPO and IPPO on the batched TorchRL env: ``algo: mappo`` / ``algo: ippo`` in a
+``python -m training.train`` config::
+
+    python -m training.train --config training/configs/search_fast.yaml --out runs/fast
+
+Each iteration plays ``frames_per_batch`` team frames (episode-steps; ``n_envs`` episodes of
+``frames_per_batch / n_envs`` steps) on :class:`uavsurv_envs.torchrl_env.VectorTorchRLEnv`
+(one numpy call per step for every episode, same-step auto-reset handed over through TorchRL's
+partial ``_reset``), then runs ``num_epochs`` passes of TorchRL's ``ClipPPOLoss`` over
+minibatches of ``minibatch_size`` frames (every UAV of a frame together), with advantages
+from TorchRL's ``GAE`` on values computed during the rollout. The actor is shared by the UAVs
+(parameter sharing) and samples from TorchRL's ``MaskedCategorical`` on the env's masks; the
+critic reads the global picture (``mappo``) or each UAV's own input (``ippo``), see
+:mod:`training.batched_policy`. The inputs and the optional potential-based shaping are the
+SB3 path's (:mod:`training.features`), so a run evaluates exactly as it trained.
+
+Hyper-parameters (``algos: {mappo: {algo_kwargs: {...}}}``; BenchMARL's names): see
+:data:`PPO_KEYS`. Frames count episode-steps (BenchMARL, TorchRL); ``total_timesteps``, the
+progress log and ``timing.json`` count agent-steps (frames x A), as the SB3 path.
+
+Behaviour cloning (``imitation:``, the SB3 path's keys, :mod:`training.imitation`): the same
+demonstrations (:func:`training.imitation.collect`), cross-entropy of the masked actor and
+``value_coef`` x MSE of the critic on the expert's returns before training, then the fading
+imitation loss, ``steps_per_rollout`` minibatch steps after each rollout.
+
+Run folder (as the SB3 path's, :mod:`training.train`): ``config.yaml``, ``versions.json``,
+``model.pt`` / ``best_model.pt`` / ``checkpoints/`` (:mod:`training.batched_policy`),
+``evaluations.csv``, ``progress.csv`` (one row per iteration, also printed), ``timing.json``,
+``imitation.json``, ``tb/`` (TensorBoard scalars) and ``learning_curve.png`` (search time or g
+of the periodic evaluations; needs matplotlib).
+
+Randomness: torch's initialisation from ``seed``; the rollout's samples and the minibatch
+order from their own ``torch.Generator`` streams (seeded from ``seed``); the env's episodes
+from the vector env's per-slot seeds ``seed, seed + 1, ...``. The same seed on the same
+machine (and ``torch_threads``) gives the same run.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import importlib.util
+import json
+import math
+import sys
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .batched_policy import (
+    BATCHED_ALGOS,
+    MODEL_FILE,
+    build_networks,
+    critic_picture,
+    evaluate_summary,
+    net_settings,
+    save_model,
+)
+
+PPO_KEYS: dict[str, Any] = {
+    "lr": 3e-4,  # Adam's learning rate
+    "gamma": 0.99,
+    "lmbda": 0.95,  # GAE's lambda
+    "clip_epsilon": 0.2,
+    "entropy_coef": 0.01,
+    "critic_coef": 0.5,
+    "loss_critic_type": "l2",  # or smooth_l1 (TorchRL's default)
+    "num_epochs": 4,
+    "minibatch_size": 2048,  # frames (episode-steps, every UAV of each)
+    "frames_per_batch": 16384,  # frames per iteration: n_envs x steps per rollout
+    "share_param_critic": True,
+    "normalize_advantage": True,  # per minibatch, as SB3
+    "clip_grad_norm": True,
+    "clip_grad_val": 0.5,
+    "anneal_lr": False,  # linearly to 0 over total_timesteps
+}
+"""``algo_kwargs`` of ``mappo`` / ``ippo`` and their defaults (BenchMARL's names)."""
+
+
+def ppo_settings(algo_kwargs: Mapping[str, Any], n_envs: int) -> dict[str, Any]:
+    """``algo_kwargs`` completed with :data:`PPO_KEYS`, validated against ``n_envs``.
+
+    Raises:
+        ValueError: unknown key or a value out of range (named, with what is allowed).
+    """
+    bad = sorted(set(algo_kwargs) - set(PPO_KEYS))
+    if bad:
+        raise ValueError(f"unknown algo_kwargs {bad} for mappo/ippo; allowed: {sorted(PPO_KEYS)}")
+    out = {**PPO_KEYS, **dict(algo_kwargs)}
+    for key in ("lr", "clip_epsilon", "clip_grad_val", "entropy_coef", "critic_coef"):
+        value, low = out[key], 0 if key in ("entropy_coef", "critic_coef") else None
+        number = not isinstance(value, bool) and isinstance(value, (int, float))
+        if not number or not (value >= 0 if low == 0 else value > 0):
+            bound = ">= 0" if low == 0 else "> 0"
+            raise ValueError(f"algo_kwargs.{key} must be a number {bound}, got {value!r}")
+    for key in ("gamma", "lmbda"):
+        value = out[key]
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= 1:
+            raise ValueError(f"algo_kwargs.{key} must be in [0, 1], got {value!r}")
+    for key in ("num_epochs", "minibatch_size", "frames_per_batch"):
+        value = out[key]
+        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            raise ValueError(f"algo_kwargs.{key} must be an integer >= 1, got {value!r}")
+    for key in ("share_param_critic", "normalize_advantage", "clip_grad_norm", "anneal_lr"):
+        if not isinstance(out[key], bool):
+            raise ValueError(f"algo_kwargs.{key} must be true or false, got {out[key]!r}")
+    if out["loss_critic_type"] not in ("l2", "smooth_l1", "l1"):
+        raise ValueError(f"algo_kwargs.loss_critic_type must be l2, smooth_l1 or l1, got "
+                         f"{out['loss_critic_type']!r}")  # fmt: skip
+    if out["frames_per_batch"] % n_envs:
+        raise ValueError(
+            f"algo_kwargs.frames_per_batch ({out['frames_per_batch']}) must be a multiple of "
+            f"n_envs ({n_envs}): every episode slot plays frames_per_batch / n_envs steps"
+        )
+    if out["minibatch_size"] > out["frames_per_batch"]:
+        raise ValueError(f"algo_kwargs.minibatch_size ({out['minibatch_size']}) must be <= "
+                         f"frames_per_batch ({out['frames_per_batch']})")  # fmt: skip
+    return out
+
+
+def check_args(args: Any) -> Any:
+    """Validate a mappo/ippo run's :class:`training.train.Args` before anything is built.
+
+    The SB3 path's checks (env, its arguments, features, shaping, imitation, output folder)
+    run unchanged with the algorithm set aside; then this trainer's own.
+
+    Returns:
+        ``args``.
+
+    Raises:
+        ValueError: with a message naming the bad value and what is allowed.
+    """
+    from . import train
+
+    algo = str(args.algo).lower()
+    if algo not in BATCHED_ALGOS:
+        raise ValueError(f"algo must be one of {list(BATCHED_ALGOS)}, got {args.algo!r}")
+    if args.mode != "shared":
+        raise ValueError(f"{algo} trains the shared policy: --mode shared, not {args.mode!r}")
+    if args.mix:
+        raise ValueError(f"{algo} trains on one env configuration (mix is for the SB3 path)")
+    if args.init_model is not None:
+        raise ValueError(f"init_model is not implemented for {algo}")
+    if algo == "ippo" and args.critic == "central":
+        raise ValueError("ippo's critic is the UAV's own input; a central critic is algo: mappo")
+    train.check_args(dataclasses.replace(args, algo="ppo", algo_kwargs={}, policy_kwargs={},
+                                         critic="local"))  # fmt: skip
+    ppo_settings(args.algo_kwargs, args.n_envs)
+    net_settings(args.policy_kwargs)
+    return args
+
+
+def _run_cfg(args: Any) -> dict[str, Any]:
+    """The run's resolved arguments as written to ``config.yaml`` (``critic`` follows the
+    algorithm: central for mappo, local for ippo)."""
+    cfg = dataclasses.asdict(args)
+    cfg["algo"] = str(args.algo).lower()
+    cfg["critic"] = "central" if cfg["algo"] == "mappo" else "local"
+    return cfg
+
+
+# --------------------------------------------------------------------------- the trainer
+
+
+class Trainer:
+    """State of one run: env, networks, TorchRL loss and GAE, buffers (module docstring).
+
+    Args:
+        cfg: :func:`_run_cfg` of the run's arguments.
+    """
+
+    def __init__(self, cfg: dict[str, Any]) -> None:
+        import torch
+        from tensordict.nn import TensorDictModule
+        from torchrl.modules import MaskedCategorical, ProbabilisticActor
+        from torchrl.objectives import ClipPPOLoss
+        from torchrl.objectives.value import GAE
+
+        from uavsurv_envs.torchrl_env import GROUP, make_torchrl_env
+
+        from .features import search_potential
+        from .policy import _tuples, features_for
+
+        self.cfg = cfg
+        self.algo = cfg["algo"]
+        self.ppo = ppo_settings(cfg["algo_kwargs"], cfg["n_envs"])
+        self.net = net_settings(cfg["policy_kwargs"])
+        torch.manual_seed(int(cfg["seed"]))
+        env_kwargs = {k: _tuples(v) for k, v in cfg["env_kwargs"].items()}
+        self.env = make_torchrl_env(cfg["env"], cfg["n_envs"], int(cfg["seed"]), **env_kwargs)
+        venv = self.env.vector_env
+        self.config = venv.config
+        self.n, self.a = self.env.n_envs, self.env.n_agents
+        self.steps = self.ppo["frames_per_batch"] // self.n  # per rollout
+        self.features = features_for(cfg)
+        self.agent_index = np.tile(np.arange(self.a), self.n)
+        self.central = self.algo == "mappo"
+        probe = critic_picture(cfg["env"], venv.state(), venv.action_masks(), self.config)
+        self.dims = {"n_agents": self.a, "n_actions": self.env.n_actions,
+                     "actor_dim": self.features.dim, "critic_dim": int(probe.shape[1])}  # fmt: skip
+        self.actor, self.critic = build_networks(self.algo, self.dims, self.net,
+                                                 self.ppo["share_param_critic"])  # fmt: skip
+        shaping = dict(cfg.get("shaping") or {})
+        self.w_h, self.w_c = float(shaping.get("entropy", 0.0)), float(shaping.get("confirm", 0.0))
+        self.theta_plus = float(getattr(self.config, "theta_plus", 0.99))
+        self._potential = search_potential
+
+        critic_key = "picture" if self.central else (GROUP, "x")
+        actor_module = TensorDictModule(self.actor, in_keys=[(GROUP, "x")],
+                                        out_keys=[(GROUP, "logits")])  # fmt: skip
+        self.policy_module = ProbabilisticActor(
+            actor_module,
+            in_keys={"logits": (GROUP, "logits"), "mask": (GROUP, "action_mask")},
+            out_keys=[(GROUP, "action")],
+            distribution_class=MaskedCategorical,
+            return_log_prob=True,
+            log_prob_key=(GROUP, "action_log_prob"),
+        )
+        self.value_module = TensorDictModule(self.critic, in_keys=[critic_key],
+                                             out_keys=[(GROUP, "state_value")])  # fmt: skip
+        p = self.ppo
+        self.loss = ClipPPOLoss(
+            actor_network=self.policy_module,
+            critic_network=self.value_module,
+            clip_epsilon=p["clip_epsilon"],
+            entropy_coeff=p["entropy_coef"],
+            critic_coeff=p["critic_coef"],
+            loss_critic_type=p["loss_critic_type"],
+            normalize_advantage=p["normalize_advantage"],
+            normalize_advantage_exclude_dims=(-2,),  # statistics per UAV (TorchRL multi-agent)
+            functional=False,
+        )
+        self.loss.set_keys(
+            action=(GROUP, "action"),
+            sample_log_prob=(GROUP, "action_log_prob"),
+            value=(GROUP, "state_value"),
+            advantage=(GROUP, "advantage"),
+            value_target=(GROUP, "value_target"),
+            reward=(GROUP, "reward"),
+            done=(GROUP, "done"),
+            terminated=(GROUP, "terminated"),
+        )
+        self.gae = GAE(gamma=p["gamma"], lmbda=p["lmbda"], value_network=None, time_dim=0)
+        self.gae.set_keys(
+            value=(GROUP, "state_value"),
+            advantage=(GROUP, "advantage"),
+            value_target=(GROUP, "value_target"),
+            reward=(GROUP, "reward"),
+            done=(GROUP, "done"),
+            terminated=(GROUP, "terminated"),
+        )
+        self.params = [*self.actor.parameters(), *self.critic.parameters()]
+        self.optimizer = torch.optim.Adam(self.params, lr=p["lr"], eps=1e-5)
+        seed = int(cfg["seed"])
+        self.sample_gen = torch.Generator().manual_seed(seed * 2 + 1)
+        self.batch_gen = torch.Generator().manual_seed(seed * 2 + 2)
+        t, n, a = self.steps, self.n, self.a
+        self.buf = {
+            "x": torch.zeros(t, n, a, self.dims["actor_dim"]),
+            "mask": torch.zeros(t, n, a, self.env.n_actions, dtype=torch.bool),
+            "action": torch.zeros(t, n, a, dtype=torch.int64),
+            "log_prob": torch.zeros(t, n, a),
+            "value": torch.zeros(t, n, a, 1),
+            "next_value": torch.zeros(t, n, a, 1),
+            "reward": torch.zeros(t, n, a, 1),
+            "done": torch.zeros(t, n, a, 1, dtype=torch.bool),
+            "terminated": torch.zeros(t, n, a, 1, dtype=torch.bool),
+        }
+        if self.central:
+            self.buf["picture"] = torch.zeros(t, n, self.dims["critic_dim"])
+        self.td = self.env.reset()
+        self._phi = self._phi_of(self.td)
+        self.agent_steps = 0
+        self.episodes: list[dict[str, Any]] = []  # finished in the current iteration
+        self.demo: Any = None
+        self.imitation: dict[str, Any] = {}
+        self._inputs_cache: tuple[Any, Any, Any] | None = None
+
+    # -- inputs -------------------------------------------------------------------------------
+    def inputs(self, td: Any) -> tuple[Any, Any, Any]:
+        """``(x (N, A, D), masks (N, A, n), critic input)`` of a root tensordict."""
+        import torch
+
+        from uavsurv_envs.torchrl_env import GROUP
+
+        raw = td.get((GROUP, "observation")).numpy()
+        masks = td.get((GROUP, "action_mask"))
+        x = torch.from_numpy(self.features(raw.reshape(self.n * self.a, -1), self.agent_index))
+        x = x.view(self.n, self.a, -1)
+        if not self.central:
+            return x, masks, x
+        state = td.get("state").numpy()
+        picture = critic_picture(self.cfg["env"], state, masks.numpy().view(np.int8), self.config)
+        return x, masks, torch.from_numpy(picture)
+
+    def _phi_of(self, td: Any) -> np.ndarray | None:
+        """``(N,)`` shaping potentials of the UAVs' maps (None without shaping)."""
+        if not (self.w_h or self.w_c):
+            return None
+        from uavsurv_envs.torchrl_env import GROUP
+
+        raw = td.get((GROUP, "observation")).numpy()
+        cells = self.features.raw_dim // self.features.obs_shape[0]
+        prob = raw.reshape(self.n, self.a, -1)[:, :, :cells]
+        return self._potential(prob, self.w_h, self.w_c, self.theta_plus)
+
+    # -- rollout ------------------------------------------------------------------------------
+    def rollout(self) -> None:
+        """Play ``steps`` steps of every episode into the buffers (module docstring)."""
+        import torch
+
+        from uavsurv_envs.torchrl_env import GROUP
+
+        from .batched_policy import masked_actions
+
+        b, env = self.buf, self.env
+        gamma = float(self.ppo["gamma"])
+        td = self.td
+        cached = self._inputs_cache
+        x, masks, critic_in = cached if cached is not None else self.inputs(td)
+        with torch.no_grad():
+            value = self.critic(critic_in)
+            for t in range(self.steps):
+                logits = self.actor(x)
+                action = masked_actions(logits, masks, False, self.sample_gen)
+                log_prob = torch.log_softmax(logits.masked_fill(~masks, -math.inf), -1)
+                b["x"][t] = x
+                b["mask"][t] = masks
+                b["action"][t] = action
+                b["log_prob"][t] = log_prob.gather(-1, action.unsqueeze(-1)).squeeze(-1)
+                b["value"][t] = value
+                if self.central:
+                    b["picture"][t] = critic_in
+                td.set((GROUP, "action"), action)
+                stepped, td = env.step_and_maybe_reset(td)
+                nxt = stepped.get("next")
+                reward = nxt.get((GROUP, "reward"))[:, 0, 0].numpy().astype(np.float64)
+                done = nxt.get("done")[:, 0].numpy()
+                if self._phi is not None:
+                    phi_next = self._phi_of(td)  # the next root: new episodes where done
+                    reward = reward + np.where(done, 0.0, gamma * phi_next) - self._phi
+                    self._phi = phi_next
+                b["reward"][t] = torch.from_numpy(reward.astype(np.float32)).view(-1, 1, 1)
+                b["done"][t] = nxt.get((GROUP, "done"))
+                b["terminated"][t] = nxt.get((GROUP, "terminated"))
+                x, masks, critic_in = self.inputs(td)
+                value = self.critic(critic_in)
+                next_value = value
+                cut = done & ~nxt.get("terminated")[:, 0].numpy()
+                if cut.any():  # a time limit: bootstrap from the episode's final observation
+                    final = self.inputs(nxt)[2]
+                    next_value = value.clone()
+                    rows = torch.from_numpy(np.flatnonzero(cut))
+                    next_value[rows] = self.critic(final[rows])
+                b["next_value"][t] = next_value
+                self._collect_episodes()
+        self.td = td
+        self._inputs_cache = (x, masks, critic_in)
+        self.agent_steps += self.steps * self.n * self.a
+
+    def _collect_episodes(self) -> None:
+        venv_done = self.env.last_finished
+        if venv_done:
+            self.episodes.extend(venv_done)
+
+    # -- update -------------------------------------------------------------------------------
+    def batch(self) -> Any:
+        """The rollout as a ``[T, N]`` tensordict with GAE's advantages and value targets."""
+        from tensordict import TensorDict
+
+        from uavsurv_envs.torchrl_env import GROUP
+
+        b, t, n, a = self.buf, self.steps, self.n, self.a
+        data = TensorDict(
+            {
+                GROUP: TensorDict(
+                    {"x": b["x"], "action_mask": b["mask"], "action": b["action"],
+                     "action_log_prob": b["log_prob"], "state_value": b["value"]},
+                    batch_size=(t, n, a),
+                ),
+                "next": TensorDict(
+                    {GROUP: TensorDict(
+                        {"reward": b["reward"], "done": b["done"],
+                         "terminated": b["terminated"], "state_value": b["next_value"]},
+                        batch_size=(t, n, a))},
+                    batch_size=(t, n),
+                ),
+            },
+            batch_size=(t, n),
+        )  # fmt: skip
+        if self.central:
+            data.set("picture", b["picture"])
+        self.gae(data)
+        return data
+
+    def update(self, data: Any, progress: float) -> dict[str, float]:
+        """``num_epochs`` passes of ClipPPOLoss over minibatches; the last pass's means."""
+        import torch
+
+        p = self.ppo
+        if p["anneal_lr"]:
+            for group in self.optimizer.param_groups:
+                group["lr"] = p["lr"] * max(1.0 - progress, 0.0)
+        flat = data.exclude("next").reshape(-1)
+        frames = flat.batch_size[0]
+        size = p["minibatch_size"]
+        sums: dict[str, float] = {}
+        count = 0
+        for _ in range(p["num_epochs"]):
+            order = torch.randperm(frames, generator=self.batch_gen)
+            sums, count = {}, 0
+            for lo in range(0, frames - size + 1, size):
+                mb = flat[order[lo : lo + size]]
+                out = self.loss(mb)
+                total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+                self.optimizer.zero_grad(set_to_none=True)
+                total.backward()
+                if p["clip_grad_norm"]:
+                    torch.nn.utils.clip_grad_norm_(self.params, p["clip_grad_val"])
+                self.optimizer.step()
+                for key in ("loss_objective", "loss_critic", "loss_entropy", "entropy",
+                            "kl_approx", "clip_fraction"):  # fmt: skip
+                    sums[key] = sums.get(key, 0.0) + float(out[key].detach())
+                count += 1
+        return {k: v / max(count, 1) for k, v in sums.items()}
+
+    # -- behaviour cloning --------------------------------------------------------------------
+    def pretrain(self, settings: Mapping[str, Any], out: Path) -> dict[str, Any]:
+        """Behaviour cloning of the expert's demonstrations (module docstring)."""
+        import torch
+
+        from .imitation import collect
+
+        start = time.perf_counter()
+        demo_cfg = {**self.cfg, "critic": "central" if self.central else "local"}
+        demo = collect(demo_cfg, settings)
+        d = self.dims["actor_dim"]
+        self.demo = {
+            "x": torch.from_numpy(demo.x[:, :d]),
+            "critic": torch.from_numpy(demo.x[:, d:] if self.central else demo.x),
+            "action": torch.from_numpy(demo.actions),
+            "mask": torch.from_numpy(demo.masks > 0),
+            "return": torch.from_numpy(demo.returns),
+        }
+        weights = None
+        if settings.get("class_weights", "none") == "balanced":
+            weights = torch.as_tensor(demo.class_weights(self.env.n_actions), dtype=torch.float32)
+        self.imitation = {**dict(settings), "weights": weights}
+        stats: dict[str, Any] = {"expert": settings["expert"],
+                                 "collect_seconds": time.perf_counter() - start}  # fmt: skip
+        params = self.params
+        optimizer = torch.optim.Adam(params, lr=float(settings["learning_rate"]))
+        gen = torch.Generator().manual_seed(int(self.cfg["seed"]))
+        m = len(demo.actions)
+        size = min(int(settings["batch_size"]), m)
+        loss_mean = acc_mean = math.nan
+        t0 = time.perf_counter()
+        for _ in range(int(settings["epochs"])):
+            order = torch.randperm(m, generator=gen)
+            losses, accs = [], []
+            for lo in range(0, m - size + 1, size):
+                idx = order[lo : lo + size]
+                loss, acc = self._imitation_loss(idx, float(settings["value_coef"]))
+                optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                torch.nn.utils.clip_grad_norm_(params, 0.5)
+                optimizer.step()
+                losses.append(float(loss.detach()))
+                accs.append(float(acc))
+            loss_mean, acc_mean = float(np.mean(losses)), float(np.mean(accs))
+        stats.update(pairs=float(m), episodes=float(demo.episodes),
+                     epochs=float(settings["epochs"]), seconds=time.perf_counter() - t0,
+                     loss=loss_mean, accuracy=acc_mean)  # fmt: skip
+        with open(out / "imitation.json", "w") as fh:
+            json.dump(stats, fh, indent=2)
+        return stats
+
+    def _imitation_loss(self, idx: Any, value_coef: float) -> tuple[Any, Any]:
+        import torch
+
+        demo = self.demo
+        logits = self.actor(demo["x"][idx]).masked_fill(~demo["mask"][idx], -1e8)
+        target = demo["action"][idx]
+        loss = torch.nn.functional.cross_entropy(logits, target,
+                                                 weight=self.imitation.get("weights"))  # fmt: skip
+        if value_coef > 0:
+            value = self.critic(demo["critic"][idx])
+            value = value[..., 0, 0] if self.central else value[..., 0]
+            loss = loss + value_coef * torch.nn.functional.mse_loss(value, demo["return"][idx])
+        accuracy = (logits.argmax(dim=-1) == target).float().mean()
+        return loss, accuracy
+
+    def imitation_step(self) -> float:
+        """The fading imitation loss after a rollout (0 when off or faded)."""
+        import torch
+
+        s = self.imitation
+        if self.demo is None or float(s.get("loss_coef", 0.0)) <= 0:
+            return 0.0
+        coef = float(s["loss_coef"]) * max(0.0, 1.0 - self.agent_steps / float(s["fade_timesteps"]))
+        if coef <= 0:
+            return 0.0
+        m = len(self.demo["action"])
+        size = min(int(s["batch_size"]), m)
+        for _ in range(int(s["steps_per_rollout"])):
+            idx = torch.randint(0, m, (size,), generator=self.batch_gen)
+            loss, _ = self._imitation_loss(idx, 0.0)
+            self.optimizer.zero_grad(set_to_none=True)
+            (coef * loss).backward()
+            torch.nn.utils.clip_grad_norm_(self.params, 0.5)
+            self.optimizer.step()
+        return coef
+
+    def save(self, path: Path) -> None:
+        save_model(path, self.algo, self.dims, self.net, self.ppo["share_param_critic"],
+                   self.actor, self.critic)  # fmt: skip
+
+
+# --------------------------------------------------------------------------- main
+
+
+def _episode_summary(env: str, episodes: list[dict[str, Any]]) -> dict[str, float]:
+    """Mean search time T and error rate e (search) or g (observation) of training episodes."""
+    if not episodes:
+        return {}
+    if env == "search":
+        return {"search_time": float(np.mean([e["search_time"] for e in episodes])),
+                "error_rate": float(np.mean([e["error"] for e in episodes]))}  # fmt: skip
+    return {"g": float(np.mean([e["g"] for e in episodes]))}
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    keys: list[str] = []
+    for row in rows:
+        keys += [k for k in row if k not in keys]
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(rows)
+    tmp.replace(path)
+
+
+def _tensorboard(args: Any, out: Path) -> Any:
+    if not args.tensorboard:
+        return None
+    if importlib.util.find_spec("tensorboard") is None:
+        print("TensorBoard logging skipped: tensorboard is not installed "
+              "(pip install 'uavsurv[train]')", file=sys.stderr)  # fmt: skip
+        return None
+    from torch.utils.tensorboard import SummaryWriter
+
+    return SummaryWriter(str(out / "tb" / f"{args.env}_{args.mode}_{args.algo}_1"))
+
+
+def _learning_curve(out: Path, env: str) -> None:
+    """``learning_curve.png`` of the periodic evaluations (skipped without matplotlib)."""
+    if importlib.util.find_spec("matplotlib") is None:
+        return
+    from .plot import plot_runs
+
+    metric = "search_time" if env == "search" else "g"
+    plot_runs([str(out)], metric, str(out / "learning_curve.png"))
+
+
+def main(args: Any) -> dict[str, Any]:
+    """Train a mappo/ippo run (module docstring); returns the final evaluation and the timing.
+
+    Raises:
+        ValueError: invalid arguments (checked before anything is built or written).
+    """
+    check_args(args)
+    import torch
+    import yaml
+
+    from .train import _yaml_safe, versions
+
+    torch.set_num_threads(args.torch_threads)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    cfg = _run_cfg(args)
+    with open(out / "config.yaml", "w") as fh:
+        yaml.safe_dump(_yaml_safe(cfg), fh, sort_keys=False)
+    info = versions()
+    import tensordict
+    import torchrl
+
+    info.update(torchrl=torchrl.__version__, tensordict=tensordict.__version__)
+    with open(out / "versions.json", "w") as fh:
+        json.dump(info, fh, indent=2)
+
+    trainer = Trainer(cfg)
+    from .imitation import imitation_settings
+
+    settings = imitation_settings(args.imitation)
+    if settings["expert"] is not None:
+        trainer.pretrain(settings, out)
+    writer = _tensorboard(args, out)
+    evaluations: list[dict[str, float]] = []
+    progress: list[dict[str, float]] = []
+    best = -math.inf
+    eval_seconds = 0.0
+    start = time.perf_counter()
+
+    def evaluate() -> dict[str, float]:
+        nonlocal best, eval_seconds
+        t0 = time.perf_counter()
+        summary = {"timesteps": float(trainer.agent_steps),
+                   **evaluate_summary(trainer.actor, cfg, args.eval_episodes, args.eval_seed,
+                                      deterministic=args.eval_deterministic)}  # fmt: skip
+        summary["wall_seconds"] = time.perf_counter() - start
+        evaluations.append(summary)
+        _write_csv(out / "evaluations.csv", evaluations)
+        if writer is not None:
+            for key, value in summary.items():
+                if key not in ("timesteps", "episodes", "wall_seconds"):
+                    writer.add_scalar(f"eval/{key}", value, trainer.agent_steps)
+        if summary["mean_return"] > best:
+            best = summary["mean_return"]
+            trainer.save(out / "best_model.pt")
+        eval_seconds += time.perf_counter() - t0
+        return summary
+
+    evaluate()
+    next_eval = args.eval_freq if args.eval_freq > 0 else math.inf
+    next_checkpoint = args.checkpoint_freq if args.checkpoint_freq > 0 else math.inf
+    limit = args.time_limit_minutes * 60.0
+    stopped_by_time = False
+    collect_seconds = update_seconds = env_seconds = 0.0
+    iteration = 0
+    while trainer.agent_steps < args.total_timesteps:
+        if limit > 0 and time.perf_counter() - start >= limit:
+            stopped_by_time = True
+            break
+        iteration += 1
+        t0 = time.perf_counter()
+        env_before = trainer.env.step_seconds
+        trainer.rollout()
+        data = trainer.batch()
+        t1 = time.perf_counter()
+        coef = trainer.imitation_step()
+        losses = trainer.update(data, trainer.agent_steps / args.total_timesteps)
+        t2 = time.perf_counter()
+        collect_seconds += t1 - t0
+        update_seconds += t2 - t1
+        env_seconds += trainer.env.step_seconds - env_before
+        frames = trainer.steps * trainer.n * trainer.a
+        row = {"iteration": float(iteration), "timesteps": float(trainer.agent_steps),
+               "agent_steps_per_s": frames / (t2 - t0),
+               "collect_agent_steps_per_s": frames / (t1 - t0),
+               "update_seconds": t2 - t1, "episodes": float(len(trainer.episodes)),
+               **_episode_summary(args.env, trainer.episodes),
+               **{f"train/{k}": v for k, v in losses.items()},
+               "imitation_coef": coef}  # fmt: skip
+        if trainer.episodes:
+            row["mean_return"] = float(np.mean([e["return"] for e in trainer.episodes]))
+        trainer.episodes = []
+        progress.append(row)
+        _write_csv(out / "progress.csv", progress)
+        quality = (f"T {row['search_time']:.1f} e {row['error_rate']:.3f}"
+                   if "search_time" in row else
+                   f"g {row['g']:.4f}" if "g" in row else "no episode ended")  # fmt: skip
+        print(f"iter {iteration} agent-steps {trainer.agent_steps} "
+              f"agent-steps/s {row['agent_steps_per_s']:.0f} {quality}", flush=True)  # fmt: skip
+        if writer is not None:
+            for key, value in row.items():
+                if key not in ("iteration", "timesteps"):
+                    writer.add_scalar(f"rollout/{key}" if "/" not in key else key, value,
+                                      trainer.agent_steps)  # fmt: skip
+        if trainer.agent_steps >= next_eval:
+            evaluate()
+            while next_eval <= trainer.agent_steps:
+                next_eval += args.eval_freq
+        if trainer.agent_steps >= next_checkpoint:
+            trainer.save(out / "checkpoints" / f"model_{trainer.agent_steps}_steps.pt")
+            while next_checkpoint <= trainer.agent_steps:
+                next_checkpoint += args.checkpoint_freq
+    if not evaluations or evaluations[-1]["timesteps"] != trainer.agent_steps:
+        evaluate()
+    wall = time.perf_counter() - start
+    trainer.save(out / MODEL_FILE)
+    train_wall = wall - eval_seconds
+    timing = {
+        "timesteps": int(trainer.agent_steps),
+        "wall_seconds": wall,
+        "eval_seconds": eval_seconds,
+        "fps": trainer.agent_steps / train_wall if train_wall > 0 else float("nan"),
+        "env_step_seconds": env_seconds,
+        "env_step_share": env_seconds / train_wall if train_wall > 0 else float("nan"),
+        "num_envs": trainer.n * trainer.a,
+        "stopped_by_time_limit": stopped_by_time,
+        "iterations": iteration,
+        "collect_seconds": collect_seconds,
+        "update_seconds": update_seconds,
+    }
+    with open(out / "timing.json", "w") as fh:
+        json.dump(timing, fh, indent=2)
+    if writer is not None:
+        writer.close()
+    _learning_curve(out, args.env)
+    trainer.env.close()
+    return {"final_eval": evaluations[-1], "timing": timing, "out": str(out)}
