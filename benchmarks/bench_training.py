@@ -1,0 +1,204 @@
+"""End-to-end training throughput: the batched TorchRL trainer (MAPPO, training/batched_ppo.py)
+against stable-baselines3's PPO on the same env and the same network size.
+
+    python -m benchmarks.bench_training --seconds 60
+
+Both train for ``--seconds`` of wall time (collection and updates, no evaluation) on the search
+env of ``training/configs/search_fast.yaml`` (8x8, A = 2, flat observation + agent index):
+the batched trainer with that config (no behaviour cloning), SB3 PPO with
+``training/configs/search.yaml``'s PPO settings on the same inputs and hidden layers. Printed:
+per-phase rates (collection, updates, the env's share), then the learner-FLOPs bound of the
+batched trainer's networks on synthetic batches (forward rate at the rollout's batch, update
+rate at its minibatch, and the end-to-end rate the two imply for ``num_epochs`` passes), how
+close the trainer comes to it, and as the last line::
+
+    agent-steps/s batched X sb3 Y ratio Z
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIGS = ROOT / "training" / "configs"
+
+
+def batched_args(n_envs: int | None, threads: int) -> Any:
+    from training.train import load_args
+
+    overrides: dict[str, Any] = {"out": "/nonexistent-bench-run", "torch_threads": threads,
+                                 "tensorboard": False}  # fmt: skip
+    if n_envs is not None:
+        overrides["n_envs"] = n_envs
+    sets = ["imitation.expert=null"]
+    if n_envs is not None:
+        sets.append(f"algo_kwargs.frames_per_batch={n_envs * 32}")
+    return load_args(CONFIGS / "search_fast.yaml", sets, **overrides)
+
+
+def run_batched(seconds: float, n_envs: int | None, threads: int) -> dict[str, float]:
+    """Train the batched MAPPO for ``seconds``; per-phase times and rates."""
+    import torch
+
+    from training.batched_ppo import Trainer, _run_cfg
+
+    torch.set_num_threads(threads)
+    trainer = Trainer(_run_cfg(batched_args(n_envs, threads)))
+    trainer.rollout()  # warm-up (numba, allocations) outside the timed part
+    trainer.update(trainer.batch(), 0.0)
+    trainer.agent_steps = 0
+    env0 = trainer.env.step_seconds
+    collect = update = 0.0
+    start = time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        t0 = time.perf_counter()
+        trainer.rollout()
+        data = trainer.batch()
+        t1 = time.perf_counter()
+        trainer.update(data, 0.0)
+        collect += t1 - t0
+        update += time.perf_counter() - t1
+    wall = time.perf_counter() - start
+    steps = trainer.agent_steps
+    return {"agent_steps": steps, "wall": wall, "collect": collect, "update": update,
+            "env": trainer.env.step_seconds - env0, "rate": steps / wall,
+            "trainer": trainer}  # fmt: skip
+
+
+def run_sb3(seconds: float, threads: int, net_arch: list[int]) -> dict[str, float]:
+    """Train SB3 PPO (search.yaml's settings, search_fast's inputs and layers) for ``seconds``."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from training.train import load_args, make_train_env
+
+    torch.set_num_threads(threads)
+    fast = batched_args(None, threads)
+    args = load_args(CONFIGS / "search.yaml", [], algo="ppo", out="/nonexistent-bench-run",
+                     obs_features=fast.obs_features, agent_id=fast.agent_id,
+                     env_kwargs=dict(fast.env_kwargs), shaping=dict(fast.shaping),
+                     policy_kwargs={"net_arch": list(net_arch)}, torch_threads=threads)  # fmt: skip
+    env = make_train_env(args)
+    model = PPO("MlpPolicy", env, seed=0, device="cpu", verbose=0,
+                policy_kwargs={"net_arch": list(net_arch)}, **args.algo_kwargs)  # fmt: skip
+
+    class Clock(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.collect = 0.0
+            self.t0 = 0.0
+            self.start = 0.0
+
+        def _on_training_start(self) -> None:
+            self.start = time.perf_counter()
+
+        def _on_rollout_start(self) -> None:
+            self.t0 = time.perf_counter()
+
+        def _on_rollout_end(self) -> None:
+            self.collect += time.perf_counter() - self.t0
+
+        def _on_step(self) -> bool:
+            return time.perf_counter() - self.start < seconds
+
+    model.learn(total_timesteps=env.num_envs * model.n_steps, progress_bar=False)  # warm-up
+    clock = Clock()
+    steps0, env0 = model.num_timesteps, env.env_seconds
+    start = time.perf_counter()
+    model.learn(total_timesteps=10**12, callback=clock, reset_num_timesteps=False,
+                progress_bar=False)  # fmt: skip
+    wall = time.perf_counter() - start
+    steps = model.num_timesteps - steps0
+    return {"agent_steps": steps, "wall": wall, "collect": clock.collect,
+            "update": wall - clock.collect, "env": env.env_seconds - env0,
+            "rate": steps / wall}  # fmt: skip
+
+
+def learner_bound(trainer: Any, seconds: float) -> dict[str, float]:
+    """Forward and update rates of the trainer's networks on synthetic batches, and the
+    end-to-end PPO rate they imply (agent-steps/s): per agent-step, one forward of the actor
+    and the critic in the rollout and ``num_epochs`` minibatch updates."""
+    import torch
+
+    from training.batched_policy import masked_actions
+
+    n, a, d = trainer.n, trainer.a, trainer.dims["actor_dim"]
+    x = torch.rand(n, a, d)
+    masks = torch.ones(n, a, trainer.env.n_actions, dtype=torch.bool)
+    critic_in = torch.rand(n, trainer.dims["critic_dim"]) if trainer.central else x
+    gen = torch.Generator().manual_seed(0)
+    calls, start = 0, time.perf_counter()
+    with torch.no_grad():
+        while time.perf_counter() - start < seconds / 2 or calls < 3:
+            masked_actions(trainer.actor(x), masks, False, gen)
+            trainer.critic(critic_in)
+            calls += 1
+    forward = calls * n * a / (time.perf_counter() - start)
+    data = trainer.batch()  # the buffers' last rollout: real shapes, values irrelevant here
+    flat = data.exclude("next").reshape(-1)
+    size = trainer.ppo["minibatch_size"]
+    mb = flat[:size]
+    calls, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds / 2 or calls < 3:
+        out = trainer.loss(mb)
+        total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+        trainer.optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        torch.nn.utils.clip_grad_norm_(trainer.params, trainer.ppo["clip_grad_val"])
+        trainer.optimizer.step()
+        calls += 1
+    update = calls * size * a / (time.perf_counter() - start)
+    epochs = trainer.ppo["num_epochs"]
+    bound = 1.0 / (1.0 / forward + epochs / update)
+    return {"forward": forward, "update": update, "bound": bound}
+
+
+def _phases(name: str, r: dict[str, float]) -> None:
+    steps, wall = r["agent_steps"], r["wall"]
+    print(f"{name}: {steps:,} agent-steps in {wall:.1f} s = {r['rate']:,.0f} agent-steps/s; "
+          f"collection {r['collect']:.1f} s ({steps / max(r['collect'], 1e-9):,.0f} agent-steps/s, "
+          f"env step {r['env']:.1f} s), updates {r['update']:.1f} s "
+          f"({100 * r['update'] / wall:.0f} % of the time)")  # fmt: skip
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_training",
+                                     description=__doc__.split("\n\n")[0])  # fmt: skip
+    parser.add_argument("--seconds", type=float, default=30.0, help="training time of each")
+    parser.add_argument("--n-envs", type=int, default=None,
+                        help="batched episodes (default: search_fast.yaml's)")  # fmt: skip
+    parser.add_argument("--threads", type=int, default=1, help="torch threads")
+    parser.add_argument(
+        "--bound-seconds",
+        type=float,
+        default=None,
+        help="time of the synthetic learner measurement (default: seconds / 4)",
+    )
+    args = parser.parse_args(argv)
+    batched = run_batched(args.seconds, args.n_envs, args.threads)
+    trainer = batched.pop("trainer")
+    net = trainer.net["pi"]
+    print(f"network: actor {trainer.dims['actor_dim']}-{'-'.join(map(str, net))}-"
+          f"{trainer.dims['n_actions']}, critic {trainer.dims['critic_dim']}-"
+          f"{'-'.join(map(str, trainer.net['vf']))}-1 ({trainer.algo}); {trainer.n} episodes x "
+          f"{trainer.steps} steps, {trainer.ppo['num_epochs']} epochs of minibatches of "
+          f"{trainer.ppo['minibatch_size']} frames; torch threads {args.threads}")  # fmt: skip
+    _phases("batched", batched)
+    bound = learner_bound(trainer, args.bound_seconds or max(args.seconds / 4, 1.0))
+    print(f"learner bound (synthetic batches): forward {bound['forward']:,.0f} agent-steps/s, "
+          f"update {bound['update']:,.0f} agent-steps/s per epoch -> PPO end to end at most "
+          f"{bound['bound']:,.0f} agent-steps/s; the trainer reaches "
+          f"{100 * batched['rate'] / bound['bound']:.0f} % of it")  # fmt: skip
+    trainer.env.close()
+    sb3 = run_sb3(args.seconds, args.threads, list(net))
+    _phases("sb3 PPO", sb3)
+    ratio = batched["rate"] / sb3["rate"] if sb3["rate"] > 0 else float("inf")
+    print(f"agent-steps/s batched {batched['rate']:.0f} sb3 {sb3['rate']:.0f} ratio {ratio:.2f}")
+
+
+if __name__ == "__main__":
+    main()
