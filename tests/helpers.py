@@ -8,7 +8,11 @@ import numpy as np
 
 
 def deep_equal(a: Any, b: Any) -> bool:
-    """Equality of nested dicts, lists, tuples and numpy arrays (same dtype, same values)."""
+    """Equality of nested dicts, lists, tuples and numpy arrays (same dtype, same values).
+
+    Exact on purpose and portable: the tests compare two computations made in the same process
+    (two kernels, a batch and a single env, a copy and its original), never a value recorded on
+    another machine, so both sides take this CPU's float paths."""
     if isinstance(a, dict):
         return (
             isinstance(b, dict) and a.keys() == b.keys() and all(deep_equal(a[k], b[k]) for k in a)

@@ -102,6 +102,8 @@ def test_entropy_columns_do_not_depend_on_the_other_cells_nor_on_k_max(
     prob = prob_from_logodds(lo)
     full = entropy_reduction_table(prob, k_max, *sensor)
     subset = data.draw(st.lists(st.integers(0, lo.size - 1), min_size=1, unique=True))
+    # exact on any CPU: the same ufuncs on the same values, elementwise (numpy's SIMD loops
+    # compute an element alike wherever it sits), and reductions over the outcomes of one k
     assert np.array_equal(prob_from_logodds(lo[subset]), prob[subset])
     assert np.array_equal(entropy_reduction_table(prob[subset], k_max, *sensor), full[:, subset])
     wider = entropy_reduction_table(prob, k_max + extra, *sensor)

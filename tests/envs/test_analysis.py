@@ -206,7 +206,7 @@ def test_counts_vectorised():
             assert out[idx] == func(0.9, 0.2, theta, prior=float(prior[idx]))
     # log 99 / log(0.9/q): q = 0 -> 1 (perfect), 0.1 -> 4.595/2.197 = 2.09 -> 3,
     # 0.2 -> 3.06 -> 4, 0.3 -> 4.595/1.099 = 4.18 -> 5
-    q = np.array([0.0, 0.1, 0.2, 0.3])
+    q = np.array([0.0, 0.1, 0.2, 0.3])  # quotients 0.06 or more from an integer: exact anywhere
     np.testing.assert_array_equal(min_observations_target(0.9, q, 0.99), [1, 3, 4, 5])
 
 

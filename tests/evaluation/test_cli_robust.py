@@ -35,7 +35,7 @@ def summaries(path: Path) -> list[dict]:
 def test_outputs_are_consistent_and_no_temporary_file_is_left(tmp_path):
     assert run_cli(tmp_path, "--jobs", "2") == 0
     data = json.loads((tmp_path / "evaluate.json").read_text())
-    assert data["csv_sha256"] == file_digest(tmp_path / "evaluate.csv")
+    assert data["csv_sha256"] == file_digest(tmp_path / "evaluate.csv")  # of this run's file
     lines = (tmp_path / "evaluate.csv").read_text().splitlines()
     assert data["rows"] == len(lines) - 1 == 4 * 6
     assert sorted(p.name for p in tmp_path.iterdir()) == ["evaluate.csv", "evaluate.json"]

@@ -145,6 +145,8 @@ def test_central_critic_sees_state_and_actors_only_their_observation(tmp_path):
     assert not torch.allclose(v, v_mixed)  # the critic reads the state part ...
     assert torch.allclose(v, v_own)  # ... and only it
     logits = actor_logits(net, rows)
+    # exact: one net, the same shapes and actor inputs in one process (the same torch kernels
+    # on the same bytes), not a value recorded elsewhere
     assert np.array_equal(logits, actor_logits(net, mixed.numpy()))  # the actor ignores it
     assert np.allclose(logits, actor_logits(net, rows[:, :actor_dim]))  # and runs without it
     assert evaluate(f"maskable_ppo:{out}", {}, runs=2)["runs"] == 2

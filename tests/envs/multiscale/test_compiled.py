@@ -1,6 +1,10 @@
 """The compiled step (kernel="numba") against the numpy reference (kernel="numpy"): episode for
 episode, bit for bit, over many configurations, for the ParallelEnv, the batched core with
-partial resets and the observation vector env with auto-reset."""
+partial resets and the observation vector env with auto-reset.
+
+Bit for bit on any CPU: both kernels run here with the same IEEE operations in the same order
+(numba with ``fastmath=False``; the only function beyond ``+ - * /`` is ``sqrt``, correctly
+rounded everywhere; the targets' ``sin``/``cos`` are numpy's on both sides)."""
 
 from __future__ import annotations
 
@@ -79,6 +83,9 @@ def test_default_kernel_is_numba_and_bad_values_are_refused(monkeypatch):
 @pytest.mark.parametrize("n", range(0, 129))
 def test_pairwise_sum_is_numpys_reduction(n):
     x = np.random.default_rng(n).random(n) * np.logspace(-6, 6, n)
+    # numpy's float64 add.reduce is its pairwise sum (blocks of 128, 8 partial sums) on every
+    # SIMD target (the same with NPY_DISABLE_CPU_FEATURES=X86_V3), so the kernel's copy of it
+    # agrees on any CPU
     expected = np.add.reduce(x) if n else 0.0
     assert np.float64(kernels._pairwise_sum(x, 0, n)) == expected
     if n:

@@ -58,6 +58,7 @@ def test_perfect_sensor_saturates_without_nan():
     lp, ln = log_likelihood_ratios(1.0, 0.0)
     assert lp == LOGODDS_CAP and ln == -LOGODDS_CAP
     lo = bayes_update_logodds(0.0, 0, lp, ln)
+    # exact in any libm: exp(-1000) is far below the smallest subnormal, so it rounds to 0
     assert float(prob_from_logodds(lo)) == 0.0
     # another positive can never make NaN
     lo = bayes_update_logodds(lo, 1, lp, ln)
@@ -80,6 +81,8 @@ def test_prob_logodds_round_trip_and_extremes():
 
 
 def test_threshold_logodds():
+    # log(0.5) and log1p(-0.5) are both -ln 2, which lies 0.21 ULP from its double: any libm
+    # or SIMD log within 0.29 ULP before rounding (all of them) gives both the same double
     assert threshold_logodds(0.5) == 0.0
     assert threshold_logodds(0.99) == pytest.approx(np.log(99.0))
 
