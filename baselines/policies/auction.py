@@ -13,7 +13,7 @@ from uavsurv_envs.search.actions import STAY, Cell, action_towards
 from uavsurv_envs.validation import check_float
 
 from ..base import register_policy
-from .common import SearchPolicy
+from .common import CANDIDATE_TOL, SearchPolicy
 
 __all__ = ["AuctionPolicy", "link_groups", "sequential_auction"]
 
@@ -168,7 +168,7 @@ class AuctionPolicy(SearchPolicy):
         """``(candidates, fallback)`` of ``agent`` in ``cell`` with map ``belief``, (L, W)
         bool masks (class docstring)."""
         open_cells = self._mission_cells(cell) & (belief < self._theta_plus) & (belief > 0.0)
-        return open_cells & (belief >= self.theta_minus), open_cells
+        return open_cells & (belief >= self.theta_minus - CANDIDATE_TOL), open_cells
 
     @staticmethod
     def bid_values(distances: np.ndarray, belief: np.ndarray) -> np.ndarray:

@@ -41,9 +41,15 @@ from ..grid_paths import GridPaths
 GROUND_STATION = "ground_station"
 BATTERY_MARGIN = 1
 """Safety margin of the battery guard, in steps (module docstring)."""
+CANDIDATE_TOL = 1.0e-12
+"""Tolerance of the candidate test ``theta_minus <= P`` (Alg. 4, 5): a cell whose probability is
+mathematically on ``theta_minus`` is a candidate whatever the last bit of ``log``/``exp`` on this
+CPU (with a sensor whose ``q = 1 - p``, one detection and one miss give ``P = 0.5`` exactly in
+exact arithmetic but ``0.5 - 2e-16`` in float64)."""
 
 __all__ = [
     "BATTERY_MARGIN",
+    "CANDIDATE_TOL",
     "GROUND_STATION",
     "BatteryGuard",
     "SearchPolicy",

@@ -17,7 +17,7 @@ from uavsurv_envs.validation import check_bool, check_choice, check_float, check
 from ..base import register_policy
 from ..follower import WaypointFollower
 from ..planning import METRICS, SOLVERS, solve_mtsp, solve_tsp
-from .common import GROUND_STATION, SearchPolicy, cells_of
+from .common import CANDIDATE_TOL, GROUND_STATION, SearchPolicy, cells_of
 
 __all__ = ["CCTPolicy", "CDIPolicy", "DCIPolicy", "DDIPolicy", "observations_on_visit"]
 
@@ -363,7 +363,11 @@ class _IndividualPlanPolicy(_PlannerPolicy):
 
     def _select_candidates(self, i: int, belief: np.ndarray) -> np.ndarray:
         """Alg. 4 (CDI) or Alg. 5 (DDI, DCI): the new ``S_i`` from the UAV's own map."""
-        open_cells = (belief >= self.theta_minus) & (belief < self._theta_plus) & self._region
+        open_cells = (
+            (belief >= self.theta_minus - CANDIDATE_TOL)
+            & (belief < self._theta_plus)
+            & self._region
+        )
         if self.scope == "cluster":
             candidates = self._candidates[i] & open_cells
         else:
@@ -484,7 +488,7 @@ class _IndividualPlanPolicy(_PlannerPolicy):
         return _CellProbabilities(self._env, agent)
 
     def _is_candidate(self, prob: float) -> bool:
-        return self.theta_minus <= prob < self._theta_plus
+        return self.theta_minus - CANDIDATE_TOL <= prob < self._theta_plus
 
 
 @register_policy("CDI")

@@ -527,3 +527,30 @@ def test_ddi_is_faster_than_us():
             ]
         )
     assert times["DDI"].mean() < 0.5 * times["US"].mean(), {k: v.mean() for k, v in times.items()}
+
+
+@pytest.mark.parametrize("name", ["CDI", "DDI", "DCI", "auction"])
+def test_a_cell_mathematically_on_theta_minus_is_a_candidate(name):
+    # With q = 1 - p a detection and a miss cancel (Eq. 4.1): P = 0.5 in exact arithmetic,
+    # 0.5 - 2e-16 in float64 here (the last bit of log may differ on another CPU). The thesis's
+    # rule theta_minus <= P (Alg. 4, 5) keeps such a cell a candidate on every CPU.
+    from uavsurv_envs.search.occupancy import log_likelihood_ratios, prob_from_logodds
+
+    lp, ln = log_likelihood_ratios(0.9, 0.1)
+    on_threshold = float(prob_from_logodds(np.array([lp + ln]))[0])
+    assert abs(on_threshold - 0.5) < 1e-12
+    policy = make_policy(name)
+    env = search_v0.parallel_env(
+        **policy.env_kwargs(dict(grid_shape=(4, 4), n_uavs=2, p=0.9, q=0.1, max_cycles=50))
+    )
+    env.reset(seed=0)
+    policy.reset(env, seed=0)
+    belief = np.full((4, 4), 0.05)
+    belief[1, 2] = on_threshold
+    belief[2, 1] = 0.5 - 1e-6  # clearly below: no candidate
+    if name == "auction":
+        candidates = policy.item_sets("uav_0", (0, 0), belief)[0]
+    else:
+        candidates = policy._select_candidates(0, belief)
+        assert policy._is_candidate(on_threshold) and not policy._is_candidate(0.5 - 1e-6)
+    assert candidates[1, 2] and not candidates[2, 1]
