@@ -26,6 +26,8 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+from .schema import flag_type, integer
+
 METRICS = {
     "search": (
         "mean_time",
@@ -148,9 +150,11 @@ def main(argv: list[str] | None = None) -> int:
                                      description=__doc__.split("\n\n")[0])  # fmt: skip
     parser.add_argument("runs", nargs="+", help="run folders of one config (training seeds)")
     parser.add_argument("--baselines", nargs="*", default=[], help="e.g. DDI CS")
-    parser.add_argument("--runs", type=int, default=1000, dest="n_runs", help="episodes")
-    parser.add_argument("--seed", type=int, default=0, help="first evaluation seed")
-    parser.add_argument("--jobs", type=int, default=1)
+    parser.add_argument("--runs", type=flag_type("runs", integer(1)), default=1000,
+                        dest="n_runs", help="episodes")  # fmt: skip
+    parser.add_argument("--seed", type=flag_type("seed", integer(0)), default=0,
+                        help="first evaluation seed")  # fmt: skip
+    parser.add_argument("--jobs", type=flag_type("jobs", integer(1)), default=1)
     parser.add_argument("--model", default="model.zip", help="model file in each run folder")
     parser.add_argument("--out", default=None, help="JSON file for the result")
     parser.add_argument("--env-kwargs", default=None, dest="env_kwargs",
@@ -158,6 +162,8 @@ def main(argv: list[str] | None = None) -> int:
                         "'{\"grid_shape\": [12, 12], \"n_uavs\": 5}'")  # fmt: skip
     args = parser.parse_args(argv)
     try:
+        if args.out and (Path(args.out).is_dir() or Path(args.out).parent.is_file()):
+            raise ValueError(f"--out {args.out!r} cannot be written (a folder, or inside a file)")
         override = None
         if args.env_kwargs:
             try:
@@ -170,7 +176,7 @@ def main(argv: list[str] | None = None) -> int:
         result = compare(args.runs, args.baselines, args.n_runs, args.seed, args.jobs, args.model,
                          env_kwargs=override)  # fmt: skip
     except (ValueError, FileNotFoundError) as exc:
-        print(f"error: {exc}")
+        print(f"training.compare: error: {exc}")
         return 2
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)

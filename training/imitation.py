@@ -43,53 +43,23 @@ from typing import Any
 
 import numpy as np
 
-IMITATION_KEYS = {
-    "expert": None,
-    "expert_kwargs": {},
-    "episodes": 500,
-    "epochs": 10,
-    "batch_size": 512,
-    "learning_rate": 1e-3,
-    "value_coef": 0.5,
-    "loss_coef": 0.0,
-    "fade_timesteps": 1_000_000,
-    "steps_per_rollout": 4,
-    "class_weights": "none",
-}
-"""Keys of a config's ``imitation:`` mapping and their defaults (``expert: None``: no cloning)."""
+from . import schema
+
+IMITATION_KEYS = {k.name: k.default for k in schema.IMITATION_KEYS}
+"""Keys of a config's ``imitation:`` mapping and their defaults (``expert: None``: no cloning);
+each key's bounds and doc: :data:`training.schema.IMITATION_KEYS`."""
 
 
 def imitation_settings(values: Mapping[str, Any] | None) -> dict[str, Any]:
-    """``values`` completed with the defaults of :data:`IMITATION_KEYS`, validated.
+    """``values`` validated (:data:`training.schema.IMITATION_KEYS`) and completed with the
+    defaults.
 
     Raises:
-        ValueError: unknown key or a value out of range (named, with what is allowed).
+        ConfigError: unknown key or a value out of range (named, with what is allowed).
     """
-    values = dict(values or {})
-    bad = sorted(set(values) - set(IMITATION_KEYS))
-    if bad:
-        raise ValueError(f"unknown imitation keys {bad}; allowed: {sorted(IMITATION_KEYS)}")
-    out = {**IMITATION_KEYS, **values}
-    if out["expert"] is not None and not isinstance(out["expert"], str):
-        raise ValueError(f"imitation.expert must be a policy name or null, got {out['expert']!r}")
-    if not isinstance(out["expert_kwargs"], Mapping):
-        raise ValueError(f"imitation.expert_kwargs must be a mapping, got {out['expert_kwargs']!r}")
-    for key in ("episodes", "epochs", "batch_size", "steps_per_rollout", "fade_timesteps"):
-        value = out[key]
-        low = 0 if key in ("epochs", "steps_per_rollout") else 1
-        if isinstance(value, bool) or not isinstance(value, int) or value < low:
-            raise ValueError(f"imitation.{key} must be an integer >= {low}, got {value!r}")
-    for key in ("learning_rate", "value_coef", "loss_coef"):
-        value = out[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not value >= 0:
-            raise ValueError(f"imitation.{key} must be a number >= 0, got {value!r}")
-    if out["class_weights"] not in ("none", "balanced"):
-        raise ValueError(
-            f"imitation.class_weights must be 'none' or 'balanced', got {out['class_weights']!r}"
-        )
-    if out["learning_rate"] == 0:
-        raise ValueError("imitation.learning_rate must be > 0")
-    return out
+    checked = schema.check_table(schema.IMITATION_KEYS, dict(values or {}), "imitation",
+                                 "imitation keys")  # fmt: skip
+    return schema.with_defaults(schema.IMITATION_KEYS, checked)
 
 
 def make_expert(settings: Mapping[str, Any]) -> Any:

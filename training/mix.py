@@ -45,65 +45,31 @@ def components(cfg: Mapping[str, Any]) -> list[tuple[dict[str, Any], int, int]]:
     return out
 
 
-def check_mix(args: Any) -> None:
-    """Validate ``args.mix`` (shared mode, local critic, size-free inputs, valid overrides).
+def check_components(cfg: Mapping[str, Any]) -> list[tuple[Any, int]]:
+    """Shared mode: build each component's input features once (the checks of
+    :class:`~training.features.ObsFeatures`) on a probe vector env of one episode, before
+    anything runs; the values themselves are checked by :func:`training.schema.check_run`.
+
+    Returns:
+        ``(features, n_envs)`` of each component (none in coordinator mode).
 
     Raises:
-        ValueError: naming the bad component and what is allowed.
-    """
-    mix = args.mix
-    if not mix:
-        return
-    if not isinstance(mix, list) or not all(isinstance(m, dict) for m in mix):
-        raise ValueError(
-            f"mix must be a list of mappings (env_kwargs overrides + n_envs), got {mix!r}"
-        )
-    if args.mode != "shared":
-        raise ValueError("mix is implemented for --mode shared only")
-    if args.critic != "local":
-        raise ValueError(
-            "mix needs critic='local' (the central critic's input has the length of one env's)"
-        )
-    import dataclasses
-
-    from .features import size_free
-
-    cfg = dataclasses.asdict(args)
-    if not size_free(cfg):
-        raise ValueError(
-            "mix needs size-free inputs: obs_features 'ego' with an ego_window > 0 and agent_id "
-            "'scalar' or false (training/features.py)"
-        )
-    from .train import env_arguments
-
-    allowed = env_arguments(args.env)
-    for c, entry in enumerate(mix):
-        n_envs = entry.get("n_envs")
-        if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
-            raise ValueError(f"mix[{c}].n_envs must be an integer >= 1, got {n_envs!r}")
-        unknown = sorted(set(entry) - {"n_envs"} - set(allowed))
-        if unknown:
-            raise ValueError(f"unknown env_kwargs {unknown} in mix[{c}]; allowed: {allowed}")
-    check_components(cfg)
-
-
-def check_components(cfg: Mapping[str, Any]) -> None:
-    """Shared mode: build each component's input features once (the checks of its env's config
-    and of :class:`~training.features.ObsFeatures`), before anything runs.
-
-    Raises:
-        ValueError: the env's or the features' message, prefixed ``mix[c]:`` in a mix.
+        ConfigError: the features' message, named ``mix[c]:`` in a mix.
     """
     from .policy import features_for
+    from .schema import ConfigError
 
     if cfg["mode"] != "shared":
-        return
+        return []
     mix = bool(cfg.get("mix"))
-    for c, (kwargs, _, _) in enumerate(components(cfg)):
+    out = []
+    for c, (kwargs, n_envs, _) in enumerate(components(cfg)):
         try:
-            features_for(component_cfg(cfg, kwargs))
+            out.append((features_for(component_cfg(cfg, kwargs)), n_envs))
         except ValueError as exc:
-            raise ValueError(f"mix[{c}]: {exc}" if mix else str(exc)) from None
+            key = f"mix[{c}]" if mix else "obs_features"
+            raise ConfigError(key, f"mix[{c}]: {exc}" if mix else str(exc)) from None
+    return out
 
 
 def component_cfg(cfg: Mapping[str, Any], env_kwargs: Mapping[str, Any]) -> dict[str, Any]:

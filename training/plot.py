@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import csv
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -156,7 +157,44 @@ def plot_mean(
     _finish(fig, ax, metric, out, hlines, title)
 
 
-def main(argv: list[str] | None = None) -> None:
+def _hline(text: str) -> tuple[str, float]:
+    """``--hline NAME=VALUE``."""
+    name, sep, value = text.partition("=")
+    try:
+        if not sep or not name:
+            raise ValueError
+        return name, float(value)
+    except ValueError:
+        msg = f"expects NAME=VALUE with a number, got {text!r}"
+        raise argparse.ArgumentTypeError(msg) from None
+
+
+def _check_curves(runs: list[str], csv_name: str, metric: str) -> None:
+    """Every run has ``csv_name`` with ``timesteps`` and ``metric`` columns and a row.
+
+    Raises:
+        ValueError: naming the run and what is missing.
+    """
+    for run in runs:
+        path = Path(run) / csv_name
+        if not path.is_file():
+            raise ValueError(f"{path} does not exist (a run folder of training.train?)")
+        with open(path) as fh:
+            reader = csv.DictReader(fh)
+            columns = reader.fieldnames or []
+            first = next(reader, None)
+        missing = [c for c in ("timesteps", metric) if c not in columns]
+        if missing:
+            raise ValueError(f"{path} has no column {missing[0]!r}; it has {columns}")
+        if first is None:
+            raise ValueError(f"{path} has no rows")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the exit status (2 and one ``training.plot: error:`` line for a
+    missing run, CSV or column)."""
+    from .schema import flag_type, integer
+
     parser = argparse.ArgumentParser(
         prog="python -m training.plot", description=__doc__.split("\n\n")[0]
     )
@@ -164,28 +202,41 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--metric", default="mean_return")
     parser.add_argument("--out", required=True, help="PNG file")
     parser.add_argument("--title", default=None)
-    parser.add_argument("--hline", action="append", default=[], metavar="NAME=VALUE")
-    parser.add_argument("--from-checkpoints", type=int, default=0, metavar="N")
-    parser.add_argument("--eval-seed", type=int, default=1_000_000_000)
+    parser.add_argument("--hline", action="append", default=[], metavar="NAME=VALUE",
+                        type=_hline)  # fmt: skip
+    parser.add_argument("--from-checkpoints", type=flag_type("from_checkpoints", integer(0)),
+                        default=0, metavar="N")  # fmt: skip
+    parser.add_argument("--eval-seed", type=flag_type("eval_seed", integer(0)),
+                        default=1_000_000_000)  # fmt: skip
     parser.add_argument("--deterministic", action="store_true")
     parser.add_argument("--csv", default="evaluations.csv", help="CSV of the run to plot")
     parser.add_argument("--mean", default=None, metavar="LABEL",
                         help="one curve: the runs' mean and lowest-highest band")  # fmt: skip
     args = parser.parse_args(argv)
     csv_name = args.csv
-    if args.from_checkpoints:
-        for run in args.runs:
-            evaluate_checkpoints(run, args.from_checkpoints, args.eval_seed, args.deterministic)
-        csv_name = "curve.csv"
-    hlines = {}
-    for item in args.hline:
-        name, value = item.split("=", 1)
-        hlines[name] = float(value)
+    hlines = dict(args.hline)
+    try:
+        if Path(args.out).is_dir() or Path(args.out).parent.is_file():
+            raise ValueError(f"--out {args.out!r} cannot be written (a folder, or inside a file)")
+        if args.from_checkpoints:
+            from .policy import read_run
+
+            for run in args.runs:
+                read_run(run)  # a run folder with a model and its config, before any work
+            for run in args.runs:
+                evaluate_checkpoints(run, args.from_checkpoints, args.eval_seed,
+                                     args.deterministic)  # fmt: skip
+            csv_name = "curve.csv"
+        _check_curves(args.runs, csv_name, args.metric)
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"training.plot: error: {exc}", file=sys.stderr)
+        return 2
     if args.mean is not None:
         plot_mean(args.runs, args.metric, args.out, args.mean, hlines, args.title, csv_name)
     else:
         plot_runs(args.runs, args.metric, args.out, hlines, args.title, csv_name)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    raise SystemExit(main())

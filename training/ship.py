@@ -18,9 +18,12 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
+import sys
 import warnings
 from pathlib import Path
 from typing import Any
+
+from .schema import flag_type, integer
 
 CHECK_KEYS = {"search": ("mean_time", "error_rate"), "observation": ("g",)}
 
@@ -32,6 +35,7 @@ def ship(run: str | Path, dest: str | Path, runs: int = 5, seed: int = 0,
 
     Raises:
         FileNotFoundError: no model or config in ``run``.
+        ValueError: ``dest`` is a file, or the run's config is not valid.
     """
     try:
         from ..baselines.base import EnvShiftWarning
@@ -43,6 +47,8 @@ def ship(run: str | Path, dest: str | Path, runs: int = 5, seed: int = 0,
 
     model_path, cfg = read_run(Path(run) / model)
     dest = Path(dest)
+    if dest.exists() and not dest.is_dir():
+        raise ValueError(f"dest {str(dest)!r} is a file, not a folder")
     dest.mkdir(parents=True, exist_ok=True)
     loaded = algo_class(cfg["algo"]).load(model_path, device="cpu")
     old = loaded.policy.optimizer
@@ -76,15 +82,31 @@ def main(argv: list[str] | None = None) -> int:
                                      description=__doc__.split("\n\n")[0])  # fmt: skip
     parser.add_argument("run", help="run folder written by training.train")
     parser.add_argument("dest", help="models/NAME")
-    parser.add_argument("--runs", type=int, default=5, help="episodes of check.json")
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--runs", type=flag_type("runs", integer(1)), default=5,
+                        help="episodes of check.json")  # fmt: skip
+    parser.add_argument("--seed", type=flag_type("seed", integer(0)), default=0)
     parser.add_argument("--model", default="model.zip")
-    parser.add_argument("--env-kwargs", default=None, dest="env_kwargs", type=json.loads,
+    parser.add_argument("--env-kwargs", default=None, dest="env_kwargs", type=_json_object,
                         help="JSON overrides of the training env for check.json")  # fmt: skip
     args = parser.parse_args(argv)
-    check = ship(args.run, args.dest, args.runs, args.seed, args.model, args.env_kwargs)
+    try:
+        check = ship(args.run, args.dest, args.runs, args.seed, args.model, args.env_kwargs)
+    except (FileNotFoundError, ValueError) as exc:
+        print(f"training.ship: error: {exc}", file=sys.stderr)
+        return 2
     print(json.dumps(check, indent=2))
     return 0
+
+
+def _json_object(text: str) -> dict[str, Any]:
+    """``--env-kwargs``: a JSON object."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise argparse.ArgumentTypeError(f"not JSON ({exc.msg}): {text!r}") from None
+    if not isinstance(value, dict):
+        raise argparse.ArgumentTypeError(f"must be a JSON object, got {text!r}")
+    return value
 
 
 if __name__ == "__main__":

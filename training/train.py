@@ -16,13 +16,16 @@ Modes
     ``ObservationCoordinator-v0``) in an SB3 ``DummyVecEnv`` of ``--n-envs`` copies; timesteps are
     env steps. DQN needs a ``Discrete`` action space, so it is refused here.
 
-Configuration: the :class:`Args` dataclass, then the YAML file (``--config``; top-level keys
+Configuration: the defaults of :class:`Args`, then the YAML file (``--config``; top-level keys
 are :class:`Args` fields, plus ``algos: {ppo: {...}, a2c: {...}}`` and ``modes: {shared: {...},
 coordinator: {...}}`` with overrides per algorithm and per mode, applied in that order), then
 the explicit command-line flags, then ``--set key=value`` (dotted keys reach into
-``env_kwargs``, ``algo_kwargs``, ``policy_kwargs``, ``shaping``; values are YAML, ``inf`` is
-infinity). Everything is checked before training: an unknown key, environment argument,
-algorithm argument or algorithm raises ``ValueError``.
+``env_kwargs``, ``algo_kwargs``, ``policy_kwargs``, ``shaping``, ``imitation``; values are YAML,
+``inf`` is infinity). Every key, its type, bounds, default and doc, is defined once in
+:mod:`training.schema` (``--help`` lists them; :class:`Args` is built from them), and
+:func:`check_args` checks every value and the relations between them before anything is built
+or written: the command line then prints one line naming the key, the value, what is allowed
+and the file or flag that gave it, and exits with status 2.
 
 Output folder: ``model.zip`` (final), ``best_model.zip`` (best periodic evaluation),
 ``checkpoints/``, ``config.yaml`` (the resolved arguments; :mod:`training.policy` reads it),
@@ -37,114 +40,33 @@ import argparse
 import csv
 import dataclasses
 import importlib.util
-import inspect
 import json
 import math
 import platform
+import re
 import subprocess
 import sys
 import time
-from dataclasses import dataclass, field
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-ENVS = ("search", "observation")
-MODES = ("shared", "coordinator")
+from . import batched_schema, schema  # noqa: F401  (batched_schema registers mappo and ippo)
+from .schema import DICT_KEYS, ENVS, MODES, SECTIONS, ConfigError
+
 COORDINATOR_IDS = {
     "search": "uavsurv/SearchCoordinator-v0",
     "observation": "uavsurv/ObservationCoordinator-v0",
 }
-SHAPING_KEYS = ("entropy", "confirm")
-# Sections of a config file applied by the chosen algorithm / mode, in this order.
-SECTIONS = ("algos", "modes")
-# Algorithm arguments set by the script itself.
-_RESERVED_ALGO_KWARGS = ("policy", "env", "seed", "device", "tensorboard_log", "verbose",
-                         "policy_kwargs", "_init_setup_model")  # fmt: skip
+PROG = "training.train"
+"""The name error messages start with (``training.train: error: ...``)."""
 
-
-@dataclass
-class Args:
-    """Arguments of a training run (see the module docstring for how they are resolved)."""
-
-    env: str = "search"
-    """``search`` or ``observation``."""
-    mode: str = "shared"
-    """``shared`` (parameter sharing over the vector env) or ``coordinator``."""
-    algo: str = "ppo"
-    """``ppo``, ``a2c``, ``dqn`` (shared mode only) or ``maskable_ppo`` (sb3-contrib's
-    ``MaskablePPO`` with the env's action masks)."""
-    config: str | None = None
-    """YAML file the other values were read from (recorded, not re-read by :func:`main`)."""
-    total_timesteps: int = 100_000
-    """SB3 timesteps: agent-steps in shared mode, env steps in coordinator mode."""
-    seed: int = 0
-    """Seed of SB3/torch and base seed of the training episodes."""
-    n_envs: int = 16
-    """Parallel episodes."""
-    out: str = "runs/default"
-    """Output folder; it must be empty or new unless ``overwrite``."""
-    overwrite: bool = False
-    """Train into a non-empty ``out`` (its files are replaced)."""
-    env_kwargs: dict[str, Any] = field(default_factory=dict)
-    """Arguments of the ParallelEnv (``search_v0.parallel_env(**env_kwargs)``)."""
-    algo_kwargs: dict[str, Any] = field(default_factory=dict)
-    """Arguments of the SB3 algorithm (``learning_rate``, ``n_steps`` ...)."""
-    policy_kwargs: dict[str, Any] = field(default_factory=dict)
-    """SB3 ``policy_kwargs`` (``net_arch`` ...)."""
-    obs_features: str = "flat"
-    """Shared mode: ``flat``, ``ego`` (search) or ``marginal`` (observation), see
-    :mod:`training.features`."""
-    agent_id: bool | str = True
-    """Shared mode: append the UAV's one-hot index to its input (``"scalar"``: one input
-    ``i / 8``, the same length for every team size)."""
-    ego_window: int = 0
-    """``ego`` features: 0 for the ``(2L - 1) x (2W - 1)`` window, or an odd window side that
-    makes the input independent of the grid (:mod:`training.features`)."""
-    init_model: str | None = None
-    """Start from this model's weights (a ``model.zip`` of the same algorithm and input) instead
-    of fresh ones: a run continued (its steps count from 0 again; its budget adds to the first
-    run's)."""
-    mix: list[dict[str, Any]] = field(default_factory=list)
-    """Shared mode: train on several env configurations at once, each ``env_kwargs``
-    overrides plus its ``n_envs`` (:mod:`training.mix`); needs size-free inputs."""
-    shaping: dict[str, float] = field(default_factory=dict)
-    """Shared search mode: ``{"entropy": w_H, "confirm": w_C}`` potential-based shaping."""
-    critic: str = "local"
-    """Shared mode: ``local`` (SB3's critic on the UAV's own input) or ``central`` (a critic on
-    the episode's global picture from ``state()``, decentralized actors; :mod:`training.mappo`)."""
-    imitation: dict[str, Any] = field(default_factory=dict)
-    """Shared mode: behaviour cloning of a scripted expert before PPO and an optional fading
-    imitation loss beside it (keys and defaults: :data:`training.imitation.IMITATION_KEYS`;
-    ``expert: DDI``; no ``expert``: off)."""
-    eval_freq: int = 50_000
-    """Timesteps between periodic evaluations (0: only at the end)."""
-    eval_episodes: int = 100
-    """Episodes per evaluation (seeds ``eval_seed ...``)."""
-    eval_seed: int = 1_000_000_000
-    """First evaluation seed, far from the training seeds."""
-    eval_deterministic: bool = True
-    """Greedy actions in the periodic evaluations (False: sampled from the policy)."""
-    checkpoint_freq: int = 0
-    """Timesteps between checkpoints (0: none)."""
-    time_limit_minutes: float = 0.0
-    """Stop training after this wall-clock time (0: none); the run is then saved and evaluated
-    as if ``total_timesteps`` had been reached (``timing.json`` records the steps done)."""
-    progress_bar: bool = True
-    """Show SB3's progress bar (tqdm + rich)."""
-    tensorboard: bool = True
-    """Write TensorBoard logs to ``out/tb`` when tensorboard is importable."""
-    device: str = "cpu"
-    """Torch device."""
-    torch_threads: int = 1
-    """``torch.set_num_threads`` (the machine has 2 cores; the env step is numpy)."""
-    verbose: int = 0
-    """SB3 verbosity."""
-
-
+Args = schema.make_args_class(__name__)
+"""The arguments of a run: one field per key of :data:`training.schema.RUN_KEYS` (its default,
+bounds and doc are there)."""
 FIELDS = {f.name: f for f in dataclasses.fields(Args)}
-_DICT_FIELDS = ("env_kwargs", "algo_kwargs", "policy_kwargs", "shaping", "imitation")
 
 
 # --------------------------------------------------------------------------- configuration
@@ -160,21 +82,157 @@ def _parse_value(text: str) -> Any:
     return yaml.safe_load(text)
 
 
-def _apply(values: dict[str, Any], updates: dict[str, Any], source: str) -> None:
-    """Merge ``updates`` into ``values`` (dict fields are merged key by key)."""
+def _yaml_problem(exc: Exception) -> str:
+    """One line of a YAML error: the problem and where."""
+    problem = getattr(exc, "problem", None) or (str(exc).splitlines() or [type(exc).__name__])[0]
+    mark = getattr(exc, "problem_mark", None)
+    return f"{problem} (line {mark.line + 1}, column {mark.column + 1})" if mark else problem
+
+
+def _read_config(path: str | Path) -> dict[str, Any]:
+    """The mapping of a YAML config file.
+
+    Raises:
+        ConfigError: missing or unreadable file, invalid YAML, not a mapping.
+    """
+    import yaml
+
+    name = str(path)
+    file = Path(path)
+    if not file.exists():
+        raise ConfigError("config", f"config file {name!r} does not exist")
+    if file.is_dir():
+        raise ConfigError("config", f"config {name!r} is a folder, not a YAML file")
+    try:
+        text = file.read_text()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError("config", f"config {name!r} cannot be read: {exc}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        problem = _yaml_problem(exc)
+        raise ConfigError("config", f"config {name} is not valid YAML: {problem}") from None
+    if data is None:
+        return {}
+    if not isinstance(data, dict):
+        raise ConfigError("config", f"config {name} must hold a mapping of configuration keys, "
+                                    f"not a {type(data).__name__}")  # fmt: skip
+    return data
+
+
+def _apply(values: dict[str, Any], origins: dict[str, str], updates: Mapping[str, Any],
+           source: str) -> None:  # fmt: skip
+    """Merge ``updates`` into ``values`` (dict fields key by key); ``origins`` records which
+    source gave each key (``algo_kwargs.n_steps``) for the error messages."""
     for key, value in updates.items():
         if key not in FIELDS:
-            raise ValueError(
-                f"unknown configuration key {key!r} in {source}; allowed: {sorted(FIELDS)}"
-            )
-        if key in _DICT_FIELDS:
+            hint = schema.did_you_mean(str(key), FIELDS) or _nested_hint(str(key))
+            raise ConfigError(str(key), f"{source}: unknown configuration key {key!r}{hint}; "
+                                        f"allowed: {sorted(FIELDS)}")  # fmt: skip
+        if key in DICT_KEYS:
             if value is None:
                 value = {}
             if not isinstance(value, dict):
-                raise ValueError(f"{key} in {source} must be a mapping, got {value!r}")
+                raise ConfigError(key, f"{source}: {key} must be a mapping, got {value!r}")
             values[key] = {**values.get(key, {}), **value}
+            origins.update({f"{key}.{sub}": source for sub in value})
         else:
             values[key] = value
+        origins[key] = source
+
+
+def _nested_hint(key: str) -> str:
+    """`` (did you mean algo_kwargs.learning_rate?)`` for a nested key given at the top level."""
+    tables = []
+    for algo in schema.ALGORITHMS.values():
+        tables += [("algo_kwargs", [k.name for k in algo.kwargs]),
+                   ("policy_kwargs", [k.name for k in algo.policy_kwargs])]  # fmt: skip
+    tables += [("env_kwargs", schema.env_arguments(env)) for env in ENVS]
+    tables += [("shaping", [k.name for k in schema.SHAPING_KEYS]),
+               ("imitation", [k.name for k in schema.IMITATION_KEYS])]  # fmt: skip
+    for parent, names in tables:
+        if key in names:
+            return f" (did you mean {parent}.{key}?)"
+    return ""
+
+
+def _parse_sets(sets: list[str] | tuple[str, ...]) -> list[tuple[str, str, Any]]:
+    """``(key, source, value)`` of each ``--set key=value``.
+
+    Raises:
+        ConfigError: no ``=``, a dotted key into a non-mapping, a value that is not YAML.
+    """
+    import yaml
+
+    out = []
+    for item in sets:
+        source = f"--set {item}"
+        if "=" not in item:
+            raise ConfigError("set", f"--set expects key=value, got {item!r}")
+        key, text = item.split("=", 1)
+        key = key.strip()
+        try:
+            value = _parse_value(text)
+        except yaml.YAMLError as exc:
+            raise ConfigError(key, f"{source}: the value is not valid YAML: "
+                                   f"{_yaml_problem(exc)}") from None  # fmt: skip
+        if "." in key and key.split(".", 1)[0] not in DICT_KEYS:
+            raise ConfigError(key, f"--set {key}: only {list(DICT_KEYS)} take dotted keys, got "
+                                   f"{key.split('.', 1)[0]!r}")  # fmt: skip
+        out.append((key, source, value))
+    return out
+
+
+def resolve(
+    config: str | Path | None = None,
+    sets: list[str] | tuple[str, ...] = (),
+    sources: Mapping[str, str] | None = None,
+    **overrides: Any,
+) -> tuple[Args, dict[str, str]]:
+    """:func:`load_args`, and which source gave each key (``"config x.yaml"``, ``"--seed"``,
+    ``"--set n_envs=5"``): the command line names it in its error messages.
+
+    Args:
+        sources: the name of each override's source (default ``"the arguments"``).
+    """
+    values: dict[str, Any] = {}
+    origins: dict[str, str] = {}
+    sections: dict[str, Any] = {}
+    if config is not None:
+        data = _read_config(config)
+        for name in SECTIONS:
+            sections[name] = data.pop(name, None) or {}
+        _apply(values, origins, data, f"config {config}")
+        values["config"] = str(config)
+        origins["config"] = f"config {config}"
+    explicit = {k: v for k, v in overrides.items() if v is not None}
+    parsed_sets = _parse_sets(sets)
+    # The algorithm and the mode pick their sections, so resolve them first.
+    choices = {"algos": list(schema.ALGORITHMS), "modes": list(MODES)}
+    for name, key in (("algos", "algo"), ("modes", "mode")):
+        chosen = explicit.get(key, values.get(key, FIELDS[key].default))
+        chosen = next((v for k, _, v in reversed(parsed_sets) if k == key), chosen)
+        table = sections.get(name) or {}
+        if not isinstance(table, dict):
+            raise ConfigError(name, f"config {config}: {name} must map {key} names to "
+                                    f"overrides, got {table!r}")  # fmt: skip
+        for section, body in table.items():
+            if section not in choices[name]:
+                hint = schema.did_you_mean(str(section), choices[name])
+                raise ConfigError(name, f"config {config}: {name}: unknown {key} {section!r}"
+                                        f"{hint}; available: {choices[name]}")  # fmt: skip
+            if body is not None and not isinstance(body, dict):
+                raise ConfigError(name, f"config {config}: {name}.{section} must be a mapping "
+                                        f"of configuration keys, got {body!r}")  # fmt: skip
+        section = table.get(str(chosen).lower()) or {}
+        _apply(values, origins, section, f"config {config} ({name}.{str(chosen).lower()})")
+    for key, value in explicit.items():
+        _apply(values, origins, {key: value}, (sources or {}).get(key, "the arguments"))
+    for key, source, value in parsed_sets:
+        top = key.split(".", 1)[0]
+        update = {top: {key.split(".", 1)[1]: value}} if "." in key else {key: value}
+        _apply(values, origins, update, source)
+    return Args(**values), origins
 
 
 def load_args(
@@ -184,163 +242,101 @@ def load_args(
 ) -> Args:
     """Resolve the arguments: defaults, then ``config`` (YAML), ``overrides``, ``sets``.
 
+    Values are checked by :func:`check_args` (which :func:`main` calls first), not here.
+
     Args:
         config: YAML file of :class:`Args` fields (and optional ``algos``/``modes`` sections).
         sets: ``"key=value"`` strings; ``key`` may be dotted (``env_kwargs.n_uavs=3``).
         **overrides: :class:`Args` fields (``None`` values are ignored).
 
     Raises:
-        ValueError: unknown key or malformed ``--set``.
+        ConfigError: a missing or invalid config file, an unknown key (with the closest valid
+            one), a malformed ``--set``.
     """
-    import yaml
-
-    values: dict[str, Any] = {}
-    sections: dict[str, Any] = {}
-    if config is not None:
-        with open(config) as fh:
-            data = yaml.safe_load(fh) or {}
-        if not isinstance(data, dict):
-            raise ValueError(f"{config} must hold a mapping of configuration keys")
-        for name in SECTIONS:
-            sections[name] = data.pop(name, None) or {}
-        _apply(values, data, str(config))
-        values["config"] = str(config)
-    explicit = {k: v for k, v in overrides.items() if v is not None}
-    parsed_sets: dict[str, Any] = {}
-    for item in sets:
-        if "=" not in item:
-            raise ValueError(f"--set expects key=value, got {item!r}")
-        key, text = item.split("=", 1)
-        key = key.strip()
-        value = _parse_value(text)
-        if "." in key:
-            top, sub = key.split(".", 1)
-            if top not in _DICT_FIELDS:
-                raise ValueError(
-                    f"--set {key}: only {list(_DICT_FIELDS)} take dotted keys, got {top!r}"
-                )
-            parsed_sets.setdefault(top, {})[sub] = value
-        else:
-            parsed_sets[key] = value
-    # The algorithm and the mode pick their sections, so resolve them first.
-    for name, key, choices in (("algos", "algo", None), ("modes", "mode", MODES)):
-        chosen = parsed_sets.get(key, explicit.get(key, values.get(key, FIELDS[key].default)))
-        table = sections.get(name) or {}
-        if not isinstance(table, dict) or (choices and not set(table) <= set(choices)):
-            raise ValueError(f"{name} in {config} must map {key} names to overrides")
-        section = table.get(str(chosen).lower()) or {}
-        _apply(values, section, f"{config} ({name}.{chosen})")
-    _apply(values, explicit, "the arguments")
-    _apply(values, parsed_sets, "--set")
-    return Args(**values)
+    return resolve(config, sets, **overrides)[0]
 
 
-def env_arguments(env: str) -> list[str]:
-    """Keyword arguments of the ParallelEnv of ``env``."""
-    if env == "search":
-        from uavsurv_envs.search.env import CooperativeSearchEnv as cls
-    else:
-        from uavsurv_envs.multiscale.env import MultiScaleObservationEnv as cls
-    return [p for p in inspect.signature(cls.__init__).parameters if p != "self"]
+def check_args(args: Args) -> Args:
+    """Validate everything that can be checked before training starts; nothing is written.
 
+    First every value against :mod:`training.schema` (no env built, no torch imported), then
+    what needs the env's spaces or the baselines (shared mode): each component's input
+    features on a probe vector env of one episode, the rollout buffer against the machine's
+    memory, the imitation expert, and an ``init_model``'s input against this run's (from its
+    ``config.yaml``).
 
-def check_args(args: Args) -> None:
-    """Validate everything that can be checked before training starts.
+    Returns:
+        The arguments with their values normalised (``"3e-4"`` read as a number ...).
 
     Raises:
-        ValueError: with a message naming the bad value and what is allowed.
+        ConfigError: with a message naming the key, the bad value and what is allowed.
     """
     from .batched_policy import BATCHED_ALGOS
 
     if str(args.algo).lower() in BATCHED_ALGOS:  # MAPPO / IPPO: training.batched_ppo's checks
         from .batched_ppo import check_args as check_batched_args
 
-        check_batched_args(args)
+        return check_batched_args(args)
+    checked = Args(**schema.check_run(dataclasses.asdict(args)))
+    cfg = dataclasses.asdict(checked)
+    from .mix import check_components
+
+    features = check_components(cfg)
+    if features:
+        n_rows = sum(n_envs * f.n_uavs for f, n_envs in features)
+        schema.check_buffer_memory(cfg, n_rows, features[0][0].dim)
+    if cfg["imitation"].get("expert") is not None:
+        _check_expert(cfg)
+    if cfg["init_model"] is not None and features:
+        _check_init_model(cfg, features[0][0].dim)
+    return checked
+
+
+def _check_expert(cfg: Mapping[str, Any]) -> None:
+    """The imitation expert exists and can play every component's env."""
+    from .imitation import imitation_settings, make_expert
+    from .mix import components
+
+    settings = imitation_settings(cfg["imitation"])
+    try:
+        expert = make_expert(settings)
+    except ValueError as exc:
+        raise ConfigError("imitation.expert", f"imitation.expert: {exc}") from None
+    for kwargs, _, _ in components(cfg):
+        try:
+            expert.env_kwargs({k: schema.as_tuples(v) for k, v in kwargs.items()})
+        except ValueError as exc:
+            name = settings["expert"]
+            raise ConfigError("imitation.expert", f"imitation.expert {name!r} cannot play the "
+                                                  f"training env: {exc}") from None  # fmt: skip
+
+
+def _check_init_model(cfg: Mapping[str, Any], dim: int) -> None:
+    """An ``init_model`` of another algorithm, critic or input length is refused (when its
+    run's ``config.yaml`` says; :func:`_load_weights` compares the spaces again)."""
+    from .mix import component_cfg
+    from .policy import features_for, read_run
+
+    try:
+        _, saved = read_run(cfg["init_model"])
+    except (FileNotFoundError, ValueError):
         return
-    from .policy import ALGOS, algo_class
-
-    if args.env not in ENVS:
-        raise ValueError(f"env must be one of {list(ENVS)}, got {args.env!r}")
-    if args.mode not in MODES:
-        raise ValueError(f"mode must be one of {list(MODES)}, got {args.mode!r}")
-    if not isinstance(args.algo, str) or args.algo.lower() not in ALGOS:
-        raise ValueError(f"unknown algorithm {args.algo!r}; available: {sorted(ALGOS)}")
-    if args.algo.lower() == "dqn" and args.mode == "coordinator":
-        raise ValueError(
-            "DQN needs a Discrete action space, but the coordinator's is MultiDiscrete "
-            "(one move per UAV); use --mode shared or --algo ppo|a2c"
-        )
-    for name in ("total_timesteps", "n_envs", "eval_episodes", "torch_threads"):
-        value = getattr(args, name)
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
-    limit = args.time_limit_minutes
-    if isinstance(limit, bool) or not isinstance(limit, (int, float)) or not limit >= 0:
-        raise ValueError(f"time_limit_minutes must be a number >= 0, got {limit!r}")
-    for name in ("eval_freq", "checkpoint_freq", "seed", "eval_seed", "verbose"):
-        value = getattr(args, name)
-        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-            raise ValueError(f"{name} must be an integer >= 0, got {value!r}")
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ValueError(f"out {args.out!r} is a file, not a folder")
-    if out.is_dir() and any(out.iterdir()) and not args.overwrite:
-        raise ValueError(
-            f"out {args.out!r} is not empty (an earlier run?); choose another --out or pass "
-            "--overwrite to replace its files"
-        )
-    allowed = env_arguments(args.env)
-    unknown = sorted(set(args.env_kwargs) - set(allowed))
-    if unknown:
-        raise ValueError(f"unknown env_kwargs {unknown} for the {args.env} env; allowed: {allowed}")
-    if args.env_kwargs.get("render_mode") is not None:
-        raise ValueError("env_kwargs.render_mode must be None for training")
-    from uavsurv_envs.vector import make_vector_env
-
-    make_vector_env(args.env, 1, 0, **args.env_kwargs)  # validates the values
-    cls = algo_class(args.algo)
-    params = inspect.signature(cls.__init__).parameters
-    accepted = [p for p in params if p not in ("self", *_RESERVED_ALGO_KWARGS)]
-    bad = sorted(set(args.algo_kwargs) - set(accepted))
-    if bad:
-        raise ValueError(f"unknown algo_kwargs {bad} for {cls.__name__}; allowed: {accepted}")
-    from .features import FEATURES
-
-    if args.obs_features not in FEATURES:
-        raise ValueError(f"obs_features must be one of {FEATURES}, got {args.obs_features!r}")
-    if args.obs_features == "ego" and args.env != "search":
-        raise ValueError("obs_features='ego' is for the search env only")
-    if args.obs_features == "marginal" and args.env != "observation":
-        raise ValueError("obs_features='marginal' is for the observation env only")
-    from .mix import check_components, check_mix
-
-    check_mix(args)
-    if not args.mix:  # (a mix's components are checked by check_mix)
-        check_components(dataclasses.asdict(args))
-    if args.init_model is not None and not Path(args.init_model).is_file():
-        raise ValueError(f"init_model {args.init_model!r} is not a file (a run's model.zip)")
-    bad = sorted(set(args.shaping) - set(SHAPING_KEYS))
-    if bad:
-        raise ValueError(f"unknown shaping keys {bad}; allowed: {list(SHAPING_KEYS)}")
-    if any(args.shaping.values()) and (args.env != "search" or args.mode != "shared"):
-        raise ValueError("reward shaping is implemented for --env search --mode shared only")
-    from .mappo import CRITICS
-
-    if args.critic not in CRITICS:
-        raise ValueError(f"critic must be one of {list(CRITICS)}, got {args.critic!r}")
-    if args.critic == "central" and (args.mode != "shared" or args.algo.lower() == "dqn"):
-        raise ValueError("critic='central' needs --mode shared and an actor-critic algorithm")
-    from .imitation import imitation_settings
-
-    imitation = imitation_settings(args.imitation)
-    if imitation["expert"] is not None:
-        if args.mode != "shared":
-            raise ValueError("imitation is implemented for --mode shared only")
-        if args.algo.lower() not in ("ppo", "a2c", "maskable_ppo"):
-            raise ValueError(f"imitation needs an actor-critic algorithm, not {args.algo!r}")
-        from .imitation import make_expert
-
-        make_expert(imitation)  # validates the name and its arguments
+    path = cfg["init_model"]
+    if str(saved.get("algo", "")).lower() != cfg["algo"]:
+        raise ConfigError("init_model", f"init_model {path!r} is a {saved.get('algo')!r} model, "
+                                        f"this run trains {cfg['algo']!r}")  # fmt: skip
+    if saved.get("critic", "local") != cfg["critic"]:
+        raise ConfigError("init_model", f"init_model {path!r} has critic "
+                                        f"{saved.get('critic', 'local')!r}, this run "
+                                        f"{cfg['critic']!r}")  # fmt: skip
+    try:
+        features = features_for(component_cfg(saved, saved["env_kwargs"]))
+    except (KeyError, TypeError, ValueError):
+        return
+    if features is not None and features.dim != dim:
+        raise ConfigError("init_model", f"init_model {path!r} has observation_space of "
+                                        f"{features.dim} inputs (its config.yaml), this run "
+                                        f"{dim}")  # fmt: skip
 
 
 # --------------------------------------------------------------------------- environments
@@ -590,7 +586,7 @@ def main(args: Args) -> dict[str, Any]:
     """Train, evaluate periodically, save; returns the final evaluation and the timing.
 
     Raises:
-        ValueError: invalid arguments (checked before anything is built or written).
+        ConfigError: invalid arguments (checked before anything is built or written).
     """
     from .batched_policy import BATCHED_ALGOS
 
@@ -598,7 +594,7 @@ def main(args: Args) -> dict[str, Any]:
         from .batched_ppo import main as batched_main
 
         return batched_main(args)
-    check_args(args)
+    args = check_args(args)
     import torch
     import yaml
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
@@ -625,6 +621,10 @@ def main(args: Args) -> dict[str, Any]:
                   "(pip install 'uavsurv[train]')", file=sys.stderr)  # fmt: skip
     policy: Any = "MlpPolicy"
     policy_kwargs = dict(args.policy_kwargs)
+    if "activation_fn" in policy_kwargs:  # a name in the config, the class for SB3
+        policy_kwargs["activation_fn"] = getattr(
+            torch.nn, schema.ACTIVATIONS[policy_kwargs["activation_fn"]]
+        )
     if args.critic == "central":
         from .mappo import policy_class
         from .policy import features_for
@@ -683,19 +683,29 @@ def main(args: Args) -> dict[str, Any]:
     return {"final_eval": evaluator.rows[-1], "timing": timing, "out": str(out)}
 
 
-def parse_args(argv: list[str] | None = None) -> Args:
-    """Command line to :class:`Args` (flags override the YAML config; ``--set`` wins)."""
+def _flag(name: str) -> Any:
+    """The argparse ``type`` of the flag of :data:`training.schema.RUN_KEYS` ``name``."""
+    names = list(schema.ALGORITHMS) if name == "algo" else ()
+    return schema.flag_type(name, schema.RUN_KEY[name].rule, names)
+
+
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="python -m training.train", description=__doc__.split("\n\n")[0]
+        prog="python -m training.train",
+        description=__doc__.split("\n\n")[0],
+        epilog=schema.help_text(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     parser.add_argument("--env", choices=ENVS)
     parser.add_argument("--mode", choices=MODES)
-    parser.add_argument("--algo", help="ppo, a2c, dqn, maskable_ppo, mappo or ippo")
+    parser.add_argument("--algo", type=_flag("algo"),
+                        help=f"one of {', '.join(schema.ALGORITHMS)}")  # fmt: skip
     parser.add_argument("--config", help="YAML file (training/configs/*.yaml)")
-    parser.add_argument("--total-timesteps", type=int, dest="total_timesteps")
-    parser.add_argument("--seed", type=int)
-    parser.add_argument("--n-envs", type=int, dest="n_envs", help="parallel episodes")
-    parser.add_argument("--out", help="output folder (new or empty, unless --overwrite)")
+    parser.add_argument("--total-timesteps", type=_flag("total_timesteps"), dest="total_timesteps")
+    parser.add_argument("--seed", type=_flag("seed"))
+    parser.add_argument("--n-envs", type=_flag("n_envs"), dest="n_envs", help="parallel episodes")
+    parser.add_argument("--out", type=_flag("out"),
+                        help="output folder (new or empty, unless --overwrite)")  # fmt: skip
     parser.add_argument(
         "--overwrite", action="store_true", default=None, help="train into a non-empty --out"
     )
@@ -706,13 +716,12 @@ def parse_args(argv: list[str] | None = None) -> Args:
         default=None,
         help="no TensorBoard logs (default: written to <out>/tb)",
     )
-    parser.add_argument("--eval-freq", type=int, dest="eval_freq")
-    parser.add_argument("--eval-episodes", type=int, dest="eval_episodes")
-    parser.add_argument("--checkpoint-freq", type=int, dest="checkpoint_freq")
-    parser.add_argument(
-        "--time-limit-minutes", type=float, dest="time_limit_minutes", help="wall-clock budget"
-    )
-    parser.add_argument("--verbose", type=int)
+    parser.add_argument("--eval-freq", type=_flag("eval_freq"), dest="eval_freq")
+    parser.add_argument("--eval-episodes", type=_flag("eval_episodes"), dest="eval_episodes")
+    parser.add_argument("--checkpoint-freq", type=_flag("checkpoint_freq"), dest="checkpoint_freq")
+    parser.add_argument("--time-limit-minutes", type=_flag("time_limit_minutes"),
+                        dest="time_limit_minutes", help="wall-clock budget (0: none)")  # fmt: skip
+    parser.add_argument("--verbose", type=_flag("verbose"))
     parser.add_argument(
         "--no-progress-bar", dest="progress_bar", action="store_false", default=None
     )
@@ -724,19 +733,53 @@ def parse_args(argv: list[str] | None = None) -> Args:
         metavar="KEY=VALUE",
         help="override any config value, e.g. env_kwargs.n_uavs=3 or algo_kwargs.gamma=0.995",
     )
-    ns = vars(parser.parse_args(argv))
+    return parser
+
+
+def _parse(argv: list[str] | None) -> tuple[Args, dict[str, str]]:
+    ns = vars(_parser().parse_args(argv))
     config = ns.pop("config")
     sets = ns.pop("sets")
-    return load_args(config, sets, **ns)
+    flags = {k: "--" + ("no-" if k in ("tensorboard", "progress_bar") else "")
+             + k.replace("_", "-") for k in ns}  # fmt: skip
+    return resolve(config, sets, sources=flags, **ns)
+
+
+def parse_args(argv: list[str] | None = None) -> Args:
+    """Command line to :class:`Args` (flags override the YAML config; ``--set`` wins)."""
+    return _parse(argv)[0]
+
+
+def located(exc: ConfigError, origins: Mapping[str, str]) -> str:
+    """``exc``'s message prefixed with the source of its key (``config x.yaml: ...``), found
+    for the key or the nearest mapping holding it; messages that name their source as it."""
+    key = exc.key
+    while key:
+        if key in origins:
+            source = origins[key]
+            text = str(exc)
+            return text if source in text or exc.key == "config" else f"{source}: {text}"
+        key = re.sub(r"(\.[^.\[]*|\[\d+\])$", "", key) if re.search(r"[.\[]", key) else ""
+    return str(exc)
 
 
 def cli(argv: list[str] | None = None) -> int:
-    """Entry point: parse, train, print the final evaluation."""
+    """Entry point: parse, check, train, print the final evaluation; returns the exit status
+    (2 and one line ``training.train: error: ...`` for a bad flag, file or value)."""
     try:
-        args = parse_args(argv)
+        args, origins = _parse(argv)
+    except SystemExit as exc:  # argparse: usage and its error line printed (or --help)
+        return exc.code if isinstance(exc.code, int) else 2
+    except ConfigError as exc:  # these name their source
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return 2
+    try:
         result = main(args)
+    except ConfigError as exc:  # raised before anything was built or written
+        print(f"{PROG}: error: {located(exc, origins)}", file=sys.stderr)
+        return 2
     except ValueError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
     print(json.dumps(result, indent=2))
     return 0

@@ -106,19 +106,25 @@ def test_train_save_reload_evaluate(tmp_path, env, mode):
     ("env", "algo"), [("search", "a2c"), ("search", "dqn"), ("observation", "a2c")]
 )
 def test_other_algorithms(tmp_path, env, algo):
+    import torch
+
     out = tmp_path / f"{env}_{algo}"
-    main(_tiny(env, "shared", algo, out))
+    activation = "tanh" if algo == "dqn" else "relu"  # not the algorithm's default
+    main(_tiny(env, "shared", algo, out, policy_kwargs={"activation_fn": activation}))
     from training.policy import load_policy
 
     policy = load_policy(out / "model.zip", algo=algo)
     assert policy.cfg["algo"] == algo
+    # the config's name became the torch class SB3 needs
+    expected = torch.nn.Tanh if algo == "dqn" else torch.nn.ReLU
+    assert policy.model.policy.activation_fn is expected
 
 
 def test_cli_parsing_and_precedence(tmp_path):
     args = parse_args([
         "--config", str(CONFIGS / "search.yaml"), "--mode", "coordinator", "--seed", "3",
         "--set", "env_kwargs.comm_range=inf", "--set", "algo_kwargs.gamma=0.995",
-        "--set", "env_kwargs.grid_shape=[6, 7]", "--set", "n_envs=5",
+        "--set", "env_kwargs.grid_shape=[6, 7]", "--set", "n_envs=32",
     ])  # fmt: skip
     assert args.mode == "coordinator" and args.seed == 3
     assert args.env_kwargs["comm_range"] == np.inf
@@ -126,7 +132,7 @@ def test_cli_parsing_and_precedence(tmp_path):
     assert args.env_kwargs["n_uavs"] == 2  # from the file
     assert args.algo_kwargs["gamma"] == 0.995
     assert args.algo_kwargs["n_steps"] == 128  # algos.ppo section
-    assert args.n_envs == 5  # --set wins over modes.coordinator
+    assert args.n_envs == 32  # --set wins over modes.coordinator (16)
     assert args.shaping["entropy"] == 0.0  # modes.coordinator section
     check_args(args)
     a2c = parse_args(["--config", str(CONFIGS / "search.yaml"), "--algo", "a2c"])
@@ -137,7 +143,7 @@ def test_cli_parsing_and_precedence(tmp_path):
 @pytest.mark.parametrize(
     ("kwargs", "sets", "match"),
     [
-        ({"algo": "sac"}, [], "unknown algorithm 'sac'"),
+        ({"algo": "sac"}, [], r"algo must be one of \[.*\], got 'sac'"),
         ({"algo": "dqn", "mode": "coordinator"}, [], "DQN needs a Discrete"),
         ({}, ["env_kwargs.n_uav=3"], r"unknown env_kwargs \['n_uav'\]"),
         ({}, ["env_kwargs.p=0.3"], "detection probability"),
@@ -195,7 +201,9 @@ def test_cli_exit_code_on_error(capsys):
     from training.train import cli
 
     assert cli(["--algo", "sac", "--out", "/nonexistent/never"]) == 2
-    assert "unknown algorithm" in capsys.readouterr().err
+    assert "argument --algo: 'sac' is not allowed" in capsys.readouterr().err
+    assert cli(["--set", "algo=sac", "--out", "/nonexistent/never"]) == 2
+    assert "algo must be one of" in capsys.readouterr().err
 
 
 def test_ego_features_on_a_non_square_grid():
