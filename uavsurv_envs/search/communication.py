@@ -28,7 +28,13 @@ Nothing arrives in the first ``d`` steps of an episode; a message from a UAV los
 sent still arrives; a lost receiver takes nothing. The ``neighbours`` of the infos and the
 teammates channel are this step's links (what is sent now). Two observations of one cell in the
 same step that meet only later have equal stamps and are not fused again (the stamp rule; SDM
-counts both).
+counts both). With ``kernel="numba"`` the delayed links' prefixes and merge run compiled
+(:func:`~uavsurv_envs.search.kernels.arriving_prefixes`,
+:func:`~uavsurv_envs.search.kernels.merge_arriving`), bit for bit the numpy code here, which
+stays the reference (``kernel="numpy"``; ``tests/envs/search/test_compiled.py``). The numpy
+form costs ``O(links x C)`` elements of fancy indexing and grouping a step, ``A^2 C`` on a
+dense graph: at A = 200 on 10 x 10 cells with unlimited range, about a second a step against
+some 50 ms compiled, which is about the undelayed step's time.
 """
 
 from __future__ import annotations
@@ -46,6 +52,18 @@ if TYPE_CHECKING:
 
 _CHUNK_ELEMENTS = 1 << 21
 """Pair comparisons are cut into pieces of about this many elements."""
+
+
+def _kernels():
+    """:mod:`uavsurv_envs.search.kernels`, imported (with numba) only when used."""
+    from uavsurv_envs.search import kernels
+
+    return kernels
+
+
+def merging_code(rule: merging.MergeRule) -> int:
+    """The compiled kernels' code of a merge rule (``kernels.RULE_CODES``)."""
+    return _kernels().RULE_CODES[rule.name]
 
 
 class _Layout:
@@ -129,6 +147,20 @@ class Communication:
             self._ring_links = np.zeros((d, n, h, h), dtype=bool)
             self._ring_t = np.full((d, n), -1, dtype=np.int64)
             self._ring_next = 0
+        self.compiled_delay = self.delay > 0 and self.enabled and cfg.kernel == "numba"
+        """The delayed links run their compiled kernels (``kernel="numba"``), bit for bit the
+        numpy reference (:meth:`_merge_arriving`)."""
+        if self.compiled_delay:
+            with np.errstate(divide="ignore"):
+                weight = getattr(self.rule, "weight", 0.5)
+                log_w, log_1w = float(np.log(weight)), float(np.log1p(-weight))
+            # log(n) of the averages (merging._log_counts): n <= H distinct members a group
+            self._delay_kconst = (
+                merging_code(self.rule), LOGODDS_CAP,
+                getattr(self.rule, "unvisited", "ignore") == "literal",
+                getattr(self.rule, "receivers", "all") == "all", log_w, log_1w,
+                np.log(np.arange(1, h + 2, dtype=np.float64)),
+            )  # fmt: skip
         self._part_idx = np.flatnonzero(self.participants)
         self._pair_i, self._pair_j = np.triu_indices(h, 1)
         if self.always_full:
@@ -232,7 +264,9 @@ class Communication:
         # receiver i takes what j sent over their link d steps ago, if i is still flying
         arriving = links_d & valid[:, None, None] & core.alive_holders()[:, :, None]
         core.adjacency = arriving | np.eye(h, dtype=bool)
-        if self.enabled:
+        if self.compiled_delay:
+            _kernels().arriving_prefixes(arriving, known, known_d)
+        elif self.enabled:
             b, recv, send = np.nonzero(arriving)
             if b.size:
                 np.maximum.at(known, (b, recv), known_d[b, send])
@@ -246,6 +280,8 @@ class Communication:
             core.logodds = self.sdm_logodds(
                 core, np.moveaxis(core.cnt_pos, 2, -1), np.moveaxis(core.cnt_neg, 2, -1)
             )
+        elif self.column_merge and self.compiled_delay:
+            self._merge_arriving_compiled(core, arriving, lo_d, st_d)
         elif self.column_merge:
             self._merge_arriving(core, arriving, lo_d, st_d)
         else:
@@ -275,11 +311,28 @@ class Communication:
         new_lo, new_st = self.rule.dense(lo, st, adj, None, core.t, fresh)
         core.logodds, core.stamps = new_lo[:, :h].copy(), new_st[:, :h].copy()
 
+    def _merge_arriving_compiled(
+        self, core: SearchCore, arriving: np.ndarray, lo_d: np.ndarray, st_d: np.ndarray
+    ) -> None:
+        """:meth:`_merge_arriving` compiled (:func:`~uavsurv_envs.search.kernels.merge_arriving`,
+        bit for bit), in place."""
+        for name in ("logodds", "stamps"):
+            arr = getattr(core, name)
+            if not (arr.flags.c_contiguous and arr.flags.writeable):
+                setattr(core, name, np.array(arr, order="C"))
+        _kernels().merge_arriving(
+            arriving, core.logodds, core.stamps, lo_d, st_d, core.pos, core.obs_llr, core.t,
+            *self._delay_kconst,
+        )  # fmt: skip
+
     def _merge_arriving(
         self, core: SearchCore, arriving: np.ndarray, lo_d: np.ndarray, st_d: np.ndarray
     ) -> None:
         """The merge of the arriving maps, restricted to the (episode, receiver, cell) triples
-        where an arriving stamp differs from the receiver's (as :meth:`_merge_triggered`)."""
+        where an arriving stamp differs from the receiver's (as :meth:`_merge_triggered`): the
+        reference of the compiled :meth:`_merge_arriving_compiled`. Its cost is ``O(links C)``
+        elements of fancy indexing per step (each arriving pair's rows are compared) plus the
+        groups' ``O(triggered cells x senders)`` entries: with a dense graph, ``A^2 C``."""
         pb, pi, pj = np.nonzero(arriving)
         if pb.size == 0:
             return

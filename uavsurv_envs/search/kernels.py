@@ -26,7 +26,10 @@ reference; this module reproduces it bit for bit (``tests/envs/search/test_compi
 Not compiled (the core falls back to the numpy reference for the whole step, exactly): UAV loss
 (``uav_failure_prob``, scheduled failures), ``flight_time``, ``occluded_cells``, ``comm_delay``,
 and the dense merge (``column_merge=False``, a test switch). Regions and no-fly cells are
-compiled (they only change the move table).
+compiled (they only change the move table). With ``comm_delay`` the reference step calls two
+kernels of its own for the delayed links (:func:`arriving_prefixes`, :func:`merge_arriving`;
+bit for bit the numpy code they replace), whose numpy form scales with ``links x C``
+elements of fancy indexing and grouping per step.
 
 The compiled code is cached on disk (``cache=True``, in ``__pycache__`` beside this file, in
 ``NUMBA_CACHE_DIR`` or the user's cache directory); where none is writable it is compiled in
@@ -118,8 +121,21 @@ def _merge_cell(
         if j < n_uavs and pos[b, j] == c:
             fr = obs_llr[b, j]
         buf_fr[e] = fr
-    own_lo = lo[b, i, c]
-    own_st = st[b, i, c]
+    return _merge_group(
+        rule, m, lo[b, i, c], st[b, i, c], now, cap, unvisited_literal, receivers_all, log_w,
+        log_1w, log_table, buf_lo, buf_st, buf_fr, buf_val,
+    )  # fmt: skip
+
+
+@njit(inline="always", **_JIT)
+def _merge_group(
+    rule, m, own_lo, own_st, now, cap, unvisited_literal, receivers_all, log_w, log_1w,
+    log_table, buf_lo, buf_st, buf_fr, buf_val,
+):  # fmt: skip
+    """Merged ``(value, stamp)`` of one group of ``merging.Groups``: its ``m`` entries'
+    values, stamps and own readings of this step in ``buf_lo``, ``buf_st``, ``buf_fr`` (in the
+    group's order), the receiver's own value and stamp ``own_lo``, ``own_st``; ``buf_val`` is
+    work space."""
     tmax = buf_st[0]
     tmin = buf_st[0]
     newest_e = 0
@@ -184,6 +200,20 @@ def _merge_cell(
         log_p = _logaddexp(log_p, _log_sigmoid(v))
         log_q = _logaddexp(log_q, _log_sigmoid(-v))
         total += v
+    return _mean_result(
+        rule, n, log_p, log_q, total, own_lo, own_st, tmax, tmin, sim, newest, cap,
+        unvisited_literal, receivers_all, log_w, log_1w, log_table,
+    )  # fmt: skip
+
+
+@njit(inline="always", **_JIT)
+def _mean_result(
+    rule, n, log_p, log_q, total, own_lo, own_st, tmax, tmin, sim, newest, cap,
+    unvisited_literal, receivers_all, log_w, log_1w, log_table,
+):  # fmt: skip
+    """AVG / WIOG's ``(value, stamp)`` of a group from its ``n`` distinct member values'
+    log-sum-exps ``log_p`` (of P), ``log_q`` (of 1 - P) and their sum ``total``, accumulated
+    in ascending value; ``tmax``, ``tmin``, ``sim``, ``newest`` of the neighbourhood."""
     log_n = log_table[max(n, 1) - 1]
     log_p -= log_n
     log_q -= log_n
@@ -488,6 +518,173 @@ def step(
         rewards[b] = reward_correct * n_true - penalty_false * n_false - penalty_time
         terminated[b] = finished
         truncated[b] = (not finished) and now >= max_cycles
+
+
+@njit(**_JIT)
+def arriving_prefixes(arriving, known, known_d):
+    """The delayed links' sensor-log prefixes, in place: ``known[b, i, o]`` becomes the newest
+    of its own and ``known_d[b, j, o]`` over the senders ``j`` with ``arriving[b, i, j]``
+    (``np.maximum.at`` of :meth:`Communication._run_delayed
+    <uavsurv_envs.search.communication.Communication._run_delayed>`)."""
+    n_envs, h, n_uavs = known.shape
+    for b in range(n_envs):
+        for i in range(h):
+            for j in range(h):
+                if arriving[b, i, j]:
+                    for o in range(n_uavs):
+                        if known_d[b, j, o] > known[b, i, o]:
+                            known[b, i, o] = known_d[b, j, o]
+
+
+@njit(inline="always", **_JIT)
+def _add_member(v, sig_v, sig_neg_v, n, last, log_p, log_q, total):
+    """One member value ``v`` (with ``_log_sigmoid(v)``, ``_log_sigmoid(-v)``), in ascending
+    order, into a group's distinct ones: their count ``n``, the last ``last``, and the
+    accumulations of :func:`_mean_result`."""
+    if n > 0 and v == last:
+        return n, last, log_p, log_q, total
+    return n + 1, v, _logaddexp(log_p, sig_v), _logaddexp(log_q, sig_neg_v), total + v
+
+
+@njit(inline="always", **_JIT)
+def _merge_sorted(
+    rule, b, i, c, own_lo, own_st, arriving, senders, m, lo_t, st_t, order, sig_t, cap,
+    unvisited_literal, receivers_all, log_w, log_1w, log_table,
+):  # fmt: skip
+    """AVG / WIOG of receiver ``i``'s group in cell ``c`` (its own entry, then the ``m``
+    ``senders``' ``lo_t[c]``, ``st_t[c]``), as :func:`_merge_group` computes it when no sender
+    observed the cell in this step: the members are walked in ascending value through
+    ``order[c]``, the cell's senders sorted once for all receivers (stable: equal values in
+    ascending sender, after the receiver's own), ``O(H)`` a group instead of the insertion's
+    ``O(m^2)``; ``sig_t[c, j]`` holds ``_log_sigmoid`` of ``lo_t[c, j]`` and of its negation
+    (the same function of the same value: computed once a cell, not once a group)."""
+    tmax = own_st
+    tmin = own_st
+    newest = own_lo
+    any_informed = own_st > 0
+    for e in range(m):
+        j = senders[e]
+        st_j = st_t[c, j]
+        if st_j > tmax:
+            tmax = st_j
+            newest = lo_t[c, j]
+        if st_j < tmin:
+            tmin = st_j
+        if st_j > 0:
+            any_informed = True
+    own_pending = unvisited_literal or own_st > 0 or not any_informed  # own is a member
+    n, last, log_p, log_q, total = 0, 0.0, -np.inf, -np.inf, 0.0
+    for r in range(order.shape[1]):
+        j = order[c, r]
+        if not arriving[b, i, j]:
+            continue
+        if not (unvisited_literal or st_t[c, j] > 0 or not any_informed):
+            continue
+        v = lo_t[c, j]
+        if own_pending and own_lo <= v:
+            own_pending = False
+            n, last, log_p, log_q, total = _add_member(
+                own_lo, _log_sigmoid(own_lo), _log_sigmoid(-own_lo), n, last, log_p, log_q, total
+            )
+        n, last, log_p, log_q, total = _add_member(
+            v, sig_t[c, j, 0], sig_t[c, j, 1], n, last, log_p, log_q, total
+        )
+    if own_pending:
+        n, last, log_p, log_q, total = _add_member(
+            own_lo, _log_sigmoid(own_lo), _log_sigmoid(-own_lo), n, last, log_p, log_q, total
+        )
+    return _mean_result(
+        rule, n, log_p, log_q, total, own_lo, own_st, tmax, tmin, False, newest, cap,
+        unvisited_literal, receivers_all, log_w, log_1w, log_table,
+    )  # fmt: skip
+
+
+@njit(**_JIT)
+def merge_arriving(
+    arriving, logodds, stamps, lo_d, st_d, pos, obs_llr, t, rule, cap, unvisited_literal,
+    receivers_all, log_w, log_1w, log_table,
+):  # fmt: skip
+    """The merge of the delayed links' arriving maps, in place: bit for bit
+    :meth:`Communication._merge_arriving
+    <uavsurv_envs.search.communication.Communication._merge_arriving>` (the reference).
+
+    Receiver ``i`` of episode ``b`` merges cell ``c`` where the stamp ``st_d[b, j, c]`` sent by
+    some ``j`` with ``arriving[b, i, j]`` differs from its own; its group is its own entry
+    (``logodds``, ``stamps``, its reading of this step), then what arrived (``lo_d``,
+    ``st_d``), in ascending sender. A group reads only its receiver's own cell of the current
+    maps, so writing each result at once is exact. The arriving maps are transposed per
+    episode (a cell's senders contiguous); the work is ``O(links C)`` stamp compares and
+    ``O(H)`` per merged cell (BU: ``O(m)``, m senders).
+    """
+    n_envs, h, n_cells = logodds.shape
+    n_uavs = pos.shape[1]
+    senders = np.empty(h, dtype=np.int64)
+    lo_t = np.empty((n_cells, h))
+    st_t = np.empty((n_cells, h), dtype=np.int64)
+    order = np.empty((n_cells, h), dtype=np.int64)
+    sig_t = np.empty((n_cells, h, 2))
+    ordered = np.zeros(n_cells, dtype=np.bool_)
+    buf_lo = np.empty(h + 1)
+    buf_st = np.empty(h + 1, dtype=np.int64)
+    buf_fr = np.zeros(h + 1)
+    buf_val = np.empty(h + 1)
+    for b in range(n_envs):
+        now = t[b]
+        transposed = False
+        ordered[:] = False
+        for i in range(h):
+            m = 0
+            for j in range(h):
+                if arriving[b, i, j]:
+                    senders[m] = j
+                    m += 1
+            if m == 0:
+                continue
+            if not transposed:
+                for j in range(h):
+                    for c in range(n_cells):
+                        lo_t[c, j] = lo_d[b, j, c]
+                        st_t[c, j] = st_d[b, j, c]
+                transposed = True
+            for c in range(n_cells):
+                own_st = stamps[b, i, c]
+                trigger = False
+                late = False  # a sender's stamp of this step (never: sent stamps <= now - d)
+                for e in range(m):
+                    st_j = st_t[c, senders[e]]
+                    if st_j != own_st:
+                        trigger = True
+                    if st_j >= now:
+                        late = True
+                if not trigger:
+                    continue
+                own_lo = logodds[b, i, c]
+                if rule != RULE_BU and not late:
+                    if not ordered[c]:
+                        order[c] = np.argsort(lo_t[c], kind="mergesort")
+                        for j in range(h):
+                            sig_t[c, j, 0] = _log_sigmoid(lo_t[c, j])
+                            sig_t[c, j, 1] = _log_sigmoid(-lo_t[c, j])
+                        ordered[c] = True
+                    v, s = _merge_sorted(
+                        rule, b, i, c, own_lo, own_st, arriving, senders, m, lo_t, st_t, order,
+                        sig_t, cap, unvisited_literal, receivers_all, log_w, log_1w, log_table,
+                    )  # fmt: skip
+                else:
+                    buf_lo[0] = own_lo
+                    buf_st[0] = own_st
+                    buf_fr[0] = obs_llr[b, i] if i < n_uavs and pos[b, i] == c else 0.0
+                    for e in range(m):
+                        j = senders[e]
+                        buf_lo[e + 1] = lo_t[c, j]
+                        buf_st[e + 1] = st_t[c, j]
+                        buf_fr[e + 1] = 0.0
+                    v, s = _merge_group(
+                        rule, m + 1, own_lo, own_st, now, cap, unvisited_literal,
+                        receivers_all, log_w, log_1w, log_table, buf_lo, buf_st, buf_fr, buf_val,
+                    )  # fmt: skip
+                logodds[b, i, c] = v
+                stamps[b, i, c] = s
 
 
 @njit(**_JIT)

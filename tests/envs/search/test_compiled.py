@@ -101,6 +101,45 @@ def test_compiled_step_is_bit_identical_larger(kw, seed):
     _episodes(kw, seed, 300)
 
 
+@st.composite
+def delayed_setting(draw, big: bool = False):
+    """:func:`setting` with delayed links (no relay), sometimes with UAV loss."""
+    kw = draw(setting(big))
+    kw.update(comm_delay=draw(st.integers(1, 3)), relay="none")
+    kw.update(draw(st.sampled_from([{}, {}, {"uav_failure_prob": 0.05}, {"flight_time": 9}])))
+    return kw
+
+
+@fast
+@given(kw=delayed_setting(), seed=st.integers(0, 10_000))
+def test_compiled_delayed_merge_is_bit_identical(kw, seed):
+    """comm_delay runs the reference step with the compiled delayed links
+    (kernels.arriving_prefixes, kernels.merge_arriving): the same as the numpy reference."""
+    env = _episodes(kw, seed, 80)
+    assert env.core.comm.compiled_delay == (kw["merge"] != "none")
+
+
+@pytest.mark.parametrize("delay", [1, 2, 3])
+@pytest.mark.parametrize(
+    "merge",
+    [
+        {"merge": "bu"},
+        {"merge": "avg"},
+        {"merge": "avg", "avg_unvisited": "literal", "merge_receivers": "outdated"},
+        {"merge": "wiog", "wiog_weight": 0.7},
+        {"merge": "wiog", "wiog_weight": 0.0, "merge_receivers": "outdated"},
+        {"merge": "sdm"},
+    ],
+    ids=lambda kw: "-".join(str(v) for v in kw.values()),
+)
+def test_compiled_delayed_merge_of_a_large_team_is_bit_identical(merge, delay):
+    """A team larger than the grid: dense arriving groups with many equal values (the sorted
+    walk of kernels.merge_arriving), whole episodes with resets."""
+    kw = dict(grid_shape=(3, 5), n_uavs=24, n_targets=2, comm_range=2.5, packet_loss=0.1,
+              comm_topology="both", comm_delay=delay, max_cycles=40, **merge)  # fmt: skip
+    _episodes(kw, delay, 90)
+
+
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(kw=setting(), seed=st.integers(0, 1000), n_envs=st.integers(1, 6), incremental=st.booleans())
 def test_vector_env_with_auto_reset_is_bit_identical(kw, seed, n_envs, incremental):
