@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import reprlib
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
@@ -17,9 +18,24 @@ MAX_SEED = 2**62
 """Largest base seed of the vector envs, whose seed schedule ``s + k + i * N`` must stay within
 int64 for any practical number of episodes."""
 
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxtuple, _REPR.maxlist, _REPR.maxdict = 3, 8, 8, 8
+_REPR.maxstring, _REPR.maxother = 80, 200
 
-def _fmt(value: Any) -> str:
-    return repr(value)
+
+def short_repr(value: Any) -> str:
+    """``repr(value)`` for a message, shortened: a huge integer by its number of digits, a long
+    sequence or string by its first items (the message stays short and cheap to build)."""
+    if isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_)):
+        value = int(value)
+        if value.bit_length() > 200:
+            digits = int(value.bit_length() * math.log10(2)) + 1
+            return f"{'-' if value < 0 else ''}<an integer of about {digits} digits>"
+        return repr(value)
+    try:
+        return _REPR.repr(value)
+    except Exception:  # a value whose repr fails is still named by its type
+        return f"<{type(value).__name__}>"
 
 
 def _scalar(value: Any) -> Any:
@@ -44,19 +60,23 @@ def is_sequence(value: Any) -> bool:
     return isinstance(value, Sequence) and not isinstance(value, (str, bytes))
 
 
-def check_int(name: str, value: Any, low: int | None = None, high: int | None = None) -> int:
+def check_int(
+    name: str, value: Any, low: int | None = None, high: int | None = None, *, why: str = ""
+) -> int:
     """Return ``value`` as ``int`` if it is an integer in ``[low, high]``, else raise.
 
     Python and numpy integers (and 0-d integer arrays) are accepted; bools and floats are not.
+    ``why``, the reason of the bounds, is added to the message.
     """
     value = _scalar(value)
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise ValueError(f"{name} must be an integer, got {_fmt(value)}")
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise ValueError(f"{name} must be an integer, got {short_repr(value)}")
     value = int(value)
+    reason = f" ({why})" if why else ""
     if low is not None and value < low:
-        raise ValueError(f"{name} must be >= {low}, got {value}")
+        raise ValueError(f"{name} must be >= {low}{reason}, got {short_repr(value)}")
     if high is not None and value > high:
-        raise ValueError(f"{name} must be <= {high}, got {value}")
+        raise ValueError(f"{name} must be <= {high}{reason}, got {short_repr(value)}")
     return value
 
 
@@ -83,33 +103,65 @@ def check_float(
     """
     value = _scalar(value)
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{name} must be a real number, got {_fmt(value)}")
-    value = float(value)
+        raise ValueError(f"{name} must be a real number, got {short_repr(value)}")
+    try:
+        value = float(value)
+    except OverflowError:  # an integer beyond the float range
+        raise ValueError(f"{name} must be finite, got {short_repr(value)}") from None
     if math.isnan(value):
         raise ValueError(f"{name} must not be NaN")
     if math.isinf(value) and not allow_inf:
         raise ValueError(f"{name} must be finite, got {value}")
     reason = f" ({why})" if why else ""
     if low is not None and not (value > low if low_open else value >= low):
-        raise ValueError(f"{name} must be {'>' if low_open else '>='} {low}{reason}, got {value}")
+        raise ValueError(
+            f"{name} must be {'>' if low_open else '>='} {_bound(low)}{reason}, got {value!r}"
+        )
     if high is not None and not (value < high if high_open else value <= high):
-        raise ValueError(f"{name} must be {'<' if high_open else '<='} {high}{reason}, got {value}")
+        raise ValueError(
+            f"{name} must be {'<' if high_open else '<='} {_bound(high)}{reason}, got {value!r}"
+        )
+    return value
+
+
+def _bound(x: float) -> str:
+    """A bound as the message writes it: ``0.5``, ``1e+12``."""
+    return repr(x) if x == 0 or 1e-4 <= abs(x) < 1e6 else f"{x:g}"
+
+
+def choice_scalar(value: Any) -> Any:
+    """The Python value of an unambiguous numpy scalar: a 0-d array or a numpy scalar
+    (``np.array("avg")``, ``np.str_("avg")``) as its ``str``/``int``/...; anything else
+    unchanged (an array of one or more dimensions stays an array, and is no choice)."""
+    if isinstance(value, np.ndarray) and value.shape == ():
+        value = value.item()
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, str) and type(value) is not str:
+        value = str(value)
     return value
 
 
 def check_choice(name: str, value: Any, choices: Iterable[Any]) -> Any:
-    """Return ``value`` if it is one of ``choices``, else raise ``ValueError`` listing them."""
+    """Return the entry of ``choices`` that ``value`` is, else raise ``ValueError`` listing them.
+
+    A numpy string (``np.str_``, a 0-d array) is its string; an array of one or more
+    dimensions, a list or any value of another type than the choice's is refused (no
+    element-wise comparison, no ``True == 1``).
+    """
     choices = tuple(choices)
-    if value not in choices:
-        raise ValueError(f"{name} must be one of {choices}, got {_fmt(value)}")
-    return value
+    plain = choice_scalar(value)
+    for option in choices:
+        if type(plain) is type(option) and plain == option:
+            return option
+    raise ValueError(f"{name} must be one of {choices}, got {short_repr(value)}")
 
 
 def check_bool(name: str, value: Any) -> bool:
     """Return ``value`` as ``bool`` if it is a Python or numpy bool (``np.True_`` included)."""
     value = _scalar(value)
     if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be True or False, got {_fmt(value)}")
+        raise ValueError(f"{name} must be True or False, got {short_repr(value)}")
     return bool(value)
 
 
@@ -119,25 +171,27 @@ def check_seed(name: str, value: Any, high: int | None = None) -> int | None:
         return None
     value = _scalar(value)
     if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
-        raise ValueError(f"{name} must be a non-negative integer or None, got {_fmt(value)}")
+        raise ValueError(f"{name} must be a non-negative integer or None, got {short_repr(value)}")
     if high is not None and value > high:
         raise ValueError(f"{name} must be <= {high}, got {value}")
     return int(value)
 
 
-def check_shape2(name: str, value: Any, low: int = 1) -> tuple[int, int]:
-    """Return a pair of integers ``(a, b)`` each ``>= low`` (a sequence or a numpy array)."""
+def check_shape2(name: str, value: Any, low: int = 1, high: int | None = None) -> tuple[int, int]:
+    """Return a pair of integers ``(a, b)`` each in ``[low, high]`` (a sequence or a numpy
+    array)."""
     if not is_sequence(value) or len(value) != 2:
-        raise ValueError(f"{name} must be a pair of integers, got {_fmt(value)}")
+        raise ValueError(f"{name} must be a pair of integers, got {short_repr(value)}")
     value = as_sequence(value)
-    return (check_int(f"{name}[0]", value[0], low), check_int(f"{name}[1]", value[1], low))
+    return (check_int(f"{name}[0]", value[0], low, high),
+            check_int(f"{name}[1]", value[1], low, high))  # fmt: skip
 
 
 def check_cell(name: str, value: Any, grid_shape: tuple[int, int]) -> tuple[int, int]:
     """Return ``(row, col)`` if ``value`` is a cell of a grid of ``grid_shape`` (0-based); a
     pair or a length-2 integer numpy array."""
     if not is_sequence(value) or len(value) != 2:
-        raise ValueError(f"{name} must be a (row, column) pair, got {_fmt(value)}")
+        raise ValueError(f"{name} must be a (row, column) pair, got {short_repr(value)}")
     value = as_sequence(value)
     rows, cols = grid_shape
     r = check_int(f"{name} row", value[0], 0, rows - 1)
@@ -156,7 +210,9 @@ def check_cells(
     """Return a tuple of cells, optionally of a given length and pairwise distinct (a sequence
     of pairs or an ``(n, 2)`` integer numpy array)."""
     if not is_sequence(value):
-        raise ValueError(f"{name} must be a sequence of (row, column) cells, got {_fmt(value)}")
+        raise ValueError(
+            f"{name} must be a sequence of (row, column) cells, got {short_repr(value)}"
+        )
     value = as_sequence(value)
     cells = tuple(check_cell(f"{name}[{i}]", v, grid_shape) for i, v in enumerate(value))
     if length is not None and len(cells) != length:
@@ -167,10 +223,14 @@ def check_cells(
 
 
 def check_render_mode(render_mode: Any, modes: Sequence[str]) -> str | None:
-    """Return ``render_mode`` if it is ``None`` or one of ``modes``."""
-    if render_mode is not None and render_mode not in modes:
-        raise ValueError(f"render_mode must be None or one of {tuple(modes)}, got {render_mode!r}")
-    return render_mode
+    """Return ``render_mode`` if it is ``None`` or one of ``modes`` (a numpy string as ``str``)."""
+    if render_mode is None:
+        return None
+    try:
+        return check_choice("render_mode", render_mode, modes)
+    except ValueError:
+        raise ValueError(f"render_mode must be None or one of {tuple(modes)}, got "
+                         f"{short_repr(render_mode)}") from None  # fmt: skip
 
 
 def check_action(agent: str, value: Any, n: int) -> int:
@@ -213,7 +273,7 @@ def check_action_dict(actions: Any) -> Mapping[str, Any]:
     """Return ``actions`` if it is a mapping (agent name -> action), else raise."""
     if not isinstance(actions, Mapping):
         raise ValueError(
-            f"actions must be a dict mapping agent names to actions, got {_fmt(actions)}"
+            f"actions must be a dict mapping agent names to actions, got {short_repr(actions)}"
         )
     return actions
 
@@ -243,12 +303,7 @@ def real(
 
 def choice(options: Sequence[Any]) -> Any:
     """One of ``options`` (returned as given in ``options``, e.g. a numpy string as ``str``)."""
-
-    def check(name: str, value: Any, ctx: Mapping[str, Any]) -> Any:
-        check_choice(name, value, options)
-        return options[list(options).index(value)]
-
-    return check
+    return lambda name, value, ctx: check_choice(name, value, options)
 
 
 def boolean() -> Any:

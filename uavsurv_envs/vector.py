@@ -76,6 +76,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 
+from uavsurv_envs._core.params import MAX_ENVS
 from uavsurv_envs.multiscale.config import ObservationConfig
 from uavsurv_envs.multiscale.core import ObservationCore
 from uavsurv_envs.multiscale.quadtree import N_MOVES
@@ -110,13 +111,21 @@ class _BatchedVectorEnv:
     config_class: Any = None
     core_class: Any = None
 
+    draw_ahead: int = 1
+    """Steps of noise each slot draws at once (the memory estimate counts them)."""
+
     def __init__(self, n_envs: int = 1, seed: int | None = None, **env_kwargs: Any) -> None:
         if env_kwargs.get("render_mode") is not None:
             raise ValueError(
                 f"render_mode is not supported by the vector env, got {env_kwargs['render_mode']!r}"
             )
+        n_envs = check_int("n_envs", n_envs, 1, MAX_ENVS)
         self.config = self.config_class.create(**env_kwargs)
-        self.n_envs = check_int("n_envs", n_envs, 1)
+        if self.draw_ahead > 1:  # refused before anything of n_envs' size is allocated
+            self.config.check_memory(n_envs, draw_ahead=self.draw_ahead)
+        else:
+            self.config.check_memory(n_envs)
+        self.n_envs = n_envs
         self.n_uavs = int(self.config.n_uavs)
         self.possible_agents = [f"uav_{i}" for i in range(self.n_uavs)]
         self.render_mode: str | None = None
@@ -230,7 +239,8 @@ class SearchVectorEnv(_BatchedVectorEnv):
     """``n_envs`` cooperative-search episodes (``uavsurv/search-v0``) stepped together.
 
     Args:
-        n_envs: number of episodes (slots) in the batch.
+        n_envs: number of episodes (slots) in the batch, 1 to 2**20; their arrays must fit the
+            memory budget (:mod:`uavsurv_envs._core.params`), checked before allocating.
         seed: base seed (module docstring), ``None`` for OS entropy.
         **env_kwargs: the ParallelEnv's arguments (validated by :class:`SearchConfig`; rendering
             is not supported here).
@@ -250,7 +260,8 @@ class ObservationVectorEnv(_BatchedVectorEnv):
     """``n_envs`` multi-scale observation episodes (``uavsurv/observation-v0``) stepped together.
 
     Args:
-        n_envs: number of episodes (slots) in the batch.
+        n_envs: number of episodes (slots) in the batch, 1 to 2**20; their arrays must fit the
+            memory budget (:mod:`uavsurv_envs._core.params`), checked before allocating.
         seed: base seed (module docstring), ``None`` for OS entropy.
         **env_kwargs: the ParallelEnv's arguments (validated by :class:`ObservationConfig`).
     """
@@ -260,11 +271,13 @@ class ObservationVectorEnv(_BatchedVectorEnv):
     config_class = ObservationConfig
     core_class = ObservationCore
 
+    draw_ahead = 16
+
     def __init__(self, n_envs: int = 1, seed: int | None = None, **env_kwargs: Any) -> None:
         super().__init__(n_envs, seed, **env_kwargs)
         # Every episode gets a new generator at its reset, so each slot may draw its step noise
         # for several steps at once (the same numbers, fewer generator calls).
-        self.core.draw_ahead(16)
+        self.core.draw_ahead(self.draw_ahead)
 
     @staticmethod
     def _obs_shape(config: Any) -> tuple[int, ...]:

@@ -1,10 +1,73 @@
-"""Bad input gets a clear error; numpy values that are unambiguous are accepted (issue #9)."""
+"""Bad input gets a clear error; numpy values that are unambiguous are accepted."""
 
 import numpy as np
 import pytest
 
 from uavsurv_envs import observation_v0, search_v0
+from uavsurv_envs.multiscale import PARAMS as OBSERVATION_PARAMS
+from uavsurv_envs.search import PARAMS as SEARCH_PARAMS
 from uavsurv_envs.vector import ObservationVectorEnv, SearchVectorEnv, to_sb3
+
+ENVS = {
+    "search": (search_v0.parallel_env, SEARCH_PARAMS, {"grid_shape": (3, 4), "kernel": "numpy"}),
+    "observation": (observation_v0.parallel_env, OBSERVATION_PARAMS, {"depth": 3,
+                                                                      "kernel": "numpy"}),
+}  # fmt: skip
+CHOICES = {
+    "search": {"scenario": "ch4", "start": "ground_station", "zero_range": "same_cell",
+               "relay": "connected", "merge": "avg", "avg_unvisited": "literal",
+               "merge_receivers": "outdated", "comm_topology": "both", "termination": "team",
+               "info_format": "arrays", "kernel": "numpy", "render_mode": "rgb_array",
+               "render_map": "uav_1"},
+    "observation": {"scenario": "ch6", "start": "random_leaves", "info_format": "arrays",
+                    "render_mode": "rgb_array", "kernel": "numpy"},
+}  # fmt: skip
+"""A valid value of every choice (string) argument of both envs."""
+CHOICE_CASES = [
+    (env, name, value) for env, table in CHOICES.items() for name, value in table.items()
+]
+
+
+def test_every_choice_argument_is_covered():
+    for env, (_, params, _) in ENVS.items():
+        assert [p.name for p in params if p.type.startswith("str")] == list(CHOICES[env])
+
+
+@pytest.mark.parametrize("env, name, value", CHOICE_CASES)
+def test_a_numpy_string_is_its_choice(env, name, value):
+    make, _, base = ENVS[env]
+    base = {} if name == "scenario" else {**base, name: value}
+    plain = make(**{**base, name: value}).config
+    for given in (np.str_(value), np.array(value)):
+        config = make(**{**base, name: given}).config
+        assert config == plain
+        assert type(getattr(config, name)) is str
+
+
+@pytest.mark.parametrize("env, name, value", CHOICE_CASES)
+def test_an_array_or_another_type_is_no_choice(env, name, value):
+    make, _, base = ENVS[env]
+    for given in (np.array([value]), np.array([value, "x"]), np.array([[value]]), True, 1,
+                  b"x", [value], 0.5):  # fmt: skip
+        with pytest.raises(ValueError, match=f"{name}|scenario") as error:
+            make(**{**base, name: given})
+        assert "ambiguous" not in str(error.value)
+
+
+@pytest.mark.parametrize("env", ENVS)
+def test_no_argument_lets_numpy_judge_an_array(env):
+    # any argument given an array (of its default, of two values, nested) is accepted as a
+    # sequence or refused by name, never with numpy's "truth value of an array is ambiguous"
+    make, params, base = ENVS[env]
+    for p in params:
+        default = p.default if p.default is not None else 1
+        for given in (np.array([default, default], dtype=object), np.array([[default]]),
+                      np.array([True, False])):  # fmt: skip
+            try:
+                make(**{**base, p.name: given})
+            except (ValueError, TypeError) as error:
+                assert p.name in str(error) or p.name in ("p", "q", "scenario"), str(error)
+                assert "ambiguous" not in str(error)
 
 
 def test_search_env_accepts_numpy_shapes_cells_and_flags():

@@ -13,6 +13,13 @@ An environment lists its parameters as a tuple of :class:`Param` (``search/confi
 Checks validate one value (type, bounds) and may read the values resolved before it (given as
 ``ctx``); relations between parameters that come later in the signature are checked by the
 config's own ``finish`` step (see :func:`resolve`).
+
+Limits (shared by both envs; each env's table says which of its parameters they bound)
+    Every size has an upper bound, and the arrays an env (or a vector env of ``n_envs``
+    episodes) would allocate are estimated from the arguments before anything is allocated
+    (``config.memory_parts(n_envs)``) and refused above :func:`memory_budget`, 8 GiB unless
+    the environment variable ``UAVSURV_MEMORY_BUDGET_GIB`` says otherwise: bad input fails at
+    construction with a ``ValueError`` that names the argument, never by exhausting memory.
 """
 
 from __future__ import annotations
@@ -22,14 +29,88 @@ import difflib
 import importlib.util
 import inspect
 import math
+import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
+
+from uavsurv_envs.validation import check_choice
 
 Check = Callable[[str, Any, Mapping[str, Any]], Any]
 
 KERNELS = ("numba", "numpy")
 """Values of both envs' ``kernel`` parameter: the compiled step or the numpy reference."""
+
+MAX_STEPS = 2**31 - 1
+"""Largest ``max_cycles`` (and ``flight_time``, ``recharge_steps``) of both envs: time stamps and
+step counters stay far inside int64, and the observation env's sums over an episode (B E
+observations at most, B <= 2**16) stay exact in float64 (below 2**53)."""
+
+MAX_ENVS = 2**20
+"""Largest ``n_envs`` of a vector env (their memory is checked too; the seed schedule
+``s + k + i * n_envs`` stays within int64 for 2**42 episodes per slot)."""
+
+MAX_REWARD = 1e9
+"""Largest reward or penalty per event of the search env: rewards and returns stay finite (and
+far from float64's limits) over any episode."""
+
+MEMORY_BUDGET_GIB = 8.0
+"""Default memory budget of one env or vector env, in GiB (2**30 bytes)."""
+
+MEMORY_BUDGET_VARIABLE = "UAVSURV_MEMORY_BUDGET_GIB"
+"""Environment variable that sets another budget (a positive number of GiB), for a machine with
+the memory for larger set-ups."""
+
+
+def memory_budget() -> int:
+    """The memory budget in bytes: :data:`MEMORY_BUDGET_GIB`, or the GiB of the environment
+    variable :data:`MEMORY_BUDGET_VARIABLE` if it is set.
+
+    Raises:
+        ValueError: the variable is not a positive finite number.
+    """
+    text = os.environ.get(MEMORY_BUDGET_VARIABLE)
+    if text is None:
+        return int(MEMORY_BUDGET_GIB * 2**30)
+    try:
+        gib = float(text)
+    except ValueError:
+        gib = math.nan
+    if not (math.isfinite(gib) and gib > 0):
+        raise ValueError(
+            f"the environment variable {MEMORY_BUDGET_VARIABLE} must be a positive number of GiB, "
+            f"got {text!r}"
+        )
+    return int(gib * 2**30)
+
+
+def _gib(n_bytes: float) -> str:
+    return f"{n_bytes / 2**30:.3g} GiB" if n_bytes >= 2**27 else f"{n_bytes / 2**20:.3g} MiB"
+
+
+def check_memory(what: str, parts: Mapping[str, int]) -> None:
+    """Refuse a set-up whose estimated arrays exceed :func:`memory_budget`.
+
+    Args:
+        what: the arguments the estimate depends on, for the message (``"grid_shape=(10, 10),
+            n_uavs=2"``).
+        parts: bytes per named part of the estimate (the largest ones are named).
+
+    Raises:
+        ValueError: the sum exceeds the budget (the message gives the estimate, its largest
+            parts, the budget and how to raise it).
+    """
+    total = sum(parts.values())
+    budget = memory_budget()
+    if total <= budget:
+        return
+    largest = sorted(((v, k) for k, v in parts.items() if v > 0), reverse=True)[:3]
+    detail = ", ".join(f"{k} {_gib(v)}" for v, k in largest)
+    raise ValueError(
+        f"{what} would need about {_gib(total)} of memory ({detail}), more than the budget of "
+        f"{_gib(budget)}; use smaller values, or set the environment variable "
+        f"{MEMORY_BUDGET_VARIABLE} to a larger number of GiB on a machine that has them"
+    )
 
 
 def numba_available() -> bool:
@@ -43,8 +124,7 @@ DEFAULT_KERNEL = "numba" if numba_available() else "numpy"
 
 def check_kernel(name: str, value: Any, ctx: Mapping[str, Any] | None = None) -> str:
     """Validate ``kernel`` (both envs): one of :data:`KERNELS`; ``"numba"`` needs numba."""
-    if value not in KERNELS:
-        raise ValueError(f"{name} must be one of {KERNELS}, got {value!r}")
+    value = check_choice(name, value, KERNELS)
     if value == "numba" and not numba_available():
         raise ValueError(
             f'{name}="numba" needs the numba package (pip install numba), which is not '

@@ -9,13 +9,22 @@ adding one :class:`~uavsurv_envs._core.params.Param` here and the code that uses
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import re
 from collections.abc import Mapping
 from typing import Any
 
 from uavsurv_envs import scenarios as _scenarios
 from uavsurv_envs._core import params as _params
-from uavsurv_envs._core.params import DEFAULT_KERNEL, Param, check_kernel
+from uavsurv_envs._core.params import (
+    DEFAULT_KERNEL,
+    MAX_REWARD,
+    MAX_STEPS,
+    Param,
+    check_kernel,
+    check_memory,
+)
 from uavsurv_envs.search import comms
 from uavsurv_envs.search.merging import RECEIVER_RULES, UNVISITED_RULES
 from uavsurv_envs.validation import (
@@ -28,10 +37,12 @@ from uavsurv_envs.validation import (
     check_int,
     check_shape2,
     choice,
-    integer,
+    choice_scalar,
+    is_sequence,
     optional,
     real,
     render_mode,
+    short_repr,
 )
 
 MERGES = ("none", "bu", "avg", "wiog", "sdm")
@@ -43,6 +54,15 @@ STARTS = ("random", "ground_station")
 RENDER_MODES = ("human", "rgb_array")
 INFO_FORMATS = ("python", "arrays")
 GROUND_STATION = "ground_station"
+
+MAX_GRID_SIDE = 2**15
+"""Largest side of ``grid_shape``: a grid has at most 2**30 cells, whose flat indices fit the
+int32 of the sensor log and the compiled step (memory bounds the product further)."""
+
+MAX_UAVS = 1000
+"""Largest ``n_uavs`` of the search env: the maps, observations and state channels grow with
+A x L x W, and what linked holders learn of each other's logs in a step with A**3 (7.5 GiB at
+A = 1000, where a step already takes seconds); memory bounds it further."""
 
 
 def check_sensor(name: str, p: Any, q: Any) -> tuple[float, float]:
@@ -64,8 +84,18 @@ def _n_cells(ctx: Mapping[str, Any]) -> int:
     return ctx["grid_shape"][0] * ctx["grid_shape"][1]
 
 
+def _n_uavs(name: str, value: Any, ctx: Mapping[str, Any]) -> int:
+    """``n_uavs`` in [1, MAX_UAVS], and the team's maps and observations on ``grid_shape`` within
+    the memory budget (checked here, before any later argument builds anything of the grid's
+    size; the whole estimate is checked once every argument is known)."""
+    value = check_int(name, value, 1, MAX_UAVS)
+    parts = memory_parts({"grid_shape": ctx["grid_shape"], "n_uavs": value})
+    check_memory(f"grid_shape={ctx['grid_shape']} with {name}={value}", parts)
+    return value
+
+
 def _n_targets(name: str, value: Any, ctx: Mapping[str, Any]) -> int:
-    return check_int(name, value, 0, _n_cells(ctx))
+    return check_int(name, value, 0, _n_cells(ctx), why="at most one target per cell")
 
 
 def _target_cells(name: str, value: Any, ctx: Mapping[str, Any]) -> Any:
@@ -76,12 +106,16 @@ def _target_cells(name: str, value: Any, ctx: Mapping[str, Any]) -> Any:
         raise ValueError(
             f"{name} must contain n_targets={ctx['n_targets']} cells, got {len(cells)}"
         )
-    return cells
+    return cells or None  # no target: the same episodes as n_targets=0 with None
 
 
 def _start(name: str, value: Any, ctx: Mapping[str, Any]) -> Any:
-    if isinstance(value, str):
-        return STARTS[STARTS.index(check_choice(name, value, STARTS))]
+    plain = choice_scalar(value)
+    if isinstance(plain, str):
+        return check_choice(name, plain, STARTS)
+    if not is_sequence(value):
+        raise ValueError(f"{name} must be one of {STARTS} or n_uavs={ctx['n_uavs']} (row, "
+                         f"column) cells, got {short_repr(value)}")  # fmt: skip
     return check_cells(name, value, ctx["grid_shape"], length=ctx["n_uavs"])
 
 
@@ -105,7 +139,9 @@ def _sensors(name: str, value: Any, ctx: Mapping[str, Any]) -> Any:
 
 
 def _max_cycles(name: str, value: Any, ctx: Mapping[str, Any]) -> int:
-    return check_int(name, 10 * _n_cells(ctx) if value is None else value, 1)
+    if value is None:
+        return min(10 * _n_cells(ctx), MAX_STEPS)
+    return check_int(name, value, 1, MAX_STEPS)
 
 
 def _comm_topology(name: str, value: Any, ctx: Mapping[str, Any]) -> str:
@@ -148,7 +184,9 @@ def _cell_set(name: str, value: Any, ctx: Mapping[str, Any]) -> tuple[tuple[int,
 
 
 def _comm_delay(name: str, value: Any, ctx: Mapping[str, Any]) -> int:
-    value = check_int(name, value, 0)
+    max_cycles = ctx["max_cycles"]
+    why = f"a message must be able to arrive within max_cycles={max_cycles}"
+    value = check_int(name, value, 0, max_cycles, why=why)
     if value > 0 and ctx["relay"] != "none":
         raise ValueError(f"{name}={value} needs relay='none' (a relayed flood has no delay "
                          f"model), got relay={ctx['relay']!r}")  # fmt: skip
@@ -163,22 +201,43 @@ def _occluded_sensor(kind: str) -> Any:
 
 
 def _render_map(name: str, value: Any, ctx: Mapping[str, Any]) -> str:
-    holders = [f"uav_{i}" for i in range(ctx["n_uavs"])]
-    if ctx["ground_station"] is not None:
-        holders.append(GROUND_STATION)
-    return choice(holders)(name, value, ctx)
+    """A holder's name: ``"uav_i"`` (``0 <= i < n_uavs``) or ``"ground_station"`` if there is
+    one (matched without listing every UAV)."""
+    n, station = ctx["n_uavs"], ctx["ground_station"] is not None
+    plain = choice_scalar(value)
+    if type(plain) is str:
+        if plain == GROUND_STATION and station:
+            return GROUND_STATION
+        uav = re.fullmatch(r"uav_(0|[1-9][0-9]{0,5})", plain)
+        if uav is not None and int(uav.group(1)) < n:
+            return plain
+    holders = ("'uav_0'" if n == 1 else f"'uav_0' ... 'uav_{n - 1}'") + (
+        f" or {GROUND_STATION!r}" if station else "")  # fmt: skip
+    raise ValueError(f"{name} must be one of {holders}, got {short_repr(value)}")
+
+
+def _reward(name: str, value: Any, ctx: Mapping[str, Any]) -> float:
+    return check_float(name, value, 0.0, MAX_REWARD, why="rewards and returns stay finite")
+
+
+def _steps(name: str, value: Any, ctx: Mapping[str, Any]) -> int:
+    return check_int(name, value, 1, MAX_STEPS)
 
 
 PARAMS: tuple[Param, ...] = (
     Param("scenario", None, "str | None",
           "a preset of uavsurv_envs.scenarios; the other arguments override its values.",
           lambda n, v, c: _scenarios.check(n, v, c)),
-    Param("grid_shape", (10, 10), "tuple[int, int]", "(L, W) rows and columns.",
-          lambda n, v, c: check_shape2(n, v)),
-    Param("n_uavs", 2, "int", "A.", integer(1)),
-    Param("n_targets", 1, "int", "B stationary targets, at most one per cell.", _n_targets),
+    Param("grid_shape", (10, 10), "tuple[int, int]",
+          f"(L, W) rows and columns, each 1 to {MAX_GRID_SIDE} (and within the memory budget).",
+          lambda n, v, c: check_shape2(n, v, 1, MAX_GRID_SIDE)),
+    Param("n_uavs", 2, "int", f"A, 1 to {MAX_UAVS} (and within the memory budget).", _n_uavs),
+    Param("n_targets", 1, "int",
+          "B stationary targets, 0 to L * W (at most one per cell; 0: episodes only truncate).",
+          _n_targets),
     Param("target_cells", None, "list[tuple[int, int]] | None",
-          "fixed target cells (0-based (row, col)); else uniform per reset.", _target_cells),
+          "fixed target cells (0-based (row, col)); else uniform per reset ([] = None).",
+          _target_cells),
     Param("start", "random", "str | list[tuple[int, int]]",
           '"random" (chapter 4), "ground_station" (chapter 5) or A cells (may coincide).',
           _start),
@@ -192,7 +251,8 @@ PARAMS: tuple[Param, ...] = (
           "per-UAV (p, q) for heterogeneous teams (overrides p, q).", _sensors),
     Param("theta_plus", 0.99, "float", "declaration threshold Θ+ (Eq. 3.9), in (0.5, 1).",
           real(0.5, 1.0, low_open=True, high_open=True)),
-    Param("max_cycles", None, "int | None", "truncation; None = 10 * L * W.", _max_cycles),
+    Param("max_cycles", None, "int | None",
+          "truncation, 1 to 2**31 - 1; None = 10 * L * W (capped there).", _max_cycles),
     Param("comm_range", math.inf, "float",
           "r in cells, Euclidean, <= is in range; 0 = no communication.",
           real(0.0, allow_inf=True)),
@@ -219,16 +279,17 @@ PARAMS: tuple[Param, ...] = (
           "probability that a link drops in a step (each undirected link).",
           real(0.0, 1.0, high_open=True)),
     Param("comm_delay", 0, "int",
-          "steps a message takes: a holder merges what its neighbours sent that many steps ago.",
-          _comm_delay),
+          "steps a message takes (0 to max_cycles): a holder merges what its neighbours sent that "
+          "many steps ago.", _comm_delay),
     Param("uav_failure_prob", 0.0, "float",
           "probability that a UAV is lost in a step (each UAV, each step); see UAV loss.",
           real(0.0, 1.0, high_open=True)),
     Param("flight_time", None, "int | None",
-          "steps of flight on a full battery; None = unlimited (see Flight time).",
-          optional(integer(1))),
+          "steps of flight on a full battery, 1 to 2**31 - 1; None = unlimited (see Flight time).",
+          optional(_steps)),
     Param("recharge_steps", 1, "int",
-          "steps parked at the ground station that refill an empty battery.", integer(1)),
+          "steps parked at the ground station that refill an empty battery, 1 to 2**31 - 1.",
+          _steps),
     Param("region_mask", None, "array (L, W) of bool | None",
           "the search region; cells outside hold no targets and cannot be entered.",
           _region_mask),
@@ -244,9 +305,10 @@ PARAMS: tuple[Param, ...] = (
     Param("termination", "any_holder", "str", '"any_holder" (Eq. 3.8) or "team"; see Ending.',
           choice(TERMINATIONS)),
     Param("reward_correct", 1.0, "float",
-          "reward per newly declared target cell (team-wide, first time).", real(0.0)),
-    Param("penalty_false", 1.0, "float", "penalty per newly declared empty cell.", real(0.0)),
-    Param("penalty_time", 0.01, "float", "penalty per step.", real(0.0)),
+          "reward per newly declared target cell (team-wide, first time), 0 to 1e9.", _reward),
+    Param("penalty_false", 1.0, "float", "penalty per newly declared empty cell, 0 to 1e9.",
+          _reward),
+    Param("penalty_time", 0.01, "float", "penalty per step, 0 to 1e9.", _reward),
     Param("state_targets", False, "bool",
           "include the true target layout in state() (for critics).", boolean()),
     Param("action_mask_in_obs", False, "bool",
@@ -266,14 +328,81 @@ PARAMS: tuple[Param, ...] = (
 """Every argument of the search env, in the order of its signature."""
 
 
+def _log_capacity(max_cycles: int) -> int:
+    """Steps the sensor log holds at the end of an episode of ``max_cycles`` steps (it starts
+    with ``min(max_cycles, 1024)`` and doubles)."""
+    if max_cycles <= 1024:
+        return max_cycles
+    return 1024 << math.ceil(math.log2(max_cycles / 1024))
+
+
+def memory_parts(values: Mapping[str, Any], n_envs: int = 1) -> dict[str, int]:
+    """Estimated bytes of the arrays of ``n_envs`` episodes of a config, by part, at their
+    largest: the state, one step's observations and work space, one ``state()``, and the
+    sensor log of an episode of up to ``10 L W`` steps (the default ``max_cycles``; beyond, the
+    log grows by 5 bytes per UAV and step, so that a huge ``max_cycles`` may stand for "until
+    the search ends").
+
+    Args:
+        values: the config's values (a :class:`SearchConfig` or its dict); only
+            ``grid_shape`` and ``n_uavs`` are needed, and the other values default to the least
+            they could cost (no ground station, one sensor class, no log, no delay).
+        n_envs: episodes stepped together (a vector env's ``n_envs``).
+
+    Returns:
+        ``{part: bytes}``; the parts name the arguments they grow with.
+    """
+    get = values.get if isinstance(values, Mapping) else lambda k, d=None: getattr(values, k, d)
+    rows, cols = get("grid_shape")
+    c, a, n = rows * cols, get("n_uavs"), n_envs
+    h = a + int(get("ground_station") is not None)
+    k = len(set(get("sensors") or ((0.0, 0.0),)))  # sensor classes of the counts
+    obstacles = get("region_mask") is not None or bool(get("no_fly_cells"))
+    battery = get("flight_time") is not None
+    obs_channels = 5 + int(battery) + int(obstacles) + int(bool(get("occluded_cells")))
+    state_channels = a + 2 * h + 2 + int(obstacles) + (a if battery else 0)
+    log_steps = _log_capacity(min(get("max_cycles", 0), 10 * c))
+    d = get("comm_delay", 0)
+    return {
+        # log-odds, time stamps, per-class counts (N, H, [K,] C); targets, declared cells (N, C)
+        "maps (grid_shape x n_uavs)": n * h * c * (16 + 8 * k) + 2 * n * c,
+        # one step's (N, A, K, C) float32 channels and the belief's (N, A, C) float64 tanh
+        "observations (grid_shape x n_uavs)": n * a * c * (4 * obs_channels + 8),
+        "state() (grid_shape x n_uavs)": n * state_channels * c * 4,
+        # cell (int32) and outcome (bool) of every UAV's reading
+        "sensor log (n_uavs x max_cycles)": n * a * log_steps * 5,
+        # links, adjacency (N, H, H); what each holder knows of each log (N, H, A) int64 and,
+        # gathered per link in a step of the reference, (N, H, H, A); the infos' neighbours
+        "links (n_uavs x n_uavs x n_uavs)": n * h * (8 * a + 3 * h + 8 * h * a) + 8 * a * h,
+        # the messages in flight (d, N, H, ...) and the merge of 2H maps when they arrive
+        "delayed messages (comm_delay)": d * n * h * (16 * c + 8 * a + h)
+        + 48 * n * h * c * (d > 0),
+        # a step's merge temporaries (a few maps' size), the compiled step's written cells and
+        # dirty lists
+        "work space (grid_shape x n_uavs)": 48 * n * h * c + n * a * c // 2,
+        # the move and mask tables (C, 5), the region's cells, the env's (row, col) of each cell
+        "cell tables (grid_shape)": 288 * c,
+    }
+
+
 def _finish(values: dict[str, Any]) -> dict[str, Any]:
     """Relations that involve later parameters, and defaults that depend on several."""
     if values["start"] == "ground_station" and values["ground_station"] is None:
         raise ValueError("start='ground_station' needs a ground_station cell, got None")
     if values["sensors"] is None:
         values["sensors"] = ((values["p"], values["q"]),) * values["n_uavs"]
+    check_memory(_memory_text(values), memory_parts(values))
     _check_region(values)
     return values
+
+
+def _memory_text(values: Mapping[str, Any], n_envs: int | None = None) -> str:
+    """The arguments the memory estimate depends on, for its message."""
+    text = (f"grid_shape={tuple(values['grid_shape'])}, n_uavs={values['n_uavs']}, "
+            f"max_cycles={values['max_cycles']}")  # fmt: skip
+    if values["comm_delay"]:
+        text += f", comm_delay={values['comm_delay']}"
+    return text if n_envs is None else f"n_envs={n_envs} episodes of {text}"
 
 
 def _check_region(values: Mapping[str, Any]) -> None:
@@ -331,8 +460,24 @@ class _SearchConfigBase:
             TypeError: an unknown argument.
             ValueError: an invalid value, naming the argument, the value and what is allowed.
         """
+        if "scenario" in kwargs:  # a numpy string names the preset too
+            kwargs = {**kwargs, "scenario": choice_scalar(kwargs["scenario"])}
         kwargs = _scenarios.apply("search", kwargs)
         return cls(**_params.resolve(PARAMS, kwargs, "the search env", _finish))
+
+    def memory_parts(self, n_envs: int = 1) -> dict[str, int]:
+        """Estimated bytes of ``n_envs`` episodes' arrays, by part (:func:`memory_parts`)."""
+        return memory_parts(self, n_envs)
+
+    def check_memory(self, n_envs: int = 1) -> None:
+        """Refuse ``n_envs`` episodes (a vector env, a batch) whose arrays would exceed the
+        memory budget (:func:`uavsurv_envs._core.params.check_memory`), before allocating.
+
+        Raises:
+            ValueError: the estimate, its largest parts and the budget.
+        """
+        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        check_memory(_memory_text(values, n_envs), memory_parts(self, n_envs))
 
     @property
     def n_cells(self) -> int:

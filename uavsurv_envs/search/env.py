@@ -14,7 +14,14 @@ from uavsurv_envs.search.config import GROUND_STATION, PARAMS, SearchConfig
 from uavsurv_envs.search.core import N_ACTIONS, SearchCore
 from uavsurv_envs.search.occupancy import prob_from_logodds
 from uavsurv_envs.search.views import channels
-from uavsurv_envs.validation import check_action, check_action_dict, check_int, check_seed
+from uavsurv_envs.validation import (
+    check_action,
+    check_action_dict,
+    check_int,
+    check_seed,
+    choice_scalar,
+    short_repr,
+)
 
 _NEIGHBOUR_CACHE_SIZE = 4096
 _WHOLE_LINKS_MAX = 16  # see CooperativeSearchEnv._neighbour_names
@@ -129,8 +136,8 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
     # ------------------------------------------------------------------ API
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
         """Start an episode. ``options={"failures": {"uav_1": 40}}`` schedules losses: uav_1 is
-        lost at step 40 (see UAV loss on :mod:`uavsurv_envs.search_v0`); other option keys
-        are ignored."""
+        lost at step 40, a step of the episode (1 to ``max_cycles``; see UAV loss on
+        :mod:`uavsurv_envs.search_v0`); other option keys are ignored."""
         seed = check_seed("seed", seed)
         failures = self._failures(options)
         if seed is not None or self._rng is None:
@@ -150,15 +157,25 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         if not isinstance(options, dict):
             raise ValueError(f"options must be a dict or None, got {type(options).__name__}")
         # Other keys are ignored (PettingZoo's API test passes arbitrary options).
-        plan = options.get("failures") or {}
+        plan = options.get("failures")
+        if plan is None or (isinstance(plan, (dict, list, tuple)) and len(plan) == 0):
+            return {}
         if not isinstance(plan, dict):
-            raise ValueError(f"options['failures'] must map UAV names to steps, got {plan!r}")
+            raise ValueError(
+                f"options['failures'] must map UAV names to steps, got {short_repr(plan)}"
+            )
         out = {}
+        max_cycles = self.config.max_cycles
+        agents = self.possible_agents
         for name, step in plan.items():
-            if name not in self._index:
-                raise ValueError(f"options['failures']: unknown UAV {name!r}; UAVs are "
-                                 f"{self.possible_agents}")  # fmt: skip
-            out[self._index[name]] = check_int(f"options['failures'][{name!r}]", step, 1)
+            name = choice_scalar(name)
+            index = self._index.get(name) if isinstance(name, str) else None
+            if index is None:
+                known = agents if len(agents) <= 8 else f"'uav_0' ... 'uav_{len(agents) - 1}'"
+                raise ValueError(f"options['failures']: unknown UAV {short_repr(name)}; UAVs are "
+                                 f"{known}")  # fmt: skip
+            out[index] = check_int(f"options['failures'][{name!r}]", step, 1, max_cycles,
+                                   why="a step of the episode, 1 to max_cycles")  # fmt: skip
         return out
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
