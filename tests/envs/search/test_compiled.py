@@ -1,6 +1,15 @@
 """The compiled step (kernel="numba") against the numpy reference (kernel="numpy"), bit for bit:
 observations, rewards, terminations, truncations, infos and the whole core state, episode for
-episode, over many settings (uavsurv_envs/search/kernels.py)."""
+episode, over many settings (uavsurv_envs/search/kernels.py).
+
+Why bit-for-bit holds on any CPU: both sides run in this process on this machine, so no number
+recorded elsewhere is compared. The kernels are compiled with fastmath=False (IEEE order of
+operations, no reassociation or FMA contraction); the logarithms that numpy computes in its
+SIMD loops (log(n) of the averages, log(w), the sensor's constants) come into the kernels as
+tables computed by those numpy calls; logaddexp goes through the C library's exp and log1p on
+both sides, as numpy's scalar loop calls them; the belief channel's tanh stays in numpy on both
+paths. A machine whose numba links another math library (Intel SVML via
+icc_rt) would break this identity and show here, not silently elsewhere."""
 
 from __future__ import annotations
 
