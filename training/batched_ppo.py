@@ -134,6 +134,7 @@ def check_args(args: Any) -> Any:
         ValueError: with a message naming the bad value and what is allowed.
     """
     from . import train
+    from .schema import ConfigError
 
     algo = str(args.algo).lower()
     if algo not in BATCHED_ALGOS:
@@ -146,9 +147,20 @@ def check_args(args: Any) -> Any:
         raise ValueError(f"init_model is not implemented for {algo}")
     if algo == "ippo" and args.critic == "central":
         raise ValueError("ippo's critic is the UAV's own input; a central critic is algo: mappo")
-    train.check_args(dataclasses.replace(args, algo="ppo", algo_kwargs={}, policy_kwargs={},
-                                         critic="local"))  # fmt: skip
-    ppo_settings(args.algo_kwargs, args.n_envs)
+    ppo = ppo_settings(args.algo_kwargs, args.n_envs)
+    # The SB3 path's buffer estimate with this trainer's rollout length (frames_per_batch /
+    # n_envs steps of n_envs x A rows; the MAPPO picture comes on top), not PPO's n_steps 2048.
+    steps = {"n_steps": ppo["frames_per_batch"] // args.n_envs}
+    try:
+        train.check_args(dataclasses.replace(args, algo="ppo", algo_kwargs=steps,
+                                             policy_kwargs={}, critic="local"))  # fmt: skip
+    except ConfigError as exc:
+        if "rollout buffer" not in str(exc):
+            raise
+        text = str(exc).replace(f"n_steps {steps['n_steps']:,} x",
+                                f"frames_per_batch / n_envs = {steps['n_steps']:,} steps x")
+        raise ConfigError(exc.key, text.replace("lower n_steps, n_envs or buffer_size",
+                                                "lower frames_per_batch or n_envs")) from None
     net_settings(args.policy_kwargs)
     return args
 

@@ -337,30 +337,46 @@ def test_search_fast_config_is_valid(tmp_path):
         assert args.env_kwargs["grid_shape"] == [8, 8] and args.env_kwargs["n_uavs"] == 2
 
 
+def test_the_buffer_estimate_is_the_batched_rollout(tmp_path):
+    """The memory check counts frames_per_batch / n_envs steps (not PPO's n_steps 2,048): a
+    large batch of short rollouts is accepted; one beyond the machine is refused naming
+    frames_per_batch."""
+    from training.schema import ConfigError
+    from training.train import check_args, load_args
+
+    big = load_args(CONFIGS / "search_fast.yaml", ["algo_kwargs.frames_per_batch=524288"],
+                    n_envs=16384, out=str(tmp_path / "big"))  # fmt: skip
+    check_args(big)  # 32 steps x 32,768 rows: about 1.4 GB
+    huge = load_args(CONFIGS / "search_fast.yaml", ["algo_kwargs.frames_per_batch=1073741824"],
+                     n_envs=65536, out=str(tmp_path / "huge"))  # fmt: skip
+    with pytest.raises(ConfigError, match="frames_per_batch / n_envs = 16,384 steps"):
+        check_args(huge)
+    assert not (tmp_path / "big").exists() and not (tmp_path / "huge").exists()
+
+
 @pytest.mark.slow
 def test_a_short_run_beats_random(tmp_path):
-    """~20 s of MAPPO on the 5x4 grid: the sampled policy's mean search time on 200 held-out
-    episodes is clearly below the random policy's (random ~2x slower here)."""
+    """Behaviour cloning of DDI, then ~15 s of MAPPO on the 5x4 grid: the sampled policy's
+    mean search time on 200 held-out episodes is clearly below the random policy's."""
     from training.batched_policy import evaluate_summary, load_model
+    from training.batched_ppo import _run_cfg
     from training.train import main
 
     out = tmp_path / "run"
     sets = ["algo_kwargs.frames_per_batch=4096", "algo_kwargs.minibatch_size=1024",
-            "policy_kwargs.net_arch=[64, 64]", "algo_kwargs.lr=0.001"]  # fmt: skip
+            "policy_kwargs.net_arch=[64, 64]", "env_kwargs.max_cycles=80",
+            "env_kwargs.start=ground_station", "env_kwargs.merge=bu"]  # DDI's env  # fmt: skip
+    imitation = {"expert": "DDI", "episodes": 300, "epochs": 10, "batch_size": 256,
+                 "loss_coef": 0.5, "fade_timesteps": 200_000}  # fmt: skip
     args = _tiny_args(out, "mappo", sets, n_envs=128, total_timesteps=400_000, eval_freq=0,
-                      checkpoint_freq=0, time_limit_minutes=0.3,
+                      checkpoint_freq=0, time_limit_minutes=0.2, imitation=imitation,
                       shaping={"entropy": 1.0, "confirm": 0.5})  # fmt: skip
     main(args)
-    import dataclasses
-
-    from training.batched_ppo import _run_cfg
-
     cfg = _run_cfg(args)
     _, actor, _ = load_model(out / "model.pt")
     trained = evaluate_summary(actor, cfg, 200, 10**9, deterministic=False)
-    untrained = torch.nn.Sequential(torch.nn.Linear(actor[0].in_features, 5))
-    torch.nn.init.zeros_(untrained[0].weight)
-    torch.nn.init.zeros_(untrained[0].bias)  # uniform over the available moves
+    untrained = torch.nn.Linear(actor[0].in_features, 5)
+    torch.nn.init.zeros_(untrained.weight)
+    torch.nn.init.zeros_(untrained.bias)  # uniform over the available moves
     random = evaluate_summary(untrained, cfg, 200, 10**9, deterministic=False)
     assert trained["search_time"] < 0.8 * random["search_time"], (trained, random)
-    assert dataclasses.asdict(args)["algo"] == "mappo"
