@@ -10,9 +10,16 @@ Run from the repository root::
 
 or from Python::
 
-    from .evaluate import evaluate
+    from baselines.evaluate import evaluate, evaluate_comparison
     summary = evaluate("DDI", {"n_uavs": 3}, runs=200, seed=0, jobs=2)
     summary["mean_time"], summary["time_ci95"], summary["error_rate"], summary["fdr"]
+    result = evaluate_comparison(["random", "CS", "DDI"], {"grid_shape": (8, 8)}, runs=200,
+                                 n_uavs=[2, 3])   # every row on one scenario, as the command
+    result["summaries"], result["applied"], result["scenario"], result["varied"]
+
+``plan_comparison(algos, env, env_kwargs, n_uavs=...)`` gives a comparison's rows without running
+an episode (a :class:`Comparison`: ``settings``, ``env_kwargs``, ``applied``), and
+``build_comparison(build_parser().parse_args([...]))`` those of a command line.
 
 Algorithms (``--algos``)
     Names accepted by :func:`baselines.make_policy` (``random``, ``sweep``, ``US``, ``CS``,
@@ -26,15 +33,36 @@ Algorithms (``--algos``)
     in the table, the CSV and the plot. ``--theta-minus`` and ``--solver`` apply to every listed
     algorithm that takes that argument; a value in brackets takes precedence.
 
-Environment settings
-    Only the options given on the command line are passed to the environment, the rest keep the
-    environment's defaults, with one exception: the search env's ``start`` defaults to
-    ``"ground_station"`` here (the chapter-5 set-up, which the planners CCT/CDI/DDI/DCI need).
-    Each algorithm then adds the settings it requires (``policy.env_kwargs``, e.g.
-    ``merge="none"`` for US). An option given explicitly that contradicts a requirement (e.g.
-    ``--merge avg`` with ``US``) is an error, reported before any episode runs, like unknown
-    names, bad policy arguments and invalid environment values. ``--env-kwargs`` takes a JSON
-    object of further environment arguments (``'{"target_cells": [[5, 6]], "wiog_weight": 0.7}'``).
+Environment settings (like for like)
+    Every row of one comparison (algorithm x team size) runs on one scenario: the same
+    environment arguments but the team sizes given with ``--n-uavs`` and each algorithm's own
+    information sharing (``merge``, ``comm_topology``, ``relay``: US sweeps without merging, CCT
+    and DCI go through the ground station, a learned policy keeps its training values; a value
+    given on the command line is every row's). An argument takes, in this order of precedence:
+
+    1. the value the command line gives (an option, ``--env-kwargs``, or the ``--scenario``
+       preset's), for every row; an algorithm that cannot run with it is refused, never run on
+       a setting that was not asked for (``--start random`` with DDI, ``--merge avg`` with US);
+    2. a value an algorithm requires (``policy.required_env_kwargs``: DDI's
+       ``start="ground_station"``, a learned policy's input shape), for every row; two
+       algorithms that require different values are refused;
+    3. a learned policy's training env (``policy.preferred_env_kwargs``: the run's
+       ``env_kwargs``), for every row; a training value that conflicts with another algorithm's
+       requirement or another policy's training value is refused, and the message names the
+       argument to set to choose one value for every row (the policy then runs off its
+       training env, with an ``EnvShiftWarning``);
+    4. this command's defaults, ``start="ground_station"`` (the chapter-5 set-up) and
+       ``n_uavs=3``, else the environment's.
+
+    The values of steps 2 and 3 that change the scenario are printed under the scenario line,
+    one line per algorithm or group of algorithms that brought them (``start='ground_station'
+    for every row: required by DDI``), and saved under ``applied`` in ``<name>.json``. Every
+    refusal is one line with exit status 2, before any episode runs, like unknown names, bad
+    policy arguments and invalid environment values. ``--env-kwargs`` takes a JSON object of
+    further environment arguments (``'{"target_cells": [[5, 6]], "wiog_weight": 0.7}'``). The
+    same rule holds for :func:`evaluate_comparison`, :func:`plan_comparison` and
+    :func:`evaluate` (one row), and for ``python -m training.compare``;
+    :func:`evaluate_settings` runs settings as given (studies whose points differ on purpose).
 
 Runs and determinism
     Episode ``i`` (``0 <= i < runs``) uses seed ``seed + i`` for ``env.reset`` and
@@ -45,12 +73,14 @@ Runs and determinism
 
 Outputs (in ``--out``, default ``results/``, file stem ``--name``, default ``evaluate``)
     ``<name>.csv``: one row per episode (label, team size, run, seed and the env's episode
-    metrics); ``<name>.json``: the summaries and the command's settings; ``<name>.png``: mean
-    search time T with 95% confidence intervals and the error rate e per algorithm against the
-    team size (search env) or g, Υ, Ψ, C (observation env). The table printed shows, per
-    algorithm and team size A, T ± its 95% CI (Student t), e, FDR, the percent gain over the
-    reference algorithm ``((T_ref - T) / T_ref) * 100`` (Table 4.2), the share of truncated
-    episodes and the TSP/MTSP solver.
+    metrics); ``<name>.json``: the summaries and the command's settings (``scenario``: the
+    arguments every row shares, ``varied``: those that differ, ``applied``); ``<name>.png``:
+    mean search time T with 95% confidence intervals and the error rate e per algorithm against
+    the team size (search env) or g, Υ, Ψ, C (observation env). The scenario line and the
+    ``applied`` lines are printed above the table, which shows, per algorithm and team size A,
+    T ± its 95% CI (Student t), e, FDR, the percent gain over the reference algorithm
+    ``((T_ref - T) / T_ref) * 100`` (Table 4.2), the share of truncated episodes and the
+    TSP/MTSP solver.
 
 Metrics (search env, thesis section 5.4.1, from ``infos[agent]["episode"]``)
     T is the episode's ``search_time``, averaged over all runs (a truncated run counts with
@@ -60,11 +90,19 @@ Metrics (search env, thesis section 5.4.1, from ``infos[agent]["episode"]``)
 
 from __future__ import annotations
 
-from .evaluation.api import check_setting, evaluate, evaluate_settings
+from .evaluation.api import (
+    Comparison,
+    check_setting,
+    evaluate,
+    evaluate_comparison,
+    evaluate_settings,
+    plan_comparison,
+)
 from .evaluation.backends import run_episodes
 from .evaluation.cli import (
     DEFAULT_OBSERVATION_ALGOS,
     DEFAULT_SEARCH_ALGOS,
+    build_comparison,
     build_parser,
     build_settings,
     main,
@@ -92,9 +130,10 @@ from .evaluation.tables import format_table, observation_table, search_table
 
 __all__ = [
     "BATCH_SLOTS", "DEFAULT_OBSERVATION_ALGOS", "DEFAULT_SEARCH_ALGOS", "ENVS", "SEARCH_ROW_KEYS",
-    "AlgoSpec", "Setting", "build_parser", "build_settings", "check_setting", "evaluate",
-    "evaluate_settings", "format_table", "jsonable", "main", "mean_ci", "observation_table",
-    "parse_algo", "parse_algos", "percent_gain", "plot_comparison", "run_episode", "run_episodes",
+    "AlgoSpec", "Comparison", "Setting", "build_comparison", "build_parser", "build_settings",
+    "check_setting", "evaluate", "evaluate_comparison", "evaluate_settings", "format_table",
+    "jsonable", "main", "mean_ci", "observation_table", "parse_algo", "parse_algos",
+    "percent_gain", "plan_comparison", "plot_comparison", "run_episode", "run_episodes",
     "run_observation_episode", "run_search_batch", "search_table", "summarize_observation",
     "summarize_search", "t_quantile", "write_csv", "write_json",
 ]  # fmt: skip
