@@ -5,12 +5,27 @@
     python -m training.compare runs/goal1_s0 runs/goal1_s1 runs/goal1_s2 --baselines DDI CS \\
         --runs 1000 --jobs 2 --out docs/figures/goal1_eval.json
 
-Every run (a folder written by :mod:`training.train`) is evaluated through
-:func:`baselines.evaluate.evaluate` as ``ALGO:RUN/MODEL`` (``ALGO`` the run's ``algo``) greedily
-and with sampled actions, on the episodes with seeds ``seed .. seed + runs - 1``, in the run's
-training env (its ``env_kwargs``); each baseline is evaluated once on the same episodes and env,
-with the communication its algorithm requires where that differs (e.g. CCT through the ground
-station; the row's ``own_env_kwargs`` says what differed).
+Every run (a folder written by :mod:`training.train`) is evaluated as ``ALGO:RUN/MODEL``
+(``ALGO`` the run's ``algo``) greedily and with sampled actions, and each baseline once, on the
+episodes with seeds ``seed .. seed + runs - 1``.
+
+The rows are like for like, as in :mod:`baselines.evaluate`
+(:func:`~baselines.evaluation.api.plan_comparison`): every row runs with the same env
+arguments but each algorithm's own information sharing (``merge``, ``comm_topology``,
+``relay``: CCT through the ground station, a run with its training values; a baseline row's
+``own_env_kwargs`` says where its env differs from the runs'). An argument takes, in this order:
+the value given with ``--env-kwargs`` (or its ``scenario`` preset's), for every row, and an
+algorithm that cannot run with it is refused; else the value an algorithm requires (DDI's
+``start="ground_station"``, the runs' input shape); else the runs' training value (their
+``env_kwargs``); else the env's default. The values of the second and third kind that change
+the scenario are printed, one line each (``start='ground_station' for every row: required by
+DDI; the training value of runs/goal1_s0 ...``), and saved under ``applied``; settings the rows
+cannot share (``--env-kwargs`` against a requirement, a requirement against the runs' training
+env) are refused before any episode runs, with one line naming the argument to set (exit 2).
+``--env-kwargs`` evaluates every row off the training env on purpose (another grid or team for
+size-free inputs, another communication range or packet loss): the runs' ``EnvShiftWarning``
+is not shown.
+
 The summary has one row per (run, mode) and per baseline, and per mode the mean over the
 training seeds with a 95 % confidence interval (Student's t with ``n - 1`` degrees of freedom,
 ``t * sd / sqrt(n)``: the spread between training seeds, not the episodes' sampling error,
@@ -20,9 +35,11 @@ which each row's own ``*_ci95`` gives).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import warnings
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
@@ -66,69 +83,97 @@ def compare(
     jobs: int = 1,
     model: str = "model.zip",
     env_kwargs: dict[str, Any] | None = None,
+    *,
+    names: Mapping[str, str] | None = None,
 ) -> dict[str, Any]:
-    """Evaluate the runs (greedy and sampled) and the baselines; see the module docstring.
+    """Evaluate the runs (greedy and sampled) and the baselines, like for like; see the module
+    docstring.
 
-    ``env_kwargs`` override the runs' training env for every row (an evaluation off the
-    training env: another grid or team for size-free inputs, another communication range or
-    packet loss); the learned rows then warn (``EnvShiftWarning``) about what differs.
+    ``env_kwargs`` are the user's values for every row (an evaluation off the training env:
+    another grid or team for size-free inputs, another communication range or packet loss); the
+    learned rows' ``EnvShiftWarning`` about what differs from training is not shown. ``names``
+    says how the user sets each env argument, for the messages (``{"start": "--env-kwargs"}``).
+
+    Returns:
+        ``versions``, ``env``, ``env_kwargs`` (what every row is built with, before its
+        algorithm's own information sharing), ``env_kwargs_override`` (the user's),
+        ``training_env_kwargs`` (the runs'), ``training_mix``, ``applied`` (the values
+        algorithms brought to every row, each with a one-line ``text``), ``scenario`` (every
+        resolved argument the rows share), ``varied`` (those that differ: the algorithms' own),
+        ``runs``, ``first_seed``, ``model``, ``rows`` and ``over_seeds``.
 
     Raises:
-        ValueError: no runs, runs of different envs or env settings, or a bad run folder.
+        ValueError: no runs, runs of different envs or env settings, a bad run folder, or
+            settings the rows cannot share (one line naming the argument to set).
     """
     try:
-        from ..baselines import make_policy
         from ..baselines.base import EnvShiftWarning
-        from ..baselines.evaluate import evaluate
+        from ..baselines.evaluation.api import evaluate_settings, plan_comparison
+        from ..baselines.evaluation.scenario import PRESENTATION_KEYS, common, resolve
+        from ..baselines.evaluation.specs import AlgoSpec
     except ImportError:  # run as python -m training.compare: __package__ is 'training'
-        from baselines import make_policy
         from baselines.base import EnvShiftWarning
-        from baselines.evaluate import evaluate
-    from .policy import read_run
+        from baselines.evaluation.api import evaluate_settings, plan_comparison
+        from baselines.evaluation.scenario import PRESENTATION_KEYS, common, resolve
+        from baselines.evaluation.specs import AlgoSpec
+    from .policy import _tuples, read_run
 
     if not runs:
         raise ValueError("compare needs at least one run folder")
+    runs = [str(run) for run in runs]
+    repeated = sorted({run for run in runs if runs.count(run) > 1})
+    if repeated:
+        raise ValueError(f"run folders given more than once: {repeated}")
     cfgs = [read_run(Path(run) / model)[1] for run in runs]
     env = cfgs[0]["env"]
-    override = dict(env_kwargs or {})
-    env_kwargs = dict(cfgs[0]["env_kwargs"])
+    trained = dict(cfgs[0]["env_kwargs"])
     mix = cfgs[0].get("mix") or []
     for run, cfg in zip(runs, cfgs, strict=True):
-        if (cfg["env"] != env or dict(cfg["env_kwargs"]) != env_kwargs
+        if (cfg["env"] != env or dict(cfg["env_kwargs"]) != trained
                 or (cfg.get("mix") or []) != mix):  # fmt: skip
             raise ValueError(f"{run} was trained on another env than {runs[0]}; compare one config")
-    env_kwargs.update(override)
-    if "grid_shape" in env_kwargs:
-        env_kwargs["grid_shape"] = tuple(env_kwargs["grid_shape"])
+    override = dict(env_kwargs or {})
+    given = {k: _tuples(v) for k, v in override.items()}
+    learned = [AlgoSpec(run, f"{cfg['algo']}:{Path(run) / model}", {"deterministic": True})
+               for run, cfg in zip(runs, cfgs, strict=True)]  # fmt: skip
+    plan = plan_comparison([*learned, *baselines], env, given, names=names)
+    settings, modes = [], []
+    for setting in plan.settings[: len(runs)]:
+        for mode, deterministic in (("greedy", True), ("sampled", False)):
+            settings.append(dataclasses.replace(setting, policy_kwargs={
+                "deterministic": deterministic}, tags={**setting.tags, "mode": mode}))  # fmt: skip
+            modes.append(mode)
+    for setting in plan.settings[len(runs) :]:
+        settings.append(dataclasses.replace(setting, tags={**setting.tags, "mode": "baseline"}))
+        modes.append("baseline")
+    with warnings.catch_warnings():
+        if override:  # asked for: evaluated off the training env on purpose
+            warnings.simplefilter("ignore", EnvShiftWarning)
+        summaries, _ = evaluate_settings(settings, n_runs, seed, jobs)
+    scenarios = [resolve(env, s["env_kwargs"]) for s in summaries]
+    ignored = {"scenario", *PRESENTATION_KEYS}
     keys = METRICS[env]
     rows = []
-    for run, cfg in zip(runs, cfgs, strict=True):
-        for mode, deterministic in (("greedy", True), ("sampled", False)):
-            name = f"{cfg['algo']}:{Path(run) / model}"
-            with warnings.catch_warnings():
-                if override:  # asked for: evaluated off the training env on purpose
-                    warnings.simplefilter("ignore", EnvShiftWarning)
-                summary = evaluate(name, env_kwargs, n_runs, seed, jobs, env,
-                                   policy_kwargs={"deterministic": deterministic})  # fmt: skip
-            rows.append({"run": str(run), "seed": cfg["seed"], "mode": mode,
-                         **{k: summary[k] for k in keys}})  # fmt: skip
-    for name in baselines:
-        # a baseline keeps the communication its algorithm prescribes (CCT and DCI through the
-        # ground station, as in the thesis's comparisons); every other setting is the runs'
-        required = make_policy(name).required_env_kwargs
-        own = {k: v for k, v in required.items() if env_kwargs.get(k, v) != v}
-        kwargs = {k: v for k, v in env_kwargs.items() if k not in own}
-        summary = evaluate(name, kwargs, n_runs, seed, jobs, env)
-        rows.append({"run": name, "seed": None, "mode": "baseline",
-                     **{k: summary[k] for k in keys}, "own_env_kwargs": own})  # fmt: skip
+    for summary, scenario, mode in zip(summaries, scenarios, modes, strict=True):
+        row = {"run": summary["label"], "seed": None, "mode": mode,
+               **{k: summary[k] for k in keys}}  # fmt: skip
+        if mode == "baseline":  # where its env differs from the runs' (its own sharing)
+            row["own_env_kwargs"] = {k: v for k, v in scenario.items()
+                                     if k not in ignored and v != scenarios[0][k]}  # fmt: skip
+        else:
+            row["seed"] = cfgs[runs.index(summary["label"])]["seed"]
+        rows.append(row)
+    shared = common(env, scenarios)
     over_seeds = {}
     for mode in ("greedy", "sampled"):
         mine = [r for r in rows if r["mode"] == mode]
         over_seeds[mode] = {k: t_ci95([float(r[k]) for r in mine]) for k in keys}
     from .train import versions
 
-    return {"versions": versions(), "env": env, "env_kwargs": env_kwargs,
-            "env_kwargs_override": override, "training_mix": mix, "runs": n_runs,
+    return {"versions": versions(), "env": env, "env_kwargs": dict(plan.env_kwargs),
+            "env_kwargs_override": override, "training_env_kwargs": trained,
+            "training_mix": mix, "applied": plan.applied, "scenario": shared,
+            "varied": [k for k in scenarios[0] if k not in shared], "runs": n_runs,
             "first_seed": seed, "model": model, "rows": rows, "over_seeds": over_seeds}  # fmt: skip
 
 
@@ -145,6 +190,19 @@ def markdown(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def notes(result: dict[str, Any]) -> list[str]:
+    """The lines printed above the table: the scenario every row shares (what varies: the
+    algorithms' own information sharing) and one line per group of values that algorithms
+    brought to every row (``result["applied"]``)."""
+    try:
+        from ..baselines.evaluation.scenario import scenario_line
+    except ImportError:  # run as python -m training.compare
+        from baselines.evaluation.scenario import scenario_line
+
+    line = scenario_line(result["env"], result["scenario"], result["varied"])
+    return [line, *(note["text"] for note in result["applied"])]
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m training.compare",
                                      description=__doc__.split("\n\n")[0])  # fmt: skip
@@ -158,7 +216,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--model", default="model.zip", help="model file in each run folder")
     parser.add_argument("--out", default=None, help="JSON file for the result")
     parser.add_argument("--env-kwargs", default=None, dest="env_kwargs",
-                        help="JSON overrides of the runs' training env for every row, e.g. "
+                        help="JSON env arguments for every row, over the runs' training env "
+                        "(an algorithm that cannot run with them is refused), e.g. "
                         "'{\"grid_shape\": [12, 12], \"n_uavs\": 5}'")  # fmt: skip
     args = parser.parse_args(argv)
     try:
@@ -174,15 +233,24 @@ def main(argv: list[str] | None = None) -> int:
             if not isinstance(override, dict):
                 raise ValueError(f"--env-kwargs must be a JSON object, got {args.env_kwargs!r}")
         result = compare(args.runs, args.baselines, args.n_runs, args.seed, args.jobs, args.model,
-                         env_kwargs=override)  # fmt: skip
+                         env_kwargs=override, names=_flag_names())  # fmt: skip
     except (ValueError, FileNotFoundError) as exc:
         print(f"training.compare: error: {exc}")
         return 2
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(json.dumps(result, indent=2, default=str) + "\n")
+    print("\n".join(notes(result)))
     print(markdown(result))
     return 0
+
+
+def _flag_names() -> dict[str, str]:
+    """How this command sets each env argument (for the messages): ``--env-kwargs``."""
+    from uavsurv_envs.multiscale.config import PARAMS as OBSERVATION_PARAMS
+    from uavsurv_envs.search.config import PARAMS as SEARCH_PARAMS
+
+    return {p.name: "--env-kwargs" for p in (*SEARCH_PARAMS, *OBSERVATION_PARAMS)}
 
 
 if __name__ == "__main__":
