@@ -139,9 +139,10 @@ def compare(
     plan = plan_comparison([*learned, *baselines], env, given, names=names)
     settings, modes = [], []
     for setting in plan.settings[: len(runs)]:
-        for mode, deterministic in (("greedy", True), ("sampled", False)):
-            settings.append(dataclasses.replace(setting, policy_kwargs={
-                "deterministic": deterministic}, tags={**setting.tags, "mode": mode}))  # fmt: skip
+        for mode in ("greedy", "sampled"):  # one plan: the policy's mode changes no env value
+            kwargs = {"deterministic": mode == "greedy"}
+            tags = {**setting.tags, "mode": mode}
+            settings.append(dataclasses.replace(setting, policy_kwargs=kwargs, tags=tags))
             modes.append(mode)
     for setting in plan.settings[len(runs) :]:
         settings.append(dataclasses.replace(setting, tags={**setting.tags, "mode": "baseline"}))
