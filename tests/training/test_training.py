@@ -7,6 +7,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("yaml")
@@ -222,6 +224,47 @@ def test_ego_features_on_a_non_square_grid():
     assert np.array_equal(window[4, :3, 2:6], np.ones((3, 4)))  # inside-the-grid channel
     assert window[4].sum() == 12
     assert out[0, -4:] == pytest.approx([1.0, 1 / 3, 0.0, 1.0])  # row/(L-1), col/(W-1), one-hot
+
+
+def _ego_reference(feats, raw):
+    """The ego window by a plain loop over UAVs and window cells (the reference of the
+    vectorised ObsFeatures._ego)."""
+    from training.features import POSITION
+
+    m, (_, rows, cols) = raw.shape[0], feats.obs_shape
+    wr, wc, hr, hc = feats._wr, feats._wc, feats._hr, feats._hc
+    chans = feats._ego_channels
+    out = np.zeros((m, len(chans), wr, wc), dtype=np.float32)
+    own = np.zeros((m, 2), dtype=np.float32)
+    for i in range(m):
+        r, c = divmod(int(np.argmax(raw[i, POSITION])), cols)
+        own[i] = r / max(rows - 1, 1), c / max(cols - 1, 1)
+        for k, ch in enumerate(chans):
+            for dr in range(wr):
+                for dc in range(wc):
+                    gr, gc = r + dr - hr, c + dc - hc
+                    if 0 <= gr < rows and 0 <= gc < cols:
+                        out[i, k, dr, dc] = 1.0 if ch == POSITION else raw[i, ch, gr, gc]
+    return np.concatenate([out.reshape(m, -1), own], axis=1)
+
+
+@settings(max_examples=30, deadline=None)
+@given(rows=st.integers(1, 6), cols=st.integers(1, 6), extra=st.integers(0, 1),
+       window=st.sampled_from([0, 1, 3, 5]), seed=st.integers(0, 1000))  # fmt: skip
+def test_ego_features_equal_the_plain_loop(rows, cols, extra, window, seed):
+    """The vectorised ego window (sliding-window view) is the plain loop's, value for value."""
+    from training.features import POSITION, ObsFeatures
+
+    shape = (5 + extra, rows, cols)
+    feats = ObsFeatures("search", shape, 3, "ego", agent_id=False, ego_window=window)
+    rng = np.random.default_rng(seed)
+    raw = rng.random((7, *shape)).astype(np.float32)
+    raw[:, POSITION] = 0.0
+    cells = rng.integers(0, rows * cols, 7)
+    raw[np.arange(7), POSITION, cells // cols, cells % cols] = 1.0
+    out = feats(raw, np.zeros(7, dtype=np.int64))
+    assert out.shape == (7, feats.dim) and out.dtype == np.float32
+    assert np.array_equal(out, _ego_reference(feats, raw))
 
 
 def test_shaping_is_potential_based():
