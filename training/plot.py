@@ -18,6 +18,15 @@ band between the lowest and the highest seed, with the seeds' count in the legen
 and the final ``model.zip``) on ``N`` episodes (seeds ``--eval-seed ...``, batched, sampled
 actions unless ``--deterministic``) and writes ``curve.csv`` in the run folder, which is then
 plotted instead of ``evaluations.csv`` (``--csv curve.csv`` plots an existing one again).
+
+``--x wall_seconds`` plots against the training's wall time (the column both trainers write:
+seconds since training started, after any behaviour cloning) instead of timesteps, and
+``--group LABEL=RUN,RUN,...`` (repeatable) draws each group of runs as one mean curve with its
+band, so that two trainers' seeds share one figure::
+
+    python -m training.plot --x wall_seconds --metric search_time \
+        --group "SB3 MaskablePPO=runs/goal1_s0,runs/goal1_s1" \
+        --group "batched MAPPO=runs/fast_s0,runs/fast_s1" --hline DDI=52.3 --out curve.png
 """
 
 from __future__ import annotations
@@ -27,6 +36,12 @@ import csv
 import sys
 from pathlib import Path
 from typing import Any
+
+X_LABELS = {
+    "timesteps": "timesteps (agent-steps in shared mode)",
+    "wall_seconds": "wall time of training (s, after behaviour cloning)",
+}
+"""The x axes ``--x`` offers, with their labels."""
 
 
 def read_evaluations(run: str | Path, name: str = "evaluations.csv") -> list[dict[str, float]]:
@@ -69,13 +84,13 @@ def evaluate_checkpoints(
 
 
 def _finish(fig: Any, ax: Any, metric: str, out: str, hlines: dict[str, float] | None,
-            title: str | None) -> None:  # fmt: skip
+            title: str | None, x: str = "timesteps", first_colour: int = 0) -> None:  # fmt: skip
     """Reference levels, labels, legend; save ``out`` and close the figure."""
     import matplotlib.pyplot as plt
 
     for k, (name, value) in enumerate((hlines or {}).items()):
-        ax.axhline(value, ls="--", lw=1, color=f"C{k + 1}", label=name)
-    ax.set_xlabel("timesteps (agent-steps in shared mode)")
+        ax.axhline(value, ls="--", lw=1, color=f"C{first_colour + k + 1}", label=name)
+    ax.set_xlabel(X_LABELS[x])
     ax.set_ylabel(metric)
     if title:
         ax.set_title(title)
@@ -94,8 +109,10 @@ def plot_runs(
     hlines: dict[str, float] | None = None,
     title: str | None = None,
     csv_name: str = "evaluations.csv",
+    x: str = "timesteps",
 ) -> None:
-    """Plot ``metric`` of each run against timesteps, with optional reference levels."""
+    """Plot ``metric`` of each run against ``x`` (:data:`X_LABELS`), with optional reference
+    levels."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -104,16 +121,17 @@ def plot_runs(
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
     for run in runs:
         rows = read_evaluations(run, csv_name)
-        ax.plot([r["timesteps"] for r in rows], [r[metric] for r in rows], marker="o", ms=3,
+        ax.plot([r[x] for r in rows], [r[metric] for r in rows], marker="o", ms=3,
                 label=Path(run).name)  # fmt: skip
-    _finish(fig, ax, metric, out, hlines, title)
+    _finish(fig, ax, metric, out, hlines, title, x)
 
 
 def seed_band(
-    runs: list[str], metric: str, csv_name: str = "evaluations.csv"
+    runs: list[str], metric: str, csv_name: str = "evaluations.csv", x: str = "timesteps"
 ) -> tuple[list[float], list[float], list[float], list[float]]:
-    """``(timesteps, mean, lowest, highest)`` of ``metric`` over the runs (see ``--mean``): the
-    first run's evaluation timesteps up to the shortest run's last one, every run interpolated.
+    """``(x, mean, lowest, highest)`` of ``metric`` over the runs (see ``--mean``): the first
+    run's evaluation points (``x``: timesteps or wall seconds) up to the shortest run's last
+    one, every run interpolated.
 
     Raises:
         ValueError: no runs.
@@ -126,7 +144,7 @@ def seed_band(
     for run in runs:
         rows = read_evaluations(run, csv_name)
         curves.append(
-            (np.array([r["timesteps"] for r in rows]), np.array([r[metric] for r in rows]))
+            (np.array([r[x] for r in rows]), np.array([r[metric] for r in rows]))
         )
     end = min(t[-1] for t, _ in curves)
     grid = curves[0][0][curves[0][0] <= end]
@@ -143,18 +161,36 @@ def plot_mean(
     hlines: dict[str, float] | None = None,
     title: str | None = None,
     csv_name: str = "evaluations.csv",
+    x: str = "timesteps",
 ) -> None:
     """Plot the seeds' mean of ``metric`` with the lowest-highest band (:func:`seed_band`)."""
+    plot_groups({label: runs}, metric, out, hlines, title, csv_name, x)
+
+
+def plot_groups(
+    groups: dict[str, list[str]],
+    metric: str,
+    out: str,
+    hlines: dict[str, float] | None = None,
+    title: str | None = None,
+    csv_name: str = "evaluations.csv",
+    x: str = "timesteps",
+) -> None:
+    """One mean curve with its lowest-highest band (:func:`seed_band`) per group of runs
+    (label -> runs), on shared axes; reference levels take the colours after the groups'."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    steps, mean, low, high = seed_band(runs, metric, csv_name)
     fig, ax = plt.subplots(figsize=(6.4, 4.0))
-    ax.plot(steps, mean, marker="o", ms=3, color="C0", label=f"{label} (mean of {len(runs)} seeds)")
-    ax.fill_between(steps, low, high, color="C0", alpha=0.25, label="lowest-highest seed")
-    _finish(fig, ax, metric, out, hlines, title)
+    for k, (label, runs) in enumerate(groups.items()):
+        steps, mean, low, high = seed_band(runs, metric, csv_name, x)
+        seeds = f"mean of {len(runs)} seeds" if len(runs) > 1 else "1 seed"
+        ax.plot(steps, mean, marker="o", ms=3, color=f"C{2 * k}", label=f"{label} ({seeds})")
+        ax.fill_between(steps, low, high, color=f"C{2 * k}", alpha=0.25,
+                        label="lowest-highest seed" if len(runs) > 1 else None)  # fmt: skip
+    _finish(fig, ax, metric, out, hlines, title, x, first_colour=2 * len(groups) - 1)
 
 
 def _hline(text: str) -> tuple[str, float]:
@@ -169,8 +205,18 @@ def _hline(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(msg) from None
 
 
-def _check_curves(runs: list[str], csv_name: str, metric: str) -> None:
-    """Every run has ``csv_name`` with ``timesteps`` and ``metric`` columns and a row.
+def _group(text: str) -> tuple[str, list[str]]:
+    """``--group LABEL=RUN,RUN,...``."""
+    label, sep, runs = text.partition("=")
+    folders = [r for r in runs.split(",") if r]
+    if not sep or not label or not folders:
+        msg = f"expects LABEL=RUN,RUN,... (a label and at least one run folder), got {text!r}"
+        raise argparse.ArgumentTypeError(msg)
+    return label, folders
+
+
+def _check_curves(runs: list[str], csv_name: str, metric: str, x: str = "timesteps") -> None:
+    """Every run has ``csv_name`` with ``x`` and ``metric`` columns and a row.
 
     Raises:
         ValueError: naming the run and what is missing.
@@ -183,7 +229,7 @@ def _check_curves(runs: list[str], csv_name: str, metric: str) -> None:
             reader = csv.DictReader(fh)
             columns = reader.fieldnames or []
             first = next(reader, None)
-        missing = [c for c in ("timesteps", metric) if c not in columns]
+        missing = [c for c in (x, metric) if c not in columns]
         if missing:
             raise ValueError(f"{path} has no column {missing[0]!r}; it has {columns}")
         if first is None:
@@ -198,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
         prog="python -m training.plot", description=__doc__.split("\n\n")[0]
     )
-    parser.add_argument("runs", nargs="+", help="run folders (with evaluations.csv)")
+    parser.add_argument("runs", nargs="*", help="run folders (with evaluations.csv)")
     parser.add_argument("--metric", default="mean_return")
     parser.add_argument("--out", required=True, help="PNG file")
     parser.add_argument("--title", default=None)
@@ -212,7 +258,19 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--csv", default="evaluations.csv", help="CSV of the run to plot")
     parser.add_argument("--mean", default=None, metavar="LABEL",
                         help="one curve: the runs' mean and lowest-highest band")  # fmt: skip
+    parser.add_argument("--group", action="append", default=[], type=_group,
+                        metavar="LABEL=RUN,RUN,...",
+                        help="a mean curve of these runs (repeatable; not with RUNS)")  # fmt: skip
+    parser.add_argument("--x", choices=list(X_LABELS), default="timesteps",
+                        help="the x axis: agent-steps or the training's wall time")  # fmt: skip
     args = parser.parse_args(argv)
+    groups = dict(args.group)
+    if bool(groups) == bool(args.runs):
+        parser.error("give run folders or --group LABEL=RUN,..., not both or neither")
+    if groups and (args.mean is not None or args.from_checkpoints):
+        parser.error("--group draws its own mean curves: no --mean or --from-checkpoints")
+    if len(groups) < len(args.group):
+        parser.error("each --group needs its own LABEL")
     csv_name = args.csv
     hlines = dict(args.hline)
     try:
@@ -227,14 +285,18 @@ def main(argv: list[str] | None = None) -> int:
                 evaluate_checkpoints(run, args.from_checkpoints, args.eval_seed,
                                      args.deterministic)  # fmt: skip
             csv_name = "curve.csv"
-        _check_curves(args.runs, csv_name, args.metric)
+        _check_curves(args.runs or [r for rs in groups.values() for r in rs], csv_name,
+                      args.metric, args.x)  # fmt: skip
     except (FileNotFoundError, ValueError) as exc:
         print(f"training.plot: error: {exc}", file=sys.stderr)
         return 2
-    if args.mean is not None:
-        plot_mean(args.runs, args.metric, args.out, args.mean, hlines, args.title, csv_name)
+    if groups:
+        plot_groups(groups, args.metric, args.out, hlines, args.title, csv_name, args.x)
+    elif args.mean is not None:
+        plot_mean(args.runs, args.metric, args.out, args.mean, hlines, args.title, csv_name,
+                  args.x)  # fmt: skip
     else:
-        plot_runs(args.runs, args.metric, args.out, hlines, args.title, csv_name)
+        plot_runs(args.runs, args.metric, args.out, hlines, args.title, csv_name, args.x)
     return 0
 
 

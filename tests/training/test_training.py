@@ -342,3 +342,34 @@ def test_env_shift_warning_compares_what_the_env_runs_with():
     assert kwargs["start"] == "ground_station" and kwargs["grid_shape"] == (8, 8)
     with pytest.warns(EnvShiftWarning, match=r"start='random' \(trained with 'ground_station'\)"):
         assert policy.env_kwargs({"start": "random"})["start"] == "random"
+
+
+def test_learning_curves_of_two_trainers_against_wall_time(tmp_path, capsys):
+    """training.plot --x wall_seconds --group: each group's seeds as one mean curve, interpolated
+    on the first run's wall times up to the shortest run's end; bad groups are one error line."""
+    from training.plot import main as plot_main
+    from training.plot import seed_band
+
+    curves = {"a0": [(0, 10.0), (5, 8.0), (10, 6.0)], "a1": [(0, 12.0), (10, 8.0)],
+              "b0": [(0, 9.0), (2, 5.0), (4, 4.0)]}  # fmt: skip
+    for name, rows in curves.items():
+        (tmp_path / name).mkdir()
+        lines = ["timesteps,search_time,wall_seconds"]
+        lines += [f"{1000 * k},{v},{t}" for k, (t, v) in enumerate(rows)]
+        (tmp_path / name / "evaluations.csv").write_text("\n".join(lines) + "\n")
+    a = [str(tmp_path / "a0"), str(tmp_path / "a1")]
+    x, mean, low, high = seed_band(a, "search_time", x="wall_seconds")
+    assert x == [0.0, 5.0, 10.0] and mean == [11.0, 9.0, 7.0]
+    assert low == [10.0, 8.0, 6.0] and high == [12.0, 10.0, 8.0]
+    pytest.importorskip("matplotlib")
+    out = tmp_path / "curve.png"
+    code = plot_main(["--x", "wall_seconds", "--metric", "search_time", "--group",
+                      f"A={','.join(a)}", "--group", f"B={tmp_path / 'b0'}", "--hline", "DDI=5",
+                      "--out", str(out)])  # fmt: skip
+    assert code == 0 and out.stat().st_size > 0
+    with pytest.raises(SystemExit) as info:
+        plot_main(["--group", "nolabel", "--out", str(out)])
+    assert info.value.code == 2 and "LABEL=RUN" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        plot_main([a[0], "--group", f"A={a[1]}", "--out", str(out)])
+    assert "not both" in capsys.readouterr().err
