@@ -34,8 +34,11 @@ def batched_args(n_envs: int | None, threads: int) -> Any:
     if n_envs is not None:
         overrides["n_envs"] = n_envs
     sets = ["imitation.expert=null"]
-    if n_envs is not None:
-        sets.append(f"algo_kwargs.frames_per_batch={n_envs * 32}")
+    if n_envs is not None:  # 32 steps per slot, as the config; a minibatch at most the batch
+        minibatch = load_args(CONFIGS / "search_fast.yaml", [], out="/nonexistent-bench-run")
+        size = min(int(minibatch.algo_kwargs["minibatch_size"]), n_envs * 32)
+        sets += [f"algo_kwargs.frames_per_batch={n_envs * 32}",
+                 f"algo_kwargs.minibatch_size={size}"]  # fmt: skip
     return load_args(CONFIGS / "search_fast.yaml", sets, **overrides)
 
 
@@ -171,7 +174,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--seconds", type=float, default=30.0, help="training time of each")
     parser.add_argument("--n-envs", type=int, default=None,
                         help="batched episodes (default: search_fast.yaml's)")  # fmt: skip
-    parser.add_argument("--threads", type=int, default=1, help="torch threads")
+    parser.add_argument("--threads", type=int, default=None,
+                        help="torch threads of both (default: search_fast.yaml's)")  # fmt: skip
     parser.add_argument(
         "--bound-seconds",
         type=float,
@@ -179,6 +183,10 @@ def main(argv: list[str] | None = None) -> None:
         help="time of the synthetic learner measurement (default: seconds / 4)",
     )
     args = parser.parse_args(argv)
+    if args.threads is None:
+        from training.train import load_args
+
+        args.threads = load_args(CONFIGS / "search_fast.yaml", [], out="/nonexistent").torch_threads
     batched = run_batched(args.seconds, args.n_envs, args.threads)
     trainer = batched.pop("trainer")
     net = trainer.net["pi"]

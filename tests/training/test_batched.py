@@ -380,3 +380,19 @@ def test_a_short_run_beats_random(tmp_path):
     torch.nn.init.zeros_(untrained.bias)  # uniform over the available moves
     random = evaluate_summary(untrained, cfg, 200, 10**9, deterministic=False)
     assert trained["search_time"] < 0.8 * random["search_time"], (trained, random)
+
+
+def test_the_training_benchmark_runs_and_ends_with_its_line(capsys):
+    """benchmarks.bench_training for a fraction of a second each, few episodes: it trains both,
+    prints the phases and the learner bound, and its last line has the documented form (no
+    timing is asserted)."""
+    import re
+
+    from benchmarks import bench_training
+
+    bench_training.main(["--seconds", "0.5", "--n-envs", "16", "--threads", "1",
+                         "--bound-seconds", "0.2"])  # fmt: skip
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert any(line.startswith("learner bound") for line in lines)
+    assert any(line.startswith("batched:") for line in lines)
+    assert re.fullmatch(r"agent-steps/s batched \d+ sb3 \d+ ratio \d+\.\d\d", lines[-1]), lines[-1]

@@ -77,6 +77,19 @@ algos:
       normalize_advantage: true
       clip_grad_norm: true
       clip_grad_val: 0.5
+  # SB3's MaskablePPO on the same inputs, network and cloning (--algo maskable_ppo; goal 1's
+  # settings, search_goal1.yaml): the reference of the learning curves in docs/training.md.
+  maskable_ppo:
+    n_envs: 32
+    algo_kwargs:
+      n_steps: 128
+      batch_size: 2048
+      n_epochs: 4
+      learning_rate: 0.0001
+      gamma: 0.99
+      gae_lambda: 0.95
+      ent_coef: 0.001
+      clip_range: 0.2
 policy_kwargs:
   net_arch: [64, 64]
   activation_fn: tanh
