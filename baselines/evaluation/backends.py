@@ -8,14 +8,19 @@ and run order, so every number is the same whatever ``jobs`` and the backend are
 * ``"local"``: a :class:`~concurrent.futures.ProcessPoolExecutor` of ``jobs`` processes. A
   worker that dies (killed, out of memory) breaks the pool: the chunks not finished are run
   again on a new pool, up to :data:`RESTARTS` times, then :class:`WorkerDied` says what was
-  saved. Workers exit by themselves when the parent process is gone, so they never outlive it.
+  saved. Workers ignore Ctrl-C (the terminal sends it to every process of the command): the
+  parent gets :class:`KeyboardInterrupt`, cancels the queued chunks and terminates the workers,
+  so the command stops within a second or two. Workers also exit by themselves when the parent
+  process is gone, so they never outlive it.
 * ``"ray"``: every chunk is a Ray task, retried by Ray (``max_retries``) when its worker dies.
   Without an address a local Ray with ``jobs`` CPUs, listening on 127.0.0.1 only, is started
-  (and stopped at the end);
-  ``ray_address="auto"`` or an address joins a running cluster.
+  (and stopped at the end); ``ray_address="auto"`` or an address joins a running cluster, and a
+  cluster that cannot be joined is :class:`RayUnavailable` within about half a minute
+  (:func:`init_ray`).
 
 A :class:`Journal` (optional) receives the rows of every finished chunk as they arrive, so a
-killed run can be resumed (:meth:`Journal.done`) to the same final numbers.
+killed run can be resumed (:meth:`Journal.done`) to the same final numbers. It is opened only
+once the backend is up, so a backend that fails to start leaves no journal behind.
 """
 
 from __future__ import annotations
@@ -24,7 +29,10 @@ import contextlib
 import hashlib
 import json
 import math
+import multiprocessing
 import os
+import signal
+import socket
 import sys
 import threading
 import time
@@ -34,22 +42,43 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
-from .io import jsonable
+from .io import atomic_write, jsonable
 from .runner import CHUNK_EPISODES, Setting, Task, run_chunk
 
-__all__ = ["BACKENDS", "RESTARTS", "Journal", "WorkerDied", "init_ray", "run_episodes"]
+__all__ = [
+    "BACKENDS",
+    "JOURNAL_VERSION",
+    "RESTARTS",
+    "Journal",
+    "JournalError",
+    "RayUnavailable",
+    "WorkerDied",
+    "init_ray",
+    "run_episodes",
+]
 
 BACKENDS = ("local", "ray")
 RESTARTS = 2
 """How often the local pool is rebuilt after a worker died, before giving up."""
 RAY_RETRIES = 3
 """Ray's ``max_retries`` of a chunk whose worker died."""
+JOURNAL_VERSION = 2
+"""The journal's format: 2 has a checksum on every row (1, without, is refused)."""
 
 Done = list[tuple[int, int, dict[str, Any], float]]  # (setting index, run, row, CPU seconds)
 
 
 class WorkerDied(RuntimeError):
     """A worker process died and the run could not be completed."""
+
+
+class JournalError(ValueError):
+    """A journal that cannot be resumed from: another run's, an older format, a damaged line.
+    The message names the file and the line and says what to do."""
+
+
+class RayUnavailable(ConnectionError):
+    """The Ray cluster at ``ray_address`` cannot be joined (the message says why)."""
 
 
 def fingerprint(settings: Sequence[Setting], runs: int, seed: int) -> str:
@@ -62,17 +91,79 @@ def fingerprint(settings: Sequence[Setting], runs: int, seed: int) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+_ROW_KEYS = ("index", "run", "row", "cpu", "sha256")
+
+
+def _row_digest(run_fingerprint: str, index: int, run: int, row: Any, cpu: float) -> str:
+    """A row's checksum: its content and the run it belongs to (a row copied from another
+    run's journal does not match)."""
+    text = json.dumps([run_fingerprint, index, run, row, cpu])
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+_ROW_START = b'{"index": '
+"""How every row line starts (``json.dumps`` of the entry)."""
+
+
+def _cut_row(tail: bytes) -> bool:
+    """Whether a last line without its newline is what a write stopped midway leaves: the start
+    of a row line, maybe followed by the zeros a file system leaves after a power cut."""
+    text = tail.rstrip(b"\0")
+    if not text.isascii():
+        return False
+    try:
+        json.loads(text)
+    except ValueError:  # a row cut short is never whole JSON: its closing brace comes last
+        return text.startswith(_ROW_START) or _ROW_START.startswith(text)
+    return False
+
+
 class Journal:
     """Rows appended to ``path`` (JSON lines) as chunks finish; a killed run resumes from it.
 
-    The first line names the run (:func:`fingerprint`); resuming with other settings is
-    refused. Each later line is one episode: its setting index, run, row and CPU seconds.
+    The first line names the run (:func:`fingerprint`) and the format (:data:`JOURNAL_VERSION`);
+    it is written atomically when the journal is created. Each later line is one episode: its
+    setting index, run, row, CPU seconds and a SHA-256 of these and the run's fingerprint.
+    Lines are appended with unbuffered writes and an ``fsync`` per chunk.
+
+    When resuming, every line is checked (:meth:`done`): the header (this run's, this format), and
+    per row the keys, the index and run in range, the CPU seconds and the checksum; a duplicate
+    row must be identical. A line that fails is a :class:`JournalError` naming the file and the
+    line number. One exception: a last line without its newline that is not a valid row is what
+    a kill (or a full disk) in the middle of a write leaves; it is dropped (:attr:`dropped` holds
+    its line number, for the caller's warning), cut off the file when it is reopened, and its
+    episodes are run again. A journal of version 1 (no checksums) cannot be checked and is
+    refused. The checksums detect damage and edits by hand, not a forger who recomputes them.
     """
 
-    def __init__(self, path: str | os.PathLike, settings: Sequence[Setting], runs: int, seed: int):
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        settings: Sequence[Setting],
+        runs: int,
+        seed: int,
+        on_open: Callable[[], None] | None = None,
+    ):
         self.path = Path(path)
+        self.on_open = on_open
+        """Called when the journal is opened for writing, i.e. once the backend is up (the
+        command removes an earlier run's outputs there, so a run that cannot start keeps them)."""
         self.fingerprint = fingerprint(settings, runs, seed)
-        self._handle: Any = None
+        self.n_settings = len(settings)
+        self.runs = runs
+        self.episodes = 0
+        """Episodes in the file (after :meth:`done`, :meth:`open` and each :meth:`add`)."""
+        self.dropped: int | None = None
+        """The line number of a cut last line that :meth:`done` dropped, else ``None``."""
+        self._fd: int | None = None
+        self._valid = 0  # bytes of the file that hold whole, valid lines (done())
+        self._newline = False  # the valid part ends without a newline (a last row without it)
+        self._checked = False  # done() read the file and nothing was written since
+        self._saved: dict[tuple[int, int], tuple[dict[str, Any], float]] = {}
 
     def exists(self) -> bool:
         return self.path.exists()
@@ -81,52 +172,166 @@ class Journal:
         """The episodes saved so far, ``{(index, run): (row, cpu)}`` (empty if no journal).
 
         Raises:
-            ValueError: the journal belongs to another run.
+            JournalError: the journal belongs to another run, is of an older format, or a line
+                is damaged (the message names the file and the line).
         """
+        if self._checked:  # read and checked, nothing written since
+            return dict(self._saved)
+        self.dropped, self._valid, self._newline, self.episodes = None, 0, False, 0
         if not self.path.exists():
             return {}
-        out: dict[tuple[int, int], tuple[dict[str, Any], float]] = {}
-        with open(self.path) as handle:
-            lines = handle.read().splitlines()
-        if not lines:
+        data = self.path.read_bytes()
+        if not data:  # nothing was written (an empty file holds no episode to lose)
             return {}
-        head = json.loads(lines[0])
-        if head.get("fingerprint") != self.fingerprint:
-            raise ValueError(
+        lines = data.split(b"\n")
+        tail = lines.pop()  # b"" when the file ends with a newline, else its cut last line
+        if not lines:
+            raise JournalError(f"{self.path} line 1: the header is cut short; the file holds no "
+                               "episode: remove it and run again without --resume")  # fmt: skip
+        self._check_header(lines[0])
+        out: dict[tuple[int, int], tuple[dict[str, Any], float]] = {}
+        valid = len(lines[0]) + 1
+        for number, line in enumerate(lines[1:], start=2):
+            self._keep(out, number, self._row(line, number))
+            valid += len(line) + 1
+        if tail:
+            number = len(lines) + 1
+            try:
+                entry = self._row(tail, number)
+            except JournalError:
+                if not _cut_row(tail):
+                    raise
+                self.dropped = number
+            else:
+                self._keep(out, number, entry)
+                valid += len(tail)
+                self._newline = True
+        self._valid = valid
+        self.episodes = len(out)
+        self._saved, self._checked = out, True
+        return dict(out)
+
+    def _check_header(self, line: bytes) -> None:
+        where = f"{self.path} line 1"
+        try:
+            head = json.loads(line.decode("ascii"))
+        except ValueError:  # JSONDecodeError and UnicodeDecodeError
+            head = None
+        if not isinstance(head, dict) or not isinstance(head.get("fingerprint"), str):
+            raise JournalError(f"{where}: not the header of an evaluation journal: remove the "
+                               "file and run again without --resume")  # fmt: skip
+        if head.get("version") != JOURNAL_VERSION:
+            if head.get("version") == 1:
+                raise JournalError(
+                    f"{self.path} is a journal of an older version of uavsurv (format 1, rows "
+                    "without checksums) that cannot be checked: remove it and run again without "
+                    "--resume"
+                )
+            raise JournalError(f"{where}: unknown journal format {head.get('version')!r} "
+                               f"(this version writes {JOURNAL_VERSION}): remove the file and run "
+                               "again without --resume")  # fmt: skip
+        if head["fingerprint"] != self.fingerprint:
+            raise JournalError(
                 f"the journal {self.path} belongs to another run (other settings, runs or "
                 "seed); remove it or choose another --name"
             )
-        for line in lines[1:]:
-            try:
-                entry = json.loads(line)
-            except json.JSONDecodeError:  # a line cut short by the crash
-                continue
-            out[entry["index"], entry["run"]] = (entry["row"], entry["cpu"])
-        return out
+
+    def _row(self, line: bytes, number: int) -> tuple[int, int, dict[str, Any], float]:
+        """One row line, checked (:class:`JournalError` naming the line if it fails)."""
+
+        def bad(problem: str) -> JournalError:
+            return JournalError(f"{self.path} line {number}: {problem}; delete that line to "
+                                "resume without it, or remove the file and run again without "
+                                "--resume")  # fmt: skip
+
+        try:
+            entry = json.loads(line.decode("ascii"))  # the journal is written in ASCII
+        except UnicodeDecodeError:
+            raise bad("not text (binary data)") from None
+        except ValueError:
+            raise bad("not a JSON line") from None
+        if not isinstance(entry, dict) or sorted(entry) != sorted(_ROW_KEYS):
+            raise bad("not an episode row (an object with the keys " + ", ".join(_ROW_KEYS) + ")")
+        index, run, row, cpu, digest = (entry[key] for key in _ROW_KEYS)
+        if not _is_int(index) or not 0 <= index < self.n_settings:
+            raise bad(f"index {index!r} is not a setting of this run (0 to {self.n_settings - 1})")
+        if not _is_int(run) or not 0 <= run < self.runs:
+            raise bad(f"run {run!r} is not a run of this evaluation (0 to {self.runs - 1})")
+        if not isinstance(row, dict):
+            raise bad("its row is not an object")
+        number_ = isinstance(cpu, (int, float)) and not isinstance(cpu, bool)
+        if not number_ or not math.isfinite(cpu) or cpu < 0:
+            raise bad(f"cpu {cpu!r} is not a number of seconds")
+        if digest != _row_digest(self.fingerprint, index, run, row, cpu):
+            raise bad("its checksum does not match (the line was changed after it was written)")
+        return index, run, row, float(cpu)
+
+    def _keep(self, out: dict, number: int, entry: tuple[int, int, dict[str, Any], float]) -> None:
+        index, run, row, cpu = entry
+        if (index, run) in out and out[index, run] != (row, cpu):
+            raise JournalError(f"{self.path} line {number}: a second, different row for setting "
+                               f"{index}, run {run}: remove the file and run again without "
+                               "--resume")  # fmt: skip
+        out[index, run] = (row, cpu)
 
     def open(self, resume: bool) -> None:
-        """Start writing: append to the journal when resuming, else start a new one."""
-        fresh = not (resume and self.path.exists())
+        """Start writing: append to the journal when resuming (after cutting off a dropped last
+        line), else start a new one (its header written atomically)."""
+        if resume and self.path.exists() and not self._checked:
+            self.done()  # what is valid now
+        self._checked = False
+        if self.on_open is not None:
+            self.on_open()
+        if resume and self._valid:
+            os.truncate(self.path, self._valid)
+            self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
+            if self._newline:
+                self._append(b"\n")
+                self._newline = False
+            return
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._handle = open(self.path, "w" if fresh else "a")  # kept open while the run lasts
-        if fresh:
-            self._handle.write(json.dumps({"fingerprint": self.fingerprint, "version": 1}) + "\n")
-            self._flush()
+        header = {"fingerprint": self.fingerprint, "version": JOURNAL_VERSION}
+        with atomic_write(self.path) as handle:
+            handle.write(json.dumps(header) + "\n")
+        self.episodes = 0
+        self._fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
 
     def add(self, done: Done) -> None:
-        for index, run, row, cpu in done:
-            entry = {"index": index, "run": run, "row": jsonable(row, False), "cpu": cpu}
-            self._handle.write(json.dumps(entry) + "\n")
-        self._flush()
+        """Append the rows of a finished chunk and ``fsync`` them.
 
-    def _flush(self) -> None:
-        self._handle.flush()
-        os.fsync(self._handle.fileno())
+        Raises:
+            OSError: the write failed (``filename`` is the journal); the rows written before
+                are intact, a line cut short is dropped when resuming.
+        """
+        lines = []
+        for index, run, row, cpu in done:
+            row, cpu = jsonable(row, False), float(cpu)
+            digest = _row_digest(self.fingerprint, index, run, row, cpu)
+            entry = {"index": index, "run": run, "row": row, "cpu": cpu, "sha256": digest}
+            lines.append(json.dumps(entry) + "\n")
+        self._checked = False
+        self._append("".join(lines).encode("ascii"))
+        self.episodes += len(done)
+
+    def _append(self, data: bytes) -> None:
+        try:
+            self._write(data)
+            os.fsync(self._fd)
+        except OSError as exc:
+            if exc.filename is None:
+                exc.filename = str(self.path)
+            raise
+
+    def _write(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:  # os.write may write part of the data (a full disk)
+            view = view[os.write(self._fd, view) :]
 
     def close(self, remove: bool) -> None:
-        if self._handle is not None:
-            self._handle.close()
-            self._handle = None
+        if self._fd is not None:
+            with contextlib.suppress(OSError):
+                os.close(self._fd)
+            self._fd = None
         if remove and self.path.exists():
             self.path.unlink()
 
@@ -199,7 +404,7 @@ def execute(
     for (index, run), (row, seconds) in saved.items():
         results[index][run] = row
         cpu[index] += seconds
-    bar = _progress_bar(len(saved) + len(tasks), desc, progress, initial=len(saved))
+    bar: Any = None
 
     def collect(done: Done) -> None:
         if journal is not None:
@@ -210,23 +415,39 @@ def execute(
         if bar is not None:
             bar.update(len(done))
 
-    if journal is not None:
-        journal.open(resume)
-    try:
-        if backend == "ray":
-            with _ray_session(jobs, ray_address) as (ray, workers):
-                _run_ray(ray, _chunks(tasks, workers), collect)
-        elif jobs == 1 or len(tasks) <= 1:
+    with _backend(backend, jobs, ray_address) as run_tasks:
+        if journal is not None:  # only now: a backend that fails to start leaves no journal
+            journal.open(resume)
+        bar = _progress_bar(len(saved) + len(tasks), desc, progress, initial=len(saved))
+        try:
+            run_tasks(tasks, collect)
+        finally:
+            if bar is not None:
+                bar.close()
+            if journal is not None:
+                journal.close(remove=False)
+    return [[row for row in rows if row is not None] for rows in results], cpu
+
+
+RunTasks = Callable[[list[Task], Callable[[Done], None]], None]
+
+
+@contextlib.contextmanager
+def _backend(backend: str, jobs: int, ray_address: str | None) -> Iterator[RunTasks]:
+    """The backend, up (Ray started or joined), as a function that runs tasks."""
+    if backend == "ray":
+        with _ray_session(jobs, ray_address) as (ray, workers):
+            yield lambda tasks, collect: _run_ray(ray, _chunks(tasks, workers), collect)
+        return
+
+    def run_local(tasks: list[Task], collect: Callable[[Done], None]) -> None:
+        if jobs == 1 or len(tasks) <= 1:
             for chunk in _chunks(tasks, 1):
                 collect(run_chunk(chunk))
         else:
             _run_local(_chunks(tasks, jobs), jobs, collect)
-    finally:
-        if bar is not None:
-            bar.close()
-        if journal is not None:
-            journal.close(remove=False)
-    return [[row for row in rows if row is not None] for rows in results], cpu
+
+    yield run_local
 
 
 def _chunks(tasks: list[Task], workers: int) -> list[list[Task]]:
@@ -238,9 +459,12 @@ def _chunks(tasks: list[Task], workers: int) -> list[list[Task]]:
 # -- local processes ----------------------------------------------------------------------------
 
 
-def _exit_with_parent(parent: int) -> None:
-    """In a worker: leave as soon as the parent process is gone (it cannot tell us when it is
-    killed), so that no worker outlives the command."""
+def _start_worker(parent: int) -> None:
+    """In a worker: ignore Ctrl-C, which the terminal sends to every process of the command (the
+    parent stops the workers), and leave as soon as the parent process is gone (it cannot tell
+    us when it is killed), so that no worker outlives the command."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # terminate() ends a worker at once
 
     def watch() -> None:
         while True:
@@ -251,15 +475,41 @@ def _exit_with_parent(parent: int) -> None:
     threading.Thread(target=watch, daemon=True).start()
 
 
+@contextlib.contextmanager
+def _pool(workers: int) -> Iterator[ProcessPoolExecutor]:
+    """A process pool that, when its block fails (Ctrl-C, a failed write, a dead worker), drops
+    the queued chunks and terminates its workers instead of waiting for their chunks."""
+    before = set(multiprocessing.active_children())
+    pool = ProcessPoolExecutor(max_workers=workers, initializer=_start_worker,
+                               initargs=(os.getpid(),))  # fmt: skip
+    try:
+        yield pool
+    except BaseException:
+        pool.shutdown(wait=False, cancel_futures=True)
+        _stop(set(multiprocessing.active_children()) - before)  # the pool's workers
+        raise
+    pool.shutdown(wait=True)
+
+
+def _stop(processes: set[Any]) -> None:
+    """Terminate processes (SIGTERM), then kill those still running after a few seconds."""
+    for process in processes:
+        with contextlib.suppress(OSError):
+            process.terminate()
+    deadline = time.monotonic() + 5
+    for process in processes:
+        process.join(max(0.0, deadline - time.monotonic()))
+        if process.is_alive():
+            with contextlib.suppress(OSError):
+                process.kill()
+            process.join(1)
+
+
 def _run_local(chunks: list[list[Task]], jobs: int, collect: Callable[[Done], None]) -> None:
     pending = list(range(len(chunks)))
     for attempt in range(RESTARTS + 1):
         try:
-            with ProcessPoolExecutor(
-                max_workers=min(jobs, len(pending)),
-                initializer=_exit_with_parent,
-                initargs=(os.getpid(),),
-            ) as pool:
+            with _pool(min(jobs, len(pending))) as pool:
                 futures = {pool.submit(run_chunk, chunks[k]): k for k in pending}
                 for future in as_completed(futures):
                     collect(future.result())
@@ -280,6 +530,19 @@ def _run_local(chunks: list[list[Task]], jobs: int, collect: Callable[[Done], No
 
 # -- Ray ----------------------------------------------------------------------------------------
 
+RAY_REACH_TIMEOUT = 10.0
+"""Seconds to wait for a TCP connection to the cluster's address before Ray is asked to join."""
+_RAY_JOIN_ENV = {
+    # Ray's attempts to reach the GCS when joining (20 by default, ~1 s apart; node.py).
+    "RAY_gcs_server_port_wait_time_s": "1",
+    # Ray's wait for the GCS in each attempt (30 s by default; a RayConfig value, read when
+    # Ray is first imported: it applies only if Ray was not imported before).
+    "RAY_py_gcs_connect_timeout_s": "10",
+}
+"""Ray's settings while joining a cluster, unless set in the environment: a port that answers
+but not as a Ray head is given up on in about 20 s (measured) rather than after minutes of
+retries; a head that refuses this driver's token fails in about 3 s."""
+
 
 def init_ray(jobs: int, address: str | None) -> Any:
     """``ray.init``: a new local Ray of ``jobs`` CPUs that listens on the loopback interface only
@@ -290,15 +553,28 @@ def init_ray(jobs: int, address: str | None) -> Any:
     Ray would otherwise bind its servers on every interface even when started for one machine;
     its switch for a loopback-only node is ``RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0``, set here
     while the node starts (the processes it starts keep it) and restored afterwards.
+
+    Joining: the address is resolved as Ray does and a TCP connection to it is tried first
+    (:data:`RAY_REACH_TIMEOUT`), so that a closed port, an unknown host or a network that drops
+    the packets fails within seconds; Ray's own retries are then bounded
+    (:data:`_RAY_JOIN_ENV`), so a server that is not a Ray head, or refuses this driver (token
+    authentication), fails in at most about half a minute. ``sys.argv[0]`` and
+    ``__main__.__file__`` are given strings if they are ``None`` (:func:`_name_the_script`).
+
+    Raises:
+        ValueError: Ray is not installed.
+        RayUnavailable: the cluster at ``address`` cannot be joined; the message says why and
+            what to try.
     """
+    _name_the_script()
+    if address is not None:
+        return _join_ray(address)
     try:
         import ray
         from ray._private import ray_constants
     except ImportError:
         raise ValueError("backend 'ray' needs Ray: pip install 'uavsurv[ray]'") from None
-    if address is not None:
-        ray.init(address=address, log_to_driver=False)
-        return ray
+
     key = ray_constants.ENABLE_RAY_CLUSTERS_ENV_VAR
     before_env, before = os.environ.get(key), ray_constants.ENABLE_RAY_CLUSTER
     os.environ[key], ray_constants.ENABLE_RAY_CLUSTER = "0", False
@@ -315,17 +591,94 @@ def init_ray(jobs: int, address: str | None) -> Any:
     return ray
 
 
+def _name_the_script() -> None:
+    """Give ``sys.argv[0]`` and ``__main__.__file__`` strings if they are ``None``, which
+    ``python -m`` through a checkout's alias of the installed package (``baselines/_alias.py``:
+    its module specs have no origin) leaves them: Ray's driver takes the script's folder from
+    the one (``os.path.realpath``) and its name from the other, and fails on ``None``. ``"-m"``
+    is what Python itself puts in ``sys.argv[0]`` while it looks for the module (Ray then adds
+    no folder to the workers' path for it); the name is ``python -m <module>``."""
+    if sys.argv and not isinstance(sys.argv[0], str):
+        sys.argv[0] = "-m"
+    main = sys.modules.get("__main__")
+    if main is not None and hasattr(main, "__file__") and main.__file__ is None:
+        spec = getattr(main, "__spec__", None)
+        main.__file__ = f"python -m {spec.name}" if spec is not None else "-m"
+
+
+@contextlib.contextmanager
+def _environ(values: dict[str, str]) -> Iterator[None]:
+    """``os.environ`` with ``values`` added while the block runs."""
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for key in values:
+            os.environ.pop(key, None)
+
+
+def _join_ray(address: str) -> Any:
+    """``ray.init(address)``, failing fast with :class:`RayUnavailable` (see :func:`init_ray`)."""
+    with _environ({k: v for k, v in _RAY_JOIN_ENV.items() if k not in os.environ}):
+        try:
+            import ray
+            from ray._private import services
+        except ImportError:
+            raise ValueError("backend 'ray' needs Ray: pip install 'uavsurv[ray]'") from None
+        try:  # HOST:PORT as ray.init will use it ("auto": RAY_ADDRESS, else the last head here)
+            target = services.canonicalize_bootstrap_address(address)
+        except (ValueError, ConnectionError) as exc:  # a malformed address
+            raise RayUnavailable(f"--ray-address {address}: {_first_line(exc)}") from None
+        if target is None:  # "auto" and nothing to join
+            raise RayUnavailable(f"--ray-address {address}: no Ray cluster to join (RAY_ADDRESS "
+                                 "is not set and no head was started on this machine)")  # fmt: skip
+        host, _, port = target.rpartition(":")
+        if not host or not port.isdigit():
+            raise RayUnavailable(f"--ray-address {address}: not the address of a Ray cluster "
+                                 "(HOST:PORT or auto)")  # fmt: skip
+        named = target if target == address else f"{target} (--ray-address {address})"
+        try:
+            socket.create_connection((host.strip("[]"), int(port)), RAY_REACH_TIMEOUT).close()
+        except OSError as exc:
+            reason = exc.strerror or str(exc) or "timed out"
+            hint = "is a Ray head (ray start --head) running there?"
+            given = address.rpartition(":")[0].strip("[]")
+            if given in ("127.0.0.1", "localhost", "::1") and host.strip("[]") != given:
+                hint += (f" Ray joins {given} as this machine's address {host}: a head started "
+                         "with RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER=0 listens on 127.0.0.1 only and "
+                         "is joined with that variable set here too")  # fmt: skip
+            raise RayUnavailable(f"cannot reach the Ray cluster at {named}: {reason}; "
+                                 f"{hint}") from None  # fmt: skip
+        try:
+            ray.init(address=address, log_to_driver=False)
+        except Exception as exc:  # ConnectionError, RuntimeError, Ray's AuthenticationError
+            text = " ".join(str(e) for e in (exc, exc.__cause__, exc.__context__) if e)
+            if any(word in text for word in ("InvalidAuthToken", "Unauthenticated",
+                                             "authentication token")):  # fmt: skip
+                why = (
+                    "the cluster uses token authentication and refused this driver: set "
+                    "RAY_AUTH_MODE=token and the cluster's token (RAY_AUTH_TOKEN, "
+                    "RAY_AUTH_TOKEN_PATH or ~/.ray/auth_token; docs/scale-out.md)"
+                )
+            else:
+                why = (f"{_first_line(exc)} (its port answers, but not as a Ray head that "
+                       "accepts this driver)")  # fmt: skip
+            raise RayUnavailable(f"cannot join the Ray cluster at {named}: {why}") from None
+    return ray
+
+
+def _first_line(exc: BaseException) -> str:
+    return str(exc).splitlines()[0] if str(exc).strip() else type(exc).__name__
+
+
 @contextlib.contextmanager
 def _ray_session(jobs: int, address: str | None) -> Iterator[tuple[Any, int]]:
     """Ray, initialised here unless it already is (:func:`init_ray`), and the number of CPUs
     the tasks can use; shut down at the end only if started here."""
-    try:
-        import ray
-    except ImportError:
-        raise ValueError("backend 'ray' needs Ray: pip install 'uavsurv[ray]'") from None
-    started = not ray.is_initialized()
+    ray = sys.modules.get("ray")  # not imported before init_ray: it sets Ray's options first
+    started = ray is None or not ray.is_initialized()
     if started:
-        init_ray(jobs, address)
+        ray = init_ray(jobs, address)
     try:
         workers = max(1, int(ray.cluster_resources().get("CPU", jobs)))
         yield ray, workers
@@ -335,13 +688,20 @@ def _ray_session(jobs: int, address: str | None) -> Iterator[tuple[Any, int]]:
 
 
 def _run_ray(ray: Any, chunks: list[list[Task]], collect: Callable[[Done], None]) -> None:
-    """Every chunk a task; a task whose worker dies is run again by Ray (``max_retries``)."""
+    """Every chunk a task; a task whose worker dies is run again by Ray (``max_retries``). On
+    Ctrl-C (or a failed write) the tasks not finished are cancelled."""
     remote = ray.remote(max_retries=RAY_RETRIES, retry_exceptions=False)(run_chunk)
     waiting = [remote.remote(chunk) for chunk in chunks]
-    while waiting:
-        ready, waiting = ray.wait(waiting, num_returns=1)
-        for ref in ready:
-            try:
-                collect(ray.get(ref))
-            except ray.exceptions.WorkerCrashedError as exc:  # retries used up
-                raise WorkerDied(f"a Ray worker died {RAY_RETRIES + 1} times: {exc}") from None
+    try:
+        while waiting:
+            ready, waiting = ray.wait(waiting, num_returns=1)
+            for ref in ready:
+                try:
+                    collect(ray.get(ref))
+                except ray.exceptions.WorkerCrashedError as exc:  # retries used up
+                    raise WorkerDied(f"a Ray worker died {RAY_RETRIES + 1} times: {exc}") from None
+    except BaseException:
+        for ref in waiting:
+            with contextlib.suppress(Exception):
+                ray.cancel(ref, force=True)
+        raise

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import json
 import math
 import os
@@ -10,15 +12,15 @@ import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 from uavsurv_envs.multiscale.config import PARAMS as OBSERVATION_PARAMS
 from uavsurv_envs.search.config import PARAMS as SEARCH_PARAMS
 
 from ..base import available_policies
 from .api import Comparison, check_setting, evaluate_settings, plan_comparison
-from .backends import BACKENDS, Journal, WorkerDied
-from .io import file_digest, write_csv, write_json
+from .backends import BACKENDS, Journal, RayUnavailable, WorkerDied
+from .io import OutputLock, OutputsBusy, file_digest, write_csv, write_json
 from .plots import plot_comparison
 from .runner import ENVS, Setting
 from .scenario import common, resolve, scenario_line, scenario_title
@@ -346,13 +348,23 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     Every argument is checked before any episode runs. Finished episodes go to a journal
     (``<name>.journal.jsonl``) as they arrive; the outputs of an earlier run with the same name
-    are removed first, and written atomically at the end (CSV and figure, then the JSON that
-    names the CSV's digest), so what is on disk is either this run's whole result or nothing.
+    are removed once the backend is up, and written atomically at the end (CSV and figure, then
+    the JSON that names the CSV's digest), so what is on disk is either this run's whole result
+    or nothing.
+
+    While it runs, the command holds ``<name>.lock`` in ``--out`` (:class:`~.io.OutputLock`): a
+    second command with the same ``--out`` and ``--name`` is refused at once. The journal is
+    opened once the backend is up (a Ray cluster that cannot be joined leaves none); ``--resume``
+    checks every line of it first (:class:`~.backends.Journal`).
 
     Returns:
-        0 on success; 3 when workers died and the run could not finish (the journal keeps the
-        finished episodes: rerun with ``--resume``); 130 on Ctrl-C. Invalid arguments exit with
-        status 2 and a one-line message, before any episode.
+        0 on success; 1 when the Ray cluster cannot be joined (within about half a minute); 2
+        for invalid arguments, a journal that cannot be resumed (the file and the line are
+        named) or outputs another run holds the lock of (its file and process are named), before
+        any episode; 3 when workers died and the run could not finish (the journal keeps the
+        finished episodes: rerun with ``--resume``); 74 (:data:`EXIT_DISK_FULL`) when the disk
+        is full (the file is named; the journal keeps the finished episodes); 130 on Ctrl-C,
+        within a second or two, with the same hint. Each failure is one line, no traceback.
     """
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -374,14 +386,6 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ValueError(f"--reference {reference!r} is not one of the algorithms {labels}")
         for setting in settings:
             check_setting(setting, args.seed)
-        journal = Journal(f"{stem}.journal.jsonl", settings, args.runs, args.seed)
-        if journal.exists() and not args.resume:
-            raise ValueError(
-                f"{journal.path} holds the episodes of an unfinished run: continue it with "
-                "--resume, or remove the file"
-            )
-        if args.resume:
-            journal.done()  # a journal of another run is refused here, before anything runs
         if args.record < 0:
             raise ValueError(f"--record must be >= 0, got {args.record}")
         if args.record:
@@ -401,11 +405,72 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         parser.error(str(exc))
     stem.parent.mkdir(parents=True, exist_ok=True)
+    command = "python -m baselines.evaluate " + " ".join(sys.argv[1:] if argv is None else argv)
+    with contextlib.ExitStack() as stack:
+        try:
+            stack.enter_context(OutputLock(f"{stem}.lock", command))
+        except OutputsBusy as exc:
+            _refuse(parser, str(exc))
+        except ImportError as exc:
+            if getattr(exc, "name", None) != "filelock":
+                raise
+            print("warning: filelock is not installed (pip install 'uavsurv[eval]'): two runs "
+                  "with the same --out and --name are not kept apart", file=sys.stderr)  # fmt: skip
+        except OSError as exc:  # the lock file cannot be created
+            reason = _disk_full(exc) if exc.errno in _DISK_FULL else exc.strerror or str(exc)
+            print(f"error: cannot take the lock {stem}.lock: {reason}", file=sys.stderr)
+            return EXIT_DISK_FULL if exc.errno in _DISK_FULL else 1
+        return _run(parser, args, command, comparison, reference, stem)
+
+
+def _refuse(parser: argparse.ArgumentParser, message: str) -> NoReturn:
+    """Exit with status 2 and one line (not a usage error: no usage text)."""
+    print(f"{parser.prog}: error: {message}", file=sys.stderr)
+    raise SystemExit(2)
+
+
+def _run(
+    parser: argparse.ArgumentParser,
+    args: argparse.Namespace,
+    command: str,
+    comparison: Comparison,
+    reference: str | None,
+    stem: Path,
+) -> int:
+    """The run of :func:`main`, its arguments checked (under the lock of its outputs)."""
+    settings = comparison.settings
     outputs = [Path(f"{stem}.{ext}") for ext in ("csv", "json", "png")]
-    _remove(outputs)  # never leave an earlier run's results beside a new run's journal
     videos = Path(f"{stem}_videos")
-    if videos.is_dir():  # nor its videos
-        _remove([p for p in videos.iterdir() if p.suffix in (".gif", ".mp4")])
+
+    def remove_earlier_outputs() -> None:
+        """Never leave an earlier run's results (nor its videos) beside a new run's journal;
+        done once the backend is up, so a run that cannot start keeps them."""
+        _remove(outputs)
+        if videos.is_dir():
+            _remove([p for p in videos.iterdir() if p.suffix in (".gif", ".mp4")])
+
+    journal = Journal(f"{stem}.journal.jsonl", settings, args.runs, args.seed,
+                      on_open=remove_earlier_outputs)  # fmt: skip
+    try:
+        if journal.exists() and not args.resume:
+            raise ValueError(
+                f"{journal.path} holds the episodes of an unfinished run: continue it with "
+                "--resume, or remove the file"
+            )
+        if args.resume:
+            journal.done()  # a journal of another run, or a damaged one, is refused here
+    except ValueError as exc:
+        _refuse(parser, str(exc))
+    if journal.dropped is not None:
+        print(f"warning: {journal.path} line {journal.dropped} is cut short (the run was "
+              "stopped while writing it): it is dropped and its episodes run again",
+              file=sys.stderr)  # fmt: skip
+
+    def saved() -> str:
+        with contextlib.suppress(ValueError, OSError):  # count again: a signal may have come
+            journal.done()  # between a write and its count
+        return f"{journal.episodes} finished episodes are saved in {journal.path}"
+
     start = time.perf_counter()
     try:
         summaries, rows = evaluate_settings(
@@ -419,17 +484,91 @@ def main(argv: Sequence[str] | None = None) -> int:
             journal=journal,
             resume=args.resume,
         )
+        wall = time.perf_counter() - start
+        written = _write_outputs(args, command, comparison, reference, outputs, summaries, rows,
+                                 wall)  # fmt: skip
     except WorkerDied as exc:
-        saved = len(journal.done())
-        print(f"error: {exc}\n{saved} finished episodes are saved in {journal.path}; "
-              "continue with the same command and --resume", file=sys.stderr)  # fmt: skip
+        print(f"error: {exc}\n{saved()}; continue with the same command and --resume",
+              file=sys.stderr)  # fmt: skip
         return 3
+    except RayUnavailable as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
-        saved = len(journal.done())
-        print(f"\ninterrupted: {saved} finished episodes are saved in {journal.path}; "
-              "continue with the same command and --resume", file=sys.stderr)  # fmt: skip
+        _remove(outputs)  # a result written in part is no result
+        if journal.exists():
+            print(f"\ninterrupted: {saved()}; continue with the same command and --resume",
+                  file=sys.stderr)  # fmt: skip
+        else:
+            print("\ninterrupted before any episode finished", file=sys.stderr)
         return 130
-    wall = time.perf_counter() - start
+    except OSError as exc:
+        if exc.errno not in _DISK_FULL:
+            raise
+        _remove(outputs)
+        if journal.exists():
+            kept = f"{saved()}: free space and continue with the same command and --resume"
+        else:
+            kept = "no episode was saved: free space and run the command again"
+        print(f"error: {_disk_full(exc)}; {kept}", file=sys.stderr)
+        return EXIT_DISK_FULL
+    journal.close(remove=True)
+    csv_path, json_path, shared, varied, figure = written
+    try:
+        videos_written = _record(args, settings, stem) if args.record else []
+    except OSError as exc:
+        if exc.errno not in _DISK_FULL:
+            raise
+        print(f"error: {_disk_full(exc)}; the results are written ({csv_path}, {json_path}), "
+              "not the videos: free space and record them again", file=sys.stderr)  # fmt: skip
+        return EXIT_DISK_FULL
+    if args.env == "search":
+        table = search_table(summaries, reference)
+    else:
+        table = observation_table(summaries)
+    print(scenario_line(args.env, shared, varied))
+    for note in comparison.applied:
+        print(note["text"])
+    print(table)
+    if args.env == "search":
+        print(f"gain % = ((T_ref - T) / T_ref) * 100 with T_ref the mean T of {reference}")
+    print(
+        f"\n{args.runs} runs per row, seeds {args.seed}..{args.seed + args.runs - 1}, "
+        f"{args.jobs} jobs ({args.backend}), {wall:.1f} s; rows in {csv_path}, "
+        f"summaries in {json_path}"
+    )
+    if figure is not None:
+        print(f"figure: {figure}")
+    if videos_written:
+        print(f"{len(videos_written)} videos in {videos_written[0].parent}")
+    return 0
+
+
+_DISK_FULL = (errno.ENOSPC, getattr(errno, "EDQUOT", errno.ENOSPC))
+EXIT_DISK_FULL = 74
+"""The exit status when the disk is full (``EX_IOERR`` of sysexits.h)."""
+
+
+def _disk_full(exc: OSError) -> str:
+    what = "the disk is full" if exc.errno == errno.ENOSPC else "the disk quota is exceeded"
+    return f"{what} (writing {exc.filename or 'the results'})"
+
+
+def _write_outputs(
+    args: argparse.Namespace,
+    command: str,
+    comparison: Comparison,
+    reference: str | None,
+    outputs: list[Path],
+    summaries: list[dict[str, Any]],
+    rows: list[list[dict[str, Any]]],
+    wall: float,
+) -> tuple[Path, Path, dict[str, Any], list[str], Any]:
+    """The CSV, the figure and then the JSON that names the CSV's digest (each atomically).
+
+    Returns:
+        The CSV's and the JSON's paths, the shared scenario, the varied keys and the figure.
+    """
     for summary in summaries:
         summary.pop("wall_time_all_settings", None)
         summary["scenario"] = resolve(args.env, summary["env_kwargs"])
@@ -446,7 +585,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         except ImportError:
             print("matplotlib is not installed (pip install 'uavsurv[eval]'): no figure",
                   file=sys.stderr)  # fmt: skip
-    command = "python -m baselines.evaluate " + " ".join(sys.argv[1:] if argv is None else argv)
     write_json(
         str(json_path),
         {
@@ -467,28 +605,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "summaries": summaries,
         },
     )
-    journal.close(remove=True)
-    videos = _record(args, settings, stem) if args.record else []
-    if args.env == "search":
-        table = search_table(summaries, reference)
-    else:
-        table = observation_table(summaries)
-    print(scenario_line(args.env, shared, varied))
-    for note in comparison.applied:
-        print(note["text"])
-    print(table)
-    if args.env == "search":
-        print(f"gain % = ((T_ref - T) / T_ref) * 100 with T_ref the mean T of {reference}")
-    print(
-        f"\n{args.runs} runs per row, seeds {args.seed}..{args.seed + args.runs - 1}, "
-        f"{args.jobs} jobs ({args.backend}), {wall:.1f} s; rows in {csv_path}, "
-        f"summaries in {json_path}"
-    )
-    if figure is not None:
-        print(f"figure: {figure}")
-    if videos:
-        print(f"{len(videos)} videos in {videos[0].parent}")
-    return 0
+    return csv_path, json_path, shared, varied, figure
 
 
 def _record(args: argparse.Namespace, settings: Sequence[Setting], stem: Path) -> list[Path]:
