@@ -6,7 +6,7 @@ Run from the repository root (the ``rllib`` extra; install torch first, see the 
     python -m training.rllib --env observation --iterations 50 --out runs/rllib_observation \\
         --env-kwargs '{"n_uavs": 3, "max_cycles": 200}' --num-env-runners 2
     python -m training.rllib --env search --ray-address auto ...   # on a running Ray cluster
-    python -m baselines.evaluate --algos DDI rllib:runs/rllib_search    # the same seeds
+    python -m baselines.evaluate --algos random CS rllib:runs/rllib_search    # the same seeds
 
 How the ParallelEnv reaches RLlib, correct by construction:
 
@@ -45,7 +45,6 @@ from typing import Any
 import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
-from ..baselines.evaluation.io import atomic_write
 from .policy import TrainedPolicy
 
 __all__ = [
@@ -225,10 +224,11 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     """
     check_args(args)
     from ..baselines.evaluation.backends import init_ray
+    from ..baselines.evaluation.io import atomic_write
 
+    ray = init_ray(max(1, args.num_env_runners + 1), args.ray_address)  # before --out is made
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    ray = init_ray(max(1, args.num_env_runners + 1), args.ray_address)
     rows: list[dict[str, Any]] = []
     try:
         algo = build_config(args).build_algo()
@@ -402,21 +402,46 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``python -m training.rllib``."""
+    """Entry point of ``python -m training.rllib``.
+
+    Returns:
+        0 after training; 2 for invalid arguments or RLlib not installed; 1 when the Ray cluster
+        at ``--ray-address`` cannot be joined (one line, within about half a minute: see
+        :func:`baselines.evaluation.backends.init_ray`).
+    """
+    from ..baselines.evaluation.backends import RayUnavailable
+
     args = parse_args(argv)
     try:
         check_args(args)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    try:
-        import ray.rllib  # noqa: F401
-    except ImportError:
+    if not _rllib_installed():
         print("error: RLlib is not installed: pip install 'uavsurv[rllib]'", file=sys.stderr)
         return 2
-    print(json.dumps(train(args), indent=2))
+    try:
+        result = train(args)
+    except RayUnavailable as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+    print(json.dumps(result, indent=2))
     return 0
 
 
+def _rllib_installed() -> bool:
+    """Whether ``ray.rllib`` is there, without importing Ray: Ray reads some of its settings
+    when first imported, and :func:`~baselines.evaluation.backends.init_ray` sets them."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("ray")
+    locations = (spec.submodule_search_locations or []) if spec is not None else []
+    return any((Path(location) / "rllib" / "__init__.py").is_file() for location in locations)
+
+
 if __name__ == "__main__":
-    raise SystemExit(main())
+    # ``python -m training.rllib`` runs this file as ``__main__``, outside its package, where
+    # ``..baselines`` cannot be resolved: run the package's module instead.
+    import importlib
+
+    raise SystemExit(importlib.import_module(__spec__.name).main())
