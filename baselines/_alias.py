@@ -36,9 +36,12 @@ class Alias(importlib.abc.MetaPathFinder, importlib.abc.Loader):
         real = importlib.util.find_spec(self._real(fullname))
         if real is None:
             return None
+        # The target's origin: runpy makes it sys.argv[0] and __file__ of ``python -m alias.X``
+        # (None without it, which Ray's driver and others cannot take).
         return importlib.util.spec_from_loader(
-            fullname, self, is_package=real.submodule_search_locations is not None
-        )
+            fullname, self, origin=real.origin,
+            is_package=real.submodule_search_locations is not None,
+        )  # fmt: skip
 
     def create_module(self, spec: Any) -> ModuleType:
         return importlib.import_module(self._real(spec.name))

@@ -53,3 +53,18 @@ def test_the_checker_sees_lazy_and_relative_imports(tmp_path):
     assert _imported(probe, "baselines", tmp_path) == {"training", "baselines"}
     probe.write_text("import numpy\n\n\ndef f():\n    import training.train\n")
     assert _imported(probe, "baselines", tmp_path) == {"numpy", "training"}
+
+
+def test_python_dash_m_of_an_aliased_module_has_its_file_as_argv0(tmp_path):
+    """``python -m baselines.evaluate`` from a checkout runs the installed
+    ``uavsurv.baselines.evaluate`` through the alias; runpy takes sys.argv[0] and __file__ from
+    the alias's spec, which carries the target's origin (None before: Ray's driver failed)."""
+    import subprocess
+    import sys
+
+    code = ("import importlib.util, baselines; "
+            "s = importlib.util.find_spec('baselines.evaluate'); print(s.origin)")  # fmt: skip
+    root = Path(__file__).resolve().parents[1]
+    out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
+                         check=True).stdout.strip()  # fmt: skip
+    assert out.endswith("evaluate.py") and Path(out).is_file(), out
