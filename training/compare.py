@@ -75,13 +75,27 @@ def t_ci95(values: list[float]) -> tuple[float, float]:
     return mean, t * sd / math.sqrt(n)
 
 
+def _model_file(run: str) -> str:
+    """The final model of a run folder: ``model.pt`` for the batched trainer's ``mappo`` and
+    ``ippo``, ``model.zip`` for the SB3 algorithms (by the run's ``config.yaml``; ``model.zip``
+    where it cannot be read, for :func:`training.policy.read_run`'s message)."""
+    import yaml
+
+    try:
+        with open(Path(run) / "config.yaml") as fh:
+            algo = str((yaml.safe_load(fh) or {}).get("algo", "")).lower()
+    except (OSError, yaml.YAMLError, AttributeError):
+        return "model.zip"
+    return "model.pt" if algo in ("mappo", "ippo") else "model.zip"
+
+
 def compare(
     runs: list[str],
     baselines: list[str],
     n_runs: int,
     seed: int = 0,
     jobs: int = 1,
-    model: str = "model.zip",
+    model: str | None = None,
     env_kwargs: dict[str, Any] | None = None,
     *,
     names: Mapping[str, str] | None = None,
@@ -124,7 +138,8 @@ def compare(
     repeated = sorted({run for run in runs if runs.count(run) > 1})
     if repeated:
         raise ValueError(f"run folders given more than once: {repeated}")
-    cfgs = [read_run(Path(run) / model)[1] for run in runs]
+    files = [model or _model_file(run) for run in runs]
+    cfgs = [read_run(Path(run) / name)[1] for run, name in zip(runs, files, strict=True)]
     env = cfgs[0]["env"]
     trained = dict(cfgs[0]["env_kwargs"])
     mix = cfgs[0].get("mix") or []
@@ -134,8 +149,9 @@ def compare(
             raise ValueError(f"{run} was trained on another env than {runs[0]}; compare one config")
     override = dict(env_kwargs or {})
     given = {k: _tuples(v) for k, v in override.items()}
-    learned = [AlgoSpec(run, f"{cfg['algo']}:{Path(run) / model}", {"deterministic": True})
-               for run, cfg in zip(runs, cfgs, strict=True)]  # fmt: skip
+    learned = [AlgoSpec(run, f"{cfg['algo']}:{Path(run) / name}", {"deterministic": True})
+               for run, cfg, name in zip(runs, cfgs, files, strict=True)]  # fmt: skip
+    model = model or (files[0] if len(set(files)) == 1 else "each run's model")
     plan = plan_comparison([*learned, *baselines], env, given, names=names)
     settings, modes = [], []
     for setting in plan.settings[: len(runs)]:
@@ -214,7 +230,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=flag_type("seed", integer(0)), default=0,
                         help="first evaluation seed")  # fmt: skip
     parser.add_argument("--jobs", type=flag_type("jobs", integer(1)), default=1)
-    parser.add_argument("--model", default="model.zip", help="model file in each run folder")
+    parser.add_argument("--model", default=None,
+                        help="model file in each run folder (default: the run's final model, "
+                             "model.zip of SB3, model.pt of mappo/ippo)")  # fmt: skip
     parser.add_argument("--out", default=None, help="JSON file for the result")
     parser.add_argument("--env-kwargs", default=None, dest="env_kwargs",
                         help="JSON env arguments for every row, over the runs' training env "

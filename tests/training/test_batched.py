@@ -259,6 +259,12 @@ def test_tiny_run_writes_the_run_folder_and_loads_as_a_policy(tmp_path, algo):
     assert summary["runs"] == 2
     with pytest.raises(ValueError, match="trained with"):
         make_policy(f"{'ippo' if algo == 'mappo' else 'mappo'}:{out}")
+    from training.compare import compare
+
+    compared = compare([str(out)], ["random"], 2, seed=0)  # the run's model.pt by default
+    assert compared["model"] == "model.pt"
+    assert {row["mode"] for row in compared["rows"] if row["run"] == str(out)} == {
+        "greedy", "sampled"}  # fmt: skip
 
 
 def test_the_batched_evaluation_plays_the_parallel_env_episodes(tmp_path):
