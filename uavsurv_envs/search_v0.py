@@ -51,11 +51,20 @@ dropped and none is fused twice. Details and proofs of these properties:
 * ``bu``: an outdated holder (older stamp, section 4.3.1) takes the newest value; holders with
   the newest stamp keep theirs. With unlimited range the maps stay identical.
 * ``avg``: the mean probability of the *distinct* neighbour values (section 4.3.2 counts "UAVs
-  with different values"). ``avg_unvisited="ignore"``: never-updated values (P = 0.5) take no
-  part when an informed value exists, for every holder alike; ``"literal"``: exactly Eq. 4.4
-  (only a holder whose own P is 0.5 and that sees two distinct values takes the other).
-* ``wiog``: ``w * P_avg + (1 - w) * P_iog`` over the same distinct values (Eq. 4.8); plain IOG
-  (w = 0) gets stuck as in Table 4.1.
+  with different values"). ``avg_unvisited="literal"`` (default): exactly Eq. 4.4 as printed (a
+  holder whose own P is 0.5 and that sees two distinct values takes the other; otherwise the
+  mean of all distinct values, unvisited 0.5 values included); ``"ignore"`` (an option):
+  never-updated values (P = 0.5) take no part when an informed value exists, for every holder
+  alike.
+* ``wiog``: ``w * P_avg + (1 - w) * P_iog`` over the same distinct values (Eq. 4.8); P_avg is
+  Eq. 4.9's plain mean (with ``avg_unvisited="ignore"`` unvisited values are left out of it);
+  plain IOG (w = 0) gets stuck as in Table 4.1.
+* ``merge_simultaneous`` (``bu``, ``avg``, ``wiog``): ``"fuse"`` (default, ours; the thesis
+  does not discuss the case) fuses simultaneous observations as above; ``"lowest_index"`` is
+  the rules with no special case: Eq. 4.3's set of newest values resolved by the lowest index,
+  the other observers' readings of that step not fused into it, equal stamps never merged (so
+  under BU each observer keeps its own value and the outdated holders take the lowest-index
+  observer's).
 * ``merge_receivers`` (``avg`` and ``wiog``): ``"all"`` (default): every holder for which the
   cell triggers takes the merged value (section 4.3.2: U_i "overwrites" its value by the mean);
   ``"outdated"``: only holders with an older stamp do, holders with the newest stamp keep
@@ -153,7 +162,10 @@ Version history
     Results with limited range, AVG and WIOG, and of policies that draw random numbers (their
     own stream since 0.2.0) differ from 0.1.0's. uavsurv 0.3.0: the missions beyond the thesis
     (UAV loss, flight time, regions, no-fly and occluded cells, delayed links) and
-    ``scenario``, all off by default: every default result is unchanged (tests/golden).
+    ``scenario``, all off by default: every default result is unchanged (tests/golden). Next
+    release: ``avg_unvisited`` defaults to ``"literal"`` (Eq. 4.4 as printed; ``"ignore"``, the
+    previous default, stays an option), so default AVG and WIOG results differ from 0.3.0's;
+    the option ``merge_simultaneous`` (default ``"fuse"``, unchanged behaviour).
 """
 
 from __future__ import annotations

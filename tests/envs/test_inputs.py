@@ -15,8 +15,9 @@ ENVS = {
 }  # fmt: skip
 CHOICES = {
     "search": {"scenario": "ch4", "start": "ground_station", "zero_range": "same_cell",
-               "relay": "connected", "merge": "avg", "avg_unvisited": "literal",
-               "merge_receivers": "outdated", "comm_topology": "both", "termination": "team",
+               "relay": "connected", "merge": "avg", "avg_unvisited": "ignore",
+               "merge_receivers": "outdated", "merge_simultaneous": "lowest_index",
+               "comm_topology": "both", "termination": "team",
                "info_format": "arrays", "kernel": "numpy", "render_mode": "rgb_array",
                "render_map": "uav_1"},
     "observation": {"scenario": "ch6", "start": "random_leaves", "info_format": "arrays",

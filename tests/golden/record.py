@@ -2,6 +2,7 @@
 
     python tests/golden/record.py            # rewrite tests/golden/golden.json
     python tests/golden/record.py --check    # compare with it (what tests/test_golden.py does)
+    python tests/golden/record.py --sections evaluation vector   # rewrite only those sections
 
 The golden file holds what a refactoring must not change, in a form that is the same on every
 machine:
@@ -92,10 +93,17 @@ SWEEP_MERGES: dict[str, dict[str, Any]] = {
     for name, kw in {
         "none": {"merge": "none"},
         "bu": {"merge": "bu"},
-        "avg": {"merge": "avg"},
-        "avg_literal_outdated": {"merge": "avg", "avg_unvisited": "literal",
-                                 "merge_receivers": "outdated"},
+        # Eq. 4.4 as printed (avg_unvisited="literal") and the option "ignore": at r = 2.5 the
+        # two gave the same rows on these seeds, at r = 4 they differ
+        "avg": {"merge": "avg", "comm_range": 4.0},
+        "avg_ignore": {"merge": "avg", "avg_unvisited": "ignore", "comm_range": 4.0},
+        "avg_unlimited": {"merge": "avg", "comm_range": math.inf},
+        "avg_outdated": {"merge": "avg", "merge_receivers": "outdated"},
         "wiog": {"merge": "wiog", "relay": "connected"},
+        "wiog_ignore": {"merge": "wiog", "avg_unvisited": "ignore"},
+        # from one cell: simultaneous observations, not fused
+        "bu_lowest_index": {"merge": "bu", "merge_simultaneous": "lowest_index",
+                            "start": "ground_station"},
         "wiog_outdated": {"merge": "wiog", "merge_receivers": "outdated", "packet_loss": 0.3},
         "sdm": {"merge": "sdm", "relay": "connected"},
     }.items()
@@ -418,22 +426,32 @@ def compare(section: str, golden: dict[str, Any], now: Any) -> list[str]:
     return bad
 
 
-def record() -> dict[str, Any]:
-    data = {name: make() for name, (make, _) in SECTIONS.items()}
-    return {"recorded_with": versions(), **data}
+def record(sections: list[str] | None = None) -> dict[str, Any]:
+    """The golden file's content, every section recorded anew, or only ``sections`` (the
+    others kept from the current file: a change meant to move the env's numbers need not
+    re-record the training run)."""
+    if sections is None:
+        return {"recorded_with": versions(), **{n: make() for n, (make, _) in SECTIONS.items()}}
+    # ``recorded_with`` stays that of the whole recording (the sections recorded here are the
+    # same on every CPU, what it describes is the training run's machine)
+    data = json.loads(GOLDEN.read_text())
+    data.update({name: SECTIONS[name][0]() for name in sections})
+    return data
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--check", action="store_true", help="compare instead of writing")
+    parser.add_argument("--sections", nargs="+", choices=list(SECTIONS), default=None,
+                        help="record only these sections (default: all)")  # fmt: skip
     args = parser.parse_args()
     if args.check:
         golden = json.loads(GOLDEN.read_text())
-        bad = [line for name, (make, _) in SECTIONS.items()
-               for line in compare(name, golden, make())]  # fmt: skip
+        names = args.sections or list(SECTIONS)
+        bad = [line for name in names for line in compare(name, golden, SECTIONS[name][0]())]
         print("\n".join(bad) if bad else "holds")
         return 1 if bad else 0
-    data = json.loads(json.dumps(record()))
+    data = json.loads(json.dumps(record(args.sections)))
     with atomic_write(GOLDEN) as f:
         f.write(json.dumps(data, indent=1, sort_keys=True) + "\n")
     print(f"wrote {GOLDEN}")

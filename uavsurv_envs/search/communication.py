@@ -116,7 +116,7 @@ class Communication:
         self.n_envs = n = n_envs
         a, h = cfg.n_uavs, cfg.n_holders
         self.rule = merging.rule_for(cfg.merge, cfg.wiog_weight, cfg.avg_unvisited,
-                                     cfg.merge_receivers)  # fmt: skip
+                                     cfg.merge_receivers, cfg.merge_simultaneous)  # fmt: skip
         self.enabled = self.rule is not None
         self.topology = comms.topology_mask(a, cfg.ground_station is not None, cfg.comm_topology)
         self._eye = np.broadcast_to(np.eye(h, dtype=bool), (n, h, h))

@@ -26,7 +26,7 @@ from uavsurv_envs._core.params import (
     check_memory,
 )
 from uavsurv_envs.search import comms
-from uavsurv_envs.search.merging import RECEIVER_RULES, UNVISITED_RULES
+from uavsurv_envs.search.merging import RECEIVER_RULES, SIMULTANEOUS_RULES, UNVISITED_RULES
 from uavsurv_envs.validation import (
     as_sequence,
     boolean,
@@ -266,12 +266,17 @@ PARAMS: tuple[Param, ...] = (
           '"none" (UC: no communication), "bu", "avg", "wiog" or "sdm" (section 4.3).',
           choice(MERGES)),
     Param("wiog_weight", 0.7, "float", "w of Eq. 4.8 (0 = plain IOG).", real(0.0, 1.0)),
-    Param("avg_unvisited", "ignore", "str",
-          'reading of Eq. 4.4\'s special case: "ignore" or "literal" (see Merging).',
+    Param("avg_unvisited", "literal", "str",
+          'unvisited cells in AVG/WIOG\'s mean: "literal" (Eq. 4.4 as printed) or "ignore" '
+          "(see Merging).",
           choice(UNVISITED_RULES)),
     Param("merge_receivers", "all", "str",
           'who takes an AVG/WIOG merge: "all" or "outdated" (see Merging).',
           choice(RECEIVER_RULES)),
+    Param("merge_simultaneous", "fuse", "str",
+          'simultaneous observations of a cell (equal newest stamps): "fuse" (Bayes, once each) '
+          'or "lowest_index" (Eq. 4.3\'s tie to the lowest index, nothing fused; see Merging).',
+          choice(SIMULTANEOUS_RULES)),
     Param("comm_topology", "uav", "str",
           '"uav", "ground_station" (UAVs only with the station: DCI, 5.3.4) or "both".',
           _comm_topology),

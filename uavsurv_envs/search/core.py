@@ -327,7 +327,8 @@ class SearchCore:
                       cfg.relay == "connected", kernels.RULE_CODES[cfg.merge],
                       getattr(rule, "unvisited", "ignore") == "literal",
                       getattr(rule, "receivers", "all") == "all", self.n_active,
-                      cfg.n_targets, cfg.termination == "team", cfg.max_cycles],
+                      cfg.n_targets, cfg.termination == "team", cfg.max_cycles,
+                      getattr(rule, "fuse_simultaneous", True)],
                      dtype=np.int64),
         )  # fmt: skip
         n, h, c = self.n_envs, self.n_holders, self.n_cells

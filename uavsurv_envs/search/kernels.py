@@ -284,7 +284,8 @@ def step(
     threshold in log-odds, reward_correct, penalty_false, penalty_time. ``ipar``: the
     ground-station cell (-1: none), W, zero_range == "same_cell", relay == "connected", the
     rule code, avg_unvisited == "literal", merge_receivers == "all", the active holders,
-    n_targets, termination == "team", max_cycles.
+    n_targets, termination == "team", max_cycles, merge_simultaneous == "fuse" (otherwise the
+    merge sees no stamp equal to the step: ``merging.MergeRule._groups``).
 
     ``w_cells[b, h, :w_n[b, h]]`` the cells holder ``h`` wrote in the last step (its own
     reading and its merged cells), ``prev_adj`` that step's neighbour sets, ``w_valid[b]``
@@ -307,6 +308,7 @@ def step(
     same_cell_at_zero, relay_connected = ipar[2] != 0, ipar[3] != 0
     rule, unvisited_literal, receivers_all = ipar[4], ipar[5] != 0, ipar[6] != 0
     n_active, n_targets, termination_team, max_cycles = ipar[7], ipar[8], ipar[9] != 0, ipar[10]
+    fuse_simultaneous = ipar[11] != 0
     n_envs, n_uavs = pos.shape
     h = logodds.shape[1]
     n_cells = logodds.shape[2]
@@ -458,10 +460,13 @@ def step(
                             if si != sj or (si == now and sj == now):
                                 n_trig = _trigger(stamps, b, i, j, c, now, mark, trig_h,
                                                   trig_c, n_trig)  # fmt: skip
+            # the step as the merge sees it (-1: no stamp equals it, nothing is simultaneous);
+            # the triggers above may list more receivers, which then keep their values
+            now_merge = now if fuse_simultaneous else -1
             for g in range(n_trig):
                 v, s = _merge_cell(
                     rule, b, trig_h[g], trig_c[g], logodds, stamps, nbr, deg, pos, obs_llr,
-                    now, n_uavs, cap, unvisited_literal, receivers_all, log_w, log_1w,
+                    now_merge, n_uavs, cap, unvisited_literal, receivers_all, log_w, log_1w,
                     log_table, buf_lo, buf_st, buf_fr, buf_val,
                 )  # fmt: skip
                 res_lo[g] = v

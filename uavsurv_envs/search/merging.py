@@ -27,18 +27,35 @@ The rules, for one holder ``h`` and one cell, following section 4.3:
   different values (possible only where a simultaneous observation reached holders partially:
   packet loss, the ground-station topology), the lowest index is taken: a time stamp cannot
   tell which of them knows more.
+* **Simultaneous observations, the other reading** (``simultaneous="lowest_index"``): the
+  thesis's rules with no special case. Eq. 4.3 is a set when several stamps equal ``max(t)``;
+  it is resolved by the lowest index (``ν`` is the lowest-index newest holder's value, the
+  others' observations of this step are not fused into it), and holders with equal stamps do
+  not merge with each other (section 4.3: merging "is only performed in those cells that have
+  different time stamps"). Under BU an outdated holder takes that value and every
+  simultaneous observer keeps its own; under AVG / WIOG the observers' values are distinct
+  values of ``P``. The thesis does not discuss the case; its statement that with unlimited
+  communication BU "is sufficient to perform as good as sharing all observations" (section
+  4.4) holds only with ``"fuse"``, the default.
 * **BU** (Eq. 4.3): a holder whose stamp is outdated (``τ_h < max(t)``, section 4.3.1) takes
   ``ν``; a holder with the newest stamp keeps its value (simultaneous observers take ``ν``).
 * **AVG** (Eq. 4.4) and **WIOG** (Eq. 4.5-4.9): the set ``P`` of Eq. 4.2 holds the *distinct*
   neighbour values (section 4.3.2: "n is equal to the number of UAVs with different values"),
-  a group of simultaneous observers counting as the one value ``ν``. Who takes the result is a
-  reading (``receivers``): ``"all"`` (default) -- every holder for which the cell triggers
-  merges ("the UAV U_i then overwrites P_i,c by this mean value"); ``"outdated"`` -- only
-  holders with an older stamp merge, as section 4.3.1 defines "outdated", and holders with the
-  newest stamp keep their value (simultaneous observers take ``ν``).
+  a group of simultaneous observers counting as the one value ``ν``. Eq. 4.4 as printed
+  (``unvisited="literal"``, the default): a holder whose own P is 0.5 and that sees n = 2
+  distinct values takes the other one; otherwise every holder takes the mean of all n
+  distinct values, unvisited 0.5 values included. WIOG's mean (Eq. 4.9) has no special case.
+  ``unvisited="ignore"`` (an option, not the printed equation): never-updated values (stamp 0,
+  P = 0.5) are left out of the mean whenever an informed value exists, for every holder.
+  Who takes the result is a reading (``receivers``): ``"all"`` (default) -- every holder for
+  which the cell triggers merges ("the UAV U_i then overwrites P_i,c by this mean value");
+  ``"outdated"`` -- only holders with an older stamp merge, as section 4.3.1 defines
+  "outdated", and holders with the newest stamp keep their value (simultaneous observers take
+  ``ν``).
 
 Untouched cells keep their exact value. With unlimited range the maps of ``"bu"`` (and of
-``"avg"``/``"wiog"`` with ``receivers="all"``, ``unvisited="ignore"``) stay identical.
+``"avg"``/``"wiog"`` with ``receivers="all"``, ``unvisited="ignore"``) stay identical, with
+``simultaneous="fuse"``.
 
 Fast path: when the graph among the communicating holders is complete in every episode
 (unlimited range, the common case), pass ``full=participants`` (an ``(H,)`` bool mask of the
@@ -59,8 +76,13 @@ import numpy as np
 
 from uavsurv_envs.search.occupancy import LOGODDS_CAP, log_sigmoid
 
-UNVISITED_RULES = ("ignore", "literal")
+UNVISITED_RULES = ("literal", "ignore")
+"""Readings of Eq. 4.4's unvisited cells: ``"literal"`` (the printed equation, the default) or
+``"ignore"`` (unvisited 0.5 values left out of the mean)."""
 RECEIVER_RULES = ("all", "outdated")
+SIMULTANEOUS_RULES = ("fuse", "lowest_index")
+"""Readings of simultaneous observations (equal newest stamps): ``"fuse"`` (ours, the default)
+or ``"lowest_index"`` (Eq. 4.3's set resolved by the lowest index, nothing fused)."""
 
 
 class _Neighbourhood(NamedTuple):
@@ -261,7 +283,7 @@ def merge_average(
     logodds: np.ndarray,
     stamps: np.ndarray,
     adjacency: np.ndarray,
-    unvisited: str = "ignore",
+    unvisited: str = "literal",
     full: np.ndarray | None = None,
     *,
     receivers: str = "all",
@@ -271,12 +293,13 @@ def merge_average(
     """Average (AVG, Eq. 4.4): arithmetic mean of the distinct neighbour probabilities.
 
     Args:
-        unvisited: how Eq. 4.4's special case for an unvisited cell is read.
-            ``"ignore"`` (default): never-updated values (P = 0.5, stamp 0) take no part when
+        unvisited: how Eq. 4.4's unvisited cells are read.
+            ``"literal"`` (default): exactly Eq. 4.4 as printed -- a holder whose own P is 0.5
+            and that sees n = 2 distinct values takes the other one; otherwise the mean of all
+            the distinct values, unvisited 0.5 values included.
+            ``"ignore"`` (an option): never-updated values (P = 0.5, stamp 0) take no part when
             an informed value exists, for every holder alike (so a UAV that just observed a cell
             keeps its value instead of averaging it with the others' 0.5).
-            ``"literal"``: exactly Eq. 4.4 -- a holder whose own P is 0.5 and that sees n = 2
-            distinct values takes the other one; otherwise the mean of the distinct values.
         receivers: ``"all"`` or ``"outdated"`` (module docstring).
         full, now, fresh_llr: as in :func:`merge_belief_update`.
     """
@@ -298,7 +321,7 @@ def merge_wiog(
     stamps: np.ndarray,
     adjacency: np.ndarray,
     weight: float,
-    unvisited: str = "ignore",
+    unvisited: str = "literal",
     full: np.ndarray | None = None,
     *,
     receivers: str = "all",
@@ -444,9 +467,14 @@ class MergeRule:
     receivers for which something triggers (:class:`Groups`; the general fast path). They agree
     bit for bit.
 
+    Args:
+        simultaneous: ``"fuse"`` (default) or ``"lowest_index"``: the reading of simultaneous
+            observations (module docstring, :data:`SIMULTANEOUS_RULES`).
+
     Attributes:
         name: the env's ``merge`` value.
         merges_values: False for SDM, whose maps are computed from the sensor logs.
+        fuse_simultaneous: ``simultaneous == "fuse"``.
         identical_under_full_graph: with a complete communication graph every step, every
             participant ends each merge with the same map (which permits the core's
             "observed cells only" fast path).
@@ -455,6 +483,28 @@ class MergeRule:
     name = ""
     merges_values = True
     identical_under_full_graph = True
+    fuse_simultaneous = True
+
+    def __init__(self, simultaneous: str = "fuse") -> None:
+        if simultaneous not in SIMULTANEOUS_RULES:
+            raise ValueError(f"simultaneous must be one of {SIMULTANEOUS_RULES}, got "
+                             f"{simultaneous!r}")  # fmt: skip
+        self.simultaneous = simultaneous
+        self.fuse_simultaneous = simultaneous == "fuse"
+        # Unfused simultaneous observers keep different values under any rule.
+        self.identical_under_full_graph = self.fuse_simultaneous
+
+    def _now(self, now: np.ndarray | None) -> np.ndarray | None:
+        """The step as the rules see it: ``None`` (nobody observed simultaneously) when
+        simultaneous observations are not fused."""
+        return now if self.fuse_simultaneous else None
+
+    def _groups(self, groups: Groups) -> Groups:
+        """``groups`` as the rules see them: with ``"lowest_index"`` no stamp equals the step
+        (stamps are >= 0), so no group holds simultaneous observers."""
+        if self.fuse_simultaneous:
+            return groups
+        return groups._replace(now=np.full_like(groups.now, -1))
 
     def dense(
         self,
@@ -474,14 +524,20 @@ class MergeRule:
 
 
 class BeliefUpdate(MergeRule):
-    """BU (Eq. 4.3): an outdated holder takes the newest value."""
+    """BU (Eq. 4.3): an outdated holder takes the newest value.
+
+    Args:
+        simultaneous: as :class:`MergeRule`.
+    """
 
     name = "bu"
 
     def dense(self, logodds, stamps, adjacency, full, now, fresh_llr):
-        return merge_belief_update(logodds, stamps, adjacency, full, now=now, fresh_llr=fresh_llr)
+        return merge_belief_update(logodds, stamps, adjacency, full, now=self._now(now),
+                                   fresh_llr=fresh_llr)  # fmt: skip
 
     def groups(self, groups: Groups) -> tuple[np.ndarray, np.ndarray]:
+        groups = self._groups(groups)
         hood = _group_hood(groups)
         take = (groups.own_stamps < hood.tmax) | hood.simultaneous
         return np.where(take, hood.newest, groups.own_logodds), hood.tmax
@@ -491,21 +547,30 @@ class Average(MergeRule):
     """AVG (Eq. 4.4): the mean of the distinct neighbour probabilities.
 
     Args:
-        unvisited: ``"ignore"`` or ``"literal"`` (:func:`merge_average`).
+        unvisited: ``"literal"`` (default, Eq. 4.4 as printed) or ``"ignore"``
+            (:func:`merge_average`).
         receivers: ``"all"`` or ``"outdated"`` (module docstring).
+        simultaneous: as :class:`MergeRule`.
     """
 
     name = "avg"
 
-    def __init__(self, unvisited: str = "ignore", receivers: str = "all") -> None:
+    def __init__(
+        self, unvisited: str = "literal", receivers: str = "all", simultaneous: str = "fuse"
+    ) -> None:
+        super().__init__(simultaneous)
         self.unvisited, self.receivers = unvisited, receivers
-        self.identical_under_full_graph = unvisited == "ignore" and receivers == "all"
+        self.identical_under_full_graph = (
+            unvisited == "ignore" and receivers == "all" and self.fuse_simultaneous
+        )
 
     def dense(self, logodds, stamps, adjacency, full, now, fresh_llr):
         return merge_average(logodds, stamps, adjacency, self.unvisited, full,
-                             receivers=self.receivers, now=now, fresh_llr=fresh_llr)  # fmt: skip
+                             receivers=self.receivers, now=self._now(now),
+                             fresh_llr=fresh_llr)  # fmt: skip
 
     def groups(self, groups: Groups) -> tuple[np.ndarray, np.ndarray]:
+        groups = self._groups(groups)
         hood = _group_hood(groups)
         grp, val, n = _group_members(groups, hood, self.unvisited)
         log_p, log_q, total = _group_log_mean(grp, val, n)
@@ -520,20 +585,31 @@ class WeightedIOG(MergeRule):
 
     Args:
         weight: ``w`` of Eq. 4.8 (0 is plain IOG).
-        unvisited, receivers: as :class:`Average`.
+        unvisited, receivers, simultaneous: as :class:`Average`.
     """
 
     name = "wiog"
 
-    def __init__(self, weight: float, unvisited: str = "ignore", receivers: str = "all") -> None:
+    def __init__(
+        self,
+        weight: float,
+        unvisited: str = "literal",
+        receivers: str = "all",
+        simultaneous: str = "fuse",
+    ) -> None:
+        super().__init__(simultaneous)
         self.weight, self.unvisited, self.receivers = weight, unvisited, receivers
-        self.identical_under_full_graph = unvisited == "ignore" and receivers == "all"
+        self.identical_under_full_graph = (
+            unvisited == "ignore" and receivers == "all" and self.fuse_simultaneous
+        )
 
     def dense(self, logodds, stamps, adjacency, full, now, fresh_llr):
         return merge_wiog(logodds, stamps, adjacency, self.weight, self.unvisited, full,
-                          receivers=self.receivers, now=now, fresh_llr=fresh_llr)  # fmt: skip
+                          receivers=self.receivers, now=self._now(now),
+                          fresh_llr=fresh_llr)  # fmt: skip
 
     def groups(self, groups: Groups) -> tuple[np.ndarray, np.ndarray]:
+        groups = self._groups(groups)
         hood = _group_hood(groups)
         grp, val, n = _group_members(groups, hood, self.unvisited)
         log_pa, log_qa, total = _group_log_mean(grp, val, n)
@@ -555,13 +631,15 @@ class SensedDataMerging(MergeRule):
     merges_values = False
 
 
-def rule_for(merge: str, weight: float, unvisited: str, receivers: str) -> MergeRule | None:
+def rule_for(
+    merge: str, weight: float, unvisited: str, receivers: str, simultaneous: str = "fuse"
+) -> MergeRule | None:
     """The rule of the env's ``merge`` setting (``None`` for ``"none"``: no communication)."""
     rules = {
         "none": None,
-        "bu": BeliefUpdate(),
-        "avg": Average(unvisited, receivers),
-        "wiog": WeightedIOG(weight, unvisited, receivers),
+        "bu": BeliefUpdate(simultaneous),
+        "avg": Average(unvisited, receivers, simultaneous),
+        "wiog": WeightedIOG(weight, unvisited, receivers, simultaneous),
         "sdm": SensedDataMerging(),
     }
     if merge not in rules:

@@ -54,6 +54,7 @@ def setting(draw, big: bool = False):
         packet_loss=draw(st.sampled_from([0.0, 0.0, 0.3])),
         avg_unvisited=draw(st.sampled_from(["ignore", "literal"])),
         merge_receivers=draw(st.sampled_from(["all", "outdated"])),
+        merge_simultaneous=draw(st.sampled_from(["fuse", "lowest_index"])),
         wiog_weight=draw(st.sampled_from([0.0, 0.7, 1.0])),
         termination=draw(st.sampled_from(["any_holder", "team"])),
         theta_plus=draw(st.sampled_from([0.9, 0.99, 0.999999])),
@@ -134,7 +135,7 @@ def test_compiled_delayed_merge_is_bit_identical(kw, seed):
     [
         {"merge": "bu"},
         {"merge": "avg"},
-        {"merge": "avg", "avg_unvisited": "literal", "merge_receivers": "outdated"},
+        {"merge": "avg", "avg_unvisited": "ignore", "merge_receivers": "outdated"},
         {"merge": "wiog", "wiog_weight": 0.7},
         {"merge": "wiog", "wiog_weight": 0.0, "merge_receivers": "outdated"},
         {"merge": "sdm"},

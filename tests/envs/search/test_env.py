@@ -41,7 +41,8 @@ def test_pettingzoo_harness(merge, topology):
         dict(ground_station=None),
         dict(comm_range=0),
         dict(n_targets=0),
-        dict(avg_unvisited="literal", merge="avg"),
+        dict(avg_unvisited="ignore", merge="avg"),
+        dict(merge_simultaneous="lowest_index", start="ground_station"),
         dict(action_mask_in_obs=True),
     ],
 )
@@ -343,6 +344,10 @@ def test_unlimited_range_fast_path_equals_general_path(merge, topology):
         sensors=[(0.9, 0.2), (0.8, 0.1), (0.9, 0.2), (0.95, 0.3)],
         max_cycles=80,
     )
+    if merge in ("avg", "wiog"):
+        # the fast path needs maps that stay identical: the option avg_unvisited="ignore" (under
+        # Eq. 4.4 as printed, the default, the observer's map differs from the others')
+        kw["avg_unvisited"] = "ignore"
     fast = search_v0.parallel_env(comm_range=math.inf, **kw)
     slow = search_v0.parallel_env(comm_range=math.inf, **kw)
     slow.core.comm.always_full = slow.core.comm.observed_cells_only = False

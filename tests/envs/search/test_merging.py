@@ -76,7 +76,8 @@ def chain(h):
 
 
 def test_equal_stamps_are_never_merged_again():
-    # Issue #9's chain: UAVs 0-1-2 linked in a chain, one cell, all stamps 5, P = (0.6, 0.8, 0.7).
+    # The chain of docs/reproduction.md: UAVs 0-1-2 linked in a chain, one cell, all stamps 5,
+    # P = (0.6, 0.8, 0.7).
     # Merging on differing *values* fused the same information again every step (WIOG reached
     # 0.9912 >= theta+ after 11 steps); with the thesis's stamp rule nothing changes.
     lo, st = maps([[0.6], [0.8], [0.7]], [[5], [5], [5]])
@@ -126,6 +127,103 @@ def test_average_literal_eq_4_4():
     lo, st = maps([[0.5], [0.8], [0.6]], [[0], [2], [1]])
     new_lo, _ = merging.merge_average(lo, st, full(3), "literal")
     assert probs(new_lo)[:, 0] == pytest.approx([(0.5 + 0.8 + 0.6) / 3] * 3)
+
+
+def _rule(**kwargs):
+    """The merge rule of an env built with ``kwargs`` and every other argument at its
+    default."""
+    from uavsurv_envs.search import SearchConfig
+
+    cfg = SearchConfig.create(**kwargs)
+    return merging.rule_for(cfg.merge, cfg.wiog_weight, cfg.avg_unvisited, cfg.merge_receivers,
+                            cfg.merge_simultaneous)  # fmt: skip
+
+
+def test_the_default_average_is_eq_4_4_as_printed():
+    """Eq. 4.4: P_i = P_u if n = 2 and P_i = 0.5, else (1/n)(P_i + sum of the others), n the
+    number of distinct values (section 4.3.2); hand-computed, through the env's default rule."""
+    from uavsurv_envs.search import SearchConfig
+
+    assert SearchConfig.create().avg_unvisited == "literal"
+    rule = _rule(merge="avg")
+    assert isinstance(rule, merging.Average) and rule.unvisited == "literal"
+
+    def merged(p, stamps):
+        lo, st = maps(p, stamps)
+        return probs(rule.dense(lo, st, full(len(p)), None, np.array([9]), np.zeros(lo.shape))[0])
+
+    # the special case: holder 0 has P = 0.5 and sees n = 2 values -> it takes 0.8; holder 1
+    # (P = 0.8, not 0.5) averages: (0.8 + 0.5) / 2 = 0.65
+    assert merged([[0.5], [0.8]], [[0], [2]])[:, 0] == pytest.approx([0.8, 0.65])
+    # shared copies count once: distinct {0.5, 0.8}, n = 2 -> 0.8 for the unvisited holder,
+    # 0.65 for both holders of 0.8
+    assert merged([[0.5], [0.8], [0.8]], [[0], [2], [2]])[:, 0] == pytest.approx([0.8, 0.65, 0.65])
+    # n = 3: the mean of all three, the unvisited 0.5 included: (0.5 + 0.8 + 0.6) / 3
+    assert merged([[0.5], [0.8], [0.6]], [[0], [2], [1]])[:, 0] == pytest.approx([1.9 / 3] * 3)
+    # n = 2 without a 0.5: the mean (0.3 + 0.8) / 2 = 0.55 for both
+    assert merged([[0.3], [0.8]], [[1], [2]])[:, 0] == pytest.approx([0.55, 0.55])
+    # the option "ignore" is not the printed equation: the 0.5 is left out for everyone
+    lo, st = maps([[0.5], [0.8]], [[0], [2]])
+    ignore = _rule(merge="avg", avg_unvisited="ignore")
+    new_lo, _ = ignore.dense(lo, st, full(2), None, np.array([9]), np.zeros(lo.shape))
+    assert probs(new_lo)[:, 0] == pytest.approx([0.8, 0.8])
+
+
+def test_the_default_wiog_mean_is_eq_4_9():
+    """Eq. 4.8-4.9: the mean of WIOG has no special case. Holders P = (0.5, 0.8): mean 0.65,
+    IOG odds 1 * 4 = 4 -> 0.8 (Eq. 4.5-4.7); w = 0.7: 0.7 * 0.65 + 0.3 * 0.8 = 0.695 for both."""
+    rule = _rule(merge="wiog")
+    lo, st = maps([[0.5], [0.8]], [[0], [2]])
+    new_lo, _ = rule.dense(lo, st, full(2), None, np.array([9]), np.zeros(lo.shape))
+    assert probs(new_lo)[:, 0] == pytest.approx([0.695, 0.695])
+    # "ignore": the 0.5 left out, mean 0.8 and IOG 0.8 -> 0.8
+    new_lo, _ = _rule(merge="wiog", avg_unvisited="ignore").dense(
+        lo, st, full(2), None, np.array([9]), np.zeros(lo.shape)
+    )
+    assert probs(new_lo)[:, 0] == pytest.approx([0.8, 0.8])
+
+
+def test_simultaneous_observations_lowest_index_reading():
+    """``merge_simultaneous="lowest_index"``: Eq. 4.3's set of newest values resolved by the
+    lowest index, nothing fused, equal stamps never merged. The example of
+    test_simultaneous_observations_are_fused_once: holders 1 and 2 observed at step 5."""
+    assert _rule().simultaneous == "fuse"  # the default
+    lo, st = maps([[0.2], [9 / 11], [3 / 19]], [[3], [5], [5]])
+    fresh = np.array([[[0.0], [L_POS], [L_NEG]]])
+    now = np.array([5])
+    # BU: holder 0 is outdated and takes the lowest-index newest value, 9/11; the observers
+    # hold the newest stamp and keep their own values
+    bu = merging.BeliefUpdate("lowest_index")
+    new_lo, new_st = bu.dense(lo, st, full(3), None, now, fresh)
+    assert probs(new_lo)[:, 0] == pytest.approx([9 / 11, 9 / 11, 3 / 19])
+    assert new_st[0, :, 0].tolist() == [5, 5, 5]
+    # AVG: the two observations are two distinct values of P: (0.2 + 9/11 + 3/19) / 3 for every
+    # holder ("all"); only holder 0 with "outdated"
+    mean = (0.2 + 9 / 11 + 3 / 19) / 3
+    avg = merging.Average(receivers="all", simultaneous="lowest_index")
+    assert probs(avg.dense(lo, st, full(3), None, now, fresh)[0])[:, 0] == pytest.approx([mean] * 3)
+    avg = merging.Average(receivers="outdated", simultaneous="lowest_index")
+    assert probs(avg.dense(lo, st, full(3), None, now, fresh)[0])[:, 0] == pytest.approx(
+        [mean, 9 / 11, 3 / 19]
+    )
+    # two observers alone: equal stamps, no merge at all
+    lo2, st2 = maps([[9 / 11], [3 / 19]], [[5], [5]])
+    new_lo, _ = bu.dense(lo2, st2, full(2), None, now, fresh[:, 1:])
+    assert probs(new_lo)[:, 0] == pytest.approx([9 / 11, 3 / 19])
+    # the neighbour-list path agrees with the dense one
+    for rule in (bu, merging.Average(simultaneous="lowest_index"),
+                 merging.WeightedIOG(0.7, simultaneous="lowest_index")):  # fmt: skip
+        groups = merging.Groups(
+            starts=np.array([0, 3, 6]), group=np.repeat(np.arange(3), 3),
+            sender=np.tile(np.arange(3), 3), logodds=np.tile(lo[0, :, 0], 3),
+            stamps=np.tile(st[0, :, 0], 3), fresh_llr=np.tile(fresh[0, :, 0], 3),
+            own_logodds=lo[0, :, 0], own_stamps=st[0, :, 0], now=np.full(3, 5),
+        )  # fmt: skip
+        g_lo, g_st = rule.groups(groups)
+        d_lo, d_st = rule.dense(lo, st, full(3), None, now, fresh)
+        assert np.array_equal(g_lo, d_lo[0, :, 0]) and np.array_equal(g_st, d_st[0, :, 0])
+    with pytest.raises(ValueError, match="simultaneous"):
+        merging.BeliefUpdate("first")
 
 
 def test_untouched_cells_keep_exact_values():

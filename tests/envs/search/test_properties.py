@@ -59,8 +59,9 @@ def test_probabilities_stay_in_unit_interval(kw, seed):
 @given(kw=scenario(merges=("bu", "sdm", "avg", "wiog")), seed=st.integers(0, 10_000))
 def test_unlimited_range_keeps_maps_identical(kw, seed):
     # section 4.3: with unlimited communication the maps are consistent (for AVG and WIOG with
-    # every holder merging, merge_receivers="all", and avg_unvisited="ignore")
-    kw.update(comm_range=math.inf, packet_loss=0.0, comm_topology="uav")
+    # every holder merging, merge_receivers="all", and the option avg_unvisited="ignore": under
+    # Eq. 4.4 as printed, the default, the observer averages and the others take its value)
+    kw.update(comm_range=math.inf, packet_loss=0.0, comm_topology="uav", avg_unvisited="ignore")
 
     def check(env, before, after, infos):
         ref = after["uav_0"]
@@ -92,13 +93,15 @@ def test_range_zero_map_changes_only_where_the_uav_has_been(kw, seed):
     kw=scenario(merges=("bu", "avg", "wiog")),
     unvisited=st.sampled_from(["ignore", "literal"]),
     receivers=st.sampled_from(["all", "outdated"]),
+    simultaneous=st.sampled_from(["fuse", "lowest_index"]),
     seed=st.integers(0, 10_000),
 )
-def test_column_merge_equals_dense_merge(kw, unvisited, receivers, seed):
+def test_column_merge_equals_dense_merge(kw, unvisited, receivers, simultaneous, seed):
     # The general path merges, over neighbour lists, only the holders for which a cell
     # triggers; the dense merge over all cells (column_merge=False) must give the same whole
     # state, step by step (starting at the ground station: many simultaneous observations).
-    kw.update(avg_unvisited=unvisited, merge_receivers=receivers, start="ground_station")
+    kw.update(avg_unvisited=unvisited, merge_receivers=receivers, start="ground_station",
+              merge_simultaneous=simultaneous)  # fmt: skip
     fast, dense = search_v0.parallel_env(**kw), search_v0.parallel_env(**kw)
     dense.core.comm.column_merge = False
     lockstep(fast, dense, seed, ("logodds", "stamps", "team_declared", "terminated"))
