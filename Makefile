@@ -43,9 +43,10 @@ bench: $(VENV)/.test-installed
 	$(BIN)/python -m benchmarks.bench_planning --quick
 	$(BIN)/python -m benchmarks.bench_observation_policies
 
-## reproduce: regenerate every thesis experiment (long: see docs/reproduction.md)
+## reproduce: regenerate every experiment of the thesis and beyond it on both seed sets (seeds
+## 0 ... and 100000 ...; outputs <name>.* and <name>_seed100000.*; long: docs/reproduction.md)
 reproduce: $(VENV)/.test-installed
-	$(BIN)/python -m baselines.reproduce all --jobs 2
+	$(BIN)/python -m baselines.reproduce all beyond --jobs 2 --seed 0 100000
 
 ## train: the default search training (see docs/training.md)
 train: $(VENV)/.test-installed

@@ -221,6 +221,9 @@ def make_policy(name: str, **kwargs: Any) -> Policy:
     for ``PREFIX`` (:func:`register_policy_loader`): ``ppo:``, ``a2c:``, ``dqn:`` load models
     trained with ``python -m training.train`` (the ``train`` extra).
 
+    A scripted search policy also takes ``merge``: the information merging to run it with
+    instead of the one it requires (:func:`with_merge`).
+
     Raises:
         ValueError: unknown name or loader, or invalid keyword arguments for that policy.
     """
@@ -236,7 +239,31 @@ def make_policy(name: str, **kwargs: Any) -> Policy:
         return loaders[prefix.lower()](path, algo=prefix.lower(), **kwargs)
     if name not in _REGISTRY:
         raise ValueError(f"unknown policy {name!r}; available: {sorted(_REGISTRY)}")
+    merge = kwargs.pop("merge", None)
     try:
-        return _REGISTRY[name](**kwargs)
+        policy = _REGISTRY[name](**kwargs)
     except TypeError as exc:
         raise ValueError(f"invalid arguments for policy {name!r}: {exc}") from exc
+    return policy if merge is None else with_merge(policy, merge)
+
+
+MERGE_OVERRIDES = ("bu", "avg", "wiog", "sdm")
+"""The merges :func:`with_merge` accepts (every strategy of section 4.3)."""
+
+
+def with_merge(policy: Policy, merge: str) -> Policy:
+    """``policy`` run with the information merging ``merge`` instead of the one it requires
+    (``make_policy(name, merge=...)``): its ``required_env_kwargs`` with ``merge`` replaced,
+    for studies beyond the thesis (docs/beyond.md: SDM under delayed links). The policy's
+    decisions read the maps through the env's accessors only, so they do not depend on how
+    the maps were merged.
+
+    Raises:
+        ValueError: ``merge`` is no merge strategy, or the policy requires none (e.g. US).
+    """
+    if merge not in MERGE_OVERRIDES:
+        raise ValueError(f"merge must be one of {MERGE_OVERRIDES}, got {merge!r}")
+    if policy.required_env_kwargs.get("merge", "none") == "none":
+        raise ValueError(f"{policy.name} requires no information merging to replace")
+    policy.required_env_kwargs = {**policy.required_env_kwargs, "merge": merge}
+    return policy

@@ -6,17 +6,22 @@ Run from the repository root::
     python -m baselines.reproduce fig5_6 --runs 200 --jobs 2 --out /tmp/figures
     python -m baselines.reproduce ch4                          # all of chapter 4
     python -m baselines.reproduce all                          # everything, in sequence
+    python -m baselines.reproduce all beyond --seed 0 100000   # both seed sets (make reproduce)
     python -m baselines.reproduce all --backend ray --ray-address auto   # on a Ray cluster
 
 Each experiment runs ``--runs`` episodes per setting (default 1000 for chapters 4-5, 100 for
-chapter 6); episode ``i`` of every setting uses seed ``seed + i`` (common random numbers across
-settings, results independent of ``--jobs``). It prints its table and its wall time and writes
-into ``--out`` (default ``docs/figures``): ``<name>.png`` (the figure), ``<name>.csv`` (one row
-per setting: its parameters and T, its 95% CI, e, FDR, ...), ``<name>.json`` (the summaries, the
-set-up, the wall time) and ``<name>.md`` (the table in Markdown); with ``--save-runs`` also
-``<name>_runs.csv.gz``, every episode's row. Within one process, settings shared by several
-experiments (e.g. Table 4.2's r = 14 and Fig. 4.7's r = ∞, identical on a 10 x 10 grid) are run
-once.
+chapter 6, 200 beyond the thesis); episode ``i`` of every setting uses seed ``seed + i`` (common
+random numbers across settings, results independent of ``--jobs``). ``--seed`` takes several
+first seeds: every experiment then runs on each seed set in turn; the sets must be disjoint
+(refused otherwise). The docs check every result on two sets, seeds 0 ... N - 1 and
+:data:`SECOND_SEED` = 100000 ... 100000 + N - 1. An experiment prints its table and its wall
+time and writes into ``--out`` (default ``docs/figures``), each file atomically, under the stem
+``<name>`` for seed 0 and ``<name>_seed<seed>`` for any other (two seed sets never overwrite each
+other): ``.png`` (the figure), ``.csv`` (one row per setting: its parameters and T, its 95% CI,
+e, FDR, ...), ``.json`` (the summaries, the set-up, the wall time) and ``.md`` (the table in
+Markdown); with ``--save-runs`` also ``_runs.csv.gz``, every episode's row. Within one process
+and seed set, settings shared by several experiments (e.g. Table 4.2's r = 14 and Fig. 4.7's
+r = ∞, identical on a 10 x 10 grid) are run once.
 
 Set-ups (the thesis's, section by section; our readings are marked *)
 
@@ -24,7 +29,8 @@ Chapter 4 (section 4.4): 10 x 10 cells, one stationary target at (6, 7) 1-based 
 0-based, UAVs start at random cells, sweep mobility (the ``sweep`` policy: the lawnmower with
 the random initial leg of section 5.4.1*), p = 0.9, q = 0.2, θ+ = 0.99, w = 0.7 (WIOG).
 Strategies: UC = ``merge="none"``, BU = ``"bu"``, AVG = ``"avg"``, WIOG = ``"wiog"``, SDS =
-``"sdm"``. UC does not communicate, so it is run once per team size and shown for every r.
+``"sdm"``; AVG and WIOG with Eq. 4.4 as printed (``avg_unvisited="literal"``, the env's
+default). UC does not communicate, so it is run once per team size and shown for every r.
 
 * ``fig4_5`` / ``fig4_6``: T and e against q = 0.05 ... 0.45* (step 0.05), A = 2 / 5, r = ∞.
 * ``fig4_7``: T and e against A = 1 ... 5, q = 0.2, r = ∞ (with one UAV every strategy is UC,
@@ -33,6 +39,9 @@ Strategies: UC = ``merge="none"``, BU = ``"bu"``, AVG = ``"avg"``, WIOG = ``"wio
 * ``table4_2``: percent gain over UC, ((T_UC - T) / T_UC) * 100, r = 2, 6, 14, A = 2 ... 5.
 * ``table4_2_outdated``: Table 4.2's AVG and WIOG under both readings of who merges
   (``merge_receivers="all"``, the default, and ``"outdated"``, section 4.3.1).
+* ``table4_2_unvisited``: Table 4.2's AVG and WIOG under both readings of unvisited cells
+  (``avg_unvisited="literal"``, Eq. 4.4 as printed and the default, and ``"ignore"``).
+* ``fig4_9_unvisited``: Fig. 4.9's AVG and WIOG (A = 5) under the same two readings.
 * ``table4_2_premerge`` (a diagnostic of ours): AVG and WIOG at r = 14 when the threshold is
   also checked on each UAV's own map right after its Bayes update, before the merge.
 
@@ -45,6 +54,9 @@ US, CS and DCS also start at the ground station.
   θ− = 0.5, 0.1111.
 * ``fig5_5``: T against r = 0, 1, 2, 3, 4, 6, 8, 10, 12, 14* for CCT, CDI, DDI, DCI, A = 2.
 * ``fig5_6``: T and e against A = 2 ... 5 for US, CS, DCS, CCT, CDI, DDI.
+* ``fig5_6_simultaneous``: Fig. 5.6's CS, DCS, CCT, CDI, DDI under both readings of
+  simultaneous observations (``merge_simultaneous="fuse"``, the default, and
+  ``"lowest_index"``: Eq. 4.3's tie to the lowest index, nothing fused).
 * ``fig5_7``: the standard deviation over cells of the number of observations per cell (all
   UAVs) over E = 140 steps, A = 3, B = 0, for CCT, CDI, DDI, DCS: the mean over the runs* (the
   thesis shows a single run; run 0 is drawn too).
@@ -66,9 +78,13 @@ Chapter 6 (section 6.3): 4096 m x 4096 m, E = 1000, ε = 5, A = 3, B = 8, α = 0
 * ``fig6_8``: g_t over time, start at the root or at random leaves.
 * ``fig6_9``: g and C against the measurement noise u = 0 ... 1e5.
 
+Beyond the thesis (group ``beyond``, docs/beyond.md, :mod:`baselines.reproduction.beyond`):
+``beyond_failures``, ``beyond_flight_time``, ``beyond_no_fly``, ``beyond_delay`` (the latter
+with BU and with SDM merging).
+
 Each experiment is described as data in :mod:`baselines.reproduction` (``ch4``, ``ch5``,
-``ch6``): its settings, its sweep and its figure. From Python, an experiment's sweep and the
-chapter's env arguments can be overridden for a quick look::
+``ch6``, ``beyond``): its settings, its sweep and its figure. From Python, an experiment's sweep
+and the chapter's env arguments can be overridden for a quick look::
 
     from .reproduce import run_experiment
     run_experiment("table4_2", runs=50, sweep={"team": (2, 3)}, out_dir="/tmp/figures")
@@ -77,6 +93,7 @@ chapter's env arguments can be overridden for a quick look::
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
 import sys
 import time
@@ -96,14 +113,20 @@ __all__ = [
     "CH6_ENV",
     "EXPERIMENTS",
     "GROUPS",
+    "SECOND_SEED",
     "STRATEGIES",
     "THESIS_TABLE4_2",
     "Experiment",
     "clear_cache",
     "main",
+    "overlapping_seed_sets",
     "plot_table4_2",
     "run_experiment",
 ]
+
+#: The first seed of the second, disjoint seed set on which every result of the docs is
+#: checked (``--seed 0 100000``; outputs ``<name>_seed100000.*``).
+SECOND_SEED = 100_000
 
 CH4, CH5, CH6 = ch4.EXPERIMENTS, ch5.EXPERIMENTS, ch6.EXPERIMENTS
 #: Every experiment by name.
@@ -141,7 +164,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument(
         "--jobs", type=int, default=min(2, os.cpu_count() or 1), help="worker processes (2)"
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the first run (0)")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        nargs="+",
+        default=[0],
+        help="seed of the first run (0); several: every experiment on each seed set in turn "
+        f"(the two sets of the docs: --seed 0 {SECOND_SEED})",
+    )
     parser.add_argument("--out", default="docs/figures", help="output folder (docs/figures)")
     parser.add_argument("--save-runs", action="store_true", help="also <name>_runs.csv.gz")
     parser.add_argument(
@@ -159,29 +189,55 @@ def main(argv: Sequence[str] | None = None) -> int:
         names.extend(n for n in GROUPS.get(item, [item]) if n not in names)
     if (args.runs is not None and args.runs < 1) or args.jobs < 1:
         parser.error("--runs and --jobs must be >= 1")
+    overlap = overlapping_seed_sets(args.seed, [args.runs or EXPERIMENTS[n].default_runs
+                                                for n in names])  # fmt: skip
+    if overlap:
+        parser.error(overlap)
     if args.ray_address is not None and args.backend != "ray":
         parser.error("--ray-address needs --backend ray")
     ray = _start_ray(parser, args) if args.backend == "ray" else None
     total = time.perf_counter()
     try:
-        for name in names:
-            run_experiment(
-                name,
-                args.runs,
-                jobs=args.jobs,
-                seed=args.seed,
-                out_dir=args.out,
-                progress=args.progress and sys.stderr.isatty(),
-                save_runs=args.save_runs,
-                backend=args.backend,
-                ray_address=args.ray_address,
-            )
+        for seed in args.seed:
+            start = time.perf_counter()
+            for name in names:
+                run_experiment(
+                    name,
+                    args.runs,
+                    jobs=args.jobs,
+                    seed=seed,
+                    out_dir=args.out,
+                    progress=args.progress and sys.stderr.isatty(),
+                    save_runs=args.save_runs,
+                    backend=args.backend,
+                    ray_address=args.ray_address,
+                )
+            clear_cache()  # settings are shared within a seed set only
+            if len(args.seed) > 1:
+                print(f"\nseed set {seed}: wall time {time.perf_counter() - start:.1f} s")
     finally:
         if ray is not None:
             ray.shutdown()
-    if len(names) > 1:
-        print(f"\n{len(names)} experiments, total wall time {time.perf_counter() - total:.1f} s")
+    if len(names) * len(args.seed) > 1:
+        print(
+            f"\n{len(names)} experiments on {len(args.seed)} seed set(s), total wall time "
+            f"{time.perf_counter() - total:.1f} s"
+        )
     return 0
+
+
+def overlapping_seed_sets(seeds: Sequence[int], runs: Sequence[int]) -> str | None:
+    """Why the seed sets ``[seed, seed + max(runs))`` of ``seeds`` are not disjoint (a message),
+    or ``None`` when they are: a second set must not repeat an episode of the first."""
+    most = max(runs, default=1)
+    spans = sorted((seed, seed + most) for seed in seeds)
+    for (a, end_a), (b, _) in itertools.pairwise(spans):
+        if b < end_a:
+            return (
+                f"--seed {a} and {b} overlap: with {most} runs per setting the set of {a} "
+                f"covers seeds {a} ... {end_a - 1}"
+            )
+    return None
 
 
 def _start_ray(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Any:

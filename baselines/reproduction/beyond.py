@@ -12,7 +12,8 @@ truncated run). 200 runs per setting.
   A = 3, r = 14.
 * ``beyond_no_fly``: every search baseline on a 12 x 12 grid, open and with a 4 x 4 no-fly zone
   in its middle, A = 3, r = ∞.
-* ``beyond_delay``: T and e against ``comm_delay``, A = 4, r = 4 (links come and go).
+* ``beyond_delay``: T and e against ``comm_delay``, A = 4, r = 4 (links come and go), with BU
+  merging (the chapters') and with SDM (sensed data: every reading counted once).
 """
 
 from __future__ import annotations
@@ -176,15 +177,31 @@ BEYOND_NO_FLY = Experiment(
     default_runs=200,
 )
 
+
+def _delay_points(sweep: Mapping[str, Any], env: Mapping[str, Any]) -> list[Point]:
+    """Every algorithm at every delay, with BU (the chapters' merge) and then with each other
+    merge of ``sweep["merges"]`` (labelled ``"<algo> (SDM)"`` ...)."""
+    out = []
+    for merge in sweep["merges"]:
+        for algo in sweep["algos"]:
+            label = algo if merge == "bu" else f"{algo} ({merge.upper()})"
+            extra = {} if merge == "bu" else {"merge": merge}
+            for d in sweep["delays"]:
+                tags, setting = point(env, algo, label, comm_delay=d, **extra)
+                if merge != "bu":  # the algorithm run with another merge (baselines.with_merge)
+                    policy = {**setting.policy_kwargs, "merge": merge}
+                    setting = Setting(algo, setting.env_kwargs, policy)
+                out.append(({**tags, "merge": merge}, setting))
+    return out
+
+
 BEYOND_DELAY = Experiment(
     name="beyond_delay",
-    title="Delayed links: T and e against the link delay (A = 4, r = 4)",
-    description="T and e against comm_delay, CS, DCS, DDI, auction, r = 4",
-    sweep={"algos": ("CS", "DCS", "DDI", "auction"), "delays": DELAYS},
+    title="Delayed links: T and e against the link delay (A = 4, r = 4), BU and SDM merging",
+    description="T and e against comm_delay, CS, DCS, DDI, auction, r = 4, BU and SDM",
+    sweep={"algos": ("CS", "DCS", "DDI", "auction"), "delays": DELAYS, "merges": ("bu", "sdm")},
     env={**BEYOND_ENV, "n_uavs": 4, "comm_range": 4.0},
-    points=lambda sweep, env: [
-        point(env, a, comm_delay=d) for a in sweep["algos"] for d in sweep["delays"]
-    ],
+    points=_delay_points,
     params=["label", "comm_delay"],
     figure=Lines("label", "comm_delay", "link delay (steps)", xticks="delays"),
     csv_params=["label", "comm_delay", "algo"],

@@ -3,9 +3,10 @@
 Set-up: 10 x 10 cells, one stationary target at (6, 7) 1-based = (5, 6) 0-based, UAVs start at
 random cells, sweep mobility (the ``sweep`` policy: the lawnmower with the random initial leg
 of section 5.4.1*), p = 0.9, q = 0.2, θ+ = 0.99, w = 0.7 (WIOG). Strategies: UC =
-``merge="none"``, BU = ``"bu"``, AVG = ``"avg"``, WIOG = ``"wiog"``, SDS = ``"sdm"``. UC does
-not communicate, so it is run once per team size and shown for every r. Our readings are
-marked *.
+``merge="none"``, BU = ``"bu"``, AVG = ``"avg"``, WIOG = ``"wiog"``, SDS = ``"sdm"``; AVG and
+WIOG read Eq. 4.4 as printed (the env's default ``avg_unvisited="literal"``; ``table4_2_unvisited``
+and ``fig4_9_unvisited`` add the option ``"ignore"``). UC does not communicate, so it is run
+once per team size and shown for every r. Our readings are marked *.
 """
 
 from __future__ import annotations
@@ -180,100 +181,113 @@ TABLE4_2 = Experiment(
 )
 
 
-# -- Table 4.2 under both readings of who merges --------------------------------------------------
+# -- Table 4.2's AVG and WIOG under two readings of one rule --------------------------------------
 
 READINGS = ("all", "outdated")
+"""``merge_receivers``: who takes an AVG/WIOG merge (the default first)."""
+UNVISITED_READINGS = ("literal", "ignore")
+"""``avg_unvisited``: Eq. 4.4 as printed (the default) and the option that leaves unvisited 0.5
+values out of the mean."""
 
 
-def _outdated_points(sweep: Mapping[str, Any], env: Mapping[str, Any]) -> list[Point]:
-    points = [point(env, a, "UC") for a in sweep["team"]]
-    for reading in READINGS:
-        extra = {} if reading == "all" else {"merge_receivers": reading}
-        for r in sweep["ranges"]:
-            for a in sweep["team"]:
+def _readings_experiment(
+    name: str, param: str, readings: Sequence[str], title: str, description: str
+) -> Experiment:
+    """Table 4.2's AVG and WIOG with the env argument ``param`` at each of ``readings`` (the
+    first is the env's default, whose settings are Table 4.2's own), their gains, the thesis's
+    and the error rates side by side."""
+
+    def points(sweep: Mapping[str, Any], env: Mapping[str, Any]) -> list[Point]:
+        out = [point(env, a, "UC") for a in sweep["team"]]
+        for reading in readings:
+            extra = {} if reading == readings[0] else {param: reading}
+            for r in sweep["ranges"]:
+                for a in sweep["team"]:
+                    for strategy in ("AVG", "WIOG"):
+                        tags, setting = point(env, a, strategy, comm_range=float(r), **extra)
+                        out.append(({**tags, param: reading}, setting))
+        return out
+
+    def analyse(summaries: list[dict], rows: list, sweep: Mapping[str, Any]) -> Result:
+        team, ranges = sweep["team"], sweep["ranges"]
+        uc = {s["n_uavs"]: s for s in summaries[: len(team)]}
+        gains: dict[str, dict[int, dict[int, dict[str, float]]]] = {
+            reading: {r: {a: {} for a in team} for r in ranges} for reading in readings
+        }
+        by_key = {}
+        for s in summaries[len(team) :]:
+            r, a = int(s["comm_range"]), s["n_uavs"]
+            s["gain"] = percent_gain(uc[a]["mean_time"], s["mean_time"])
+            s["thesis_gain"] = _thesis_gain(r, a, s["strategy"])
+            gains[s[param]][r][a][s["strategy"]] = s["gain"]
+            by_key[s[param], r, a, s["strategy"]] = s
+        header = ["r", "A", "T (UC)"]
+        for strategy in ("AVG", "WIOG"):
+            header += [f"{strategy} {reading}" for reading in readings]
+            header += [f"{strategy} thesis", f"e {strategy} {' / '.join(readings)} (%)"]
+        table = []
+        for r in ranges:
+            for a in team:
+                row: list[Any] = [r, a, fmt_t(uc[a])]
                 for strategy in ("AVG", "WIOG"):
-                    tags, setting = point(env, a, strategy, comm_range=float(r), **extra)
-                    points.append(({**tags, "merge_receivers": reading}, setting))
-    return points
+                    mine = [by_key[reading, r, a, strategy] for reading in readings]
+                    row += [f"{m['gain']:+.1f}" for m in mine]
+                    row += [f"{mine[0]['thesis_gain']:+.1f}",
+                            " / ".join(f"{100 * m['error_rate']:.1f}" for m in mine)]  # fmt: skip
+                table.append(row)
+        thesis = {
+            r: {a: dict(zip(MERGED, THESIS_TABLE4_2[r][a], strict=True)) for a in team}
+            for r in ranges
+        }
+        return Result(header, table, {"gains": gains, "thesis": thesis})
+
+    def figure(path: str, title: str, summaries: list, result: Result, sweep: Any) -> None:
+        gains, thesis = result.extra["gains"], result.extra["thesis"]
+        team, ranges = sweep["team"], sweep["ranges"]
+        plt = pyplot()
+        fig, axes = plt.subplots(1, len(ranges), figsize=(4.2 * len(ranges), 3.6), sharey=True)
+        axes = np.atleast_1d(axes)
+        for ax, r in zip(axes, ranges, strict=True):
+            for k, strategy in enumerate(("AVG", "WIOG")):
+                color = f"C{k}"
+                for reading, style in zip(readings, ("-o", "--s"), strict=False):
+                    ys = [gains[reading][r][a][strategy] for a in team]
+                    ax.plot(team, ys, style, color=color, label=f"{strategy} {reading}")
+                ax.plot(team, [thesis[r][a][strategy] for a in team], "x", color=color, ms=8,
+                        mew=2, label=f"{strategy} thesis")  # fmt: skip
+        _gain_axes(axes, [f"r = {r}" for r in ranges], team)
+        axes[0].legend(fontsize=7)
+        save_figure(fig, path, title)
+
+    return Experiment(
+        name=name,
+        title=title,
+        description=description,
+        sweep={"team": TEAM, "ranges": tuple(sorted(THESIS_TABLE4_2))},
+        env=CH4_ENV,
+        points=points,
+        params=["strategy", param, "n_uavs", "comm_range"],
+        analyse=analyse,
+        figure=figure,
+        csv_params=["strategy", param, "n_uavs", "comm_range", "gain", "thesis_gain"],
+    )
 
 
-def _outdated_analyse(summaries: list[dict], rows: list, sweep: Mapping[str, Any]) -> Result:
-    team, ranges = sweep["team"], sweep["ranges"]
-    uc = {s["n_uavs"]: s for s in summaries[: len(team)]}
-    gains: dict[str, dict[int, dict[int, dict[str, float]]]] = {
-        reading: {r: {a: {} for a in team} for r in ranges} for reading in READINGS
-    }
-    by_key = {}
-    for s in summaries[len(team) :]:
-        r, a = int(s["comm_range"]), s["n_uavs"]
-        s["gain"] = percent_gain(uc[a]["mean_time"], s["mean_time"])
-        s["thesis_gain"] = _thesis_gain(r, a, s["strategy"])
-        gains[s["merge_receivers"]][r][a][s["strategy"]] = s["gain"]
-        by_key[s["merge_receivers"], r, a, s["strategy"]] = s
-    header = ["r", "A", "T (UC)"]
-    for strategy in ("AVG", "WIOG"):
-        header += [
-            f"{strategy} all",
-            f"{strategy} outdated",
-            f"{strategy} thesis",
-            f"e {strategy} all / outdated (%)",
-        ]
-    table = []
-    for r in ranges:
-        for a in team:
-            row: list[Any] = [r, a, fmt_t(uc[a])]
-            for strategy in ("AVG", "WIOG"):
-                s_all, s_out = by_key["all", r, a, strategy], by_key["outdated", r, a, strategy]
-                row += [
-                    f"{s_all['gain']:+.1f}",
-                    f"{s_out['gain']:+.1f}",
-                    f"{s_all['thesis_gain']:+.1f}",
-                    f"{100 * s_all['error_rate']:.1f} / {100 * s_out['error_rate']:.1f}",
-                ]
-            table.append(row)
-    thesis = {
-        r: {a: dict(zip(MERGED, THESIS_TABLE4_2[r][a], strict=True)) for a in team} for r in ranges
-    }
-    return Result(header, table, {"gains": gains, "thesis": thesis})
+TABLE4_2_OUTDATED = _readings_experiment(
+    "table4_2_outdated",
+    "merge_receivers",
+    READINGS,
+    "Table 4.2, AVG and WIOG: who merges, every triggered holder or only outdated ones",
+    "Table 4.2's AVG and WIOG with merge_receivers='all' (default) and 'outdated'",
+)
 
-
-def _outdated_figure(path: str, title: str, summaries: list, result: Result, sweep: Any) -> None:
-    gains, thesis = result.extra["gains"], result.extra["thesis"]
-    team, ranges = sweep["team"], sweep["ranges"]
-    plt = pyplot()
-    fig, axes = plt.subplots(1, len(ranges), figsize=(4.2 * len(ranges), 3.6), sharey=True)
-    axes = np.atleast_1d(axes)
-    for ax, r in zip(axes, ranges, strict=True):
-        for k, strategy in enumerate(("AVG", "WIOG")):
-            color = f"C{k}"
-            for reading, style in (("all", "-o"), ("outdated", "--s")):
-                ys = [gains[reading][r][a][strategy] for a in team]
-                ax.plot(team, ys, style, color=color, label=f"{strategy} {reading}")
-            ax.plot(
-                team,
-                [thesis[r][a][strategy] for a in team],
-                "x",
-                color=color,
-                ms=8,
-                mew=2,
-                label=f"{strategy} thesis",
-            )
-    _gain_axes(axes, [f"r = {r}" for r in ranges], team)
-    axes[0].legend(fontsize=7)
-    save_figure(fig, path, title)
-
-
-TABLE4_2_OUTDATED = Experiment(
-    name="table4_2_outdated",
-    title="Table 4.2, AVG and WIOG: who merges, every triggered holder or only outdated ones",
-    description="Table 4.2's AVG and WIOG with merge_receivers='all' (default) and 'outdated'",
-    sweep={"team": TEAM, "ranges": tuple(sorted(THESIS_TABLE4_2))},
-    env=CH4_ENV,
-    points=_outdated_points,
-    params=["strategy", "merge_receivers", "n_uavs", "comm_range"],
-    analyse=_outdated_analyse,
-    figure=_outdated_figure,
-    csv_params=["strategy", "merge_receivers", "n_uavs", "comm_range", "gain", "thesis_gain"],
+TABLE4_2_UNVISITED = _readings_experiment(
+    "table4_2_unvisited",
+    "avg_unvisited",
+    UNVISITED_READINGS,
+    "Table 4.2, AVG and WIOG: Eq. 4.4 as printed ('literal') and unvisited values left out "
+    "('ignore')",
+    "Table 4.2's AVG and WIOG with avg_unvisited='literal' (default, Eq. 4.4) and 'ignore'",
 )
 
 
@@ -448,6 +462,58 @@ def _r_experiment(name: str, fig_no: str, n_uavs: int) -> Experiment:
     )
 
 
+def _fig4_9_unvisited_points(sweep: Mapping[str, Any], env: Mapping[str, Any]) -> list[Point]:
+    a = sweep["n_uavs"]
+    tags, setting = point(env, a, "UC")
+    out = [({**tags, "avg_unvisited": "-", "label": "UC"}, setting)]
+    for reading in UNVISITED_READINGS:
+        extra = {} if reading == UNVISITED_READINGS[0] else {"avg_unvisited": reading}
+        for strategy in ("AVG", "WIOG"):
+            for r in sweep["ranges"]:
+                tags, setting = point(env, a, strategy, comm_range=float(r), **extra)
+                label = f"{strategy} ({'Eq. 4.4' if reading == 'literal' else reading})"
+                out.append(({**tags, "avg_unvisited": reading, "label": label}, setting))
+    return out
+
+
+def _fig4_9_unvisited_analyse(
+    summaries: list[dict], rows: list, sweep: Mapping[str, Any]
+) -> Result:
+    groups: dict[str, Sequence[Mapping[str, Any]]] = {
+        "UC": [{**summaries[0], "comm_range": r} for r in sweep["ranges"]]
+    }
+    for s in summaries[1:]:
+        groups.setdefault(s["label"], []).append(s)  # type: ignore[union-attr]
+    return Result(groups=groups)
+
+
+FIG4_9_UNVISITED = Experiment(
+    name="fig4_9_unvisited",
+    title="Fig. 4.9, AVG and WIOG under both readings of unvisited cells, A = {n_uavs}, p = 0.9, "
+    "q = 0.2 (sweep)",
+    description="Fig. 4.9's AVG and WIOG with avg_unvisited='literal' (default) and 'ignore'",
+    sweep={"n_uavs": 5, "ranges": RANGES},
+    env=CH4_ENV,
+    points=_fig4_9_unvisited_points,
+    params=["strategy", "avg_unvisited", "comm_range"],
+    analyse=_fig4_9_unvisited_analyse,
+    figure=Lines(
+        "label",
+        "comm_range",
+        "communication range r (cells)",
+        xticks="ranges",
+        styles={
+            **UC_STYLE,
+            "AVG (ignore)": {"linestyle": "--", "color": "C0"},
+            "AVG (Eq. 4.4)": {"color": "C0"},
+            "WIOG (ignore)": {"linestyle": "--", "color": "C1"},
+            "WIOG (Eq. 4.4)": {"color": "C1"},
+        },
+    ),
+    csv_params=["strategy", "avg_unvisited", "n_uavs", "comm_range"],
+)
+
+
 #: Chapter 4's experiments by name, in the order ``ch4`` runs them.
 EXPERIMENTS: dict[str, Experiment] = {
     e.name: e
@@ -460,5 +526,7 @@ EXPERIMENTS: dict[str, Experiment] = {
         _r_experiment("fig4_9", "4.9", 5),
         TABLE4_2_PREMERGE,
         TABLE4_2_OUTDATED,
+        TABLE4_2_UNVISITED,
+        FIG4_9_UNVISITED,
     )
 }

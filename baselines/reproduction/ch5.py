@@ -178,6 +178,34 @@ FIG5_6 = Experiment(
     csv_params=["label", "n_uavs", "algo"],
 )
 
+
+def _fig5_6_simultaneous_points(sweep: Mapping[str, Any], env: Mapping[str, Any]) -> list[Point]:
+    out = []
+    for reading in ("fuse", "lowest_index"):
+        extra = {} if reading == "fuse" else {"merge_simultaneous": reading}
+        for algo in sweep["algos"]:
+            label = algo if reading == "fuse" else f"{algo} (lowest index)"
+            for n in sweep["team"]:
+                tags, setting = point(env, algo, n, label, **extra)
+                out.append(({**tags, "merge_simultaneous": reading}, setting))
+    return out
+
+
+FIG5_6_SIMULTANEOUS = Experiment(
+    name="fig5_6_simultaneous",
+    title="Fig. 5.6 under both readings of simultaneous observations (BU): fused (default) and "
+    "Eq. 4.3's lowest-index tie",
+    description="Fig. 5.6's CS, DCS, CCT, CDI, DDI with merge_simultaneous='fuse' (default) and "
+    "'lowest_index'",
+    sweep={"algos": ("CS", "DCS", "CCT", "CDI", "DDI"), "team": TEAM},
+    env=CH5_ENV,
+    points=_fig5_6_simultaneous_points,
+    params=["label", "n_uavs"],
+    figure=Lines("label", "n_uavs", "number of UAVs A", xticks="team"),
+    solver=True,
+    csv_params=["label", "merge_simultaneous", "n_uavs", "algo"],
+)
+
 FIG5_8 = Experiment(
     name="fig5_8",
     title="Fig. 5.8: T and e against the number of cells, A = 3, B = 1, r = ∞",
@@ -331,5 +359,6 @@ FIG5_9 = Experiment(
 
 #: Chapter 5's experiments by name.
 EXPERIMENTS: dict[str, Experiment] = {
-    e.name: e for e in (FIG5_4, FIG5_5, FIG5_6, FIG5_7, FIG5_8, FIG5_9, FIG5_10)
+    e.name: e
+    for e in (FIG5_4, FIG5_5, FIG5_6, FIG5_7, FIG5_8, FIG5_9, FIG5_10, FIG5_6_SIMULTANEOUS)
 }

@@ -43,6 +43,7 @@ __all__ = [
     "fmt_t",
     "group_by",
     "markdown",
+    "output_name",
     "run_points",
     "save_figure",
     "setting_table",
@@ -93,6 +94,13 @@ class Options:
     save_runs: bool = False
     backend: str = "local"
     ray_address: str | None = None
+
+
+def output_name(name: str, seed: int) -> str:
+    """The file stem of experiment ``name``'s outputs on the seed set starting at ``seed``:
+    ``name`` for the first set (seed 0, the files the docs show), ``name_seed<seed>`` for any
+    other, so that the outputs of two seed sets never overwrite each other."""
+    return name if seed == 0 else f"{name}_seed{seed}"
 
 
 # -- running, with a per-process cache of shared settings -------------------------------------
@@ -405,7 +413,9 @@ def finish(
     csv_params: Sequence[str],
 ) -> dict[str, Any]:
     """Write ``name``'s PNG, CSV (one row per setting), JSON (summaries, set-up, timings,
-    ``extra``), Markdown table (and with ``save_runs`` every episode's row); print the table.
+    ``extra``), Markdown table (and with ``save_runs`` every episode's row), each atomically,
+    under the stem :func:`output_name` (``<name>`` for seed 0, ``<name>_seed<seed>``
+    otherwise); print the table.
 
     Returns:
         The JSON's content: ``name``, ``title``, ``runs``, ``seed``, ``jobs``, ``wall_time``,
@@ -413,7 +423,7 @@ def finish(
         ``extra`` keys, ``figure``, ``table``.
     """
     os.makedirs(opts.out_dir, exist_ok=True)
-    stem = os.path.join(opts.out_dir, name)
+    stem = os.path.join(opts.out_dir, output_name(name, opts.seed))
     figure(stem + ".png")
     write_csv(
         stem + ".csv",
@@ -455,7 +465,8 @@ def finish(
         "wall_time": wall,
         "cpu_time_episodes": cpu,
         "cpu_time_episodes_run_now": cpu_now,
-        "command": f"python -m baselines.reproduce {name} --runs {opts.runs} --jobs {opts.jobs}",
+        "command": f"python -m baselines.reproduce {name} --runs {opts.runs} --jobs {opts.jobs}"
+        + (f" --seed {opts.seed}" if opts.seed else ""),
         "summaries": summaries,
         **extra,
         "figure": stem + ".png",

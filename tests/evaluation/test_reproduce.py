@@ -17,6 +17,8 @@ from baselines.reproduction import common
 TINY = {
     "table4_2": {"team": (2,), "ranges": (2, 14)},
     "table4_2_outdated": {"team": (2,), "ranges": (2,)},
+    "table4_2_unvisited": {"team": (2,), "ranges": (2,)},
+    "fig4_9_unvisited": {"ranges": (2,), "n_uavs": 2},
     "table4_2_premerge": {"team": (2,)},
     "fig4_5": {"q": (0.2,)},
     "fig4_6": {"q": (0.2,), "n_uavs": 2},
@@ -26,6 +28,7 @@ TINY = {
     "fig5_4": {"team": (2,), "M": (1,), "theta_minus": (0.5,)},
     "fig5_5": {"ranges": (0, 14)},
     "fig5_6": {"team": (2,)},
+    "fig5_6_simultaneous": {"team": (2,), "algos": ("CS",)},
     "fig5_7": {"steps": 12},
     "fig5_8": {"sizes": (4,)},
     "fig5_9": {"team": (2,), "targets": (2,)},
@@ -39,7 +42,7 @@ TINY = {
     "beyond_failures": {"algos": ("DDI",), "probs": (0.0, 0.05)},
     "beyond_flight_time": {"algos": ("DDI",), "flight_times": (30,)},
     "beyond_no_fly": {"algos": ("US", "DDI")},
-    "beyond_delay": {"algos": ("CS",), "delays": (0, 2)},
+    "beyond_delay": {"algos": ("CS",), "delays": (0, 2), "merges": ("bu", "sdm")},
 }
 ENV = {4: {"grid_shape": (6, 7)}, 5: {"grid_shape": (5, 4)}, 6: {"max_cycles": 15},
        7: {"max_cycles": 150}}  # fmt: skip
@@ -112,6 +115,56 @@ def test_table4_2_outdated_runs_both_readings(tmp_path):
     assert readings == {(m, s) for m in ("all", "outdated") for s in ("AVG", "WIOG")}
     for s in result["summaries"][1:]:
         assert s["env_kwargs"].get("merge_receivers", "all") == s["merge_receivers"]
+
+
+def test_table4_2_unvisited_runs_both_readings_of_eq_4_4(tmp_path):
+    result = run("table4_2_unvisited", tmp_path, runs=3)
+    assert set(result["gains"]) == {"literal", "ignore"}
+    for s in result["summaries"][1:]:
+        # the default (Eq. 4.4 as printed) is not passed: those settings are Table 4.2's
+        assert s["env_kwargs"].get("avg_unvisited", "literal") == s["avg_unvisited"]
+    table = run("table4_2", tmp_path, runs=3)
+    ours = {(s["strategy"], s["n_uavs"], s["comm_range"]): s["mean_time"]
+            for s in table["summaries"] if s["strategy"] in ("AVG", "WIOG")}  # fmt: skip
+    for s in result["summaries"][1:]:
+        if s["avg_unvisited"] == "literal":
+            assert s["mean_time"] == ours[s["strategy"], s["n_uavs"], s["comm_range"]]
+
+
+def test_fig5_6_simultaneous_labels_both_readings(tmp_path):
+    result = run("fig5_6_simultaneous", tmp_path, runs=3)
+    labels = {(s["label"], s["env_kwargs"].get("merge_simultaneous", "fuse"))
+              for s in result["summaries"]}  # fmt: skip
+    assert labels == {("CS", "fuse"), ("CS (lowest index)", "lowest_index")}
+
+
+def test_beyond_delay_runs_sdm_beside_bu(tmp_path):
+    result = run("beyond_delay", tmp_path)
+    merges = {(s["label"], s["env_kwargs"].get("merge", "bu")) for s in result["summaries"]}
+    assert merges == {("CS", "bu"), ("CS (SDM)", "sdm")}
+
+
+def test_a_second_seed_set_writes_its_own_files(tmp_path):
+    first = run("fig4_9", tmp_path)
+    second = run("fig4_9", tmp_path, seed=100_000)
+    assert (tmp_path / "fig4_9.json").exists() and (tmp_path / "fig4_9_seed100000.json").exists()
+    for ext in ("png", "csv", "md"):
+        assert (tmp_path / f"fig4_9_seed100000.{ext}").exists()
+    assert json.loads((tmp_path / "fig4_9.json").read_text())["seed"] == 0
+    assert json.loads((tmp_path / "fig4_9_seed100000.json").read_text())["seed"] == 100_000
+    assert "--seed 100000" in second["command"] and "--seed" not in first["command"]
+    assert "seed 100000" in (tmp_path / "fig4_9_seed100000.md").read_text()
+
+
+def test_cli_runs_every_seed_set_and_refuses_overlapping_ones(tmp_path, capsys):
+    argv = ["fig6_8", "--runs", "2", "--out", str(tmp_path), "--no-progress"]
+    assert rp.main([*argv, "--seed", "0", "100000"]) == 0
+    assert (tmp_path / "fig6_8.json").exists() and (tmp_path / "fig6_8_seed100000.json").exists()
+    with pytest.raises(SystemExit):
+        rp.main([*argv, "--seed", "0", "1"])  # seeds 0, 1 and 1, 2 share seed 1
+    assert "overlap" in capsys.readouterr().err
+    assert rp.overlapping_seed_sets([0, rp.SECOND_SEED], [1000]) is None
+    assert rp.overlapping_seed_sets([0, 500], [1000]) is not None
 
 
 def test_settings_shared_by_experiments_run_once(tmp_path, monkeypatch):
