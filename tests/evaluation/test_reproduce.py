@@ -235,3 +235,23 @@ def test_unknown_experiments_and_sweep_keys_are_refused(capsys):
         rp.run_experiment("fig5_6", sweep={"teams": (2,)})
     with pytest.raises(SystemExit):
         rp.main(["fig9_9"])
+
+
+def test_seed_sets_side_by_side_and_verdicts(tmp_path, capsys):
+    from baselines.reproduction import seedsets
+
+    run("fig5_6", tmp_path)
+    run("fig5_6", tmp_path, seed=seedsets.SECOND_SEED)
+    assert seedsets.SECOND_SEED == rp.SECOND_SEED
+    sets = [seedsets.load("fig5_6", str(tmp_path), s) for s in (0, seedsets.SECOND_SEED)]
+    table = seedsets.side_by_side(*sets)
+    assert table.count("\n") == len(sets[0]["summaries"]) + 1 and "T ± CI (set 2)" in table
+    x = {"mean_time": 10.0, "time_ci95": 1.0}
+    assert seedsets.verdict(x, {"mean_time": 12.5, "time_ci95": 1.0}) == "<"
+    assert seedsets.verdict(x, {"mean_time": 11.5, "time_ci95": 1.0}) == "~"
+    assert seedsets.verdict({"mean_time": 14.0, "time_ci95": 1.0}, x) == ">"
+    marks = seedsets.compare(sets, "label=CS", "label=DDI", "n_uavs")
+    assert [v for v, _ in marks] == [2] and len(marks[0][1]) == 2
+    assert seedsets.main(["fig5_6", "--out", str(tmp_path), "--order", "label=CS", "label=DDI",
+                          "n_uavs"]) == 0  # fmt: skip
+    assert "n_uavs = 2: set 1" in capsys.readouterr().out
