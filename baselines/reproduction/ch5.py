@@ -3,7 +3,9 @@
 Set-up: 10 x 10 cells, targets uniformly random, all UAVs and the ground station start at
 (1, 1) 1-based = (0, 0), r = 14 (unlimited on 10 x 10), B = 1, M = 1, θ− = 0.5, p = 0.9,
 q = 0.2, θ+ = 0.99, built-in TSP/MTSP solver, unless the figure varies them. US, CS and DCS
-also start at the ground station. Our readings are marked *.
+also start at the ground station. All maps are merged by BU with simultaneous observations fused
+(``merge_simultaneous="fuse"``, the env's default); ``fig5_6_simultaneous`` adds Eq. 4.3's
+lowest-index tie (``"lowest_index"``). Our readings are marked *.
 """
 
 from __future__ import annotations
