@@ -167,8 +167,8 @@ def save_model(path: str | Path, algo: str, dims: Mapping[str, int], net: Mappin
         "dims": dict(dims),
         "net": dict(net),
         "share_param_critic": bool(share_param_critic),
-        "actor": actor.state_dict(),
-        "critic": critic.state_dict(),
+        "actor": {k: v.cpu() for k, v in actor.state_dict().items()},  # loads on any machine
+        "critic": {k: v.cpu() for k, v in critic.state_dict().items()},
     }
     tmp = path.with_name(path.name + ".tmp")
     torch.save(blob, tmp)
@@ -218,6 +218,29 @@ def read_run(path: str | Path) -> tuple[Path, dict[str, Any]]:
     return model, cfg
 
 
+def resolve_device(device: str) -> Any:
+    """The ``torch.device`` of a run's ``device`` setting: ``"cpu"``, ``"cuda"``, ``"cuda:N"``,
+    ``"mps"``, or ``"auto"`` (CUDA when available, else the CPU, as SB3's ``"auto"``).
+
+    Raises:
+        ValueError: a CUDA or MPS device this machine's torch cannot use (named).
+    """
+    import torch
+
+    name = str(device)
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    if name.startswith("cuda"):
+        count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+        index = int(name.partition(":")[2] or 0)
+        if index >= count:
+            raise ValueError(f"device {name!r}: this torch ({torch.__version__}) sees "
+                             f"{count} CUDA device(s); use 'cpu' or 'auto'")  # fmt: skip
+    if name == "mps" and not torch.backends.mps.is_available():
+        raise ValueError("device 'mps': torch.backends.mps.is_available() is False; use 'cpu'")
+    return torch.device(name)
+
+
 def masked_actions(logits: Any, masks: Any, deterministic: bool, generator: Any = None) -> Any:
     """Actions ``(...)`` int64 from logits ``(..., n)`` and bool masks ``(..., n)``: the argmax,
     or a sample (Gumbel-max, from ``generator``) of the masked categorical."""
@@ -225,7 +248,8 @@ def masked_actions(logits: Any, masks: Any, deterministic: bool, generator: Any 
 
     masked = logits.masked_fill(~masks, -math.inf)
     if not deterministic:
-        u = torch.rand(masked.shape, generator=generator, dtype=masked.dtype)
+        u = torch.rand(masked.shape, generator=generator, dtype=masked.dtype,
+                       device=masked.device)  # fmt: skip
         masked = masked - torch.log(-torch.log(u.clamp_min(1e-20)))
     return masked.argmax(dim=-1)
 
@@ -337,6 +361,7 @@ def evaluate_model(
 
     from uavsurv_envs.vector import make_vector_env
 
+    device = next(actor.parameters()).device  # the logits come back to the CPU for sampling
     slots = min(n_episodes, max_slots)
     venv = make_vector_env(cfg["env"], slots, seed,
                            **{k: _tuples(v) for k, v in cfg["env_kwargs"].items()})  # fmt: skip
@@ -350,7 +375,7 @@ def evaluate_model(
         x = torch.from_numpy(features(obs.reshape(slots * a, -1), agent_index))
         masks = torch.from_numpy(infos["action_mask"].reshape(slots * a, -1).view(np.bool_))
         with torch.no_grad():
-            actions = masked_actions(actor(x), masks, deterministic, generator)
+            actions = masked_actions(actor(x.to(device)).cpu(), masks, deterministic, generator)
         seeds = infos["episode_seed"]
         obs, _, _, _, infos = venv.step(actions.numpy().reshape(slots, a))
         for j, k in enumerate(infos.get("done_slots", np.zeros(0, np.int64)).tolist()):

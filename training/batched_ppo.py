@@ -29,6 +29,14 @@ Run folder (as the SB3 path's, :mod:`training.train`): ``config.yaml``, ``versio
 ``imitation.json``, ``tb/`` (TensorBoard scalars) and ``learning_curve.png`` (search time or g
 of the periodic evaluations; needs matplotlib).
 
+Device (``device``: ``cpu``, ``cuda``, ``cuda:N``, ``mps`` or ``auto``): the learner — the
+networks, the rollout buffers, ClipPPOLoss, GAE and the cloning data — lives there; the vector
+env, the input features and the shaping stay numpy on the CPU, and each step's inputs are
+copied to the device and the actions back (one transfer of ``N x A`` rows each way). The
+rollout's samples are drawn on the device; saved models hold CPU tensors, and the periodic
+evaluation samples on the CPU. A device this torch cannot use is refused before anything is
+written. (This machine has no GPU: only ``cpu`` is measured and tested here.)
+
 Randomness: torch's initialisation from ``seed``; the rollout's samples and the minibatch
 order from their own ``torch.Generator`` streams (seeded from ``seed``); the env's episodes
 from the vector env's per-slot seeds ``seed, seed + 1, ...``. The same seed on the same
@@ -148,6 +156,10 @@ def check_args(args: Any) -> Any:
     if algo == "ippo" and args.critic == "central":
         raise ValueError("ippo's critic is the UAV's own input; a central critic is algo: mappo")
     ppo = ppo_settings(args.algo_kwargs, args.n_envs)
+    if args.device != "cpu":
+        from .batched_policy import resolve_device
+
+        resolve_device(args.device)  # refused now, before anything is written, if absent
     # The SB3 path's buffer estimate with this trainer's rollout length (frames_per_batch /
     # n_envs steps of n_envs x A rows; the MAPPO picture comes on top), not PPO's n_steps 2048.
     steps = {"n_steps": ppo["frames_per_batch"] // args.n_envs}
@@ -193,6 +205,7 @@ class Trainer:
 
         from uavsurv_envs.torchrl_env import GROUP, make_torchrl_env
 
+        from .batched_policy import resolve_device
         from .features import search_potential
         from .policy import _tuples, features_for
 
@@ -213,8 +226,11 @@ class Trainer:
         probe = critic_picture(cfg["env"], venv.state(), venv.action_masks(), self.config)
         self.dims = {"n_agents": self.a, "n_actions": self.env.n_actions,
                      "actor_dim": self.features.dim, "critic_dim": int(probe.shape[1])}  # fmt: skip
+        self.device = resolve_device(cfg.get("device", "cpu"))
         self.actor, self.critic = build_networks(self.algo, self.dims, self.net,
                                                  self.ppo["share_param_critic"])  # fmt: skip
+        self.actor.to(self.device)
+        self.critic.to(self.device)
         shaping = dict(cfg.get("shaping") or {})
         self.w_h, self.w_c = float(shaping.get("entropy", 0.0)), float(shaping.get("confirm", 0.0))
         self.theta_plus = float(getattr(self.config, "theta_plus", 0.99))
@@ -264,25 +280,28 @@ class Trainer:
             done=(GROUP, "done"),
             terminated=(GROUP, "terminated"),
         )
+        self.loss.to(self.device)
         self.params = [*self.actor.parameters(), *self.critic.parameters()]
         self.optimizer = torch.optim.Adam(self.params, lr=p["lr"], eps=1e-5)
         seed = int(cfg["seed"])
-        self.sample_gen = torch.Generator().manual_seed(seed * 2 + 1)
+        # samples on the learner's device; minibatch orders on the CPU (the same on any device)
+        self.sample_gen = torch.Generator(device=self.device).manual_seed(seed * 2 + 1)
         self.batch_gen = torch.Generator().manual_seed(seed * 2 + 2)
         t, n, a = self.steps, self.n, self.a
+        dev = self.device
         self.buf = {
-            "x": torch.zeros(t, n, a, self.dims["actor_dim"]),
-            "mask": torch.zeros(t, n, a, self.env.n_actions, dtype=torch.bool),
-            "action": torch.zeros(t, n, a, dtype=torch.int64),
-            "log_prob": torch.zeros(t, n, a),
-            "value": torch.zeros(t, n, a, 1),
-            "next_value": torch.zeros(t, n, a, 1),
-            "reward": torch.zeros(t, n, a, 1),
-            "done": torch.zeros(t, n, a, 1, dtype=torch.bool),
-            "terminated": torch.zeros(t, n, a, 1, dtype=torch.bool),
+            "x": torch.zeros(t, n, a, self.dims["actor_dim"], device=dev),
+            "mask": torch.zeros(t, n, a, self.env.n_actions, dtype=torch.bool, device=dev),
+            "action": torch.zeros(t, n, a, dtype=torch.int64, device=dev),
+            "log_prob": torch.zeros(t, n, a, device=dev),
+            "value": torch.zeros(t, n, a, 1, device=dev),
+            "next_value": torch.zeros(t, n, a, 1, device=dev),
+            "reward": torch.zeros(t, n, a, 1, device=dev),
+            "done": torch.zeros(t, n, a, 1, dtype=torch.bool, device=dev),
+            "terminated": torch.zeros(t, n, a, 1, dtype=torch.bool, device=dev),
         }
         if self.central:
-            self.buf["picture"] = torch.zeros(t, n, self.dims["critic_dim"])
+            self.buf["picture"] = torch.zeros(t, n, self.dims["critic_dim"], device=dev)
         self.td = self.env.reset()
         self._phi = self._phi_of(self.td)
         self.agent_steps = 0
@@ -301,12 +320,12 @@ class Trainer:
         raw = td.get((GROUP, "observation")).numpy()
         masks = td.get((GROUP, "action_mask"))
         x = torch.from_numpy(self.features(raw.reshape(self.n * self.a, -1), self.agent_index))
-        x = x.view(self.n, self.a, -1)
+        x = x.view(self.n, self.a, -1).to(self.device)
         if not self.central:
-            return x, masks, x
+            return x, masks.to(self.device), x
         state = td.get("state").numpy()
         picture = critic_picture(self.cfg["env"], state, masks.numpy().view(np.int8), self.config)
-        return x, masks, torch.from_numpy(picture)
+        return x, masks.to(self.device), torch.from_numpy(picture).to(self.device)
 
     def _phi_of(self, td: Any) -> np.ndarray | None:
         """``(N,)`` shaping potentials of the UAVs' maps (None without shaping)."""
@@ -346,7 +365,7 @@ class Trainer:
                 b["value"][t] = value
                 if self.central:
                     b["picture"][t] = critic_in
-                td.set((GROUP, "action"), action)
+                td.set((GROUP, "action"), action.cpu())
                 stepped, td = env.step_and_maybe_reset(td)
                 nxt = stepped.get("next")
                 reward = nxt.get((GROUP, "reward"))[:, 0, 0].numpy().astype(np.float64)
@@ -356,8 +375,8 @@ class Trainer:
                     reward = reward + np.where(done, 0.0, gamma * phi_next) - self._phi
                     self._phi = phi_next
                 b["reward"][t] = torch.from_numpy(reward.astype(np.float32)).view(-1, 1, 1)
-                b["done"][t] = nxt.get((GROUP, "done"))
-                b["terminated"][t] = nxt.get((GROUP, "terminated"))
+                b["done"][t] = nxt.get((GROUP, "done")).to(self.device)
+                b["terminated"][t] = nxt.get((GROUP, "terminated")).to(self.device)
                 x, masks, critic_in = self.inputs(td)
                 value = self.critic(critic_in)
                 next_value = value
@@ -365,7 +384,7 @@ class Trainer:
                 if cut.any():  # a time limit: bootstrap from the episode's final observation
                     final = self.inputs(nxt)[2]
                     next_value = value.clone()
-                    rows = torch.from_numpy(np.flatnonzero(cut))
+                    rows = torch.from_numpy(np.flatnonzero(cut)).to(self.device)
                     next_value[rows] = self.critic(final[rows])
                 b["next_value"][t] = next_value
                 self._collect_episodes()
@@ -422,7 +441,7 @@ class Trainer:
         sums: dict[str, float] = {}
         count = 0
         for _ in range(p["num_epochs"]):
-            order = torch.randperm(frames, generator=self.batch_gen)
+            order = torch.randperm(frames, generator=self.batch_gen).to(self.device)
             sums, count = {}, 0
             for lo in range(0, frames - size + 1, size):
                 mb = flat[order[lo : lo + size]]
@@ -450,16 +469,18 @@ class Trainer:
         demo_cfg = {**self.cfg, "critic": "central" if self.central else "local"}
         demo = collect(demo_cfg, settings)
         d = self.dims["actor_dim"]
-        self.demo = {
+        parts = {
             "x": torch.from_numpy(demo.x[:, :d]),
             "critic": torch.from_numpy(demo.x[:, d:] if self.central else demo.x),
             "action": torch.from_numpy(demo.actions),
             "mask": torch.from_numpy(demo.masks > 0),
             "return": torch.from_numpy(demo.returns),
         }
+        self.demo = {k: v.to(self.device) for k, v in parts.items()}
         weights = None
         if settings.get("class_weights", "none") == "balanced":
-            weights = torch.as_tensor(demo.class_weights(self.env.n_actions), dtype=torch.float32)
+            weights = torch.as_tensor(demo.class_weights(self.env.n_actions), dtype=torch.float32,
+                                      device=self.device)  # fmt: skip
         self.imitation = {**dict(settings), "weights": weights}
         stats: dict[str, Any] = {"expert": settings["expert"],
                                  "collect_seconds": time.perf_counter() - start}  # fmt: skip
@@ -471,7 +492,7 @@ class Trainer:
         loss_mean = acc_mean = math.nan
         t0 = time.perf_counter()
         for _ in range(int(settings["epochs"])):
-            order = torch.randperm(m, generator=gen)
+            order = torch.randperm(m, generator=gen).to(self.device)
             losses, accs = [], []
             for lo in range(0, m - size + 1, size):
                 idx = order[lo : lo + size]
@@ -518,7 +539,7 @@ class Trainer:
         m = len(self.demo["action"])
         size = min(int(s["batch_size"]), m)
         for _ in range(int(s["steps_per_rollout"])):
-            idx = torch.randint(0, m, (size,), generator=self.batch_gen)
+            idx = torch.randint(0, m, (size,), generator=self.batch_gen).to(self.device)
             loss, _ = self._imitation_loss(idx, 0.0)
             self.optimizer.zero_grad(set_to_none=True)
             (coef * loss).backward()

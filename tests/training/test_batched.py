@@ -343,6 +343,20 @@ def test_search_fast_config_is_valid(tmp_path):
         assert args.env_kwargs["grid_shape"] == [8, 8] and args.env_kwargs["n_uavs"] == 2
 
 
+def test_a_device_this_machine_lacks_is_refused_before_anything_is_written(tmp_path):
+    """device: the learner's torch device; one torch cannot use is refused by check_args."""
+    from training.batched_policy import resolve_device
+    from training.train import check_args
+
+    assert resolve_device("cpu") == torch.device("cpu")
+    assert resolve_device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
+    count = torch.cuda.device_count() if torch.cuda.is_available() else 0
+    args = _tiny_args(tmp_path / "x", "mappo", [], device=f"cuda:{count}")
+    with pytest.raises(ValueError, match=f"device 'cuda:{count}'.*{count} CUDA device"):
+        check_args(args)
+    assert not (tmp_path / "x").exists()
+
+
 def test_the_buffer_estimate_is_the_batched_rollout(tmp_path):
     """The memory check counts frames_per_batch / n_envs steps (not PPO's n_steps 2,048): a
     large batch of short rollouts is accepted; one beyond the machine is refused naming
