@@ -88,7 +88,9 @@ Observations
 
 Infos
     ``infos[agent]``: ``action_mask`` (int8, 5), ``cell`` (row, col), ``detection`` (0/1 outcome
-    of this step, None at reset), ``neighbours`` (holders directly linked this step), ``step``.
+    of this step, -1 at reset and for a UAV lost in this step; a Python int at
+    every step, no None: up to 0.3.0 it was None at reset), ``neighbours`` (holders directly
+    linked this step), ``step``.
     On the last step of an episode every agent's info has ``episode``: ``search_time`` T,
     ``terminated``, ``truncated``, ``declared_by``, ``declared_cells``, ``n_declared``,
     ``false_declarations``, ``missed_targets``, ``error`` (some declared cell is empty, section
@@ -100,7 +102,9 @@ Infos
     shape at every step -- ``action_mask`` int8 (5,), ``cell`` int64 (2,), ``detection`` int8
     (-1 at reset), ``neighbours`` int8 (H,), 1 for each holder (UAVs, then the ground station)
     directly linked, ``step`` int64 -- and the episode statistics are only in
-    ``env.last_episode``.
+    ``env.last_episode``. The default ``"python"`` infos cannot be stacked so (``neighbours``
+    is a tuple of names whose length changes, ``episode`` a dict of the last step):
+    ``PettingZooWrapper(env=search_v0.parallel_env(info_format="arrays"), use_mask=True)``.
 
 Missions beyond the thesis (chapter 7's future work; every one off by default)
     *UAV loss* (``uav_failure_prob``, and ``reset(options={"failures": {"uav_1": 40}})``: uav_1

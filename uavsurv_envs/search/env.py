@@ -270,7 +270,8 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
             return self._array_infos(masks, rows.tolist(), cols.tolist(), detection)
         cells = self._cells
         pos = core.pos[b].tolist()
-        det = core.detection[b].tolist() if detection else None
+        # -1 at reset (no reading yet), as in the "arrays" format: an int at every step
+        det = core.detection[b].tolist() if detection else [-1] * core.n_uavs
         t = int(core.t[b])
         if self._const_names is not None and not core.losses_possible:
             neighbours = self._const_names  # complete graph: the same sets every step
@@ -284,7 +285,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
             infos[a] = {
                 "action_mask": masks[i],
                 "cell": cells[pos[i]],
-                "detection": det[i] if detection else None,
+                "detection": det[i],
                 "neighbours": neighbours[i],
                 "step": t,
             }
