@@ -89,3 +89,17 @@ def test_a_collector_over_the_batched_env_auto_resets_finished_episodes():
         assert bool((traj[:, 1:] != traj[:, :-1])[done[:, :-1]].all())
         seeds = data["episode_seed"]
         assert bool((seeds[:, 1:] != seeds[:, :-1])[done[:, :-1]].all())
+
+
+@pytest.mark.parametrize("env_id", ["uavsurv/SearchCoordinator-v0",
+                                    "uavsurv/ObservationCoordinator-v0"])  # fmt: skip
+def test_gym_env_makes_the_coordinators_with_default_arguments(env_id):
+    """TorchRL's GymEnv passes ``frameskip``; the coordinators refuse it with Python's wording,
+    on which GymEnv retries without it (and skips frames itself)."""
+    from torchrl.envs import GymEnv
+
+    env = GymEnv(env_id)
+    td = env.rollout(3)
+    assert td.batch_size == (3,)
+    assert td["observation"].shape[1:] == env.observation_spec["observation"].shape
+    env.close()

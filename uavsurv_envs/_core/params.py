@@ -186,8 +186,12 @@ def resolve(
         for k in unknown:
             close = difflib.get_close_matches(str(k), names, n=1)
             hints.append(f"{k!r}" + (f" (did you mean {close[0]!r}?)" if close else ""))
+        # Python's own wording for the first one ("got an unexpected keyword argument 'x'"),
+        # which callers match to drop an optional argument (TorchRL's GymEnv retries without
+        # ``frameskip`` on it); the rest and the valid arguments follow.
+        more = f", and {', '.join(hints[1:])}" if len(hints) > 1 else ""
         raise TypeError(
-            f"{owner} got unexpected keyword argument(s) {', '.join(hints)}; "
+            f"{owner} got an unexpected keyword argument {hints[0]}{more}; "
             f"valid arguments: {', '.join(names)}"
         )
     values: dict[str, Any] = {}

@@ -447,3 +447,29 @@ def test_large_team_memory_grows_with_links_not_with_a_squared_cells(merge):
     finally:
         tracemalloc.stop()
     assert peak < 48 * 2**20
+
+
+def test_default_infos_hold_no_none_detection_is_minus_one_at_reset():
+    """The default ("python") infos: Python values, none of them None; ``detection`` is the int
+    -1 at reset (no reading yet), as in the "arrays" format, and 0/1 after a step."""
+    env = search_v0.parallel_env(**small())
+    _, infos = env.reset(seed=0)
+    for info in infos.values():
+        assert not any(v is None for v in info.values())
+        assert type(info["detection"]) is int and info["detection"] == -1
+        assert type(info["cell"]) is tuple and type(info["step"]) is int
+    *_, infos = env.step({a: 0 for a in env.agents})
+    assert all(type(i["detection"]) is int and i["detection"] in (0, 1) for i in infos.values())
+
+
+def test_an_unknown_keyword_has_pythons_wording_and_a_suggestion():
+    """Python's "got an unexpected keyword argument 'x'" (what wrappers such as TorchRL's
+    GymEnv match to drop an optional argument), with the closest valid name."""
+    with pytest.raises(TypeError, match=r"got an unexpected keyword argument 'frameskip'"):
+        search_v0.parallel_env(frameskip=1)
+    with pytest.raises(
+        TypeError,
+        match=r"got an unexpected keyword argument 'comm_rang' \(did you mean 'comm_range'\?\), "
+        r"and 'frameskip'; valid arguments: scenario, ",
+    ):
+        search_v0.parallel_env(comm_rang=2.0, frameskip=1)
