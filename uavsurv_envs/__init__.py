@@ -8,7 +8,9 @@ Importing the package registers:
   ``uavsurv/observation-v0`` (multi-scale observation of moving targets, chapters 3 and 6).
 * Gymnasium ids for single-agent centralized coordinators (``gymnasium.make(id, **kwargs)``):
   ``uavsurv/SearchCoordinator-v0`` and ``uavsurv/ObservationCoordinator-v0`` (aliases:
-  ``uavsurv_envs/SearchCoordinator-v0``, ``uavsurv_envs/ObservationCoordinator-v0``).
+  ``uavsurv_envs/SearchCoordinator-v0``, ``uavsurv_envs/ObservationCoordinator-v0``);
+  ``gymnasium.make_vec(id, num_envs)`` steps them batched (same-step autoreset;
+  :class:`uavsurv_envs.coordinator.SearchCoordinatorVectorEnv`).
 
 No environment module is imported here; entry points are strings resolved on ``make``.
 """
@@ -34,15 +36,20 @@ def _register() -> None:
         if env_id not in pettingzoo.aec_registry:
             pettingzoo.register("aec", env_id, entry_point=f"{module}:env")
 
+    # The coordinators and their batched vector envs (gymnasium.make_vec's vector_entry_point).
     coordinators = {
-        "SearchCoordinator-v0": "uavsurv_envs.coordinator:SearchCoordinatorEnv",
-        "ObservationCoordinator-v0": "uavsurv_envs.coordinator:ObservationCoordinatorEnv",
+        "SearchCoordinator-v0": "uavsurv_envs.coordinator:SearchCoordinator",
+        "ObservationCoordinator-v0": "uavsurv_envs.coordinator:ObservationCoordinator",
     }
     # One namespace, "uavsurv", for every id; the first Gymnasium ids stay as aliases.
     for name, entry_point in coordinators.items():
         for namespace in ("uavsurv", "uavsurv_envs"):
             if f"{namespace}/{name}" not in gymnasium.registry:
-                gymnasium.register(id=f"{namespace}/{name}", entry_point=entry_point)
+                gymnasium.register(
+                    id=f"{namespace}/{name}",
+                    entry_point=f"{entry_point}Env",
+                    vector_entry_point=f"{entry_point}VectorEnv",
+                )
 
 
 _register()

@@ -41,8 +41,18 @@ Infos
     ``episode_stats`` (the ParallelEnv's ``infos[agent]["episode"]``; not ``episode``, which
     Gymnasium's and SB3's monitors write).
 
+Batched: ``gymnasium.make_vec(id, num_envs=N, **env_kwargs)``
+    The registered ``vector_entry_point`` (the default ``vectorization_mode`` of ``make_vec``
+    for these ids): :class:`SearchCoordinatorVectorEnv` / :class:`ObservationCoordinatorVectorEnv`,
+    a ``gymnasium.vector.VectorEnv`` stepping the ``N`` episodes in one call of the batched
+    core, with ``AutoresetMode.SAME_STEP`` (``final_obs`` / ``final_info`` in the infos) and
+    seeds ``s + k`` for slot ``k`` as ``SyncVectorEnv`` (documentation:
+    :class:`_CoordinatorVectorEnv`). ``vectorization_mode="sync"`` still builds a
+    ``SyncVectorEnv`` of single coordinators.
+
 Version history
-    v0: initial release.
+    v0: initial release; ``vector_entry_point`` added in 0.3.1 (``make_vec`` built a
+    ``SyncVectorEnv`` before).
 """
 
 from __future__ import annotations
@@ -53,14 +63,18 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
+from uavsurv_envs import validation
 from uavsurv_envs.multiscale.core import OWN_FEATURES, TARGET_FEATURES
 from uavsurv_envs.multiscale.env import MultiScaleObservationEnv
 from uavsurv_envs.multiscale.quadtree import N_MOVES
 from uavsurv_envs.search.env import CooperativeSearchEnv
+from uavsurv_envs.search.views import state_channels
 
 __all__ = [
     "ObservationCoordinatorEnv",
+    "ObservationCoordinatorVectorEnv",
     "SearchCoordinatorEnv",
+    "SearchCoordinatorVectorEnv",
     "observation_coordinator_batch",
     "observation_coordinator_obs",
     "search_coordinator_batch",
@@ -206,8 +220,14 @@ class SearchCoordinatorEnv(_Coordinator):
         env = CooperativeSearchEnv(**env_kwargs)
         super().__init__(env, env.action_space(env.possible_agents[0]).n)
         rows, cols = env.config.grid_shape
-        channels = env.state_space.shape[0] - int(env.config.state_targets)
-        self.observation_space = spaces.Box(0.0, 1.0, (channels, rows, cols), np.float32)
+        self.observation_space = spaces.Box(
+            0.0, 1.0, (self.channels(env.config), rows, cols), np.float32
+        )
+
+    @staticmethod
+    def channels(config: Any) -> int:
+        """Channels of the observation: the state's without the true-target one."""
+        return state_channels(config) - int(config.state_targets)
 
     def _observe(self, infos: dict[str, dict[str, Any]]) -> np.ndarray:
         return search_coordinator_obs(self.parallel_env)
@@ -223,9 +243,184 @@ class ObservationCoordinatorEnv(_Coordinator):
     def __init__(self, **env_kwargs: Any) -> None:
         env = MultiScaleObservationEnv(**env_kwargs)
         super().__init__(env, env.action_space(env.possible_agents[0]).n)
-        cfg = env.config
-        size = 1 + (OWN_FEATURES + N_MOVES) * cfg.n_uavs + TARGET_FEATURES * cfg.n_targets
-        self.observation_space = spaces.Box(0.0, 1.0, (size,), np.float32)
+        self.observation_space = spaces.Box(0.0, 1.0, (self.size(env.config),), np.float32)
+
+    @staticmethod
+    def size(config: Any) -> int:
+        """Length of the observation (layout in the module docstring)."""
+        return 1 + (OWN_FEATURES + N_MOVES) * config.n_uavs + TARGET_FEATURES * config.n_targets
 
     def _observe(self, infos: dict[str, dict[str, Any]]) -> np.ndarray:
         return observation_coordinator_obs(self.parallel_env, infos)
+
+
+# --------------------------------------------------------------------------- vector coordinators
+
+
+class _CoordinatorVectorEnv(gymnasium.vector.VectorEnv):
+    """``num_envs`` coordinator episodes stepped together on the batched core (the vector env of
+    :mod:`uavsurv_envs.vector`); what ``gymnasium.make_vec(id, num_envs)`` builds.
+
+    Spaces: ``single_observation_space`` / ``single_action_space`` are the coordinator's
+    (``Box``, ``MultiDiscrete([n_actions] * A)``); ``observation_space`` / ``action_space``
+    their batches (``(N, *obs_shape)`` float32, ``(N, A)`` int64). Rewards ``(N,)`` float64,
+    terminated / truncated ``(N,)`` bool.
+
+    Auto-reset: ``metadata["autoreset_mode"]`` is ``AutoresetMode.SAME_STEP``. When episode
+    ``k`` ends in a step, it is reset in that step: the returned observation is the first of
+    its next episode; ``infos["final_obs"]`` (an object array of ``N``, None where no episode
+    ended; ``infos["_final_obs"]`` marks where one did) holds the last observation, and
+    ``infos["final_info"]`` (with ``infos["_final_info"]``) holds ``episode_stats`` (the
+    ParallelEnv's episode dict, an object array), ``final_return`` and ``final_length``.
+    Every step's infos have ``action_mask`` ``(N, A, n_actions)`` int8 and ``episode_seed``
+    ``(N,)`` of the returned observation (and ``alive``, ``battery`` with those missions).
+
+    Seeds: ``reset(seed=s)`` seeds the episodes ``s + k + i * N`` (the ``i``-th episode of slot
+    ``k``; its first is ``s + k``, the seed ``SyncVectorEnv`` gives sub-env ``k``), each
+    exactly the single coordinator's ``reset(seed=s + k + i * N)`` given the same actions.
+    ``reset()`` without a seed starts every slot's next episode of that sequence (the first
+    one draws ``s`` from OS entropy). A list of seeds and ``options`` are not supported.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "autoreset_mode": gymnasium.vector.AutoresetMode.SAME_STEP,
+        "render_modes": [],
+    }
+    env_name = ""
+    single_env_class: Any = None
+
+    def __init__(self, num_envs: int = 1, **env_kwargs: Any) -> None:
+        from uavsurv_envs.vector import make_vector_env
+
+        self.batch = make_vector_env(self.env_name, n_envs=num_envs, **env_kwargs)
+        self.num_envs = self.batch.n_envs
+        self.n_uavs = self.batch.n_uavs
+        self.n_actions = self.batch.n_actions
+        self.render_mode = None
+        self.single_observation_space = self._single_observation_space(self.batch.config)
+        self.single_action_space = spaces.MultiDiscrete(
+            np.full(self.n_uavs, self.n_actions, dtype=np.int64)
+        )
+        self.observation_space = gymnasium.vector.utils.batch_space(
+            self.single_observation_space, self.num_envs
+        )
+        self.action_space = gymnasium.vector.utils.batch_space(
+            self.single_action_space, self.num_envs
+        )
+        self._started = False
+
+    @staticmethod
+    def _single_observation_space(config: Any) -> spaces.Box:
+        raise NotImplementedError
+
+    def _observe(self) -> np.ndarray:
+        raise NotImplementedError
+
+    def reset(
+        self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Start an episode in every slot (seeds: class docstring)."""
+        if options:
+            raise ValueError(f"options are not supported by the vector coordinator, got {options}")
+        if seed is not None and not isinstance(seed, (int, np.integer)):
+            raise ValueError(
+                "seed must be an int or None (slot k plays the seeds s + k + i * num_envs), got "
+                f"{type(seed).__name__}"
+            )
+        b = self.batch
+        if seed is not None:
+            b.reset(seed=int(seed))  # episode i = 0 of every slot, from the new base seed
+        else:
+            b._start(np.arange(self.num_envs))  # the next episode of every slot
+            b._needs_reset = False
+        self._started = True
+        return self._observe(), b._infos()
+
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Step every episode with its row of ``actions`` ``(N, A)``; finished episodes are reset
+        in the same step (class docstring)."""
+        if not self._started:
+            raise RuntimeError("call reset() before step()")
+        b = self.batch
+        acts = validation.check_action_array(actions, (self.num_envs, self.n_uavs), self.n_actions)
+        rewards, terminated, truncated = b.core.step(acts.astype(np.int64, copy=False))
+        b.episode_return += rewards
+        b.episode_length += 1
+        done = terminated | truncated
+        obs = self._observe()
+        if not done.any():
+            return obs, rewards, terminated, truncated, b._infos()
+        slots = np.flatnonzero(done)
+        final_obs = np.full(self.num_envs, None, dtype=object)
+        stats = np.full(self.num_envs, None, dtype=object)
+        for k in slots.tolist():
+            final_obs[k] = obs[k].copy()
+            stats[k] = b.core.episode_stats(k)
+        final_info = {
+            "episode_stats": stats,
+            "_episode_stats": done.copy(),
+            "final_return": np.where(done, b.episode_return, 0.0),
+            "_final_return": done.copy(),
+            "final_length": np.where(done, b.episode_length, 0),
+            "_final_length": done.copy(),
+        }
+        b._start(slots)
+        obs = self._observe()
+        infos = b._infos()
+        infos.update(final_obs=final_obs, _final_obs=done.copy(), final_info=final_info,
+                     _final_info=done.copy())  # fmt: skip
+        return obs, rewards, terminated, truncated, infos
+
+    def action_masks(self) -> np.ndarray:
+        """``(N, A * n_actions)`` bool: each episode's UAV masks concatenated (the single
+        coordinator's ``action_masks()`` per row)."""
+        return self.batch.action_masks().reshape(self.num_envs, -1).astype(bool)
+
+    def close_extras(self, **kwargs: Any) -> None:
+        self.batch.close()
+
+
+class SearchCoordinatorVectorEnv(_CoordinatorVectorEnv):
+    """``num_envs`` :class:`SearchCoordinatorEnv` episodes on the batched search core
+    (``gymnasium.make_vec("uavsurv/SearchCoordinator-v0", num_envs)``; documentation:
+    :class:`_CoordinatorVectorEnv`).
+
+    Args:
+        num_envs: number of episodes stepped together.
+        **env_kwargs: arguments of the search ParallelEnv (rendering is not supported).
+    """
+
+    env_name = "search"
+
+    @staticmethod
+    def _single_observation_space(config: Any) -> spaces.Box:
+        core_channels = SearchCoordinatorEnv.channels(config)
+        return spaces.Box(0.0, 1.0, (core_channels, *config.grid_shape), np.float32)
+
+    def _observe(self) -> np.ndarray:
+        return search_coordinator_batch(self.batch.state(), self.batch.config.state_targets)
+
+
+class ObservationCoordinatorVectorEnv(_CoordinatorVectorEnv):
+    """``num_envs`` :class:`ObservationCoordinatorEnv` episodes on the batched observation core
+    (``gymnasium.make_vec("uavsurv/ObservationCoordinator-v0", num_envs)``; documentation:
+    :class:`_CoordinatorVectorEnv`).
+
+    Args:
+        num_envs: number of episodes stepped together.
+        **env_kwargs: arguments of the observation ParallelEnv (rendering is not supported).
+    """
+
+    env_name = "observation"
+
+    @staticmethod
+    def _single_observation_space(config: Any) -> spaces.Box:
+        return spaces.Box(0.0, 1.0, (ObservationCoordinatorEnv.size(config),), np.float32)
+
+    def _observe(self) -> np.ndarray:
+        cfg = self.batch.config
+        return observation_coordinator_batch(
+            self.batch.state(), self.batch.action_masks(), cfg.n_uavs, cfg.n_targets
+        )

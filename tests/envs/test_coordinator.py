@@ -118,3 +118,61 @@ def test_the_old_ids_are_aliases():
         new = gymnasium.spec(f"uavsurv/{name}")
         old = gymnasium.spec(f"uavsurv_envs/{name}")
         assert new.entry_point == old.entry_point
+
+
+@pytest.mark.parametrize(("env_id", "kwargs"), CASES)
+def test_make_vec_builds_the_batched_vector_env_with_same_step_autoreset(env_id, kwargs):
+    """``make_vec(..., vectorization_mode="vector_entry_point")``: a Gymnasium ``VectorEnv``
+    with batched spaces, same-step autoreset as declared, and slot ``k``'s episodes those of
+    the single coordinator with seeds ``s + k + i * N``."""
+    n, seed, slot = 4, 11, 2
+    venv = gymnasium.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point",
+                              **kwargs)  # fmt: skip
+    assert isinstance(venv, gymnasium.vector.VectorEnv)
+    assert venv.metadata["autoreset_mode"] is gymnasium.vector.AutoresetMode.SAME_STEP
+    single = gymnasium.make(env_id, **kwargs)
+    assert venv.single_observation_space == single.observation_space
+    assert venv.single_action_space == single.action_space
+    assert venv.observation_space == gymnasium.vector.utils.batch_space(single.observation_space, n)
+    assert venv.action_space == gymnasium.vector.utils.batch_space(single.action_space, n)
+    # the default vectorization mode of these ids is the vector entry point
+    assert type(gymnasium.make_vec(env_id, num_envs=2, **kwargs).unwrapped) is type(venv)
+
+    obs, infos = venv.reset(seed=seed)
+    assert obs in venv.observation_space and obs.dtype == np.float32
+    assert infos["action_mask"].shape == (n, venv.n_uavs, venv.n_actions)
+    s_obs, _ = single.reset(seed=seed + slot)
+    np.testing.assert_array_equal(obs[slot], s_obs)
+    venv.action_space.seed(0)
+    episodes, ends = 1, 0
+    while ends < 2:
+        actions = venv.action_space.sample()
+        obs, rewards, terminated, truncated, infos = venv.step(actions)
+        assert obs in venv.observation_space
+        assert rewards.shape == terminated.shape == truncated.shape == (n,)
+        assert rewards.dtype == np.float64 and terminated.dtype == truncated.dtype == np.bool_
+        s_obs, s_rew, s_term, s_trunc, s_info = single.step(actions[slot])
+        assert (rewards[slot], terminated[slot], truncated[slot]) == (s_rew, s_term, s_trunc)
+        done = terminated | truncated
+        if done.any():  # the last observation in final_obs, the next episode's first in obs
+            np.testing.assert_array_equal(infos["_final_obs"], done)
+            assert all((infos["final_obs"][k] is None) == (not done[k]) for k in range(n))
+            assert infos["final_info"]["episode_stats"][done].tolist() != [None] * done.sum()
+        if done[slot]:
+            np.testing.assert_array_equal(infos["final_obs"][slot], s_obs)
+            assert infos["final_info"]["episode_stats"][slot] == s_info["episode_stats"]
+            s_obs, _ = single.reset(seed=seed + slot + episodes * n)
+            assert infos["episode_seed"][slot] == seed + slot + episodes * n
+            episodes, ends = episodes + 1, ends + 1
+        np.testing.assert_array_equal(obs[slot], s_obs)
+    venv.close()
+
+
+def test_vector_coordinator_refuses_seed_lists_and_options():
+    venv = gymnasium.make_vec(SEARCH_ID, num_envs=2, grid_shape=(3, 3))
+    with pytest.raises(ValueError, match="seed must be an int or None"):
+        venv.reset(seed=[0, 1])
+    with pytest.raises(ValueError, match="options"):
+        venv.reset(seed=0, options={"failures": {"uav_0": 3}})
+    with pytest.raises(RuntimeError, match="reset"):
+        venv.step(venv.action_space.sample())
