@@ -67,3 +67,18 @@ def alias_to_installed(alias: str, target: str) -> None:
     if not any(isinstance(f, Alias) and f.alias == alias for f in sys.meta_path):
         sys.meta_path.insert(0, Alias(alias, target))
     sys.modules[alias] = installed
+
+
+def command_name(module: str, script: str | None = None) -> str:
+    """How to run the checkout module ``module`` (``"baselines.evaluate"``) where it is
+    installed: its console script ``script`` (``"uavsurv-evaluate"``) or ``python -m
+    uavsurv.<module>``, names that work outside a checkout; ``python -m <module>`` only when
+    uavsurv is not installed (a bare checkout, where the top-level package is the only one).
+    For ``--help``'s usage line and the ``command`` recorded with results."""
+    try:
+        installed = importlib.util.find_spec(f"uavsurv.{module.split('.')[0]}") is not None
+    except ImportError:  # no package uavsurv at all
+        installed = False
+    if not installed:
+        return f"python -m {module}"
+    return script or f"python -m uavsurv.{module}"

@@ -43,7 +43,7 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from .schema import flag_type, integer
+from .schema import command_name, flag_type, integer
 
 METRICS = {
     "search": (
@@ -221,7 +221,7 @@ def notes(result: dict[str, Any]) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m training.compare",
+    parser = argparse.ArgumentParser(prog=command_name("training.compare"),
                                      description=__doc__.split("\n\n")[0])  # fmt: skip
     parser.add_argument("runs", nargs="+", help="run folders of one config (training seeds)")
     parser.add_argument("--baselines", nargs="*", default=[], help="e.g. DDI CS")

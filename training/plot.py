@@ -37,6 +37,8 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from .schema import command_name as _command_name
+
 X_LABELS = {
     "timesteps": "timesteps (agent-steps in shared mode)",
     "wall_seconds": "wall time of training (s, after behaviour cloning)",
@@ -242,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
     from .schema import flag_type, integer
 
     parser = argparse.ArgumentParser(
-        prog="python -m training.plot", description=__doc__.split("\n\n")[0]
+        prog=_command_name("training.plot"), description=__doc__.split("\n\n")[0]
     )
     parser.add_argument("runs", nargs="*", help="run folders (with evaluations.csv)")
     parser.add_argument("--metric", default="mean_return")

@@ -1,12 +1,14 @@
 """Multi-agent PPO of RLlib (new API stack) on the uavsurv ParallelEnvs, one shared policy.
 
-Run from the repository root (the ``rllib`` extra; install torch first, see the README)::
+The command ``uavsurv-rllib`` (also ``python -m uavsurv.training.rllib``; from a checkout
+without an installation ``python -m training.rllib``), with the ``rllib`` extra (install torch
+first, see the README)::
 
-    python -m training.rllib --env search --iterations 50 --out runs/rllib_search
-    python -m training.rllib --env observation --iterations 50 --out runs/rllib_observation \\
+    uavsurv-rllib --env search --iterations 50 --out runs/rllib_search
+    uavsurv-rllib --env observation --iterations 50 --out runs/rllib_observation \\
         --env-kwargs '{"n_uavs": 3, "max_cycles": 200}' --num-env-runners 2
-    python -m training.rllib --env search --ray-address auto ...   # on a running Ray cluster
-    python -m baselines.evaluate --algos random CS rllib:runs/rllib_search    # the same seeds
+    uavsurv-rllib --env search --ray-address auto ...   # on a running Ray cluster
+    uavsurv-evaluate --algos random CS rllib:runs/rllib_search    # the same seeds
 
 How the ParallelEnv reaches RLlib, correct by construction:
 
@@ -46,6 +48,15 @@ import numpy as np
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from .policy import TrainedPolicy
+
+try:
+    from ..baselines._alias import command_name
+except ImportError:  # a checkout's top-level ``training`` without an installation
+    from baselines._alias import command_name
+
+PROG = command_name("training.rllib", "uavsurv-rllib")
+"""The command's name where uavsurv is installed (also ``python -m uavsurv.training.rllib``;
+``python -m training.rllib`` in a bare checkout)."""
 
 __all__ = [
     "OBSERVATION_MODEL",
@@ -331,7 +342,7 @@ def _run_folder(path: str | Path) -> Path:
         if (folder / "config.json").exists() and (folder / "checkpoint").is_dir():
             return folder
     raise FileNotFoundError(f"no RLlib run at {path} (config.json and checkpoint/ of "
-                            "python -m training.rllib)")  # fmt: skip
+                            f"{PROG})")  # fmt: skip
 
 
 def load_policy(
@@ -373,7 +384,7 @@ def load_policy(
 
 def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
-        prog="python -m training.rllib",
+        prog=PROG,
         description="Multi-agent PPO (RLlib, new API stack, one shared policy with action "
         "masking) on a uavsurv ParallelEnv.",
     )
@@ -402,7 +413,7 @@ def parse_args(argv: Sequence[str] | None = None) -> argparse.Namespace:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``python -m training.rllib``.
+    """Entry point of ``uavsurv-rllib`` / ``python -m uavsurv.training.rllib``.
 
     Returns:
         0 after training; 2 for invalid arguments or RLlib not installed; 1 when the Ray cluster

@@ -967,3 +967,13 @@ def help_text() -> str:
         lines += ["", f"algo_kwargs of {algo.name} ({algo.doc}):", *_table(algo.kwargs)]
         lines += [f"policy_kwargs of {algo.name}:", *_table(algo.policy_kwargs)]
     return "\n".join(lines)
+
+
+def command_name(module: str, script: str | None = None) -> str:
+    """How to run the toolkit module ``module`` (``"training.compare"``) where uavsurv is
+    installed (:func:`baselines._alias.command_name`): for ``--help``'s usage line."""
+    try:
+        from ..baselines._alias import command_name as name
+    except ImportError:  # a checkout's top-level ``training`` without an installation
+        from baselines._alias import command_name as name
+    return name(module, script)

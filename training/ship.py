@@ -23,7 +23,7 @@ import warnings
 from pathlib import Path
 from typing import Any
 
-from .schema import flag_type, integer
+from .schema import command_name, flag_type, integer
 
 CHECK_KEYS = {"search": ("mean_time", "error_rate"), "observation": ("g",)}
 
@@ -78,7 +78,7 @@ def ship(run: str | Path, dest: str | Path, runs: int = 5, seed: int = 0,
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m training.ship",
+    parser = argparse.ArgumentParser(prog=command_name("training.ship"),
                                      description=__doc__.split("\n\n")[0])  # fmt: skip
     parser.add_argument("run", help="run folder written by training.train")
     parser.add_argument("dest", help="models/NAME")

@@ -1,11 +1,13 @@
 """Train learned coordinators with stable-baselines3 on ``uavsurv/search-v0`` / ``observation-v0``.
 
-Run from the repository root::
+The command ``uavsurv-train`` (also ``python -m uavsurv.training.train``; from a checkout
+without an installation ``python -m training.train``)::
 
-    python -m training.train --config training/configs/search.yaml --out runs/search_ppo
-    python -m training.train --env observation --mode coordinator --algo a2c \\
-        --config training/configs/observation.yaml --total-timesteps 200000 --seed 1 \\
+    uavsurv-train --config search --out runs/search_ppo
+    uavsurv-train --env observation --mode coordinator --algo a2c \\
+        --config observation --total-timesteps 200000 --seed 1 \\
         --n-envs 8 --out runs/obs_a2c --set env_kwargs.comm_range=1500 --set algo_kwargs.gamma=0.995
+    uavsurv-train --list-configs       # the shipped configs (--config NAME); a path works too
 
 Modes
     ``shared``: one policy shared by all UAVs (decentralized execution, parameter sharing) over
@@ -60,8 +62,58 @@ COORDINATOR_IDS = {
     "search": "uavsurv/SearchCoordinator-v0",
     "observation": "uavsurv/ObservationCoordinator-v0",
 }
-PROG = "training.train"
-"""The name error messages start with (``training.train: error: ...``)."""
+try:
+    from ..baselines._alias import command_name
+except ImportError:  # a checkout's top-level ``training`` without an installation
+    from baselines._alias import command_name
+
+PROG = command_name("training.train", "uavsurv-train")
+"""The command's name where uavsurv is installed (also ``python -m uavsurv.training.train``;
+``python -m training.train`` in a bare checkout): its usage line and the start of its error
+messages (``uavsurv-train: error: ...``)."""
+
+CONFIGS = Path(__file__).resolve().parent / "configs"
+"""The shipped configs (package data of the wheel), which ``--config NAME`` names."""
+
+
+def shipped_configs() -> dict[str, Path]:
+    """The shipped configs by name (``search`` for ``configs/search.yaml``), sorted."""
+    return {path.stem: path for path in sorted(CONFIGS.glob("*.yaml"))}
+
+
+def config_path(config: str | Path) -> Path:
+    """The file of ``--config``: a path to a YAML file, or the name of a shipped config
+    (``search`` or ``search.yaml``) when no such file exists.
+
+    Raises:
+        ConfigError: neither a file nor a shipped config.
+    """
+    file = Path(config)
+    if file.exists() or len(file.parts) > 1:
+        return file  # a path (missing ones are _read_config's error)
+    shipped = shipped_configs()
+    name = file.name.removesuffix(".yaml")
+    if name in shipped:
+        return shipped[name]
+    hint = schema.did_you_mean(name, list(shipped))
+    raise ConfigError(
+        "config",
+        f"config {str(config)!r} is neither a file nor a shipped config{hint}; "
+        f"shipped: {', '.join(shipped)} (--list-configs)",
+    )
+
+
+def list_configs() -> str:
+    """One line per shipped config: its name and the first line of its header comment."""
+    shipped = shipped_configs()
+    width = max(map(len, shipped), default=0)
+    lines = []
+    for name, path in shipped.items():
+        first = next((line for line in path.read_text().splitlines() if line.strip()), "")
+        about = first.lstrip("#").strip() if first.startswith("#") else ""
+        lines.append(f"{name:<{width}}  {about}".rstrip())
+    return "\n".join(lines)
+
 
 Args = schema.make_args_class(__name__)
 """The arguments of a run: one field per key of :data:`training.schema.RUN_KEYS` (its default,
@@ -199,7 +251,7 @@ def resolve(
     origins: dict[str, str] = {}
     sections: dict[str, Any] = {}
     if config is not None:
-        data = _read_config(config)
+        data = _read_config(config_path(config))
         for name in SECTIONS:
             sections[name] = data.pop(name, None) or {}
         _apply(values, origins, data, f"config {config}")
@@ -707,7 +759,7 @@ def _flag(name: str) -> Any:
 
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
-        prog="python -m training.train",
+        prog=PROG,
         description=__doc__.split("\n\n")[0],
         epilog=schema.help_text(),
         formatter_class=argparse.RawDescriptionHelpFormatter,
@@ -716,7 +768,10 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--mode", choices=MODES)
     parser.add_argument("--algo", type=_flag("algo"),
                         help=f"one of {', '.join(schema.ALGORITHMS)}")  # fmt: skip
-    parser.add_argument("--config", help="YAML file (training/configs/*.yaml)")
+    parser.add_argument("--config", help="a YAML file, or the name of a shipped config "
+                        "(search, observation, ...; see --list-configs)")  # fmt: skip
+    parser.add_argument("--list-configs", action="store_true",
+                        help="list the shipped configs and exit")  # fmt: skip
     parser.add_argument("--total-timesteps", type=_flag("total_timesteps"), dest="total_timesteps")
     parser.add_argument("--seed", type=_flag("seed"))
     parser.add_argument("--n-envs", type=_flag("n_envs"), dest="n_envs", help="parallel episodes")
@@ -756,6 +811,9 @@ def _parser() -> argparse.ArgumentParser:
 
 def _parse(argv: list[str] | None) -> tuple[Args, dict[str, str]]:
     ns = vars(_parser().parse_args(argv))
+    if ns.pop("list_configs"):
+        print(list_configs())
+        raise SystemExit(0)
     config = ns.pop("config")
     sets = ns.pop("sets")
     flags = {k: "--" + ("no-" if k in ("tensorboard", "progress_bar") else "")

@@ -17,6 +17,7 @@ from typing import Any, NoReturn
 from uavsurv_envs.multiscale.config import PARAMS as OBSERVATION_PARAMS
 from uavsurv_envs.search.config import PARAMS as SEARCH_PARAMS
 
+from .._alias import command_name
 from ..base import available_policies
 from .api import Comparison, check_setting, evaluate_settings, plan_comparison
 from .backends import BACKENDS, Journal, RayUnavailable, WorkerDied
@@ -67,15 +68,23 @@ ABBREVIATIONS = {
 }
 
 
+PROG = command_name("baselines.evaluate", "uavsurv-evaluate")
+"""The command's name where uavsurv is installed (also ``python -m uavsurv.baselines.evaluate``;
+``python -m baselines.evaluate`` from a checkout), in its usage line and results' ``command``."""
+
+
 def _algorithms_help() -> str:
     from ..base import describe_policies
 
     lines = ["algorithms (--algos NAME or 'NAME[key=value,...,label=...]'):"]
     for name, doc in describe_policies().items():
         lines.append(f"  {name:<26} {ABBREVIATIONS.get(name, doc)}")
-    lines.append("  ppo:PATH, a2c:PATH, dqn:PATH   a model saved by python -m training.train")
-    lines.append("  rllib:PATH                 an RLlib checkpoint of python -m training.rllib")
-    lines.append("more: python -c 'import baselines.evaluate as e; help(e)'")
+    train = command_name("training.train", "uavsurv-train")
+    rllib = command_name("training.rllib", "uavsurv-rllib")
+    lines.append(f"  ppo:PATH, a2c:PATH, dqn:PATH   a model saved by {train}")
+    lines.append(f"  rllib:PATH                 an RLlib checkpoint of {rllib}")
+    module = command_name("baselines.evaluate").removeprefix("python -m ")
+    lines.append(f"more: python -c 'import {module} as e; help(e)'")
     return "\n".join(lines)
 
 
@@ -132,7 +141,7 @@ def _grid(text: str) -> tuple[int, int]:
 def build_parser() -> argparse.ArgumentParser:
     """The command-line parser of ``python -m baselines.evaluate``."""
     parser = argparse.ArgumentParser(
-        prog="python -m baselines.evaluate",
+        prog=PROG,
         description="Compare search (or observation) policies over many seeded episodes.",
         formatter_class=argparse.RawDescriptionHelpFormatter,
         epilog=_algorithms_help(),
@@ -405,7 +414,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError as exc:
         parser.error(str(exc))
     stem.parent.mkdir(parents=True, exist_ok=True)
-    command = "python -m baselines.evaluate " + " ".join(sys.argv[1:] if argv is None else argv)
+    command = f"{PROG} " + " ".join(sys.argv[1:] if argv is None else argv)
     with contextlib.ExitStack() as stack:
         try:
             stack.enter_context(OutputLock(f"{stem}.lock", command))

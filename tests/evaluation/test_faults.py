@@ -377,7 +377,7 @@ def test_a_second_run_on_the_same_outputs_is_refused_naming_the_lock_and_the_pro
             assert "Traceback" not in err and len(error_lines(err)) == 1, err
             assert f"holds the lock {tmp_path / 'evaluate.lock'}" in err
             assert f"pid {first.pid} on {socket.gethostname()}" in err
-            assert "python -m baselines.evaluate --algos DDI" in err  # its command
+            assert f"{cli.PROG} --algos DDI" in err  # its command
         assert time.monotonic() - start < 60
     finally:
         os.killpg(first.pid, signal.SIGINT)

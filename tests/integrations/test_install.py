@@ -34,6 +34,9 @@ def test_wheel_in_a_fresh_venv(tmp_path):
     assert out.returncode == 0, out.stderr
     summary = json.loads((work / "results" / "evaluate.json").read_text())
     assert [s["label"] for s in summary["summaries"]] == ["random", "US"]
+    # the recorded command is one that runs outside a checkout
+    assert summary["command"].startswith("uavsurv-evaluate --algos random,US "), summary
+    assert (bin_dir / "uavsurv-train").is_file() and (bin_dir / "uavsurv-rllib").is_file()
     assert run([str(bin_dir / "uavsurv-reproduce"), "--help"], work).returncode == 0
     # no top-level `baselines`/`training` in site-packages: other projects use those names
     for name in ("baselines", "training"):

@@ -17,7 +17,7 @@ pytest.importorskip("yaml")
 import yaml
 
 from training import schema
-from training.train import Args, check_args, cli, load_args
+from training.train import PROG, Args, check_args, cli, load_args
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIGS = ROOT / "training" / "configs"
@@ -125,7 +125,7 @@ def test_a_bad_value_in_a_config_file_is_one_line_naming_it(tmp_path, capsys, ch
     out = tmp_path / "run"
     assert cli(["--config", str(config), "--out", str(out)]) == 2
     line = _error_line(capsys)
-    assert line.startswith(f"training.train: error: config {config}"), line
+    assert line.startswith(f"{PROG}: error: config {config}"), line
     assert message in line, line
     assert not out.exists(), "nothing may be written before the configuration is checked"
 
@@ -140,7 +140,7 @@ def test_a_missing_config_file_is_one_line_without_a_traceback(tmp_path):
     )  # fmt: skip
     assert proc.returncode == 2
     missing = tmp_path / "nope.yaml"
-    assert proc.stderr.strip() == f"training.train: error: config file '{missing}' does not exist"
+    assert proc.stderr.strip() == f"{PROG}: error: config file '{missing}' does not exist"
     assert not out.exists()
 
 
@@ -159,7 +159,7 @@ def test_a_malformed_config_file_is_one_line(tmp_path, capsys, text, message):
     out = tmp_path / "run"
     assert cli(["--config", str(config), "--out", str(out)]) == 2
     line = _error_line(capsys)
-    assert line.startswith(f"training.train: error: config {config}") and message in line, line
+    assert line.startswith(f"{PROG}: error: config {config}") and message in line, line
     assert not out.exists()
 
 
@@ -191,7 +191,7 @@ def test_a_bad_set_is_one_line_naming_it(tmp_path, capsys, sets, message):
         argv += ["--set", item]
     assert cli(argv) == 2
     line = _error_line(capsys)
-    assert line.startswith("training.train: error: ") and message in line, line
+    assert line.startswith(f"{PROG}: error: ") and message in line, line
     assert not out.exists()
 
 
@@ -218,7 +218,7 @@ def test_a_bad_flag_is_argparse_s_error(tmp_path, capsys, flags, message):
     assert cli(argv) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err and message in err.strip().splitlines()[-1], err
-    assert err.startswith("usage: python -m training.train")
+    assert err.startswith(f"usage: {PROG}")
     assert not out.exists()
 
 
