@@ -120,13 +120,23 @@ class Policy(ABC):
     def check_env(self, env: Any) -> None:
         """Raise ``ValueError`` if ``env`` does not have the settings this policy needs."""
         config = getattr(env, "config", None)
+        wrong = []
         for key, value in self.required_env_kwargs.items():
             actual = getattr(config, key, None) if config is not None else None
             if actual != value:
-                raise ValueError(
-                    f"{self.name} needs the environment setting {key}={value!r}, "
-                    f"but the environment has {key}={actual!r}"
-                )
+                wrong.append((key, value, actual))
+        if wrong:
+            needs = ", ".join(f"{key}={value!r}" for key, value, _ in wrong)
+            has = ", ".join(f"{key}={actual!r}" for key, _, actual in wrong)
+            every = ", ".join(f"{k}={v!r}" for k, v in self.required_env_kwargs.items())
+            module = f"{self.env_name}_v0"
+            raise ValueError(
+                f"{self.name} needs the environment setting{'s' * (len(wrong) > 1)} {needs}, but "
+                f"the environment has "
+                f"{has}. Build the environment with every setting {self.name} needs "
+                f"(policy.required_env_kwargs): {module}.parallel_env({every}) with your other "
+                f"arguments added, or {module}.parallel_env(**policy.env_kwargs(your_kwargs))"
+            )
 
     @abstractmethod
     def reset(self, env: Any, seed: int | None = None) -> None:

@@ -554,3 +554,24 @@ def test_a_cell_mathematically_on_theta_minus_is_a_candidate(name):
         candidates = policy._select_candidates(0, belief)
         assert policy._is_candidate(on_threshold) and not policy._is_candidate(0.5 - 1e-6)
     assert candidates[1, 2] and not candidates[2, 1]
+
+
+def test_an_env_without_the_policys_settings_says_how_to_build_the_right_one():
+    """``make_policy("DDI")`` then an env with the defaults: the error names every setting DDI
+    needs (``policy.required_env_kwargs``), a constructor call that works, and the helper."""
+    policy = make_policy("DDI")
+    env = search_v0.parallel_env()
+    env.reset(seed=0)
+    with pytest.raises(ValueError) as info:
+        policy.reset(env, seed=0)
+    message = str(info.value)
+    assert message.startswith("DDI needs the environment setting start='ground_station', "
+                              "but the environment has start='random'.")  # fmt: skip
+    assert "policy.required_env_kwargs" in message
+    assert "search_v0.parallel_env(**policy.env_kwargs(your_kwargs))" in message
+    call = message.split("policy.required_env_kwargs): ")[1].split(" with your other")[0]
+    fixed = eval(call, {"search_v0": search_v0})  # the copy-pasted call
+    fixed.reset(seed=0)
+    policy.reset(fixed, seed=0)
+    assert dict(policy.required_env_kwargs) == {k: getattr(fixed.config, k)
+                                                for k in policy.required_env_kwargs}  # fmt: skip
