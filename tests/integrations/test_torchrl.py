@@ -103,3 +103,16 @@ def test_gym_env_makes_the_coordinators_with_default_arguments(env_id):
     assert td.batch_size == (3,)
     assert td["observation"].shape[1:] == env.observation_spec["observation"].shape
     env.close()
+
+
+def test_pettingzoo_wrapper_over_the_default_search_env_with_array_infos():
+    """The default search env, ``info_format="arrays"`` its only change: TorchRL's wrapper
+    builds, resets and takes masked random steps (the default "python" infos hold tuples of
+    names, which no tensor holds: the search_v0 doc says so)."""
+    env = PettingZooWrapper(env=search_v0.parallel_env(info_format="arrays"), use_mask=True)
+    td = env.reset()
+    assert td["uav", "action_mask"].shape == (2, 5) and td["uav", "info", "detection"].eq(-1).all()
+    td = env.rollout(5, break_when_any_done=False)
+    assert td.batch_size == (5,)
+    assert bool(td["uav", "action_mask"].gather(-1, td["uav", "action"].unsqueeze(-1)).all())
+    assert set(td["next", "uav", "info", "detection"].unique().tolist()) <= {0, 1}
