@@ -605,6 +605,7 @@ def main(args: Any) -> dict[str, Any]:
     Raises:
         ValueError: invalid arguments (checked before anything is built or written).
     """
+    started = time.perf_counter()  # timing.json's run_wall_seconds counts from here
     check_args(args)
     import torch
     import yaml
@@ -725,6 +726,8 @@ def main(args: Any) -> dict[str, Any]:
         "env_step_share": env_seconds / train_wall if train_wall > 0 else float("nan"),
         "num_envs": trainer.n * trainer.a,
         "stopped_by_time_limit": stopped_by_time,
+        # the whole run: checks, start-up, cloning, training and the final evaluation
+        "run_wall_seconds": time.perf_counter() - started,
         "iterations": iteration,
         "collect_seconds": collect_seconds,
         "update_seconds": update_seconds,

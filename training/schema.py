@@ -554,16 +554,11 @@ RUN_KEYS: tuple[Key, ...] = (
         "Greedy actions in the periodic evaluations (false: sampled from the policy)."),
     Key("checkpoint_freq", 0, integer(0), "Timesteps between checkpoints (0: none)."),
     Key("time_limit_minutes", 0.0, real(0.0),
-        "Wall-clock budget of the whole run in minutes (0: none), counted from the command's "
-        "start (``uavsurv-train``; ``main(args)``: from its call): start-up, building the envs "
-        "and the model, behaviour cloning, periodic evaluations and training all count. "
-        "Training stops at the first env step past it (an update, a periodic evaluation or "
-        "behaviour cloning in progress finishes first), then the run is saved and evaluated as "
-        "if ``total_timesteps`` had been reached: only that final evaluation and the saving "
-        "overrun the budget. ``timing.json``: ``run_wall_seconds`` (start to saved model), "
-        "``wall_seconds`` (training with its evaluations). The batched MAPPO/IPPO trainer "
-        "(``algo: mappo``/``ippo``) still counts from the start of its training loop, after "
-        "start-up and behaviour cloning."),
+        "Minutes of training (0: none): wall-clock time from the end of behaviour cloning to "
+        "the last update, periodic evaluations included; start-up, the cloning and the final "
+        "evaluation come on top (``timing.json``'s ``run_wall_seconds`` is the whole run). "
+        "The run is then saved and evaluated as if ``total_timesteps`` had been reached; the "
+        "same for mappo/ippo."),
     Key("progress_bar", True, boolean(), "Show SB3's progress bar (needs tqdm and rich)."),
     Key("tensorboard", True, boolean(),
         "Write TensorBoard logs to ``out/tb`` when tensorboard is importable."),

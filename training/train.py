@@ -470,7 +470,7 @@ def make_train_env(args: Args) -> Any:
 # --------------------------------------------------------------------------- callbacks
 
 
-def _make_eval_callback(args: Args, out: Path, started: float) -> Any:
+def _make_eval_callback(args: Args, out: Path) -> Any:
     from stable_baselines3.common.callbacks import BaseCallback
 
     from .mix import component_cfg, components
@@ -489,12 +489,6 @@ def _make_eval_callback(args: Args, out: Path, started: float) -> Any:
             self.seconds = 0.0
             self.stopped_by_time = False
             self.cfg = dataclasses.asdict(args)
-            limit = args.time_limit_minutes * 60.0
-            # time_limit_minutes counts from the run's start (schema.RUN_KEYS)
-            self.deadline = started + limit if limit > 0 else math.inf
-
-        def out_of_time(self) -> bool:
-            return time.perf_counter() >= self.deadline
 
         def evaluate(self) -> dict[str, float]:
             start = time.perf_counter()
@@ -530,17 +524,17 @@ def _make_eval_callback(args: Args, out: Path, started: float) -> Any:
 
         def _on_training_start(self) -> None:
             self.t0 = time.perf_counter()
-            if not self.out_of_time():  # else the final evaluation is the only one
-                self.evaluate()
+            self.evaluate()
 
         def _on_step(self) -> bool:
-            if self.out_of_time():
-                self.stopped_by_time = True
-                return False
             if self.num_timesteps >= self.next_eval:
                 self.evaluate()
                 while self.next_eval <= self.num_timesteps:
                     self.next_eval += args.eval_freq
+            limit = args.time_limit_minutes * 60.0
+            if limit > 0 and time.perf_counter() - self.t0 >= limit:
+                self.stopped_by_time = True
+                return False
             return True
 
         def _on_training_end(self) -> None:
@@ -640,18 +634,13 @@ def _warm_start(args: Args, model: Any, out: Path) -> Any:
     return None
 
 
-def main(args: Args, started: float | None = None) -> dict[str, Any]:
+def main(args: Args) -> dict[str, Any]:
     """Train, evaluate periodically, save; returns the final evaluation and the timing.
-
-    Args:
-        args: the run's settings.
-        started: ``time.perf_counter()`` at the run's start, from which ``time_limit_minutes``
-            counts (the CLI passes the command's start; default: now).
 
     Raises:
         ConfigError: invalid arguments (checked before anything is built or written).
     """
-    started = time.perf_counter() if started is None else started
+    started = time.perf_counter()  # timing.json's run_wall_seconds counts from here
     from .batched_policy import BATCHED_ALGOS
 
     if str(args.algo).lower() in BATCHED_ALGOS:  # MAPPO / IPPO on the batched TorchRL env
@@ -711,7 +700,7 @@ def main(args: Args, started: float | None = None) -> dict[str, Any]:
     imitation = _warm_start(args, model, out)
     if imitation is not None:
         callbacks.append(imitation)
-    evaluator = _make_eval_callback(args, out, started)
+    evaluator = _make_eval_callback(args, out)
     callbacks.append(evaluator)
     if args.checkpoint_freq > 0:
         callbacks.append(
@@ -731,7 +720,6 @@ def main(args: Args, started: float | None = None) -> dict[str, Any]:
     wall = time.perf_counter() - start
     model.save(out / "model.zip")
     train_wall = wall - evaluator.seconds
-    run_wall = time.perf_counter() - started
     timing = {
         "timesteps": int(model.num_timesteps),
         "wall_seconds": wall,
@@ -741,9 +729,8 @@ def main(args: Args, started: float | None = None) -> dict[str, Any]:
         "env_step_share": env.env_seconds / train_wall if train_wall > 0 else float("nan"),
         "num_envs": env.num_envs,
         "stopped_by_time_limit": evaluator.stopped_by_time,
-        # from the run's start (what time_limit_minutes counts) to the saved model, the
-        # start-up, behaviour cloning and the final evaluation included
-        "run_wall_seconds": run_wall,
+        # the whole run: checks, start-up, cloning, training and the final evaluation
+        "run_wall_seconds": time.perf_counter() - started,
     }
     with open(out / "timing.json", "w") as fh:
         json.dump(timing, fh, indent=2)
@@ -792,8 +779,8 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--checkpoint-freq", type=_flag("checkpoint_freq"), dest="checkpoint_freq")
     parser.add_argument("--time-limit-minutes", type=_flag("time_limit_minutes"),
                         dest="time_limit_minutes",
-                        help="wall-clock budget of the whole run from the command's start, in "
-                             "minutes (0: none; see time_limit_minutes below)")  # fmt: skip
+                        help="minutes of training after any behaviour cloning (0: none; "
+                             "start-up and the final evaluation come on top)")  # fmt: skip
     parser.add_argument("--verbose", type=_flag("verbose"))
     parser.add_argument(
         "--no-progress-bar", dest="progress_bar", action="store_false", default=None
@@ -842,7 +829,6 @@ def located(exc: ConfigError, origins: Mapping[str, str]) -> str:
 def cli(argv: list[str] | None = None) -> int:
     """Entry point: parse, check, train, print the final evaluation; returns the exit status
     (2 and one line ``training.train: error: ...`` for a bad flag, file or value)."""
-    started = time.perf_counter()  # time_limit_minutes counts from here
     try:
         args, origins = _parse(argv)
     except SystemExit as exc:  # argparse: usage and its error line printed (or --help)
@@ -851,7 +837,7 @@ def cli(argv: list[str] | None = None) -> int:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 2
     try:
-        result = main(args, started=started)
+        result = main(args)
     except ConfigError as exc:  # raised before anything was built or written
         print(f"{PROG}: error: {located(exc, origins)}", file=sys.stderr)
         return 2

@@ -243,6 +243,7 @@ def test_tiny_run_writes_the_run_folder_and_loads_as_a_policy(tmp_path, algo):
     timing = json.loads((out / "timing.json").read_text())
     assert timing == result["timing"] and timing["timesteps"] >= 4096
     assert timing["env_step_seconds"] <= timing["wall_seconds"] - timing["eval_seconds"]
+    assert timing["run_wall_seconds"] >= timing["wall_seconds"]  # the whole run around it
     progress = (out / "progress.csv").read_text().splitlines()
     assert progress[0].startswith("iteration,timesteps,agent_steps_per_s")
     assert len(progress) == 1 + timing["iterations"]

@@ -65,6 +65,7 @@ def test_train_save_reload_evaluate(tmp_path, env, mode):
     assert not timing["stopped_by_time_limit"]
     # the env's share is a part of the training time (a consistency check, not a speed test)
     assert timing["env_step_seconds"] <= timing["wall_seconds"] - timing["eval_seconds"]
+    assert timing["run_wall_seconds"] >= timing["wall_seconds"]  # the whole run around it
 
     policy = make_policy(f"ppo:{out / 'model.zip'}")
     assert policy.env_name == env
@@ -373,41 +374,3 @@ def test_learning_curves_of_two_trainers_against_wall_time(tmp_path, capsys):
     with pytest.raises(SystemExit):
         plot_main([a[0], "--group", f"A={a[1]}", "--out", str(out)])
     assert "not both" in capsys.readouterr().err
-
-
-def test_time_limit_counts_from_the_runs_start(tmp_path):
-    """``time_limit_minutes`` is the whole run's budget from its start (here a start one minute
-    ago with a 0.5-minute budget: the start-up and behaviour cloning already used it all), so
-    no training step is taken past the budget; only the final evaluation and the saving are
-    done past it, and ``run_wall_seconds`` reports the time counted."""
-    import time
-
-    out = tmp_path / "spent"
-    args = _tiny("search", "shared", "ppo", out)
-    args.total_timesteps = 10**7
-    args.time_limit_minutes = 0.5
-    result = main(args, started=time.perf_counter() - 60.0)
-    timing = result["timing"]
-    assert timing["stopped_by_time_limit"]
-    assert timing["timesteps"] <= timing["num_envs"]  # one vectorised step at most
-    assert timing["run_wall_seconds"] >= 60.0
-    assert (out / "model.zip").exists()
-    rows = (out / "evaluations.csv").read_text().strip().splitlines()
-    assert len(rows) == 2  # the header and the final evaluation only
-
-
-def test_cli_time_limit_counts_from_the_commands_start(tmp_path, monkeypatch):
-    """The CLI starts the clock before parsing and passes it on to ``main``."""
-    import training.train as train
-
-    seen = {}
-
-    def fake_main(args, started=None):
-        seen["started"] = started
-        return {"final_eval": {}, "timing": {}, "out": str(tmp_path)}
-
-    monkeypatch.setattr(train, "main", fake_main)
-    before = __import__("time").perf_counter()
-    assert train.cli(["--config", str(CONFIGS / "search.yaml"), "--out", str(tmp_path / "x"),
-                      "--time-limit-minutes", "3"]) == 0  # fmt: skip
-    assert seen["started"] is not None and before <= seen["started"]
