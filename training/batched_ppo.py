@@ -169,10 +169,16 @@ def check_args(args: Any) -> Any:
     except ConfigError as exc:
         if "rollout buffer" not in str(exc):
             raise
-        text = str(exc).replace(f"n_steps {steps['n_steps']:,} x",
-                                f"frames_per_batch / n_envs = {steps['n_steps']:,} steps x")
-        raise ConfigError(exc.key, text.replace("lower n_steps, n_envs or buffer_size",
-                                                "lower frames_per_batch or n_envs")) from None
+        text = str(exc).replace(
+            f"n_steps {steps['n_steps']:,} x",
+            f"frames_per_batch / n_envs = {steps['n_steps']:,} steps x",
+        )
+        raise ConfigError(
+            exc.key,
+            text.replace(
+                "lower n_steps, n_envs or buffer_size", "lower frames_per_batch or n_envs"
+            ),
+        ) from None
     net_settings(args.policy_kwargs)
     return args
 

@@ -145,9 +145,7 @@ def seed_band(
     curves = []
     for run in runs:
         rows = read_evaluations(run, csv_name)
-        curves.append(
-            (np.array([r[x] for r in rows]), np.array([r[metric] for r in rows]))
-        )
+        curves.append((np.array([r[x] for r in rows]), np.array([r[metric] for r in rows])))
     end = min(t[-1] for t, _ in curves)
     grid = curves[0][0][curves[0][0] <= end]
     values = np.stack([np.interp(grid, t, v) for t, v in curves])
