@@ -46,7 +46,7 @@ Routes and depots:
 The ``seed`` argument is accepted for a stable interface; neither solver currently uses
 randomness, so the builtin solver's result depends on the inputs only.
 
-Speed (issue 13). The builtin solver's 2-opt and nearest-neighbour loops are compiled
+Speed. The builtin solver's 2-opt and nearest-neighbour loops are compiled
 (numba, :func:`_two_opt`, :func:`_nearest_neighbour`), and since its result depends on the
 inputs only, :func:`solve_tsp` and :func:`solve_mtsp` memoise it per input (the ordered cells,
 the ends, the vehicles and a named metric; at most :data:`MEMO_SIZE` problems): the planners

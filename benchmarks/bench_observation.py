@@ -3,7 +3,7 @@
 Prints, all measured in the same run (random actions, resets included):
 
 * the ParallelEnv's env steps/s for ε = 5, A = 3, B = 8 with the compiled kernel (the default)
-  and the numpy reference, as a RATIO to MPE2 ``simple_spread_v3`` (N = 3) (issue 13, goal 2:
+  and the numpy reference, as a RATIO to MPE2 ``simple_spread_v3`` (N = 3) (the goal:
   >= 4x); rounds alternate between the envs and the median ratio is given;
 * the observation vector env's agent-steps/s at 1,024 episodes with auto-reset, as a ratio to
   VMAS ``simple_spread`` (N = 3, 1,024 envs, torch CPU) when vmas is installed (goal 3: >= 1x);

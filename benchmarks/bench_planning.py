@@ -1,7 +1,7 @@
 """Per-decision time of the planners, compiled against their references, and wall time and
 quality of the TSP / MTSP solvers of ``baselines.planning``.
 
-Decisions (issue 13). Each planner (DCS, CCT, CDI, DDI, DCI) plays ``--episodes`` episodes of
+Decisions. Each planner (DCS, CCT, CDI, DDI, DCI) plays ``--episodes`` episodes of
 Fig. 5.6's set-up (10 x 10, A = 4, r = 14, B = 1, all UAVs at the ground station) twice, as the
 default policy (compiled kernels, memoised plans) and with ``reference=True`` (the plain numpy
 implementation), episode by episode in turn so that both see the same machine load. The time

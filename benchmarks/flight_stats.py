@@ -1,5 +1,5 @@
-"""Where a search policy flies: stays, spread of the team, shared cells (issue 14's "what the
-policy learned").
+"""Where a search policy flies: stays, spread of the team, shared cells (docs/training.md's "what
+the policy learned").
 
 Plays each policy on the same seeded episodes of a search env and prints, over every UAV-step,
 the share of "stay" moves, the mean Manhattan distance between two UAVs, the share of steps in

@@ -1,4 +1,4 @@
-"""How much g any policy could add to the marginal-gain planner (issue 14, goal 3).
+"""How much g any policy could add to the marginal-gain planner (goal 3 of docs/training.md).
 
 Plays ``quadtree-greedy-marginal`` on the observation env of goal 3 and, at every step, also
 computes the best team reward any placement of the A UAVs could have had at that step: the

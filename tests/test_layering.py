@@ -1,4 +1,4 @@
-"""Dependencies point one way: ``uavsurv_envs`` <- ``baselines`` <- ``training`` (issue 10).
+"""Dependencies point one way: ``uavsurv_envs`` <- ``baselines`` <- ``training``.
 
 Every import statement of every module (also the lazy ones inside functions) is read from the
 source, so a cycle cannot hide behind a function-level import."""

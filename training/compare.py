@@ -1,4 +1,4 @@
-"""Training seeds against the baselines, on the same evaluation episodes (issue 14's tables).
+"""Training seeds against the baselines, on the same evaluation episodes (docs/training.md).
 
 ::
 

@@ -20,10 +20,10 @@ Observation features of the shared policy (``obs_features`` in the run config)
       node's resolution ``s`` (Eq. 6.2), the share of the known targets whose last measured
       position lies in its FOV, its marginal score with the teammates of lower index placed
       first (the planner's sequential loop) and its score alone, and the one-hot of the move
-      the planner's loop gives this UAV. Issue 14, goal 3: cloning from the flat observation
-      learned "stay" and not the 1 % of moves that make the planner's g.
+      the planner's loop gives this UAV. Goal 3 of docs/training.md: cloning from the flat
+      observation learned "stay" and not the 1 % of moves that make the planner's g.
 
-    Size-free inputs (issue 14, goal 4: one policy for several grids and team sizes)
+    Size-free inputs (goal 4 of docs/training.md: one policy for several grids and team sizes)
     ``ego_window = k`` (odd) fixes the ego window to ``k x k`` cells around the UAV whatever the
     grid (cells farther than ``(k - 1) / 2`` are not seen; ``k >= 2 max(L, W) - 1`` shows the
     whole grid, as the default window does), and ``agent_id = "scalar"`` replaces the one-hot

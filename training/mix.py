@@ -1,4 +1,4 @@
-"""Training on a mix of env configurations (issue 14, goal 4): several grids and team sizes.
+"""Training on a mix of env configurations (goal 4 of docs/training.md): grids and team sizes.
 
 A run's ``mix`` is a list of components, each the overrides of the run's ``env_kwargs`` for one
 configuration plus its ``n_envs`` (episodes)::

@@ -17,7 +17,7 @@ The thesis's set-ups (chapters 4-6) are the single source of the reproduction's 
 (``baselines/reproduction``): ``ch4``, ``ch5``, ``ch6`` are the chapters' common set-ups and
 every experiment has a preset with what it fixes; what it varies is named in its
 documentation (the preset holds one point of it, at the chapter's value). The other presets
-are realistic missions built on the features beyond the thesis (issue 12; docs/beyond.md).
+are realistic missions built on the features beyond the thesis (docs/beyond.md).
 A preset never sets ``render_mode``.
 """
 

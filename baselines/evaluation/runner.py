@@ -196,7 +196,7 @@ class _SearchEpisode:
         for key in SEARCH_ROW_KEYS[2:]:
             value = episode[key]
             row[key] = _cells_text(value) if key in ("declared_cells", "target_cells") else value
-        if "all_lost" in episode:  # a loss feature is on (issue 12)
+        if "all_lost" in episode:  # a loss feature is on (docs/beyond.md)
             row["n_lost"] = len(episode["lost_uavs"])
             row["all_lost"] = episode["all_lost"]
             row["max_cycles"] = self.env.config.max_cycles

@@ -26,7 +26,7 @@ How Algorithm 6 is read here (the thesis is ambiguous on these points):
   parent, i.e. deeper first and then anti-clockwise, which is the env's action order. The node
   chosen is the first maximum of ``v`` over the available entries of ``temp``.
 
-Speed (issue 13): a decision is compiled (numba, :func:`_decide_kernel`, cached on disk; about
+Speed: a decision is compiled (numba, :func:`_decide_kernel`, cached on disk; about
 5 s to compile once per checkout). The policy draws its random numbers with numpy, the same
 calls in the same order as the reference, and passes them in; the kernels do the reference's
 arithmetic in its order, without fastmath, so the actions, the estimates and the generator's

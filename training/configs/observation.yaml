@@ -1,4 +1,4 @@
-# Default observation scenario (issue 5): quad-tree depth eps = 4, A = 2 UAVs, B = 6 targets,
+# Default observation scenario: quad-tree depth eps = 4, A = 2 UAVs, B = 6 targets,
 # alpha = 0.5, all UAVs start at the root, E = 1000 steps per episode (the env's default).
 env: observation
 mode: shared

@@ -1,4 +1,4 @@
-# Issue 14, goal 3: observation, quad-tree depth eps = 4, A = 2, B = 6, alpha = 0.5, E = 1000:
+# Learned coordinators (docs/training.md), goal 3: observation, quad-tree depth eps = 4, A = 2, B = 6, alpha = 0.5, E = 1000:
 # g above the marginal-gain planner (quadtree-greedy-marginal, 0.642). MaskablePPO warm-started
 # by behaviour cloning of that planner (training/imitation.py), then PPO with a fading
 # imitation loss, on the "marginal" features (what that planner computes, from each UAV's own

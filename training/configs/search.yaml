@@ -1,11 +1,11 @@
-# Default search scenario (issue 5): 8x8 grid, A = 2 UAVs, B = 1 target, p = 0.9, q = 0.2,
+# Default search scenario: 8x8 grid, A = 2 UAVs, B = 1 target, p = 0.9, q = 0.2,
 # unlimited communication range, belief-update (BU) merging. The UAVs start at the ground station
 # (0, 0) as in the thesis's section 5.4.1, so the comparison with CDI/DDI is on equal terms.
 env: search
 mode: shared
 algo: ppo
 total_timesteps: 6000000
-time_limit_minutes: 20   # wall-clock budget (issue 5): training stops at 20 min
+time_limit_minutes: 20   # minutes of training (after any cloning): training stops at 20 min
 seed: 0
 n_envs: 32            # episodes; shared mode has n_envs * A = 64 SB3 rows
 env_kwargs:

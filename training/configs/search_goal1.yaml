@@ -1,4 +1,4 @@
-# Issue 14, goal 1: search 8x8, A = 2, B = 1 (the scenario of search.yaml), learned policy faster
+# Learned coordinators (docs/training.md), goal 1: search 8x8, A = 2, B = 1 (the scenario of search.yaml), learned policy faster
 # than DDI at no higher error rate. MaskablePPO (the env's action masks) warm-started by
 # behaviour cloning of DDI (training/imitation.py), then PPO with a fading imitation loss.
 # One command per seed: python -m training.train --config training/configs/search_goal1.yaml \

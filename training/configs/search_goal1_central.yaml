@@ -1,4 +1,4 @@
-# Issue 14, goal 1 with the centralized critic (MAPPO-style: the critic sees state(), each
+# Learned coordinators (docs/training.md), goal 1 with the centralized critic (MAPPO-style: the critic sees state(), each
 # actor its own observation), 18 minutes of PPO per run; otherwise search_goal1.yaml: search
 # 8x8, A = 2, B = 1, learned policy faster than DDI at no higher error rate, MaskablePPO
 # warm-started by behaviour cloning of DDI, then PPO with a fading imitation loss.

@@ -1,4 +1,4 @@
-# Issue 14, goal 2: search 10x10, A = 3 (the thesis's Fig. 5.6 set-up, the preset fig5_6: p = 0.9,
+# Learned coordinators (docs/training.md), goal 2: search 10x10, A = 3 (the thesis's Fig. 5.6 set-up, the preset fig5_6: p = 0.9,
 # q = 0.2, theta+ = 0.99, the UAVs and the ground station at (0, 0), r = 14), learned policy
 # faster than CS and CCT (aim: DDI). As goal 1: MaskablePPO warm-started by behaviour cloning of
 # DDI, then PPO with a fading imitation loss. A = 4: --set env_kwargs.n_uavs=4.

@@ -1,4 +1,4 @@
-# Issue 14, goal 4: one policy for several grids and team sizes, evaluated without retraining
+# Learned coordinators (docs/training.md), goal 4: one policy for several grids and team sizes, evaluated without retraining
 # on held-out ones (12x12 with A = 5: neither the grid nor the team size is in the mix) and
 # with another communication range and packet loss. Goal 1's recipe (MaskablePPO warm-started
 # by behaviour cloning of DDI, then PPO with a fading imitation loss, shaping) on size-free

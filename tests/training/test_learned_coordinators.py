@@ -1,5 +1,5 @@
-"""Issue 14's training paths (seconds each): MaskablePPO, behaviour cloning of DDI with the
-fading imitation loss, the centralized critic; each trains, saves, reloads and evaluates
+"""The learned coordinators' training paths (seconds each): MaskablePPO, behaviour cloning of DDI
+with the fading imitation loss, the centralized critic; each trains, saves, reloads and evaluates
 through ``baselines.evaluate``."""
 
 from __future__ import annotations
@@ -167,7 +167,7 @@ def test_central_critic_sees_state_and_actors_only_their_observation(tmp_path):
         ),
     ],
 )
-def test_bad_issue14_configuration_fails_before_training(tmp_path, sets, extra, match):
+def test_bad_learned_coordinator_configuration_fails_before_training(tmp_path, sets, extra, match):
     out = tmp_path / "never"
     with pytest.raises(ValueError, match=match):
         main(_tiny(out, sets, **extra))
