@@ -255,3 +255,17 @@ def test_seed_sets_side_by_side_and_verdicts(tmp_path, capsys):
     assert seedsets.main(["fig5_6", "--out", str(tmp_path), "--order", "label=CS", "label=DDI",
                           "n_uavs"]) == 0  # fmt: skip
     assert "n_uavs = 2: set 1" in capsys.readouterr().out
+
+
+def test_crosscheck_merges_by_the_printed_equations():
+    import numpy as np
+
+    from baselines.reproduction import crosscheck
+
+    probs, stamps = np.array([[0.5], [0.8]]), np.array([[0], [2]])
+    assert crosscheck.merge(probs, stamps, "avg")[0][:, 0] == pytest.approx([0.8, 0.65])
+    assert crosscheck.merge(probs, stamps, "wiog")[0][:, 0] == pytest.approx([0.695, 0.695])
+    assert crosscheck.merge(probs, stamps, "bu")[0][:, 0] == pytest.approx([0.8, 0.8])
+    assert crosscheck.merge(probs, np.array([[2], [2]]), "avg")[0][:, 0].tolist() == [0.5, 0.8]
+    t, error = crosscheck.episode(2, "avg", 0, max_cycles=50)
+    assert 1 <= t <= 50 and isinstance(error, bool)
