@@ -4,9 +4,12 @@ against stable-baselines3's PPO on the same env and the same network size.
     python -m benchmarks.bench_training --seconds 60
 
 Both train for ``--seconds`` of wall time (collection and updates, no evaluation) on the search
-env of ``training/configs/search_fast.yaml`` (8x8, A = 2, flat observation + agent index):
-the batched trainer with that config (no behaviour cloning), SB3 PPO with
-``training/configs/search.yaml``'s PPO settings on the same inputs and hidden layers. Printed:
+env of ``training/configs/search_fast.yaml`` (8x8, A = 2, its ego window and agent index): the
+batched trainer with that config (no behaviour cloning), SB3 PPO with
+``training/configs/search.yaml``'s PPO settings on the same inputs and hidden layers. They take
+turns in ``--rounds`` rounds (the batched trainer first in odd rounds, SB3 in even ones), each
+continuing its own training, so that a change of the machine's load hits both; the ratio of
+the last line is the median of the rounds' ratios, its two rates the totals'. Printed:
 per-phase rates (collection, updates, the env's share), then the learner-FLOPs bound of the
 batched trainer's networks on synthetic batches (forward rate at the rollout's batch, update
 rate at its minibatch, and the end-to-end rate the two imply for ``num_epochs`` passes), how
@@ -18,6 +21,7 @@ close the trainer comes to it, and as the last line::
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 from pathlib import Path
 from typing import Any
@@ -42,83 +46,102 @@ def batched_args(n_envs: int | None, threads: int) -> Any:
     return load_args(CONFIGS / "search_fast.yaml", sets, **overrides)
 
 
-def run_batched(seconds: float, n_envs: int | None, threads: int) -> dict[str, float]:
-    """Train the batched MAPPO for ``seconds``; per-phase times and rates."""
-    import torch
+class BatchedRun:
+    """The batched MAPPO of search_fast.yaml, trained in rounds (:meth:`run`); per-phase times
+    and agent-steps summed over the rounds."""
 
-    from training.batched_ppo import Trainer, _run_cfg
+    def __init__(self, n_envs: int | None, threads: int) -> None:
+        import torch
 
-    torch.set_num_threads(threads)
-    trainer = Trainer(_run_cfg(batched_args(n_envs, threads)))
-    trainer.rollout()  # warm-up (numba, allocations) outside the timed part
-    trainer.update(trainer.batch(), 0.0)
-    trainer.agent_steps = 0
-    env0 = trainer.env.step_seconds
-    collect = update = 0.0
-    start = time.perf_counter()
-    while time.perf_counter() - start < seconds:
-        t0 = time.perf_counter()
-        trainer.rollout()
-        data = trainer.batch()
-        t1 = time.perf_counter()
-        trainer.update(data, 0.0)
-        collect += t1 - t0
-        update += time.perf_counter() - t1
-    wall = time.perf_counter() - start
-    steps = trainer.agent_steps
-    return {"agent_steps": steps, "wall": wall, "collect": collect, "update": update,
-            "env": trainer.env.step_seconds - env0, "rate": steps / wall,
-            "trainer": trainer}  # fmt: skip
+        from training.batched_ppo import Trainer, _run_cfg
+
+        torch.set_num_threads(threads)
+        self.trainer = Trainer(_run_cfg(batched_args(n_envs, threads)))
+        self.trainer.rollout()  # warm-up (numba, allocations) outside the timed part
+        self.trainer.update(self.trainer.batch(), 0.0)
+        self.trainer.agent_steps = 0
+        self.totals = {"agent_steps": 0, "wall": 0.0, "collect": 0.0, "update": 0.0, "env": 0.0}
+
+    def run(self, seconds: float) -> float:
+        """Train for ``seconds`` (whole iterations); the round's agent-steps/s."""
+        trainer, totals = self.trainer, self.totals
+        steps0, env0 = trainer.agent_steps, trainer.env.step_seconds
+        start = time.perf_counter()
+        while time.perf_counter() - start < seconds:
+            t0 = time.perf_counter()
+            trainer.rollout()
+            data = trainer.batch()
+            t1 = time.perf_counter()
+            trainer.update(data, 0.0)
+            totals["collect"] += t1 - t0
+            totals["update"] += time.perf_counter() - t1
+        wall = time.perf_counter() - start
+        steps = trainer.agent_steps - steps0
+        totals["agent_steps"] += steps
+        totals["wall"] += wall
+        totals["env"] += trainer.env.step_seconds - env0
+        return steps / wall
 
 
-def run_sb3(seconds: float, threads: int, net_arch: list[int]) -> dict[str, float]:
-    """Train SB3 PPO (search.yaml's settings, search_fast's inputs and layers) for ``seconds``."""
-    import torch
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
+class SB3Run:
+    """SB3 PPO (search.yaml's settings, search_fast's inputs and layers), trained in rounds
+    (:meth:`run`, ``learn`` continuing the same model); times summed over the rounds."""
 
-    from training.train import load_args, make_train_env
+    def __init__(self, threads: int, net_arch: list[int]) -> None:
+        import torch
+        from stable_baselines3 import PPO
 
-    torch.set_num_threads(threads)
-    fast = batched_args(None, threads)
-    args = load_args(CONFIGS / "search.yaml", [], algo="ppo", out="/nonexistent-bench-run",
-                     obs_features=fast.obs_features, agent_id=fast.agent_id,
-                     env_kwargs=dict(fast.env_kwargs), shaping=dict(fast.shaping),
-                     policy_kwargs={"net_arch": list(net_arch)}, torch_threads=threads)  # fmt: skip
-    env = make_train_env(args)
-    model = PPO("MlpPolicy", env, seed=0, device="cpu", verbose=0,
-                policy_kwargs={"net_arch": list(net_arch)}, **args.algo_kwargs)  # fmt: skip
+        from training.train import load_args, make_train_env
 
-    class Clock(BaseCallback):
-        def __init__(self) -> None:
-            super().__init__()
-            self.collect = 0.0
-            self.t0 = 0.0
-            self.start = 0.0
+        torch.set_num_threads(threads)
+        fast = batched_args(None, threads)
+        args = load_args(CONFIGS / "search.yaml", [], algo="ppo", out="/nonexistent-bench-run",
+                         obs_features=fast.obs_features, ego_window=fast.ego_window,
+                         agent_id=fast.agent_id, env_kwargs=dict(fast.env_kwargs),
+                         shaping=dict(fast.shaping), policy_kwargs={"net_arch": list(net_arch)},
+                         torch_threads=threads)  # fmt: skip
+        self.env = make_train_env(args)
+        net = {"net_arch": list(net_arch)}
+        self.model = PPO("MlpPolicy", self.env, seed=0, device="cpu", verbose=0,
+                         policy_kwargs=net, **args.algo_kwargs)  # fmt: skip
+        self.model.learn(total_timesteps=self.env.num_envs * self.model.n_steps,
+                         progress_bar=False)  # warm-up  # fmt: skip
+        self.totals = {"agent_steps": 0, "wall": 0.0, "collect": 0.0, "update": 0.0, "env": 0.0}
 
-        def _on_training_start(self) -> None:
-            self.start = time.perf_counter()
+    def run(self, seconds: float) -> float:
+        """Train for ``seconds``; the round's agent-steps/s."""
+        from stable_baselines3.common.callbacks import BaseCallback
 
-        def _on_rollout_start(self) -> None:
-            self.t0 = time.perf_counter()
+        class Clock(BaseCallback):
+            def __init__(self) -> None:
+                super().__init__()
+                self.collect = self.t0 = self.start = 0.0
 
-        def _on_rollout_end(self) -> None:
-            self.collect += time.perf_counter() - self.t0
+            def _on_training_start(self) -> None:
+                self.start = time.perf_counter()
 
-        def _on_step(self) -> bool:
-            return time.perf_counter() - self.start < seconds
+            def _on_rollout_start(self) -> None:
+                self.t0 = time.perf_counter()
 
-    model.learn(total_timesteps=env.num_envs * model.n_steps, progress_bar=False)  # warm-up
-    clock = Clock()
-    steps0, env0 = model.num_timesteps, env.env_seconds
-    start = time.perf_counter()
-    model.learn(total_timesteps=10**12, callback=clock, reset_num_timesteps=False,
-                progress_bar=False)  # fmt: skip
-    wall = time.perf_counter() - start
-    steps = model.num_timesteps - steps0
-    return {"agent_steps": steps, "wall": wall, "collect": clock.collect,
-            "update": wall - clock.collect, "env": env.env_seconds - env0,
-            "rate": steps / wall}  # fmt: skip
+            def _on_rollout_end(self) -> None:
+                self.collect += time.perf_counter() - self.t0
+
+            def _on_step(self) -> bool:
+                return time.perf_counter() - self.start < seconds
+
+        clock, totals = Clock(), self.totals
+        steps0, env0 = self.model.num_timesteps, self.env.env_seconds
+        start = time.perf_counter()
+        self.model.learn(total_timesteps=10**12, callback=clock, reset_num_timesteps=False,
+                         progress_bar=False)  # fmt: skip
+        wall = time.perf_counter() - start
+        steps = self.model.num_timesteps - steps0
+        totals["agent_steps"] += steps
+        totals["wall"] += wall
+        totals["collect"] += clock.collect
+        totals["update"] += wall - clock.collect
+        totals["env"] += self.env.env_seconds - env0
+        return steps / wall
 
 
 def learner_bound(trainer: Any, seconds: float) -> dict[str, float]:
@@ -162,7 +185,7 @@ def learner_bound(trainer: Any, seconds: float) -> dict[str, float]:
 
 def _phases(name: str, r: dict[str, float]) -> None:
     steps, wall = r["agent_steps"], r["wall"]
-    print(f"{name}: {steps:,} agent-steps in {wall:.1f} s = {r['rate']:,.0f} agent-steps/s; "
+    print(f"{name}: {steps:,} agent-steps in {wall:.1f} s = {steps / wall:,.0f} agent-steps/s; "
           f"collection {r['collect']:.1f} s ({steps / max(r['collect'], 1e-9):,.0f} agent-steps/s, "
           f"env step {r['env']:.1f} s), updates {r['update']:.1f} s "
           f"({100 * r['update'] / wall:.0f} % of the time)")  # fmt: skip
@@ -172,6 +195,8 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_training",
                                      description=__doc__.split("\n\n")[0])  # fmt: skip
     parser.add_argument("--seconds", type=float, default=30.0, help="training time of each")
+    parser.add_argument("--rounds", type=int, default=4,
+                        help="alternating rounds of seconds / rounds each (default 4)")  # fmt: skip
     parser.add_argument("--n-envs", type=int, default=None,
                         help="batched episodes (default: search_fast.yaml's)")  # fmt: skip
     parser.add_argument("--threads", type=int, default=None,
@@ -187,25 +212,45 @@ def main(argv: list[str] | None = None) -> None:
         from training.train import load_args
 
         args.threads = load_args(CONFIGS / "search_fast.yaml", [], out="/nonexistent").torch_threads
-    batched = run_batched(args.seconds, args.n_envs, args.threads)
-    trainer = batched.pop("trainer")
+    if args.rounds < 1:
+        parser.error(f"--rounds must be >= 1, got {args.rounds}")
+    batched = BatchedRun(args.n_envs, args.threads)
+    trainer = batched.trainer
     net = trainer.net["pi"]
     print(f"network: actor {trainer.dims['actor_dim']}-{'-'.join(map(str, net))}-"
           f"{trainer.dims['n_actions']}, critic {trainer.dims['critic_dim']}-"
           f"{'-'.join(map(str, trainer.net['vf']))}-1 ({trainer.algo}); {trainer.n} episodes x "
           f"{trainer.steps} steps, {trainer.ppo['num_epochs']} epochs of minibatches of "
           f"{trainer.ppo['minibatch_size']} frames; torch threads {args.threads}")  # fmt: skip
-    _phases("batched", batched)
+    sb3 = SB3Run(args.threads, list(net))
+    print(f"sb3 PPO: inputs {sb3.env.observation_space.shape[0]}, MlpPolicy "
+          f"{'-'.join(map(str, net))} for pi and vf, {sb3.env.num_envs} rows x "
+          f"{sb3.model.n_steps} steps, {sb3.model.n_epochs} epochs of minibatches of "
+          f"{sb3.model.batch_size}")  # fmt: skip
+    # Alternating rounds (batched first in even rounds, SB3 first in odd ones): a change of the
+    # machine's load hits both trainers, and the ratio is the median of the rounds' ratios.
+    chunk = args.seconds / args.rounds
+    ratios = []
+    for k in range(args.rounds):
+        if k % 2 == 0:
+            rb, rs = batched.run(chunk), sb3.run(chunk)
+        else:
+            rs, rb = sb3.run(chunk), batched.run(chunk)
+        ratios.append(rb / rs if rs > 0 else float("inf"))
+        print(f"round {k + 1}: batched {rb:,.0f} sb3 {rs:,.0f} agent-steps/s, "
+              f"ratio {ratios[-1]:.2f}")  # fmt: skip
+    _phases("batched", batched.totals)
     bound = learner_bound(trainer, args.bound_seconds or max(args.seconds / 4, 1.0))
+    rate = batched.totals["agent_steps"] / batched.totals["wall"]
     print(f"learner bound (synthetic batches): forward {bound['forward']:,.0f} agent-steps/s, "
           f"update {bound['update']:,.0f} agent-steps/s per epoch -> PPO end to end at most "
           f"{bound['bound']:,.0f} agent-steps/s; the trainer reaches "
-          f"{100 * batched['rate'] / bound['bound']:.0f} % of it")  # fmt: skip
+          f"{100 * rate / bound['bound']:.0f} % of it")  # fmt: skip
     trainer.env.close()
-    sb3 = run_sb3(args.seconds, args.threads, list(net))
-    _phases("sb3 PPO", sb3)
-    ratio = batched["rate"] / sb3["rate"] if sb3["rate"] > 0 else float("inf")
-    print(f"agent-steps/s batched {batched['rate']:.0f} sb3 {sb3['rate']:.0f} ratio {ratio:.2f}")
+    _phases("sb3 PPO", sb3.totals)
+    sb3_rate = sb3.totals["agent_steps"] / sb3.totals["wall"]
+    ratio = statistics.median(ratios)
+    print(f"agent-steps/s batched {rate:.0f} sb3 {sb3_rate:.0f} ratio {ratio:.2f}")
 
 
 if __name__ == "__main__":
