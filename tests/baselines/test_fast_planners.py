@@ -1,4 +1,4 @@
-"""The compiled planner decisions against their numpy references (issue 13): decision for
+"""The compiled planner decisions against their numpy references: decision for
 decision over whole episodes, on many configurations (hypothesis), and the invariances the
 fast paths rely on."""
 

@@ -1,4 +1,4 @@
-"""The compiled Algorithm 6 decisions against their numpy references (issue 13): decision for
+"""The compiled Algorithm 6 decisions against their numpy references: decision for
 decision over whole episodes, with the same draws from the policy's generator, on many
 configurations (hypothesis)."""
 

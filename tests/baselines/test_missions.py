@@ -1,4 +1,4 @@
-"""The baselines on the missions beyond the thesis (issue 12): obstacle-aware paths
+"""The baselines on the missions beyond the thesis (its chapter 7): obstacle-aware paths
 (baselines.grid_paths), blocked cells, UAV loss, the battery guard, occluded cells, delays."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Every policy draws from its own random stream, derived from the episode seed (issue #9)."""
+"""Every policy draws from its own random stream, derived from the episode seed."""
 
 import numpy as np
 import pytest
@@ -43,7 +43,7 @@ def first_axis_agreement(make_rng) -> float:
 
 
 def test_sweep_choices_are_independent_of_the_target_layout():
-    # The reproducer of issue #9: with the env's own stream the first sweep axis was decided
+    # The original failure: with the env's own stream the first sweep axis was decided
     # entirely by the target's row (agreement 0 or 1); with the policy stream it is a coin flip.
     assert first_axis_agreement(lambda seed: seeding.np_random(seed)[0]) in (0.0, 1.0)
     assert 0.4 < first_axis_agreement(Policy.make_rng) < 0.6

@@ -380,7 +380,7 @@ def test_zero_range_same_cell_links_only_colocated_holders():
     assert colocated.timestamps("ground_station")[0, 1] == 0
 
 
-# -- edge cases of issue #9 ---------------------------------------------------------------------
+# -- edge cases: r = 0 on one cell, large teams, default infos, unknown keywords ------------------
 
 
 @pytest.mark.parametrize("zero_range, linked", [("none", False), ("same_cell", True)])

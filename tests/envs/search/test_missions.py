@@ -1,4 +1,4 @@
-"""The missions beyond the thesis (issue 12): UAV loss, flight time, no-fly / outside-region and
+"""The missions beyond the thesis (chapter 7): UAV loss, flight time, no-fly / outside-region and
 occluded cells, delayed links -- hand-made cases, the API with each feature on, clear errors."""
 
 from __future__ import annotations
