@@ -243,12 +243,15 @@ def overlapping_seed_sets(seeds: Sequence[int], runs: Sequence[int]) -> str | No
 def _start_ray(parser: argparse.ArgumentParser, args: argparse.Namespace) -> Any:
     """One Ray session for all the experiments (a local Ray of ``--jobs`` CPUs, or the
     cluster at ``--ray-address``), so that Ray is not started again for each."""
-    from .evaluation.backends import init_ray
+    from .evaluation.backends import RayUnavailable, init_ray
 
     try:
         return init_ray(args.jobs, args.ray_address)
     except ValueError as exc:
         parser.error(str(exc))
+    except RayUnavailable as exc:  # an unreachable cluster: one line, as the evaluation's
+        print(f"{parser.prog}: error: {exc}", file=sys.stderr)
+        raise SystemExit(1) from None
 
 
 if __name__ == "__main__":

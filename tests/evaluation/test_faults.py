@@ -459,3 +459,22 @@ def test_a_port_that_answers_but_is_no_ray_head_fails_within_half_a_minute(tmp_p
     assert "Traceback" not in proc.stderr
     assert f"error: cannot join the Ray cluster at 127.0.0.1:{port}" in proc.stderr
     assert not (tmp_path / "evaluate.journal.jsonl").exists()
+
+
+def test_the_reproduction_on_an_unreachable_ray_address_fails_in_one_line(tmp_path):
+    """baselines.reproduce joins Ray through the same probe: one line, exit 1, nothing
+    written."""
+    pytest.importorskip("ray")
+    port = _closed_port()
+    root = Path(__file__).resolve().parents[2]
+    start = time.perf_counter()
+    proc = subprocess.run(
+        [sys.executable, "-m", "baselines.reproduce", "fig4_5", "--runs", "2", "--backend", "ray",
+         "--ray-address", f"127.0.0.1:{port}", "--out", str(tmp_path / "out")],
+        cwd=root, capture_output=True, text=True, timeout=120,
+    )  # fmt: skip
+    assert time.perf_counter() - start < 60
+    assert proc.returncode == 1, proc.stderr
+    assert "Traceback" not in proc.stderr and len(error_lines(proc.stderr)) == 1, proc.stderr
+    assert f"127.0.0.1:{port}" in proc.stderr
+    assert not (tmp_path / "out").exists() or not any((tmp_path / "out").iterdir())
