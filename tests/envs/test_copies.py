@@ -1,5 +1,5 @@
 """A copy (``copy.deepcopy`` or ``pickle``) of an env mid-episode continues exactly like the
-original, for both ParallelEnvs and both vector envs (issue #9)."""
+original, for both ParallelEnvs and both vector envs."""
 
 import copy
 import pickle
