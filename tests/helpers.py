@@ -63,3 +63,24 @@ def lockstep(a: Any, b: Any, seed: int, names: tuple[str, ...]) -> None:
         for name in names:
             assert np.array_equal(getattr(a.core, name), getattr(b.core, name)), name
     assert not b.agents
+
+
+def child_pids(pid: int) -> list[int]:
+    """The process ids of ``pid``'s children (``pgrep -P``; Linux and macOS)."""
+    import subprocess
+
+    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout
+    return [int(p) for p in out.split()]
+
+
+def alive_process(pid: int) -> bool:
+    """``pid`` exists and is not a zombie (``/proc``, Linux)."""
+    import os
+    from pathlib import Path
+
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    stat = Path(f"/proc/{pid}/stat")
+    return stat.exists() and stat.read_text().split()[2] != "Z"

@@ -16,6 +16,8 @@ import pytest
 
 from baselines.evaluation import backends, cli
 from baselines.evaluation.io import atomic_write, file_digest
+from tests.helpers import alive_process as _alive
+from tests.helpers import child_pids as _children
 
 ROOT = Path(__file__).resolve().parents[2]
 SMALL = ["--algos", "DDI", "CS", "--n-uavs", "2", "3", "--grid", "5x5", "--no-progress"]
@@ -160,20 +162,6 @@ def test_help_names_the_algorithms_and_abbreviations(capsys):
 
 LONG = [sys.executable, "-m", "baselines.evaluate", "--algos", "DDI", "--n-uavs", "2", "3", "4",
         "--grid", "8x8", "--jobs", "2", "--no-progress", "--no-plot"]  # fmt: skip
-
-
-def _children(pid: int) -> list[int]:
-    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout
-    return [int(p) for p in out.split()]
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    stat = Path(f"/proc/{pid}/stat")
-    return stat.exists() and stat.read_text().split()[2] != "Z"
 
 
 def _start(out: Path, runs: int) -> tuple[subprocess.Popen, list[int]]:

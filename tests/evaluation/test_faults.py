@@ -23,6 +23,8 @@ import pytest
 from baselines.evaluation import backends, cli
 from baselines.evaluation.backends import Journal
 from baselines.evaluation.io import atomic_write
+from tests.helpers import alive_process as _alive
+from tests.helpers import child_pids as _children
 
 ROOT = Path(__file__).resolve().parents[2]
 SMALL = ["--algos", "DDI", "CS", "--n-uavs", "2", "3", "--grid", "5x5", "--no-progress",
@@ -96,20 +98,6 @@ def _start(out: Path, runs: int) -> subprocess.Popen:
         time.sleep(0.05)
     os.killpg(proc.pid, signal.SIGKILL)
     raise AssertionError(f"the evaluation did not start: {proc.communicate()[1]}")
-
-
-def _children(pid: int) -> list[int]:
-    out = subprocess.run(["pgrep", "-P", str(pid)], capture_output=True, text=True).stdout
-    return [int(p) for p in out.split()]
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    stat = Path(f"/proc/{pid}/stat")
-    return stat.exists() and stat.read_text().split()[2] != "Z"
 
 
 @pytest.mark.skipif(sys.platform != "linux", reason="uses /proc and pgrep")
