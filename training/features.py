@@ -52,6 +52,7 @@ from typing import Any
 
 import numpy as np
 
+from uavsurv_envs._core.jit import njit
 from uavsurv_envs.search.views import (
     BELIEF,
     GROUND_STATION_CELL,
@@ -65,6 +66,7 @@ FEATURES = ("flat", "ego", "marginal")
 # The ego window's channels: P, teammates, staleness, ground station, inside the grid (the
 # position channel's slot, see ObsFeatures._ego).
 EGO_CHANNELS = [BELIEF, TEAMMATES, STALENESS, GROUND_STATION_CELL, POSITION]
+EGO_KERNELS = ("numba", "numpy")
 AGENT_IDS = (True, False, "onehot", "scalar")
 MAX_SCALAR_ID = 8
 """``agent_id: scalar`` encodes UAV ``i`` as ``i / 8``, in [0, 1] for teams of up to 9."""
@@ -112,6 +114,8 @@ class ObsFeatures:
             index over :data:`MAX_SCALAR_ID`, or ``False`` nothing.
         config: the env's config (``"marginal"`` only).
         ego_window: ``"ego"``: 0 for the ``(2L - 1) x (2W - 1)`` window, or an odd side.
+        ego_kernel: ``"numba"`` (default, compiled) or ``"numpy"`` (the reference) for the ego
+            window; the same values either way.
     """
 
     def __init__(
@@ -123,6 +127,7 @@ class ObsFeatures:
         agent_id: bool | str,
         config: Any = None,
         ego_window: int = 0,
+        ego_kernel: str = "numba",
     ) -> None:
         if kind not in FEATURES:
             raise ValueError(f"obs_features must be one of {FEATURES}, got {kind!r}")
@@ -138,7 +143,10 @@ class ObsFeatures:
         ego_window = check_ego_window(ego_window)
         if ego_window and kind != "ego":
             raise ValueError(f"ego_window is for obs_features='ego', not {kind!r}")
+        if ego_kernel not in EGO_KERNELS:
+            raise ValueError(f"ego_kernel must be one of {EGO_KERNELS}, got {ego_kernel!r}")
         self.env, self.kind = env, kind
+        self.ego_kernel = ego_kernel
         self.agent_id = agent_id is not False
         self.scalar_id = agent_id == "scalar"
         if self.scalar_id and n_uavs > MAX_SCALAR_ID + 1:
@@ -156,6 +164,7 @@ class ObsFeatures:
             self._wr = ego_window or 2 * rows - 1
             self._wc = ego_window or 2 * cols - 1
             self._hr, self._hc = (self._wr - 1) // 2, (self._wc - 1) // 2
+            self._chans_array = np.asarray(self._ego_channels, dtype=np.int64)
             self.dim = n_channels * self._wr * self._wc + 2
         elif kind == "marginal":
             self._marginal = MarginalFeatures(config)
@@ -190,6 +199,19 @@ class ObsFeatures:
         return np.concatenate(parts, axis=1) if len(parts) > 1 else parts[0]
 
     def _ego(self, raw: np.ndarray) -> np.ndarray:
+        """The ego window (module docstring): compiled (:func:`_ego_compiled`) unless
+        ``ego_kernel="numpy"``; both give the same array, element for element (a copy of the
+        map's values and the same two divisions)."""
+        if self.ego_kernel == "numpy":
+            return self._ego_numpy(raw)
+        m = raw.shape[0]
+        maps = raw.reshape(m, self._n_channels, self._rows, self._cols)
+        out = np.empty((m, len(self._ego_channels) * self._wr * self._wc + 2), dtype=np.float32)
+        _ego_compiled(maps, self._chans_array, POSITION, self._hr, self._hc, out)
+        return out
+
+    def _ego_numpy(self, raw: np.ndarray) -> np.ndarray:
+        """The reference ego window in numpy (one advanced index into a padded canvas)."""
         m = raw.shape[0]
         rows, cols = self._rows, self._cols
         maps = raw.reshape(m, self._n_channels, rows, cols)
@@ -212,6 +234,43 @@ class ObsFeatures:
         out[:, -2] = r / max(rows - 1, 1)
         out[:, -1] = c / max(cols - 1, 1)
         return out
+
+
+@njit(nogil=True, fastmath=False)
+def _ego_compiled(maps, chans, position, hr, hc, out):  # pragma: no cover - compiled
+    """:meth:`ObsFeatures._ego_numpy` in one pass: ``out[m]`` is, channel by channel, the
+    ``(2 hr + 1) x (2 hc + 1)`` block of the grid centred on UAV ``m``'s cell (the first
+    maximum of its position channel), 0 beyond the border, the position channel replaced by
+    1 inside the grid; then ``row / (L - 1)`` and ``col / (W - 1)``."""
+    m_count, _, rows, cols = maps.shape
+    wr, wc = 2 * hr + 1, 2 * hc + 1
+    n_ch = chans.shape[0]
+    for m in range(m_count):
+        best, r, c = maps[m, position, 0, 0], 0, 0
+        for y in range(rows):  # nested loops: no integer division per cell
+            for x in range(cols):
+                if maps[m, position, y, x] > best:
+                    best, r, c = maps[m, position, y, x], y, x
+        # the window's columns inside the grid: [j0, j1); rows outside it are all zeros.
+        # Plain loops (numba slices cost a view each): zero the row, then copy its inside.
+        j0, j1 = max(0, hc - c), min(wc, cols - c + hc)
+        o = 0
+        for ch in range(n_ch):
+            src = chans[ch]
+            for i in range(wr):
+                for j in range(wc):
+                    out[m, o + j] = 0.0
+                y = r + i - hr
+                if 0 <= y < rows:
+                    if src == position:
+                        for j in range(j0, j1):
+                            out[m, o + j] = 1.0
+                    else:
+                        for j in range(j0, j1):
+                            out[m, o + j] = maps[m, src, y, c + j - hc]
+                o += wc
+        out[m, o] = r / max(rows - 1, 1)
+        out[m, o + 1] = c / max(cols - 1, 1)
 
 
 class MarginalFeatures:

@@ -253,11 +253,15 @@ def _ego_reference(feats, raw):
 @given(rows=st.integers(1, 6), cols=st.integers(1, 6), extra=st.integers(0, 1),
        window=st.sampled_from([0, 1, 3, 5]), seed=st.integers(0, 1000))  # fmt: skip
 def test_ego_features_equal_the_plain_loop(rows, cols, extra, window, seed):
-    """The vectorised ego window (sliding-window view) is the plain loop's, value for value."""
+    """Both ego windows, the compiled one (the default) and the numpy one (sliding-window
+    view), are the plain loop's, value for value."""
     from training.features import POSITION, ObsFeatures
 
     shape = (5 + extra, rows, cols)
     feats = ObsFeatures("search", shape, 3, "ego", agent_id=False, ego_window=window)
+    reference = ObsFeatures("search", shape, 3, "ego", False, ego_window=window,
+                            ego_kernel="numpy")  # fmt: skip
+    assert feats.ego_kernel == "numba"
     rng = np.random.default_rng(seed)
     raw = rng.random((7, *shape)).astype(np.float32)
     raw[:, POSITION] = 0.0
@@ -266,6 +270,16 @@ def test_ego_features_equal_the_plain_loop(rows, cols, extra, window, seed):
     out = feats(raw, np.zeros(7, dtype=np.int64))
     assert out.shape == (7, feats.dim) and out.dtype == np.float32
     assert np.array_equal(out, _ego_reference(feats, raw))
+    assert np.array_equal(reference(raw, np.zeros(7, dtype=np.int64)), out)
+
+
+def test_ego_kernel_is_checked():
+    from training.features import ObsFeatures
+
+    with pytest.raises(
+        ValueError, match=r"ego_kernel must be one of \('numba', 'numpy'\), got 'c'"
+    ):
+        ObsFeatures("search", (5, 3, 3), 2, "ego", True, ego_kernel="c")
 
 
 def test_shaping_is_potential_based():
