@@ -78,9 +78,11 @@ Outputs (in ``--out``, default ``results/``, file stem ``--name``, default ``eva
     mean search time T with 95% confidence intervals and the error rate e per algorithm against
     the team size (search env) or g, Υ, Ψ, C (observation env). The scenario line and the
     ``applied`` lines are printed above the table, which shows, per algorithm and team size A,
-    T ± its 95% CI (Student t), e, FDR, the percent gain over the reference algorithm
-    ``((T_ref - T) / T_ref) * 100`` (Table 4.2), the share of truncated episodes and the
-    TSP/MTSP solver.
+    T ± its 95% CI (Student t), e with its 95% Wilson score interval ``[low, high]`` (in the
+    JSON ``error_ci95_low``, ``error_ci95_high``; ``error_ci95`` stays the Wald half-width),
+    FDR, the percent gain over the reference algorithm ``((T_ref - T) / T_ref) * 100`` (Table
+    4.2), the share of truncated episodes and the TSP/MTSP solver; its footer names the
+    intervals (``means: 95 % Student-t; rates: 95 % Wilson score``).
 
 Metrics (search env, thesis section 5.4.1, from ``infos[agent]["episode"]``)
     T is the episode's ``search_time``, averaged over all runs (a truncated run counts with

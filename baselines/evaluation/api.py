@@ -249,7 +249,8 @@ def evaluate(
         ``wall_time`` and ``cpu_ms_per_episode`` (mean CPU time of an episode in its worker
         process; these two vary from run to run, everything else is reproducible).
         Search env: ``mean_time``, ``std_time``, ``time_ci95``, ``median_time``,
-        ``error_rate``, ``error_ci95``, ``fdr``, ``fdr_ci95``, ``truncated_rate``,
+        ``error_rate``, ``error_ci95`` (Wald half-width), ``error_ci95_low`` and
+        ``error_ci95_high`` (95 % Wilson score interval), ``fdr``, ``fdr_ci95``, ``truncated_rate``,
         ``mean_obs_std``, ``mean_false_declarations``, ``mean_missed_targets``. Observation env:
         the keys of :func:`baselines.evaluation.stats.summarize_observation` (``g``,
         ``upsilon``, ``psi``, ``cost`` with ``*_ci`` half-widths, ...).

@@ -1,8 +1,8 @@
-"""Summary statistics of episode results: means with Student-t confidence intervals, and the
-summaries of the two envs' rows.
+"""Summary statistics of episode results: means with Student-t confidence intervals, rates
+with Wilson score intervals, and the summaries of the two envs' rows.
 
 One implementation for every table of the project (the evaluation, the reproduction, the
-observation env's summaries), on SciPy's Student-t quantiles.
+observation env's summaries), on SciPy's Student-t and normal quantiles.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ __all__ = [
     "summarize_observation",
     "summarize_search",
     "t_quantile",
+    "wilson_ci",
 ]
 
 Z95 = 1.959963984540054
@@ -57,8 +58,48 @@ def mean_ci(values: Sequence[float] | np.ndarray) -> tuple[float, float, float]:
 
 
 def proportion_ci(rate: float, n: int) -> float:
-    """95 % half-width of a proportion by the normal approximation (Wald)."""
+    """95 % half-width of a proportion by the normal approximation (Wald); 0 when the rate is
+    0 or 1, whatever ``n``: the tables use :func:`wilson_ci` instead (kept for ``error_ci95``)."""
     return Z95 * math.sqrt(rate * (1.0 - rate) / n)
+
+
+def wilson_ci(successes: int, n: int, confidence: float = 0.95) -> tuple[float, float]:
+    """The Wilson score interval of a proportion: ``successes`` of ``n`` trials.
+
+    ``(p + z²/2n ± z·sqrt(p(1-p)/n + z²/4n²)) / (1 + z²/n)`` with ``p = successes / n`` and ``z``
+    the two-sided normal quantile of ``confidence`` (1.96 at 95 %). Unlike the Wald interval it
+    is not empty at 0 or ``n`` successes (0 of 100: [0, 0.037]) and stays in [0, 1]; it is
+    asymmetric around ``p`` (5 of 100: [0.0215, 0.1118]).
+
+    Returns:
+        ``(low, high)``, both in [0, 1].
+
+    Raises:
+        ValueError: ``n < 1``, ``successes`` outside ``0..n`` (either not an integer), or
+            ``confidence`` outside (0, 1).
+    """
+    for name, value in (("successes", successes), ("n", n)):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise ValueError(f"{name} must be an integer, got {value!r}")
+    if n < 1:
+        raise ValueError(f"n must be >= 1, got {n!r}")
+    if not 0 <= successes <= n:
+        raise ValueError(f"successes must be in 0..n (0..{n}), got {successes!r}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence!r}")
+    if confidence == 0.95:
+        z = Z95
+    else:
+        from scipy import stats
+
+        z = float(stats.norm.ppf(0.5 + confidence / 2.0))
+    n, p, z2 = int(n), int(successes) / int(n), z * z
+    centre = (p + z2 / (2 * n)) / (1 + z2 / n)
+    half = z / (1 + z2 / n) * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
+    # At 0 or n successes one bound is exactly 0 or 1; rounding must not move it.
+    low = 0.0 if successes == 0 else max(0.0, centre - half)
+    high = 1.0 if successes == n else min(1.0, centre + half)
+    return low, high
 
 
 def percent_gain(reference_time: float, time_: float) -> float:
@@ -73,7 +114,9 @@ def summarize_search(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
 
     Returns:
         ``runs``, ``mean_time``, ``std_time``, ``time_ci95`` (Student-t half-width),
-        ``median_time``, ``error_rate`` with ``error_ci95`` (normal approximation), ``fdr`` with
+        ``median_time``, ``error_rate`` with ``error_ci95`` (the half-width of the normal
+        approximation, Wald: 0 when no run errs) and ``error_ci95_low``, ``error_ci95_high``
+        (the 95 % Wilson score interval, :func:`wilson_ci`, what the tables print), ``fdr`` with
         ``fdr_ci95``, ``truncated_rate``, ``mean_obs_std``, ``mean_false_declarations``,
         ``mean_missed_targets``; with ``premerge`` rows also ``premerge_mean_time``,
         ``premerge_time_ci95``, ``premerge_error_rate``; with a loss feature (rows with
@@ -96,6 +139,7 @@ def summarize_search(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     n = len(rows)
     mean_time, std_time, time_ci = mean_ci(times)
     error_rate = float(errors.mean())
+    error_low, error_high = wilson_ci(int(errors.sum()), n)
     fdr, _, fdr_ci = mean_ci(fdrs)
     extra: dict[str, float] = {}
     if "premerge_time" in rows[0]:
@@ -110,6 +154,8 @@ def summarize_search(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
         "median_time": float(np.median(times)),
         "error_rate": error_rate,
         "error_ci95": proportion_ci(error_rate, n),
+        "error_ci95_low": error_low,
+        "error_ci95_high": error_high,
         "fdr": fdr,
         "fdr_ci95": fdr_ci,
         "truncated_rate": float(np.mean([bool(r["truncated"]) for r in rows])),

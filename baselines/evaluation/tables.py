@@ -1,4 +1,9 @@
-"""Plain-text tables of the evaluation's summaries."""
+"""Plain-text tables of the evaluation's summaries.
+
+Each table ends with a footer that names its intervals (:data:`SEARCH_FOOTER`,
+:data:`OBSERVATION_FOOTER`): means with a 95 % Student-t interval (``mean ± half-width``), rates
+with a 95 % Wilson score interval (``rate [low, high]``, asymmetric, not empty at 0 %).
+"""
 
 from __future__ import annotations
 
@@ -8,13 +13,35 @@ from typing import Any
 
 from .stats import percent_gain
 
-__all__ = ["format_table", "observation_table", "search_table"]
+__all__ = [
+    "OBSERVATION_FOOTER",
+    "SEARCH_FOOTER",
+    "format_table",
+    "observation_table",
+    "search_table",
+]
+
+SEARCH_FOOTER = "means: 95 % Student-t; rates: 95 % Wilson score"
+"""The last line of :func:`search_table`: how its intervals are computed."""
+
+OBSERVATION_FOOTER = "means: 95 % Student-t"
+"""The last line of :func:`observation_table`."""
 
 
 def _fmt_time(summary: Mapping[str, Any]) -> str:
     ci = summary.get("time_ci95", math.nan)
     ci_text = "n/a" if not math.isfinite(ci) else f"{ci:.1f}"
     return f"{summary['mean_time']:.1f} ± {ci_text}"
+
+
+def _fmt_rate(summary: Mapping[str, Any]) -> str:
+    """``e`` in percent with its Wilson interval, ``"5.0% [2.2, 11.2]"`` (without the bounds
+    for summaries that do not have them, e.g. from before they were recorded)."""
+    text = f"{100 * summary['error_rate']:.1f}%"
+    low, high = summary.get("error_ci95_low"), summary.get("error_ci95_high")
+    if low is None or high is None:
+        return text
+    return f"{text} [{100 * low:.1f}, {100 * high:.1f}]"
 
 
 def format_table(rows: Sequence[Sequence[Any]], header: Sequence[str]) -> str:
@@ -32,7 +59,8 @@ def format_table(rows: Sequence[Sequence[Any]], header: Sequence[str]) -> str:
 
 
 def search_table(summaries: Sequence[Mapping[str, Any]], reference: str | None) -> str:
-    """The comparison table: algorithm, A, T ± 95% CI, e, FDR, gain over ``reference``, ..."""
+    """The comparison table: algorithm, A, T ± 95% CI, e [95% CI], FDR, gain over ``reference``,
+    truncated share, solver; the last line is :data:`SEARCH_FOOTER`."""
     ref_time = {
         s["n_uavs"]: s["mean_time"] for s in summaries if reference and s["label"] == reference
     }
@@ -44,7 +72,7 @@ def search_table(summaries: Sequence[Mapping[str, Any]], reference: str | None) 
                 s["label"],
                 s["n_uavs"],
                 _fmt_time(s),
-                f"{100 * s['error_rate']:.1f}%",
+                _fmt_rate(s),
                 f"{s['fdr']:.3f}",
                 "n/a" if math.isnan(gain) else f"{gain:+.1f}",
                 f"{100 * s['truncated_rate']:.1f}%",
@@ -55,17 +83,18 @@ def search_table(summaries: Sequence[Mapping[str, Any]], reference: str | None) 
         "algorithm",
         "A",
         "T ± 95% CI",
-        "e",
+        "e [95% CI]",
         "FDR",
         "gain %",
         "trunc",
         "solver",
     ]
-    return format_table(rows, header)
+    return format_table(rows, header) + "\n" + SEARCH_FOOTER
 
 
 def observation_table(summaries: Sequence[Mapping[str, Any]]) -> str:
-    """The observation-env table: algorithm, A, g, Υ, Ψ, C (means ± 95% CI)."""
+    """The observation-env table: algorithm, A, g, Υ, Ψ, C (means ± 95% CI); the last line is
+    :data:`OBSERVATION_FOOTER`."""
 
     def cell(s: Mapping[str, Any], key: str) -> str:
         ci = s.get(f"{key}_ci", math.nan)
@@ -75,4 +104,5 @@ def observation_table(summaries: Sequence[Mapping[str, Any]]) -> str:
         [s["label"], s["n_uavs"], *(cell(s, k) for k in ("g", "upsilon", "psi", "cost"))]
         for s in summaries
     ]
-    return format_table(rows, ["algorithm", "A", "g", "Υ/(B·E)", "Ψ/(B·E)", "C"])
+    header = ["algorithm", "A", "g", "Υ/(B·E)", "Ψ/(B·E)", "C"]
+    return format_table(rows, header) + "\n" + OBSERVATION_FOOTER
