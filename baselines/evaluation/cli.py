@@ -22,9 +22,9 @@ from ..base import available_policies
 from .api import Comparison, check_setting, evaluate_settings, plan_comparison
 from .backends import BACKENDS, Journal, RayUnavailable, WorkerDied
 from .io import OutputLock, OutputsBusy, file_digest, write_csv, write_json
-from .plots import plot_comparison
+from .plots import comparison_title, plot_comparison
 from .runner import ENVS, Setting
-from .scenario import common, resolve, scenario_line, scenario_title
+from .scenario import common, resolve, scenario_line
 from .specs import AlgoSpec, accepts, check_names, parse_algos
 from .tables import observation_table, search_table
 
@@ -590,7 +590,7 @@ def _write_outputs(
     if args.plot:
         try:
             figure = plot_comparison(summaries, str(png_path), args.env,
-                                     title=scenario_title(args.env, shared))  # fmt: skip
+                                     title=comparison_title(args.env, shared))  # fmt: skip
         except ImportError:
             print("matplotlib is not installed (pip install 'uavsurv[eval]'): no figure",
                   file=sys.stderr)  # fmt: skip
