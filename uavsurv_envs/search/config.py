@@ -26,7 +26,12 @@ from uavsurv_envs._core.params import (
     check_memory,
 )
 from uavsurv_envs.search import comms
-from uavsurv_envs.search.merging import RECEIVER_RULES, SIMULTANEOUS_RULES, UNVISITED_RULES
+from uavsurv_envs.search.merging import (
+    MERGE_RULES,
+    RECEIVER_RULES,
+    SIMULTANEOUS_RULES,
+    UNVISITED_RULES,
+)
 from uavsurv_envs.validation import (
     as_sequence,
     boolean,
@@ -45,7 +50,7 @@ from uavsurv_envs.validation import (
     short_repr,
 )
 
-MERGES = ("none", "bu", "avg", "wiog", "sdm")
+MERGES = tuple(MERGE_RULES)  # the merge-rule registry (merging.MERGE_RULES)
 TOPOLOGIES = ("uav", "ground_station", "both")
 RELAYS = ("none", "connected")
 ZERO_RANGES = ("none", "same_cell")

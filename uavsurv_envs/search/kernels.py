@@ -43,6 +43,7 @@ import ctypes
 import numpy as np
 
 from uavsurv_envs._core.jit import njit
+from uavsurv_envs.search.merging import MERGE_CODES
 
 LOGE2 = float(np.log(2.0))
 
@@ -52,8 +53,12 @@ _PCG64_NEXT_DOUBLE = ctypes.CFUNCTYPE(ctypes.c_double, ctypes.c_uint64)(
 """numpy's PCG64 ``next_double`` (what ``Generator.random`` calls once per value), callable
 from compiled code with a bit generator's ``ctypes.state_address``."""
 
-RULE_NONE, RULE_BU, RULE_AVG, RULE_WIOG, RULE_SDM = range(5)
-RULE_CODES = {"none": RULE_NONE, "bu": RULE_BU, "avg": RULE_AVG, "wiog": RULE_WIOG, "sdm": RULE_SDM}
+RULE_CODES = MERGE_CODES
+"""The integer code of each ``merge`` value in the compiled step (the registry's,
+``merging.MERGE_CODES``); the kernels compare with the constants below."""
+RULE_NONE, RULE_BU, RULE_AVG, RULE_WIOG, RULE_SDM = (
+    MERGE_CODES[name] for name in ("none", "bu", "avg", "wiog", "sdm")
+)
 
 _JIT = dict(nogil=True, fastmath=False)
 

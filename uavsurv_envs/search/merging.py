@@ -494,6 +494,13 @@ class MergeRule:
         # Unfused simultaneous observers keep different values under any rule.
         self.identical_under_full_graph = self.fuse_simultaneous
 
+    @classmethod
+    def from_settings(
+        cls, weight: float, unvisited: str, receivers: str, simultaneous: str
+    ) -> MergeRule:
+        """The rule from the env's merge settings (each rule takes the ones it reads)."""
+        return cls(simultaneous)
+
     def _now(self, now: np.ndarray | None) -> np.ndarray | None:
         """The step as the rules see it: ``None`` (nobody observed simultaneously) when
         simultaneous observations are not fused."""
@@ -555,6 +562,12 @@ class Average(MergeRule):
 
     name = "avg"
 
+    @classmethod
+    def from_settings(
+        cls, weight: float, unvisited: str, receivers: str, simultaneous: str
+    ) -> MergeRule:
+        return cls(unvisited, receivers, simultaneous)
+
     def __init__(
         self, unvisited: str = "literal", receivers: str = "all", simultaneous: str = "fuse"
     ) -> None:
@@ -589,6 +602,12 @@ class WeightedIOG(MergeRule):
     """
 
     name = "wiog"
+
+    @classmethod
+    def from_settings(
+        cls, weight: float, unvisited: str, receivers: str, simultaneous: str
+    ) -> MergeRule:
+        return cls(weight, unvisited, receivers, simultaneous)
 
     def __init__(
         self,
@@ -630,18 +649,37 @@ class SensedDataMerging(MergeRule):
     name = "sdm"
     merges_values = False
 
+    @classmethod
+    def from_settings(
+        cls, weight: float, unvisited: str, receivers: str, simultaneous: str
+    ) -> MergeRule:
+        return cls()  # the logs hold every reading: no value to choose between observers
+
+
+MERGE_RULES: dict[str, type[MergeRule] | None] = {
+    "none": None,
+    "bu": BeliefUpdate,
+    "avg": Average,
+    "wiog": WeightedIOG,
+    "sdm": SensedDataMerging,
+}
+"""The one registry of the env's ``merge`` values: each name and its rule class (``None``: no
+communication). The config's choices (``config.MERGES``), :func:`rule_for`, the compiled step's
+codes (``kernels.RULE_CODES``: a rule's position here) and the parameter's documentation are
+read from it."""
+
+MERGE_CODES: dict[str, int] = {name: code for code, name in enumerate(MERGE_RULES)}
+"""The compiled step's integer code of each ``merge`` value (its position in
+:data:`MERGE_RULES`)."""
+
 
 def rule_for(
     merge: str, weight: float, unvisited: str, receivers: str, simultaneous: str = "fuse"
 ) -> MergeRule | None:
     """The rule of the env's ``merge`` setting (``None`` for ``"none"``: no communication)."""
-    rules = {
-        "none": None,
-        "bu": BeliefUpdate(simultaneous),
-        "avg": Average(unvisited, receivers, simultaneous),
-        "wiog": WeightedIOG(weight, unvisited, receivers, simultaneous),
-        "sdm": SensedDataMerging(),
-    }
-    if merge not in rules:
-        raise ValueError(f"merge must be one of {tuple(rules)}, got {merge!r}")
-    return rules[merge]
+    if merge not in MERGE_RULES:
+        raise ValueError(f"merge must be one of {tuple(MERGE_RULES)}, got {merge!r}")
+    cls = MERGE_RULES[merge]
+    if cls is None:
+        return None
+    return cls.from_settings(weight, unvisited, receivers, simultaneous)

@@ -350,3 +350,23 @@ def test_complete_graph_fast_path_equals_general_path(rule, receivers):
         else:
             part_cols = merging.merge_average(lo[:, :, cols], st[:, :, cols], adj, mode, **kw_cols)
         assert np.array_equal(part_cols[0], general[0][:, :, cols])
+
+
+def test_one_merge_rule_registry():
+    """The config's choices, rule_for and the compiled step's codes come from MERGE_RULES."""
+    from uavsurv_envs.search import config, kernels
+    from uavsurv_envs.search.merging import MERGE_CODES, MERGE_RULES, rule_for
+
+    assert config.MERGES == tuple(MERGE_RULES) == ("none", "bu", "avg", "wiog", "sdm")
+    assert kernels.RULE_CODES == MERGE_CODES == {"none": 0, "bu": 1, "avg": 2, "wiog": 3, "sdm": 4}
+    assert (kernels.RULE_NONE, kernels.RULE_BU, kernels.RULE_AVG, kernels.RULE_WIOG,
+            kernels.RULE_SDM) == (0, 1, 2, 3, 4)  # fmt: skip
+    for name, cls in MERGE_RULES.items():
+        rule = rule_for(name, 0.3, "ignore", "outdated", "lowest_index")
+        assert (rule is None) if cls is None else (type(rule) is cls and rule.name == name)
+    wiog = rule_for("wiog", 0.3, "ignore", "outdated", "lowest_index")
+    assert (wiog.weight, wiog.unvisited, wiog.receivers, wiog.simultaneous) == (
+        0.3, "ignore", "outdated", "lowest_index")  # fmt: skip
+    assert rule_for("sdm", 0.3, "ignore", "outdated", "lowest_index").fuse_simultaneous
+    with pytest.raises(ValueError, match=r"merge must be one of \('none', 'bu'"):
+        rule_for("iog", 0.3, "ignore", "outdated")
