@@ -6,7 +6,7 @@ Run from the repository root::
     python -m baselines.reproduce fig5_6 --runs 200 --jobs 2 --out /tmp/figures
     python -m baselines.reproduce ch4                          # all of chapter 4
     python -m baselines.reproduce all                          # everything, in sequence
-    python -m baselines.reproduce all beyond --seed 0 100000   # both seed sets (make reproduce)
+    python -m baselines.reproduce all beyond --seed 0 100000 --out docs/figures   # make reproduce
     python -m baselines.reproduce all --backend ray --ray-address auto   # on a Ray cluster
 
 Each experiment runs ``--runs`` episodes per setting (default 1000 for chapters 4-5, 100 for
@@ -15,11 +15,13 @@ random numbers across settings, results independent of ``--jobs``). ``--seed`` t
 first seeds: every experiment then runs on each seed set in turn; the sets must be disjoint
 (refused otherwise). The docs check every result on two sets, seeds 0 ... N - 1 and
 :data:`SECOND_SEED` = 100000 ... 100000 + N - 1. An experiment prints its table and its wall
-time and writes into ``--out`` (default ``docs/figures``), each file atomically, under the stem
-``<name>`` for seed 0 and ``<name>_seed<seed>`` for any other (two seed sets never overwrite each
-other): ``.png`` (the figure), ``.csv`` (one row per setting: its parameters and T, its 95% CI,
-e, FDR, ...), ``.json`` (the summaries, the set-up, the wall time) and ``.md`` (the table in
-Markdown); with ``--save-runs`` also ``_runs.csv.gz``, every episode's row. Within one process
+time and writes into ``--out`` (default :data:`DEFAULT_OUT`, ``results/reproduction`` under the
+current folder; the committed figures only when asked, ``--out docs/figures``, as ``make
+reproduce`` does), each file atomically, under the stem ``<name>`` for seed 0 and
+``<name>_seed<seed>`` for any other (two seed sets never overwrite each other): ``.png`` (the
+figure), ``.csv`` (one row per setting: its parameters and T, its 95% CI, e, FDR, ...),
+``.json`` (the summaries, the set-up, the wall time) and ``.md`` (the table in Markdown); with
+``--save-runs`` also ``_runs.csv.gz``, every episode's row. Within one process
 and seed set, settings shared by several experiments (e.g. Table 4.2's r = 14 and Fig. 4.7's
 r = ∞, identical on a 10 x 10 grid) are run once.
 
@@ -111,6 +113,7 @@ __all__ = [
     "CH5_ENV",
     "CH5_POLICY",
     "CH6_ENV",
+    "DEFAULT_OUT",
     "EXPERIMENTS",
     "GROUPS",
     "SECOND_SEED",
@@ -127,6 +130,11 @@ __all__ = [
 #: The first seed of the second, disjoint seed set on which every result of the docs is
 #: checked (``--seed 0 100000``; outputs ``<name>_seed100000.*``).
 SECOND_SEED = 100_000
+
+#: The default ``--out``: a results folder relative to the current folder (``results/`` is
+#: git-ignored), so that a run never overwrites the committed figures of ``docs/figures``
+#: unless asked (``--out docs/figures``, as ``make reproduce`` does).
+DEFAULT_OUT = os.path.join("results", "reproduction")
 
 CH4, CH5, CH6 = ch4.EXPERIMENTS, ch5.EXPERIMENTS, ch6.EXPERIMENTS
 #: Every experiment by name.
@@ -172,7 +180,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         help="seed of the first run (0); several: every experiment on each seed set in turn "
         f"(the two sets of the docs: --seed 0 {SECOND_SEED})",
     )
-    parser.add_argument("--out", default="docs/figures", help="output folder (docs/figures)")
+    parser.add_argument(
+        "--out",
+        default=DEFAULT_OUT,
+        help=f"output folder, relative to the current folder (default {DEFAULT_OUT}); the "
+        "committed figures only when asked: --out docs/figures (make reproduce)",
+    )
     parser.add_argument("--save-runs", action="store_true", help="also <name>_runs.csv.gz")
     parser.add_argument(
         "--backend", choices=("local", "ray"), default="local", help="local processes or Ray tasks"
