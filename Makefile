@@ -45,8 +45,9 @@ bench: $(VENV)/.test-installed
 
 ## reproduce: regenerate every experiment of the thesis and beyond it on both seed sets (seeds
 ## 0 ... and 100000 ...; outputs <name>.* and <name>_seed100000.*; long: docs/reproduction.md)
+## into the committed docs/figures, named explicitly (the command's default is results/reproduction)
 reproduce: $(VENV)/.test-installed
-	$(BIN)/python -m baselines.reproduce all beyond --jobs 2 --seed 0 100000
+	$(BIN)/python -m baselines.reproduce all beyond --jobs 2 --seed 0 100000 --out docs/figures
 
 ## train: the default search training (see docs/training.md)
 train: $(VENV)/.test-installed
