@@ -74,7 +74,9 @@ Runs and determinism
 Outputs (in ``--out``, default ``results/``, file stem ``--name``, default ``evaluate``)
     ``<name>.csv``: one row per episode (label, team size, run, seed and the env's episode
     metrics); ``<name>.json``: the summaries and the command's settings (``scenario``: the
-    arguments every row shares, ``varied``: those that differ, ``applied``); ``<name>.png``:
+    resolved arguments every row shares, ``varied``: those that differ, ``applied``; each
+    summary row holds only its own arguments under ``own_scenario``, and
+    ``row_scenario(result, summary)`` gives its full scenario); ``<name>.png``:
     mean search time T with 95% confidence intervals and the error rate e per algorithm against
     the team size (search env) or g, Υ, Ψ, C (observation env). The scenario line and the
     ``applied`` lines are printed above the table, which shows, per algorithm and team size A,
@@ -109,7 +111,7 @@ from .evaluation.cli import (
     build_settings,
     main,
 )
-from .evaluation.io import jsonable, write_csv, write_json
+from .evaluation.io import jsonable, row_scenario, write_csv, write_json
 from .evaluation.plots import plot_comparison
 from .evaluation.runner import (
     BATCH_SLOTS,
@@ -135,9 +137,9 @@ __all__ = [
     "AlgoSpec", "Comparison", "Setting", "build_comparison", "build_parser", "build_settings",
     "check_setting", "evaluate", "evaluate_comparison", "evaluate_settings", "format_table",
     "jsonable", "main", "mean_ci", "observation_table", "parse_algo", "parse_algos",
-    "percent_gain", "plan_comparison", "plot_comparison", "run_episode", "run_episodes",
-    "run_observation_episode", "run_search_batch", "search_table", "summarize_observation",
-    "summarize_search", "t_quantile", "write_csv", "write_json",
+    "percent_gain", "plan_comparison", "plot_comparison", "row_scenario", "run_episode",
+    "run_episodes", "run_observation_episode", "run_search_batch", "search_table",
+    "summarize_observation", "summarize_search", "t_quantile", "write_csv", "write_json",
 ]  # fmt: skip
 
 if __name__ == "__main__":

@@ -21,7 +21,7 @@ from .._alias import command_name
 from ..base import available_policies
 from .api import Comparison, check_setting, evaluate_settings, plan_comparison
 from .backends import BACKENDS, Journal, RayUnavailable, WorkerDied
-from .io import OutputLock, OutputsBusy, file_digest, write_csv, write_json
+from .io import OutputLock, OutputsBusy, file_digest, own_scenario, write_csv, write_json
 from .plots import comparison_title, plot_comparison
 from .runner import ENVS, Setting
 from .scenario import common, resolve, scenario_line
@@ -578,12 +578,12 @@ def _write_outputs(
     Returns:
         The CSV's and the JSON's paths, the shared scenario, the varied keys and the figure.
     """
-    for summary in summaries:
-        summary.pop("wall_time_all_settings", None)
-        summary["scenario"] = resolve(args.env, summary["env_kwargs"])
-    scenarios = [s["scenario"] for s in summaries]
+    scenarios = [resolve(args.env, s["env_kwargs"]) for s in summaries]
     shared = common(args.env, scenarios)
     varied = [k for k in scenarios[0] if k not in shared]
+    for summary, scenario in zip(summaries, scenarios, strict=True):
+        summary.pop("wall_time_all_settings", None)
+        summary["own_scenario"] = own_scenario(scenario, shared)  # row_scenario() rebuilds it
     csv_path, json_path, png_path = outputs
     write_csv(str(csv_path), [row for group in rows for row in group])
     figure = None

@@ -1,5 +1,10 @@
 """Results on disk: CSV rows and JSON summaries, written atomically, and the lock of a run.
 
+The evaluation's JSON holds the resolved scenario once, under ``scenario`` (the arguments every
+row shares), and in each summary row only what that row has of its own, under
+``own_scenario`` (the team size, an algorithm's ``merge``, ...). :func:`row_scenario` gives a
+row's full scenario back (also from files written before, which held it in every row).
+
 Every file is written to a temporary file beside it and then renamed over the target
 (``os.replace``), so a crash never leaves a truncated file that reads cleanly as fewer rows. A
 failed write (a full disk) raises :class:`OSError` with ``filename`` set to the target.
@@ -31,6 +36,8 @@ __all__ = [
     "atomic_write",
     "file_digest",
     "jsonable",
+    "own_scenario",
+    "row_scenario",
     "write_csv",
     "write_json",
 ]
@@ -51,6 +58,40 @@ def jsonable(value: Any, nonfinite_as_str: bool = True) -> Any:
     if nonfinite_as_str and isinstance(value, float) and not math.isfinite(value):
         return str(value)
     return value
+
+
+def own_scenario(scenario: Mapping[str, Any], shared: Mapping[str, Any]) -> dict[str, Any]:
+    """What a row's resolved ``scenario`` has of its own: the arguments missing from
+    ``shared`` or with another value (the row's ``own_scenario`` in the results JSON)."""
+    return {k: v for k, v in scenario.items() if k not in shared or shared[k] != v}
+
+
+def row_scenario(result: Mapping[str, Any], summary: Mapping[str, Any]) -> dict[str, Any]:
+    """The full resolved scenario of one summary row of an evaluation's results JSON.
+
+    The shared ``result["scenario"]`` updated with the row's ``own_scenario``; a row of a file
+    written before the rows held only their own arguments keeps its whole ``scenario``, which is
+    returned as it is. Works on the JSON as read back (lists for tuples) and on the dict the
+    command wrote.
+
+    Args:
+        result: the whole results JSON (``json.load`` of ``<name>.json``).
+        summary: one of ``result["summaries"]``.
+
+    Raises:
+        ValueError: ``result`` has no ``scenario`` mapping, or ``summary`` neither a
+            ``own_scenario`` nor a ``scenario`` mapping.
+    """
+    if isinstance(summary.get("scenario"), Mapping):  # a file of an earlier version
+        return dict(summary["scenario"])
+    shared = result.get("scenario")
+    if not isinstance(shared, Mapping):
+        raise ValueError(f"result must hold the shared 'scenario' mapping, got {shared!r}")
+    own = summary.get("own_scenario")
+    if not isinstance(own, Mapping):
+        raise ValueError(f"summary {summary.get('label', '')!r} has no 'own_scenario' mapping, "
+                         f"got {own!r}")  # fmt: skip
+    return {**shared, **own}
 
 
 @contextlib.contextmanager

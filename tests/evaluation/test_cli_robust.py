@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from baselines.evaluation import backends, cli
-from baselines.evaluation.io import atomic_write, file_digest
+from baselines.evaluation.io import atomic_write, file_digest, row_scenario
 from tests.helpers import alive_process as _alive
 from tests.helpers import child_pids as _children
 
@@ -41,10 +41,11 @@ def test_outputs_are_consistent_and_no_temporary_file_is_left(tmp_path):
     lines = (tmp_path / "evaluate.csv").read_text().splitlines()
     assert data["rows"] == len(lines) - 1 == 4 * 6
     assert sorted(p.name for p in tmp_path.iterdir()) == ["evaluate.csv", "evaluate.json"]
-    # the full resolved scenario: every env argument, shared ones at the top
+    # the full resolved scenario: every env argument, shared ones at the top, each row's own
     assert data["scenario"]["grid_shape"] == [5, 5] and data["scenario"]["p"] == 0.9
     assert "n_uavs" in data["varied"]
-    assert set(data["summaries"][0]["scenario"]) >= {"comm_range", "merge", "q", "packet_loss"}
+    assert set(row_scenario(data, data["summaries"][0])) >= {"comm_range", "merge", "q",
+                                                               "packet_loss"}  # fmt: skip
 
 
 def test_atomic_write_keeps_the_old_file_when_writing_fails(tmp_path):
