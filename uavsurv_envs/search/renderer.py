@@ -21,6 +21,11 @@ OCCLUDED_HATCH = np.array([20, 105, 40], dtype=np.uint8)
 PANEL = np.array([246, 246, 246], dtype=np.uint8)
 TEXT = np.array([30, 30, 30], dtype=np.uint8)
 OCCLUDED_ALPHA = 0.35
+MIN_MARKER_PX = 10
+"""The least size in pixels of the marks of things, whatever the grid: a UAV's disc (or X) and a
+target's cross are at least this wide (at least 1 % of the map's longer side, if more), the
+ground station's square 1.6 times it. Marks scale with the cell, 0.44 of it for a UAV; the floor
+binds from 26 x 26 cells (a 50 x 50 grid has 12-pixel cells)."""
 
 
 class SearchRenderer:
@@ -32,7 +37,10 @@ class SearchRenderer:
     lines) and the UAVs (coloured discs, ``uav_i`` in colour ``i``; a lost UAV is an X at the
     cell where it was lost). With the missions' features: cells outside ``region_mask`` are
     near-black, ``no_fly_cells`` dark grey hatched in red, ``occluded_cells`` tinted and
-    hatched in green.
+    hatched in green. The marks of UAVs, targets and the ground station scale with the cell but
+    are never smaller than :data:`MIN_MARKER_PX` (``marker``: that floor for this grid, at
+    least 1 % of the map's longer side), so on large grids they outgrow their cell, centred
+    on it.
 
     With ``legend`` (default) a panel on the right gives the step (``t = 17``), whose map is
     shown, a key of every kind of mark drawn, and each UAV's battery (``flight_time``) as a
@@ -74,6 +82,10 @@ class SearchRenderer:
             self.map_shape, max(4, s // 3), hatch_w, anti=True
         )
         self.scale = 2 if self.map_shape[0] >= 200 else 1
+        # The floor of the marks' size (pixels), and a UAV disc's radius: 0.22 of the cell, or
+        # the floor's half and half a pixel (a disc at a sub-pixel centre spans 2r - 1 pixels).
+        self.marker = max(MIN_MARKER_PX, round(0.01 * max(self.map_shape)))
+        self.uav_radius = max(s * 0.22, (self.marker + 1) / 2)
         self._entries = self._legend_entries() if self.legend else []
         self.shape = self._frame_shape()
 
@@ -166,17 +178,21 @@ class SearchRenderer:
             draw.draw_rect_outline(
                 view, r * s, c * s, (r + 1) * s, (c + 1) * s, DECLARED, max(1, s // 10)
             )
+        cross = max(s * 0.3, self.marker / 2)  # a target's half-size
+        cross_w = max(1, s // 12, self.marker // 5)
         for k in np.flatnonzero(core.targets[b]):
             r, c = divmod(int(k), cols)
-            draw.draw_cross(view, ((r + 0.5) * s, (c + 0.5) * s), s * 0.3, TARGET, max(1, s // 12))
+            draw.draw_cross(view, ((r + 0.5) * s, (c + 0.5) * s), cross, TARGET, cross_w)
         if core.gs_cell >= 0:
             r, c = divmod(core.gs_cell, cols)
+            # The cell less a pixel each side, or the floor's square centred on the cell.
+            grow = max(0, (round(1.6 * self.marker) - (s - 2) + 1) // 2)
             draw.draw_rect_outline(
                 view,
-                r * s + 1,
-                c * s + 1,
-                (r + 1) * s - 1,
-                (c + 1) * s - 1,
+                r * s + 1 - grow,
+                c * s + 1 - grow,
+                (r + 1) * s - 1 + grow,
+                (c + 1) * s - 1 + grow,
                 STATION,
                 max(2, s // 8),
             )
@@ -186,15 +202,16 @@ class SearchRenderer:
         links = core.links[b]
         for h, u in zip(*np.nonzero(np.triu(links, 1)), strict=True):
             draw.draw_line(view, centres[h], centres[u], LINK, max(1, s // 16))
-        offsets = _offsets(core.n_uavs, s)
+        radius = self.uav_radius
+        offsets = _offsets(core.n_uavs, radius * (0.18 / 0.22))
         alive = core.alive[b].tolist()
         for i, (rc, cc) in enumerate(centres[: core.n_uavs]):
             dr, dc = offsets[i]
             centre = (rc + dr, cc + dc)
             if alive[i]:
-                draw.draw_disc(view, centre, max(2.0, s * 0.22), draw.agent_colour(i))
+                draw.draw_disc(view, centre, radius, draw.agent_colour(i))
             else:
-                _lost_marker(view, centre, max(2.0, s * 0.22), draw.agent_colour(i), s)
+                _lost_marker(view, centre, radius, draw.agent_colour(i), s)
         if not self.legend:
             return view
         frame = np.empty((*self.shape, 3), dtype=np.uint8)
@@ -291,10 +308,10 @@ def _occluded_swatch(f, r0, c0, r1, c1):
     f[r0:r1, c0:c1][hatch] = OCCLUDED_HATCH
 
 
-def _offsets(n: int, s: int) -> list[tuple[float, float]]:
-    """Small offsets so that UAVs sharing a cell stay visible."""
+def _offsets(n: int, radius: float) -> list[tuple[float, float]]:
+    """Small offsets (``radius`` pixels from the cell's centre) so that UAVs sharing a cell stay
+    visible."""
     if n == 1:
         return [(0.0, 0.0)]
     angles = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
-    radius = s * 0.18
     return [(float(radius * np.sin(a)), float(radius * np.cos(a))) for a in angles]
