@@ -147,8 +147,9 @@ def test_observation_frame_draws_each_uav_node_square_and_the_quadtree():
     )
     env.reset(seed=0)
     frame = env.render()
-    assert frame.shape == (512, 512, 3) and frame.dtype == np.uint8
     tree, renderer = env.tree, env._renderer
+    assert renderer.map_shape == (512, 512) and frame.dtype == np.uint8
+    assert frame.shape == (*renderer.shape, 3) and frame.shape[1] > 512  # the panel, right
     for i, k in enumerate(env.uav_nodes().tolist()):
         x0, y0, x1, y1 = (tree.fov[k] * renderer.scale).round().astype(int).tolist()
         # the outline of the node's square, in the UAV's colour, on its four sides
@@ -174,7 +175,7 @@ def test_observation_step_count_changes_the_legend_box_only():
     a, b = r.frame(*args, t=3), r.frame(*args, t=4)
     assert np.array_equal(env.render(), r.frame(*args, t=1))
     rows, cols = np.nonzero(np.any(a != b, axis=2))
-    assert rows.size and rows.max() < 40 and cols.max() < 160
+    assert rows.size and rows.max() < 40 and cols.min() >= r.map_shape[1]  # in the panel
 
 
 def test_observation_frame_keeps_the_region_shape():
@@ -182,7 +183,7 @@ def test_observation_frame_keeps_the_region_shape():
         render_mode="rgb_array", region_size=(400.0, 200.0), max_cycles=5
     )
     env.reset(seed=0)
-    assert env.render().shape == (256, 512, 3)
+    assert env._renderer.map_shape == (256, 512) and env.render().shape[0] == 256
 
 
 # ------------------------------------------------------------------ videos
@@ -314,7 +315,7 @@ def test_record_episode_search_policy_is_the_evaluated_episode(tmp_path):
 def test_record_episode_with_a_callable(tmp_path):
     env = observation_v0.parallel_env(render_mode="rgb_array", depth=3, max_cycles=4)
     rec = video.record_episode(env, lambda obs, infos: dict.fromkeys(obs, 0), 0, tmp_path / "o.gif")
-    assert rec.n_frames == 5 and read_all(rec.path).shape == (5, 512, 512, 3)
+    assert rec.n_frames == 5 and read_all(rec.path).shape == (5, *env._renderer.shape, 3)
 
 
 @needs_imageio

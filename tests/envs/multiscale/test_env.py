@@ -248,7 +248,8 @@ def test_rgb_array_and_human_render():
     env.reset(seed=0)
     env.step(dict.fromkeys(env.agents, 0))
     frame = env.render()
-    assert frame.shape == (256, 512, 3) and frame.dtype == np.uint8
+    assert frame.shape == (*env._renderer.shape, 3) and frame.dtype == np.uint8
+    assert env._renderer.map_shape == (256, 512)
     assert (frame != 255).any()
     with pytest.warns(UserWarning, match="render_mode"):
         assert observation_v0.parallel_env().render() is None
