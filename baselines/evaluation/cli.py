@@ -27,6 +27,7 @@ from .runner import ENVS, Setting
 from .scenario import common, resolve, scenario_line
 from .specs import AlgoSpec, accepts, check_names, parse_algos
 from .tables import observation_table, search_table
+from .video import AUTO_MAX_FRAMES, VIDEO_FORMATS
 
 SEARCH_PARAMS_BY_NAME = {p.name: p for p in SEARCH_PARAMS}
 
@@ -203,10 +204,38 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=0,
         metavar="K",
-        help="also write GIFs of the first K episodes of each algorithm and team size to "
+        help="also write videos of the first K episodes of each algorithm and team size to "
         "<out>/<name>_videos/ (the evaluated episodes; the video extra)",
     )
+    add(
+        "--record-format",
+        choices=VIDEO_FORMATS,
+        default=None,
+        help="format of the --record videos: gif (default) or mp4 (H.264, through imageio-ffmpeg)",
+    )
+    add(
+        "--record-stride",
+        type=_stride,
+        default=None,
+        metavar="N",
+        help="keep every N-th frame of a --record episode, and the last (default auto: every "
+        f"frame of an episode of up to {AUTO_MAX_FRAMES} frames, else the smallest N that "
+        f"keeps at most {AUTO_MAX_FRAMES}; the frame rate is kept)",
+    )
     return parser
+
+
+def _stride(text: str) -> int | str:
+    """``--record-stride``: ``auto`` or an integer >= 1."""
+    if text == "auto":
+        return "auto"
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be 'auto' or an integer >= 1, got {text!r}")
+    return value
 
 
 def _user_env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
@@ -395,15 +424,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             raise ValueError(f"--reference {reference!r} is not one of the algorithms {labels}")
         for setting in settings:
             check_setting(setting, args.seed)
-        if args.record < 0:
-            raise ValueError(f"--record must be >= 0, got {args.record}")
-        if args.record:
-            from uavsurv_envs.video import check_video_support
-
-            try:
-                check_video_support("gif")
-            except ImportError as exc:
-                raise ValueError(f"--record: {exc}") from None
+        _check_record(args)
         if args.ray_address is not None and args.backend != "ray":
             raise ValueError("--ray-address needs --backend ray")
         if args.backend == "ray":
@@ -430,6 +451,45 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"error: cannot take the lock {stem}.lock: {reason}", file=sys.stderr)
             return EXIT_DISK_FULL if exc.errno in _DISK_FULL else 1
         return _run(parser, args, command, comparison, reference, stem)
+
+
+def _check_record(args: argparse.Namespace) -> None:
+    """``--record``, ``--record-format`` and ``--record-stride`` checked, and the libraries of
+    the format there (an MP4 also needs the ffmpeg binary that imageio-ffmpeg ships or finds).
+
+    Raises:
+        ValueError: a negative ``--record``, a format or stride without ``--record``, or a
+            missing library (the message says what to install).
+    """
+    if args.record < 0:
+        raise ValueError(f"--record must be >= 0 (videos of the first K episodes), got "
+                         f"{args.record}")  # fmt: skip
+    if not args.record:
+        given = [flag for flag, value in (("--record-format", args.record_format),
+                                          ("--record-stride", args.record_stride))
+                 if value is not None]  # fmt: skip
+        if given:
+            raise ValueError(f"{' and '.join(given)} needs --record K (K >= 1 videos per row)")
+        return
+    args.record_format = args.record_format or "gif"
+    args.record_stride = args.record_stride or "auto"
+    from uavsurv_envs.video import check_video_support
+
+    try:
+        check_video_support(args.record_format)
+    except ImportError as exc:
+        raise ValueError(f"--record-format {args.record_format}: {exc}") from None
+    if args.record_format == "mp4":
+        import imageio_ffmpeg
+
+        try:
+            imageio_ffmpeg.get_ffmpeg_exe()
+        except RuntimeError as exc:
+            raise ValueError(
+                f"--record-format mp4: no ffmpeg binary ({exc}); install one with pip install "
+                "--force-reinstall imageio-ffmpeg, or put ffmpeg on the PATH (or in "
+                "IMAGEIO_FFMPEG_EXE), or use --record-format gif"
+            ) from None
 
 
 def _refuse(parser: argparse.ArgumentParser, message: str) -> NoReturn:
@@ -524,7 +584,8 @@ def _run(
     journal.close(remove=True)
     csv_path, json_path, shared, varied, figure = written
     try:
-        videos_written = _record(args, settings, stem) if args.record else []
+        progress = args.progress and sys.stderr.isatty()
+        videos_written = _record(args, settings, stem, progress) if args.record else []
     except OSError as exc:
         if exc.errno not in _DISK_FULL:
             raise
@@ -617,10 +678,34 @@ def _write_outputs(
     return csv_path, json_path, shared, varied, figure
 
 
-def _record(args: argparse.Namespace, settings: Sequence[Setting], stem: Path) -> list[Path]:
-    """GIFs of the first ``--record`` episodes of every setting (the same seeds)."""
+def _record(
+    args: argparse.Namespace, settings: Sequence[Setting], stem: Path, progress: bool = False
+) -> list[Path]:
+    """Videos (``--record-format``, thinned by ``--record-stride``) of the first ``--record``
+    episodes of every setting (the same seeds), with a progress bar over the videos when
+    ``progress`` (tqdm, the eval extra)."""
     from .video import record_setting
 
     seeds = range(args.seed, args.seed + min(args.record, args.runs))
     folder = stem.parent / f"{stem.name}_videos"
-    return [path for s in settings for path in record_setting(s, seeds, folder)]
+    fmt, stride = args.record_format or "gif", args.record_stride or "auto"
+    bar = None
+    if progress:
+        try:
+            from tqdm import tqdm
+        except ImportError:  # tqdm is optional (the eval extra), as for the episodes' bar
+            pass
+        else:
+            bar = tqdm(total=len(settings) * len(seeds), desc="videos", unit="video",
+                       dynamic_ncols=True, leave=False)  # fmt: skip
+    paths = []
+    try:
+        for setting in settings:
+            for seed in seeds:
+                paths += record_setting(setting, [seed], folder, fmt=fmt, stride=stride)
+                if bar is not None:
+                    bar.update(1)
+    finally:
+        if bar is not None:
+            bar.close()
+    return paths
