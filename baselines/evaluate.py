@@ -84,7 +84,11 @@ Outputs (in ``--out``, default ``results/``, file stem ``--name``, default ``eva
     JSON ``error_ci95_low``, ``error_ci95_high``; ``error_ci95`` stays the Wald half-width),
     FDR, the percent gain over the reference algorithm ``((T_ref - T) / T_ref) * 100`` (Table
     4.2), the share of truncated episodes and the TSP/MTSP solver; its footer names the
-    intervals (``means: 95 % Student-t; rates: 95 % Wilson score``).
+    intervals (``means: 95 % Student-t; rates: 95 % Wilson score``). The figure's title names
+    the ``--scenario`` preset and only the arguments that differ from it. ``--record K``: videos
+    of the first K episodes of every row in ``<name>_videos/`` (``--record-format gif|mp4``,
+    ``--record-stride N|auto``: every N-th frame and the last; ``auto`` thins only episodes of
+    more than 300 frames, to at most 300; :mod:`baselines.evaluation.video`).
 
 Metrics (search env, thesis section 5.4.1, from ``infos[agent]["episode"]``)
     T is the episode's ``search_time``, averaged over all runs (a truncated run counts with
