@@ -52,7 +52,7 @@ import json
 import math
 import sys
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -129,11 +129,12 @@ def ppo_settings(algo_kwargs: Mapping[str, Any], n_envs: int) -> dict[str, Any]:
     return out
 
 
-def check_args(args: Any) -> Any:
+def check_args(args: Any, check_common: Callable[[Any], Any]) -> Any:
     """Validate a mappo/ippo run's :class:`training.train.Args` before anything is built.
 
-    The SB3 path's checks (env, its arguments, features, shaping, imitation, output folder)
-    run unchanged with the algorithm set aside; then this trainer's own.
+    The SB3 path's checks (env, its arguments, features, shaping, imitation, output folder;
+    ``check_common``, which :func:`training.train.check_args` passes) run unchanged with the
+    algorithm set aside; then this trainer's own.
 
     Returns:
         ``args``.
@@ -141,7 +142,6 @@ def check_args(args: Any) -> Any:
     Raises:
         ValueError: with a message naming the bad value and what is allowed.
     """
-    from . import train
     from .schema import ConfigError
 
     algo = str(args.algo).lower()
@@ -164,8 +164,8 @@ def check_args(args: Any) -> Any:
     # n_envs steps of n_envs x A rows; the MAPPO picture comes on top), not PPO's n_steps 2048.
     steps = {"n_steps": ppo["frames_per_batch"] // args.n_envs}
     try:
-        train.check_args(dataclasses.replace(args, algo="ppo", algo_kwargs=steps,
-                                             policy_kwargs={}, critic="local"))  # fmt: skip
+        check_common(dataclasses.replace(args, algo="ppo", algo_kwargs=steps,
+                                         policy_kwargs={}, critic="local"))  # fmt: skip
     except ConfigError as exc:
         if "rollout buffer" not in str(exc):
             raise
@@ -605,18 +605,21 @@ def _learning_curve(out: Path, env: str) -> None:
     plot_runs([str(out)], metric, str(out / "learning_curve.png"))
 
 
-def main(args: Any) -> dict[str, Any]:
+def main(args: Any, check_common: Callable[[Any], Any]) -> dict[str, Any]:
     """Train a mappo/ippo run (module docstring); returns the final evaluation and the timing.
+
+    ``check_common`` is the SB3 path's checks (:func:`check_args`); ``python -m training.train``
+    (:func:`training.train.main`) is the way in.
 
     Raises:
         ValueError: invalid arguments (checked before anything is built or written).
     """
     started = time.perf_counter()  # timing.json's run_wall_seconds counts from here
-    check_args(args)
+    check_args(args, check_common)
     import torch
     import yaml
 
-    from .train import _yaml_safe, versions
+    from .runinfo import _yaml_safe, versions
 
     torch.set_num_threads(args.torch_threads)
     out = Path(args.out)

@@ -185,7 +185,7 @@ def compare(
     for mode in ("greedy", "sampled"):
         mine = [r for r in rows if r["mode"] == mode]
         over_seeds[mode] = {k: t_ci95([float(r[k]) for r in mine]) for k in keys}
-    from .train import versions
+    from .runinfo import versions
 
     return {"versions": versions(), "env": env, "env_kwargs": dict(plan.env_kwargs),
             "env_kwargs_override": override, "training_env_kwargs": trained,

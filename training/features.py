@@ -389,6 +389,25 @@ class MarginalFeatures:
         return np.concatenate([per_move.reshape(m, -1), onehot], axis=1).astype(np.float32)
 
 
+def coordinator_batch_obs(venv: Any, env: str) -> np.ndarray:
+    """Coordinator observations of every episode of a vector env, ``(N, *obs_shape)``
+    (:func:`uavsurv_envs.coordinator.search_coordinator_batch` /
+    :func:`~uavsurv_envs.coordinator.observation_coordinator_batch`)."""
+    from uavsurv_envs import coordinator
+
+    if env == "search":
+        return coordinator.search_coordinator_batch(venv.state(), venv.config.state_targets)
+    return coordinator.observation_coordinator_batch(
+        venv.state(), venv.action_masks(), venv.n_uavs, venv.config.n_targets
+    )
+
+
+def critic_inputs(venv: Any, env: str) -> np.ndarray:
+    """``(N * A, S)`` the global picture of every episode, repeated for each of its UAV rows."""
+    picture = coordinator_batch_obs(venv, env).reshape(venv.n_envs, -1)
+    return np.repeat(picture, venv.n_uavs, axis=0)
+
+
 def mean_entropy(prob: np.ndarray) -> np.ndarray:
     """Mean binary entropy (bits) over the trailing axis of probabilities ``(..., C)``."""
     p = np.clip(prob, 1e-12, 1.0 - 1e-12)

@@ -3,7 +3,7 @@
 Training rows (shared mode) carry two parts: the UAV's own input (:class:`training.features.
 ObsFeatures`, the first ``actor_dim`` columns) and its episode's global picture, the
 coordinator's observation derived from the env's ``state()``
-(:func:`training.policy.coordinator_batch_obs`: search, ``state()`` without the true-target
+(:func:`training.features.coordinator_batch_obs`: search, ``state()`` without the true-target
 channel; observation, ``t/E``, every UAV's node features and masks and the ground station's
 target picture), flattened. The policy (:class:`CentralCriticPolicy` for PPO/A2C,
 :class:`MaskableCentralCriticPolicy` for ``maskable_ppo``) splits them: the actor's MLP reads
@@ -22,6 +22,8 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+
+from .features import critic_inputs
 
 CRITICS = ("local", "central")
 """``local``: SB3's own critic on the actor's input; ``central``: this module's."""
@@ -110,14 +112,6 @@ def policy_class(algo: str) -> type:
     if algo.lower() == "maskable_ppo":
         return mappo.MaskableCentralCriticPolicy
     return mappo.CentralCriticPolicy
-
-
-def critic_inputs(venv: Any, env: str) -> np.ndarray:
-    """``(N * A, S)`` the global picture of every episode, repeated for each of its UAV rows."""
-    from .policy import coordinator_batch_obs
-
-    picture = coordinator_batch_obs(venv, env).reshape(venv.n_envs, -1)
-    return np.repeat(picture, venv.n_uavs, axis=0)
 
 
 def central_critic_vec_env(sb3_env: Any, venv: Any, env: str) -> Any:

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from ..baselines.base import EnvShiftWarning, Policy
-from .features import ObsFeatures, size_free
+from .features import ObsFeatures, coordinator_batch_obs, critic_inputs, size_free
 
 ALGOS = {"ppo": "PPO", "a2c": "A2C", "dqn": "DQN", "maskable_ppo": "MaskablePPO"}
 """Algorithm names of the configs and of ``--algos NAME:PATH``; ``maskable_ppo`` is sb3-contrib's
@@ -176,19 +176,6 @@ def _features(cfg: Mapping[str, Any], obs_shape: Any, n_uavs: int, config: Any) 
         cfg.get("agent_id", True),
         config=config,
         ego_window=cfg.get("ego_window", 0),
-    )
-
-
-def coordinator_batch_obs(venv: Any, env: str) -> np.ndarray:
-    """Coordinator observations of every episode of a vector env, ``(N, *obs_shape)``
-    (:func:`uavsurv_envs.coordinator.search_coordinator_batch` /
-    :func:`~uavsurv_envs.coordinator.observation_coordinator_batch`)."""
-    from uavsurv_envs import coordinator
-
-    if env == "search":
-        return coordinator.search_coordinator_batch(venv.state(), venv.config.state_targets)
-    return coordinator.observation_coordinator_batch(
-        venv.state(), venv.action_masks(), venv.n_uavs, venv.config.n_targets
     )
 
 
@@ -430,8 +417,6 @@ def evaluate_batched(
         if features is not None:
             x = features(obs.reshape(slots * a, -1), agent_index)
             if cfg.get("critic", "local") == "central":  # the critic's part, as in training
-                from .mappo import critic_inputs
-
                 x = np.concatenate([x, critic_inputs(venv, env)], axis=1)
         else:
             x = coordinator_batch_obs(venv, env)

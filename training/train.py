@@ -44,9 +44,7 @@ import dataclasses
 import importlib.util
 import json
 import math
-import platform
 import re
-import subprocess
 import sys
 import time
 from collections.abc import Mapping
@@ -56,6 +54,7 @@ from typing import Any
 import numpy as np
 
 from . import batched_schema, schema  # noqa: F401  (batched_schema registers mappo and ippo)
+from .runinfo import _yaml_safe, versions  # run-folder metadata (also training.train.versions)
 from .schema import DICT_KEYS, ENVS, MODES, SECTIONS, ConfigError
 
 COORDINATOR_IDS = {
@@ -328,7 +327,14 @@ def check_args(args: Args) -> Args:
     if str(args.algo).lower() in BATCHED_ALGOS:  # MAPPO / IPPO: training.batched_ppo's checks
         from .batched_ppo import check_args as check_batched_args
 
-        return check_batched_args(args)
+        return check_batched_args(args, check_common=_check_common)
+    return _check_common(args)
+
+
+def _check_common(args: Args) -> Args:
+    """:func:`check_args` of the SB3 path: the schema, the components' features, the buffer's
+    memory, the expert and ``init_model`` (the batched trainer calls it with its own rollout
+    length, so :mod:`training.batched_ppo` does not import this script)."""
     checked = Args(**schema.check_run(dataclasses.asdict(args)))
     cfg = dataclasses.asdict(checked)
     from .mix import check_components
@@ -547,53 +553,6 @@ def _make_eval_callback(args: Args, out: Path) -> Any:
 # --------------------------------------------------------------------------- provenance
 
 
-def versions() -> dict[str, Any]:
-    """Versions of Python and the libraries, and the git commit of the working tree if any."""
-    import gymnasium
-    import pettingzoo
-    import stable_baselines3
-    import torch
-
-    import uavsurv_envs
-
-    info: dict[str, Any] = {
-        "python": sys.version.split()[0],
-        "platform": platform.platform(),
-        "numpy": np.__version__,
-        "gymnasium": gymnasium.__version__,
-        "pettingzoo": pettingzoo.__version__,
-        "torch": torch.__version__,
-        "stable_baselines3": stable_baselines3.__version__,
-        "uavsurv": uavsurv_envs.__version__,
-    }
-    # the checkout holding the code (``__file__`` is None when run as ``-m training.train``
-    # through the checkout's alias of the installed package; uavsurv_envs sits beside training/)
-    root = Path(uavsurv_envs.__file__).resolve().parent.parent
-    try:
-        commit = subprocess.run(
-            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, timeout=5
-        )
-        dirty = subprocess.run(
-            ["git", "status", "--porcelain"], cwd=root, capture_output=True, text=True, timeout=5
-        )
-        if commit.returncode == 0:
-            info["git_commit"] = commit.stdout.strip()
-            info["git_dirty"] = bool(dirty.stdout.strip())
-    except (OSError, subprocess.SubprocessError):
-        pass
-    return info
-
-
-def _yaml_safe(value: Any) -> Any:
-    if isinstance(value, dict):
-        return {k: _yaml_safe(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_yaml_safe(v) for v in value]
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
 # --------------------------------------------------------------------------- main
 
 
@@ -646,7 +605,7 @@ def main(args: Args) -> dict[str, Any]:
     if str(args.algo).lower() in BATCHED_ALGOS:  # MAPPO / IPPO on the batched TorchRL env
         from .batched_ppo import main as batched_main
 
-        return batched_main(args)
+        return batched_main(args, check_common=_check_common)
     args = check_args(args)
     import torch
     import yaml
