@@ -12,12 +12,15 @@ first, see the README)::
 
 How the ParallelEnv reaches RLlib, correct by construction:
 
-* **Masks.** RLlib's action-masking module (``ActionMaskingTorchRLModule``) wants every
-  observation as ``Dict(observations=..., action_mask=...)`` with a float mask; our envs give
-  the observation alone (or ``{"observation", "action_mask"}`` with ``action_mask_in_obs``).
+* **Masks.** The policy is the project's action-masking PPO module
+  (:class:`training.rllib_masking.MaskedPPOTorchRLModule`: RLlib's default PPO torch module,
+  masked logits, the value function on the observation alone). It wants every observation as
+  ``Dict(observations=..., action_mask=...)`` with a float mask; our envs give the observation
+  alone (or ``{"observation", "action_mask"}`` with ``action_mask_in_obs``).
   :class:`RLlibObservations`, a PettingZoo wrapper, builds exactly that dict from the
   observation and ``infos[agent]["action_mask"]``, and the wrapped env goes through RLlib's own
-  ``ParallelPettingZooEnv``.
+  ``ParallelPettingZooEnv``. Run folders written with RLlib's example masking module
+  (``ray.rllib.examples``, before) load as well (:func:`training.rllib_masking.load_module`).
 * **Channels.** RLlib's default encoder reads a 3-D ``Box`` as height x width x channels (a CNN
   over the last axis as channels); the search env's observation is ``(5, L, W)`` channels first
   (:data:`uavsurv_envs.search.views.CHANNELS`). The wrapper moves the channel axis last, so the
@@ -79,7 +82,7 @@ OBSERVATION_MODEL = {"fcnet_hiddens": [128, 128]}
 
 
 def rllib_observation(env_name: str, observation: Any, mask: Any) -> dict[str, np.ndarray]:
-    """One agent's observation as RLlib's masking module reads it (see the module docstring)."""
+    """One agent's observation as the masking module reads it (see the module docstring)."""
     if isinstance(observation, Mapping):
         observation = observation["observation"]
     x = np.asarray(observation, dtype=np.float32)
@@ -90,7 +93,7 @@ def rllib_observation(env_name: str, observation: Any, mask: Any) -> dict[str, n
 
 class RLlibObservations(BaseParallelWrapper):
     """A uavsurv ParallelEnv whose observations are ``{"observations", "action_mask"}`` (float
-    mask; the search env's maps channels last), the form of RLlib's action-masking module."""
+    mask; the search env's maps channels last), the form of the action-masking module."""
 
     def __init__(self, env: Any, env_name: str) -> None:
         super().__init__(env)
@@ -150,20 +153,20 @@ def _tuple_kwargs(kwargs: Mapping[str, Any]) -> dict[str, Any]:
 
 
 def build_config(args: argparse.Namespace) -> Any:
-    """The ``PPOConfig`` of a run: one shared policy, the action-masking RLModule, the env's
-    model (:data:`SEARCH_MODEL` / :data:`OBSERVATION_MODEL`)."""
+    """The ``PPOConfig`` of a run: one shared policy, the action-masking RLModule
+    (:class:`~training.rllib_masking.MaskedPPOTorchRLModule`), the env's model
+    (:data:`SEARCH_MODEL` / :data:`OBSERVATION_MODEL`)."""
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
     from ray.rllib.core.rl_module.multi_rl_module import MultiRLModuleSpec
     from ray.rllib.core.rl_module.rl_module import RLModuleSpec
-    from ray.rllib.examples.rl_modules.classes.action_masking_rlm import (
-        ActionMaskingTorchRLModule,
-    )
     from ray.tune.registry import register_env
+
+    from .rllib_masking import MaskedPPOTorchRLModule
 
     register_env(ENV_NAME, make_rllib_env)
     model = SEARCH_MODEL if args.env == "search" else OBSERVATION_MODEL
-    spec = RLModuleSpec(module_class=ActionMaskingTorchRLModule,
+    spec = RLModuleSpec(module_class=MaskedPPOTorchRLModule,
                         model_config=DefaultModelConfig(**model))  # fmt: skip
     return (
         PPOConfig()
@@ -238,11 +241,14 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     from ..baselines.evaluation.io import atomic_write
 
     ray = init_ray(max(1, args.num_env_runners + 1), args.ray_address)  # before --out is made
+    from .rllib_masking import quiet_rlmodule_config_deprecation  # imports Ray: after init_ray
+
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     rows: list[dict[str, Any]] = []
     try:
-        algo = build_config(args).build_algo()
+        with quiet_rlmodule_config_deprecation():
+            algo = build_config(args).build_algo()
         start = time.perf_counter()
         for iteration in range(1, args.iterations + 1):
             result = algo.train()
@@ -350,9 +356,14 @@ def load_policy(
 ) -> RLlibPolicy:
     """Load the run folder ``path`` (or its ``checkpoint/``) of :func:`train` as a policy.
 
+    The checkpoint's module is built as :class:`~training.rllib_masking.MaskedPPOTorchRLModule`,
+    also in run folders written with RLlib's example masking module (the same networks:
+    :func:`~training.rllib_masking.load_module`).
+
     Raises:
         FileNotFoundError: no run at ``path``.
-        ValueError: unknown keyword arguments or an unreadable ``config.json``.
+        ValueError: unknown keyword arguments, an unreadable ``config.json``, or a checkpoint
+            of another kind of RLModule.
         ImportError: Ray's RLlib is not installed (the ``rllib`` extra).
     """
     if kwargs:
@@ -363,7 +374,7 @@ def load_policy(
     except json.JSONDecodeError as exc:
         raise ValueError(f"{folder / 'config.json'} is not valid JSON: {exc}") from None
     try:
-        from ray.rllib.core.rl_module.rl_module import RLModule
+        from .rllib_masking import load_module, quiet_rlmodule_config_deprecation
     except ImportError:
         raise ImportError(
             "rllib: policies need Ray's RLlib: pip install 'uavsurv[rllib]'"
@@ -372,7 +383,8 @@ def load_policy(
 
     torch.set_num_threads(1)
     parts = ("learner_group", "learner", "rl_module", POLICY_ID)
-    module = RLModule.from_checkpoint(str(folder.joinpath("checkpoint", *parts).resolve()))
+    with quiet_rlmodule_config_deprecation():
+        module = load_module(folder.joinpath("checkpoint", *parts))
     module.eval()
     policy = RLlibPolicy(module, cfg, deterministic=deterministic)
     policy.name = f"{algo}:{path}"  # type: ignore[misc]  # per instance
