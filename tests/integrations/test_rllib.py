@@ -1,4 +1,4 @@
-"""RLlib (new API stack): the wrapper gives RLlib's masking module what it reads (channels last,
+"""RLlib (new API stack): the wrapper gives the masking module what it reads (channels last,
 ``observations`` + float ``action_mask``), one PPO iteration trains on each env, and the
 checkpoint evaluates through ``rllib:PATH`` on the evaluation's seeds."""
 
@@ -80,7 +80,7 @@ def test_the_checkpoint_evaluates_on_the_evaluations_seeds(trained):
 
         convs = [m for m in policy.module.modules() if isinstance(m, torch.nn.Conv2d)]
         assert convs and convs[0].in_channels == 5
-    # RLlib's masking module masks what it samples from (the training's exploration path)
+    # the masking module masks what it samples from (the training's exploration path)
     import torch
     from ray.rllib.core.columns import Columns
 
