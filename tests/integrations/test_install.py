@@ -45,3 +45,30 @@ def test_wheel_in_a_fresh_venv(tmp_path):
     api = run([str(bin_dir / "python"), "-c", "from uavsurv.baselines import make_policy; "
                "print(make_policy('DDI').name)"], work)  # fmt: skip
     assert api.stdout.strip() == "DDI", api.stderr
+    _installed_commands(bin_dir, work)
+
+
+def _installed_commands(bin_dir: Path, work: Path) -> None:
+    """What the installed commands say and write outside a checkout."""
+    helped = run([str(bin_dir / "uavsurv-evaluate"), "--help"], work)
+    assert helped.returncode == 0 and helped.stdout.startswith("usage: uavsurv-evaluate")
+    assert "python -m baselines" not in helped.stdout
+    # configs shipped in the wheel, by name (needs no torch: --list-configs reads the files)
+    listed = run([str(bin_dir / "uavsurv-train"), "--list-configs"], work)
+    assert listed.returncode == 0, listed.stderr
+    assert "search_fast" in listed.stdout and "search" in listed.stdout.split()
+    # the reproduction's default output is a neutral folder of the current one
+    repro = run([str(bin_dir / "uavsurv-reproduce"), "fig4_7", "--runs", "1", "--jobs", "1"],
+                work)  # fmt: skip
+    assert repro.returncode == 0, repro.stderr
+    assert (work / "results" / "reproduction").is_dir() and not (work / "docs").exists()
+    # a planner on an env built with the defaults: the error names the way in
+    probe = ("from uavsurv.baselines import make_policy; from uavsurv_envs import search_v0\n"
+             "p = make_policy('DDI')\n"
+             "try:\n    p.check_env(search_v0.parallel_env())\n"
+             "except ValueError as e:\n    print(e)\n"
+             "env = search_v0.parallel_env(**p.env_kwargs({'n_uavs': 3})); p.check_env(env)\n"
+             "print('ok')")  # fmt: skip
+    checked = run([str(bin_dir / "python"), "-c", probe], work)
+    assert checked.returncode == 0, checked.stderr
+    assert "policy.env_kwargs(your_kwargs)" in checked.stdout and checked.stdout.endswith("ok\n")
