@@ -258,10 +258,15 @@ FIG5_10 = Experiment(
 # -- Fig. 5.7: the distribution of the observations ----------------------------------------------
 
 
+FIG5_7_ENV: dict[str, Any] = scenarios.get("fig5_7")
+"""Fig. 5.7's set-up (A, B = 0, E) from its preset, the one source (chapter 5's env otherwise)."""
+
+
 def _fig5_7_points(sweep: Mapping[str, Any], env: Mapping[str, Any]) -> list[Point]:
     out = []
     for algo in sweep["algos"]:
-        tags, setting = point(env, algo, sweep["n_uavs"], n_targets=0, max_cycles=sweep["steps"])
+        tags, setting = point(env, algo, sweep["n_uavs"], n_targets=FIG5_7_ENV["n_targets"],
+                              max_cycles=sweep["steps"])  # fmt: skip
         out.append((tags, Setting(**{**setting.__dict__, "trace": True})))
     return out
 
@@ -316,8 +321,13 @@ def _fig5_7_figure(path: str, title: str, summaries: list, result: Result, sweep
 FIG5_7 = Experiment(
     name="fig5_7",
     title="Fig. 5.7: std of the observations per cell over E = {steps} steps, A = 3, B = 0",
-    description="σ of the observations per cell over E = 140 steps, A = 3, B = 0",
-    sweep={"algos": ("CCT", "CDI", "DDI", "DCS"), "steps": 140, "n_uavs": 3},
+    description=f"σ of the observations per cell over E = {FIG5_7_ENV['max_cycles']} steps, "
+    f"A = {FIG5_7_ENV['n_uavs']}, B = {FIG5_7_ENV['n_targets']}",
+    sweep={
+        "algos": ("CCT", "CDI", "DDI", "DCS"),
+        "steps": FIG5_7_ENV["max_cycles"],
+        "n_uavs": FIG5_7_ENV["n_uavs"],
+    },
     env=CH5_ENV,
     points=_fig5_7_points,
     params=["label"],
