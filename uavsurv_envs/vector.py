@@ -76,6 +76,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import seeding
 
+from uavsurv_envs._core.names import agent_names
 from uavsurv_envs._core.params import MAX_ENVS
 from uavsurv_envs.multiscale.config import ObservationConfig
 from uavsurv_envs.multiscale.core import ObservationCore
@@ -127,7 +128,7 @@ class _BatchedVectorEnv:
             self.config.check_memory(n_envs)
         self.n_envs = n_envs
         self.n_uavs = int(self.config.n_uavs)
-        self.possible_agents = [f"uav_{i}" for i in range(self.n_uavs)]
+        self.possible_agents = agent_names(self.n_uavs)
         self.render_mode: str | None = None
         shape = self._obs_shape(self.config)
         self.single_observation_space = spaces.Box(0.0, 1.0, shape, np.float32)

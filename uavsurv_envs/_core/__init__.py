@@ -1,5 +1,9 @@
-"""Pure-numpy building blocks shared by the environments (no PettingZoo imports here).
+"""What both environments share (no PettingZoo imports here).
 
-Every function works on arrays with a leading batch axis where the state is batched, so
-that the ParallelEnvs (a batch of one) and the vector environments share one code path.
+* :mod:`~uavsurv_envs._core.params`: the parameter tables (``PARAMS``) that generate the
+  envs' signatures, docs, CLI help and did-you-mean errors;
+* :mod:`~uavsurv_envs._core.names`: the agents' and the ground station's names;
+* :mod:`~uavsurv_envs._core.jit`: numba's ``njit`` with an on-disk cache where one can be
+  written;
+* :mod:`~uavsurv_envs._core.render`: the renderers' shared drawing helpers.
 """

@@ -15,6 +15,7 @@ from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
 from uavsurv_envs._core import params
+from uavsurv_envs._core.names import agent_names
 from uavsurv_envs._core.render import HumanWindow
 from uavsurv_envs.multiscale.config import PARAMS, ObservationConfig
 from uavsurv_envs.multiscale.core import ObservationCore
@@ -69,7 +70,7 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         self.render_mode = self.config.render_mode
         self.core = ObservationCore(self.config, n_envs=1)
         self.tree: QuadTree = self.core.tree
-        self.possible_agents = [f"uav_{i}" for i in range(self.config.n_uavs)]
+        self.possible_agents = agent_names(self.config.n_uavs)
         self.agents: list[str] = []
         obs_space = observation_space(self.config)
         act_space = spaces.Discrete(N_MOVES)

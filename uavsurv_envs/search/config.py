@@ -17,6 +17,7 @@ from typing import Any
 
 from uavsurv_envs import scenarios as _scenarios
 from uavsurv_envs._core import params as _params
+from uavsurv_envs._core.names import GROUND_STATION, agent_names
 from uavsurv_envs._core.params import (
     DEFAULT_KERNEL,
     MAX_REWARD,
@@ -58,7 +59,6 @@ TERMINATIONS = ("any_holder", "team")
 STARTS = ("random", "ground_station")
 RENDER_MODES = ("human", "rgb_array")
 INFO_FORMATS = ("python", "arrays")
-GROUND_STATION = "ground_station"
 
 MAX_GRID_SIDE = 2**15
 """Largest side of ``grid_shape``: a grid has at most 2**30 cells, whose flat indices fit the
@@ -544,7 +544,7 @@ class _SearchConfigBase:
     @property
     def holders(self) -> list[str]:
         """Names of the map holders: ``uav_0 .. uav_{A-1}`` and ``ground_station`` if any."""
-        names = [f"uav_{i}" for i in range(self.n_uavs)]
+        names = agent_names(self.n_uavs)
         return names + ([GROUND_STATION] if self.ground_station is not None else [])
 
 

@@ -10,6 +10,7 @@ from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
 from uavsurv_envs._core import params
+from uavsurv_envs._core.names import agent_names
 from uavsurv_envs.search.config import GROUND_STATION, PARAMS, SearchConfig
 from uavsurv_envs.search.core import N_ACTIONS, SearchCore
 from uavsurv_envs.search.occupancy import prob_from_logodds
@@ -60,7 +61,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         self._slot = 0  # this episode's index in the core (see SearchEpisodeBatch)
         self._batch: Any = None
         a = self.config.n_uavs
-        self.possible_agents = [f"uav_{i}" for i in range(a)]
+        self.possible_agents = agent_names(a)
         self.agents: list[str] = []
         self._index = {name: i for i, name in enumerate(self.possible_agents)}
         self._holder_index = dict(self._index)

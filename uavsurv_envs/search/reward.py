@@ -6,6 +6,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from uavsurv_envs._core.names import GROUND_STATION, agent_names
+
 if TYPE_CHECKING:
     from uavsurv_envs.search.core import SearchCore
 
@@ -80,7 +82,7 @@ def episode_stats(core: SearchCore, b: int) -> dict[str, Any]:
     lost = core.lost_at[b]
     until = np.where(lost > 0, lost - 1, int(core.t[b]))  # a lost UAV's last reading
     true_counts = core.log.cell_counts(b, int(core.t[b]), core.n_cells, until)
-    holder_names = [f"uav_{i}" for i in range(core.n_uavs)] + ["ground_station"]
+    holder_names = [*agent_names(core.n_uavs), GROUND_STATION]
 
     def as_cells(flat: np.ndarray) -> list[tuple[int, int]]:
         return [tuple(int(x) for x in divmod(int(k), core.cols)) for k in flat]
