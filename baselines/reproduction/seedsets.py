@@ -120,7 +120,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m baselines.reproduction.seedsets",
                                      description=__doc__.split("\n\n")[0])  # fmt: skip
     parser.add_argument("experiment")
-    parser.add_argument("--out", default="docs/figures")
+    parser.add_argument(
+        "--out",
+        default="docs/figures",
+        help="the folder of the results (default: docs/figures, the committed "
+        "ones; the reproduce command's own default is results/reproduction)",
+    )
     parser.add_argument("--seed", type=int, default=SECOND_SEED, help="the second set's seed")
     parser.add_argument("--order", nargs=3, metavar=("A", "B", "KEY"), default=None)
     parser.add_argument("--metric", default="mean_time", choices=("mean_time", "error_rate", "g"))
