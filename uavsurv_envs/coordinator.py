@@ -149,7 +149,7 @@ class _Coordinator(gymnasium.Env):
     def _observe(self, infos: dict[str, dict[str, Any]]) -> np.ndarray:
         raise NotImplementedError
 
-    def _info(self, infos: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    def _info(self, infos: dict[str, dict[str, Any]], done: bool = False) -> dict[str, Any]:
         # A lost UAV (search env) has no info any more: it may only stay (action 0).
         stay = np.eye(self.n_actions, dtype=np.int8)[0]
         self._masks = np.stack(
@@ -159,6 +159,8 @@ class _Coordinator(gymnasium.Env):
         masks = tuple(row.astype(np.int8) for row in self._masks)
         info: dict[str, Any] = {"action_mask": masks, "agent_infos": infos}
         episode = next((i["episode"] for i in infos.values() if "episode" in i), None)
+        if episode is None and done:  # info_format="arrays" (the default): not in the infos
+            episode = self.parallel_env.last_episode
         if episode is not None:
             info["episode_stats"] = episode
         return info
@@ -191,7 +193,7 @@ class _Coordinator(gymnasium.Env):
         done = not self.parallel_env.agents
         truncated = done and any(truncs.values())
         reward = float(next(iter(rewards.values()))) if rewards else 0.0  # the team reward
-        return obs, reward, done and not truncated, truncated, self._info(infos)
+        return obs, reward, done and not truncated, truncated, self._info(infos, done)
 
     def action_masks(self) -> np.ndarray:
         """``(A * n_actions,)`` bool: the UAVs' masks concatenated (``MaskablePPO`` layout)."""

@@ -186,7 +186,7 @@ class _SearchEpisode:
             self.check.after(self.infos)
         if self.counts is not None:
             for info in self.infos.values():
-                self.counts[info["cell"]] += 1  # every UAV observes the cell it is in, once a step
+                self.counts[tuple(info["cell"])] += 1  # each UAV observes its cell once a step
             self.stds.append(float(self.counts.std()))
         self.done = not self.env.agents
 
@@ -471,7 +471,7 @@ def run_observation_episode(
     while env.agents:
         obs, rew, _terms, _truncs, infos = env.step(policy.act(obs, infos))
         record.step(next(iter(rew.values())), env.uav_nodes, env.state)
-    episode = next(iter(infos.values()))["episode"]
+    episode = env.last_episode  # the episode's statistics, in either info format
     env.close()
     return record.row(seed, episode, record_rewards, record_episode)
 

@@ -13,15 +13,21 @@ from uavsurv_envs.search.actions import STAY, Cell, action_towards
 from uavsurv_envs.validation import check_float
 
 from ..base import register_policy
-from .common import CANDIDATE_TOL, SearchPolicy
+from .common import CANDIDATE_TOL, SearchPolicy, neighbour_names
 
 __all__ = ["AuctionPolicy", "link_groups", "sequential_auction"]
 
 
-def link_groups(agents: Sequence[str], infos: Mapping[str, Mapping[str, Any]]) -> list[list[str]]:
+def link_groups(
+    agents: Sequence[str],
+    infos: Mapping[str, Mapping[str, Any]],
+    holders: Sequence[str] | None = None,
+) -> list[list[str]]:
     """The connected groups of ``agents`` over the links ``infos[a]["neighbours"]`` (other
     holders, e.g. the ground station, are ignored): each group in the order of ``agents``, the
-    groups in the order of their first member."""
+    groups in the order of their first member. ``holders`` (the env's ``config.holders``) names
+    the entries of a 0/1 ``neighbours`` row (``info_format="arrays"``); names are read as
+    they are."""
     members = set(agents)
     group_of: dict[str, int] = {}
     groups: list[list[str]] = []
@@ -32,7 +38,7 @@ def link_groups(agents: Sequence[str], infos: Mapping[str, Mapping[str, Any]]) -
         found, stack = {start}, [start]
         while stack:
             agent = stack.pop()
-            for other in infos[agent].get("neighbours") or ():
+            for other in neighbour_names(infos[agent].get("neighbours"), holders or ()):
                 if other in members and other not in found:
                     found.add(other)
                     group_of[other] = len(groups)
@@ -191,7 +197,8 @@ class AuctionPolicy(SearchPolicy):
         free = set(agents)
         cells = {a: self._cell(infos, a) for a in agents}
         live = [a for a in self._agents if a in self._alive and a in infos]
-        for group in link_groups(live, infos):
+        named = {a: {"neighbours": self._neighbours(infos[a])} for a in live}
+        for group in link_groups(live, named):
             members = [a for a in group if a in free]
             if members:
                 self._auction(members, cells)

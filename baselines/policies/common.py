@@ -56,9 +56,26 @@ __all__ = [
     "all_cells",
     "cells_of",
     "live_agents",
+    "neighbour_names",
 ]
 
 _FULL_TOL = 1e-9
+_NEIGHBOUR_CACHE_SIZE = 4096  # link patterns memoised per policy (cleared when full)
+
+
+def neighbour_names(value: Any, holders: Sequence[str]) -> tuple[str, ...]:
+    """``infos[a]["neighbours"]`` as holder names in either info format: a 0/1 row per holder
+    (``info_format="arrays"``, the default) or the names themselves (``"python"``); in holder
+    order either way (``holders``: the env's ``config.holders``), ``()`` when absent."""
+    if value is None:
+        return ()
+    if isinstance(value, np.ndarray):
+        if len(holders) != len(value):
+            raise ValueError(f"a 0/1 neighbours row of {len(value)} holders needs their "
+                             f"{len(value)} names (the env's config.holders), got "
+                             f"{list(holders)!r}")  # fmt: skip
+        return tuple(holders[j] for j in np.flatnonzero(value))
+    return tuple(value)
 
 
 def all_cells(shape: tuple[int, int]) -> list[Cell]:
@@ -190,6 +207,8 @@ class SearchPolicy(Policy):
         self._config = env.config
         self._agents: list[str] = list(env.possible_agents)
         self._index = {agent: i for i, agent in enumerate(self._agents)}
+        self._holders: list[str] = list(getattr(self._config, "holders", self._agents))
+        self._neighbour_cache: dict[bytes, tuple[str, ...]] = {}
         self._shape: tuple[int, int] = (int(env.grid_shape[0]), int(env.grid_shape[1]))
         sensors = getattr(self._config, "sensors", None)
         if sensors is None:
@@ -280,3 +299,18 @@ class SearchPolicy(Policy):
     def _cell(infos: Mapping[str, Mapping[str, Any]], agent: str) -> Cell:
         row, col = infos[agent]["cell"]
         return (int(row), int(col))
+
+    def _neighbours(self, info: Mapping[str, Any]) -> tuple[str, ...]:
+        """The holders linked to a UAV this step, by name (:func:`neighbour_names`); the names
+        of a 0/1 row are memoised on its bytes (a team has few link patterns)."""
+        value = info.get("neighbours")
+        if not isinstance(value, np.ndarray):
+            return neighbour_names(value, self._holders)
+        cache = self._neighbour_cache
+        key = value.tobytes()
+        names = cache.get(key)
+        if names is None:
+            if len(cache) >= _NEIGHBOUR_CACHE_SIZE:
+                cache.clear()
+            names = cache[key] = neighbour_names(value, self._holders)
+        return names

@@ -888,7 +888,7 @@ class DCSPolicy(SearchPolicy):
         self._tables.clear()
         for agent in agents:
             cell = self._cell(infos, agent)
-            neighbours = tuple(infos[agent].get("neighbours") or ())
+            neighbours = self._neighbours(infos[agent])
             teammates = self._teammate_visits(agent, neighbours, fresh)
             mask = infos[agent].get("action_mask") if self._obstacles else None
             action, intention = self._decide(agent, cell, teammates, mask)
@@ -912,7 +912,7 @@ class DCSPolicy(SearchPolicy):
             info = infos[agent]
             row, col = info["cell"]
             counted = np.zeros((len(self._agents), 2), dtype=np.int64)
-            for other in info.get("neighbours") or ():
+            for other in self._neighbours(info):
                 if other != agent and other in index:
                     j = index[other]
                     counted[j, 0] = 0 if other in fresh else 1
@@ -979,7 +979,7 @@ class DCSPolicy(SearchPolicy):
             rows[k] = index[agent]
             cells[k] = int(row) * n_cols + int(col)
             logodds[k] = self._env.logodds(agent).ravel()
-            for other in info.get("neighbours") or ():
+            for other in self._neighbours(info):
                 if other != agent and other in index:
                     neighbours[k, index[other]] = True
         paths, path_start, ends, end_start = self._sequence_table()

@@ -16,6 +16,13 @@ from uavsurv_envs.search.actions import SOUTH, STAY, WEST
 INF = np.inf
 
 
+def parallel_env(**kwargs):
+    """The search env with Python-value infos (cells as tuples, neighbours by name, the episode
+    statistics in the last infos), which these tests read; the policies' decisions under the
+    default array infos are the same (test_policies_decide_alike_under_both_info_formats)."""
+    return search_v0.parallel_env(**{"info_format": "python", **kwargs})
+
+
 class MapEnv:
     """A real env whose maps are replaced by hand-made ones."""
 
@@ -32,7 +39,7 @@ class MapEnv:
 def auction_step(cells, beliefs, linked=True, shape=(3, 4), **policy_kwargs):
     """One act() of the auction on hand-made maps; returns (actions, goals)."""
     policy = make_policy("auction", **policy_kwargs)
-    env = search_v0.parallel_env(**policy.env_kwargs({"grid_shape": shape, "n_uavs": len(cells)}))
+    env = parallel_env(**policy.env_kwargs({"grid_shape": shape, "n_uavs": len(cells)}))
     env.reset(seed=0)
     agents = list(env.possible_agents)
     policy.reset(MapEnv(env, dict(zip(agents, beliefs, strict=True))), seed=0)
@@ -121,7 +128,7 @@ def test_a_positive_cell_is_bought_again():
 
 def test_goals_are_kept_until_reached_unless_resolved_or_outbid():
     policy = make_policy("auction")
-    env = search_v0.parallel_env(**policy.env_kwargs({"grid_shape": (5, 5), "n_uavs": 2}))
+    env = parallel_env(**policy.env_kwargs({"grid_shape": (5, 5), "n_uavs": 2}))
     obs, infos = env.reset(seed=0)
     policy.reset(env, seed=0)
     changes = 0

@@ -22,6 +22,13 @@ SMALL = {"grid_shape": (6, 6), "n_uavs": 3, "start": "ground_station", "max_cycl
 WALL = [(r, 2) for r in range(4)]  # column 2 blocked but for its last two rows
 
 
+def parallel_env(**kwargs):
+    """The search env with Python-value infos (cells as tuples, neighbours by name, the episode
+    statistics in the last infos), which these tests read; the policies' decisions under the
+    default array infos are the same (test_policies_decide_alike_under_both_info_formats)."""
+    return search_v0.parallel_env(**{"info_format": "python", **kwargs})
+
+
 def wall_mask(shape=(5, 5), gap=True):
     """Column 2 blocked, with a gap in the last row if ``gap``."""
     mask = np.ones(shape, dtype=bool)
@@ -32,7 +39,7 @@ def wall_mask(shape=(5, 5), gap=True):
 def run(name, seed=0, options=None, policy_kwargs=None, **env_kwargs):
     """One episode with the checks every step; returns (policy, env, episode stats, cells)."""
     policy = make_policy(name, **(policy_kwargs or {}))
-    env = search_v0.parallel_env(**policy.env_kwargs(env_kwargs))
+    env = parallel_env(**policy.env_kwargs(env_kwargs))
     obs, infos = env.reset(seed=seed, options=options)
     policy.reset(env, seed=seed)
     visited = []
@@ -94,12 +101,12 @@ def test_grid_paths_unreachable_cells():
 
 
 def test_grid_paths_are_shared_per_config_and_read_only():
-    env = search_v0.parallel_env(grid_shape=(5, 5), no_fly_cells=WALL)
+    env = parallel_env(grid_shape=(5, 5), no_fly_cells=WALL)
     a, b = GridPaths.for_config(env.config), GridPaths.for_config(env.config)
     assert a is b and not a.obstacle_free
     with pytest.raises(ValueError):
         a.distances_from((0, 0))[0, 0] = 3.0
-    plain = GridPaths.for_config(search_v0.parallel_env(grid_shape=(5, 5)).config)
+    plain = GridPaths.for_config(parallel_env(grid_shape=(5, 5)).config)
     assert plain.obstacle_free
 
 
@@ -142,7 +149,7 @@ def test_follower_routes_around_blocked_cells_and_drops_unreachable_waypoints():
 
 
 def test_battery_guard_sends_home_parks_until_full_and_hands_back():
-    env = search_v0.parallel_env(grid_shape=(4, 6), n_uavs=1, flight_time=10, recharge_steps=2)
+    env = parallel_env(grid_shape=(4, 6), n_uavs=1, flight_time=10, recharge_steps=2)
     env.reset(seed=0)
     guard = BatteryGuard(env)
     assert guard.active and BATTERY_MARGIN == 1
@@ -160,7 +167,7 @@ def test_battery_guard_sends_home_parks_until_full_and_hands_back():
     assert guard.update(["uav_0"], info((0, 0), 10.0)) == ({}, [])  # full: the policy's again
     assert not guard.busy
     assert guard.update(["uav_0"], info((0, 0), 10.0)) == ({}, [])
-    assert not BatteryGuard(search_v0.parallel_env(grid_shape=(4, 6))).active
+    assert not BatteryGuard(parallel_env(grid_shape=(4, 6))).active
 
 
 @pytest.mark.parametrize("name", ALGOS)
@@ -205,13 +212,13 @@ def test_planners_plan_on_the_enterable_cells():
     kw = {**SMALL, "no_fly_cells": WALL}
     for name in ("CDI", "DDI", "DCI"):
         policy = make_policy(name)
-        env = search_v0.parallel_env(**policy.env_kwargs(kw))
+        env = parallel_env(**policy.env_kwargs(kw))
         env.reset(seed=0)
         policy.reset(env, seed=0)
         cells = [c for route in policy.initial_routes for c in route]
         assert sorted(cells) == sorted(c for c in np.ndindex(6, 6) if c not in WALL)
     policy = make_policy("CCT")
-    env = search_v0.parallel_env(**policy.env_kwargs(kw))
+    env = parallel_env(**policy.env_kwargs(kw))
     env.reset(seed=0)
     policy.reset(env, seed=0)
     assert not any(c in WALL for route in policy.routes for c in route)
@@ -239,7 +246,7 @@ def test_episodes_finish_with_lost_uavs(name):
 def test_centralised_planners_redistribute_a_lost_uav_s_work():
     for name in ("CDI", "DCI"):
         policy = make_policy(name)
-        env = search_v0.parallel_env(**policy.env_kwargs({**SMALL, "n_targets": 0}))
+        env = parallel_env(**policy.env_kwargs({**SMALL, "n_targets": 0}))
         obs, infos = env.reset(seed=0, options={"failures": {"uav_1": 3}})
         policy.reset(env, seed=0)
         lost_cluster = policy.clusters[1]
@@ -270,7 +277,7 @@ def test_occluded_cells_and_delayed_links(name):
 
 def test_dcs_uses_the_occluded_sensor():
     policy = make_policy("DCS")
-    env = search_v0.parallel_env(**policy.env_kwargs({**SMALL, "occluded_cells": [(1, 1)]}))
+    env = parallel_env(**policy.env_kwargs({**SMALL, "occluded_cells": [(1, 1)]}))
     env.reset(seed=0)
     policy.reset(env, seed=0)
     belief = np.full(36, 0.5)

@@ -21,10 +21,17 @@ ALGORITHMS = ["random", "sweep", "US", "CS", "CCT", "CDI", "DDI", "DCI", "DCS"]
 PLANNERS = ["CCT", "CDI", "DDI", "DCI"]
 
 
+def parallel_env(**kwargs):
+    """The search env with Python-value infos (cells as tuples, neighbours by name, the episode
+    statistics in the last infos), which these tests read; the policies' decisions under the
+    default array infos are the same (test_policies_decide_alike_under_both_info_formats)."""
+    return search_v0.parallel_env(**{"info_format": "python", **kwargs})
+
+
 def run_episode(name, seed=0, policy_kwargs=None, record=False, **env_kwargs):
     """One episode; returns (policy, env, last infos, trace of (infos, actions) per step)."""
     policy = make_policy(name, **(policy_kwargs or {}))
-    env = search_v0.parallel_env(**policy.env_kwargs(env_kwargs))
+    env = parallel_env(**policy.env_kwargs(env_kwargs))
     observations, infos = env.reset(seed=seed)
     policy.reset(env, seed=seed)
     trace = []
@@ -138,7 +145,7 @@ def test_conflicting_env_settings_are_rejected():
         make_policy("DCI").env_kwargs({"comm_topology": "uav"})
     with pytest.raises(ValueError, match="start='ground_station'"):
         make_policy("CCT").env_kwargs({"start": "random"})
-    env = search_v0.parallel_env(merge="bu", start="ground_station")
+    env = parallel_env(merge="bu", start="ground_station")
     env.reset(seed=0)
     with pytest.raises(ValueError, match="merge='none'"):
         make_policy("US").reset(env, seed=0)
@@ -148,7 +155,7 @@ def test_conflicting_env_settings_are_rejected():
 
 def test_theta_minus_must_be_below_theta_plus():
     policy = make_policy("DDI", theta_minus=0.95)
-    env = search_v0.parallel_env(**policy.env_kwargs({"theta_plus": 0.9}))
+    env = parallel_env(**policy.env_kwargs({"theta_plus": 0.9}))
     env.reset(seed=0)
     with pytest.raises(ValueError, match="theta_minus must be < the env's theta_plus"):
         policy.reset(env, seed=0)
@@ -336,7 +343,7 @@ def test_skip_resolved(skip_resolved):
     # re-initialisation path (Alg. 3 line 17); literally (skip_resolved=False) it takes m_mu
     # observations there.
     policy = make_policy("DDI", skip_resolved=skip_resolved)
-    env = search_v0.parallel_env(
+    env = parallel_env(
         **policy.env_kwargs(dict(grid_shape=(4, 5), n_uavs=2, n_targets=0, max_cycles=200))
     )
     observations, infos = env.reset(seed=1)
@@ -422,7 +429,7 @@ def test_cdi_keeps_to_its_cluster_and_ddi_does_not():
 def test_cct_waits_at_the_ground_station_and_flies_the_first_paths_m_times():
     M = 2
     policy = make_policy("CCT", M=M)
-    env = search_v0.parallel_env(
+    env = parallel_env(
         **policy.env_kwargs(dict(grid_shape=(3, 5), n_uavs=2, n_targets=0, max_cycles=300))
     )
     observations, infos = env.reset(seed=4)
@@ -447,7 +454,7 @@ def test_cct_waits_at_the_ground_station_and_flies_the_first_paths_m_times():
 
 def test_cct_candidates_drop_cells_with_m_negatives():
     policy = make_policy("CCT", M=1)
-    env = search_v0.parallel_env(
+    env = parallel_env(
         **policy.env_kwargs(dict(grid_shape=(4, 4), n_uavs=2, n_targets=0, max_cycles=400))
     )
     observations, infos = env.reset(seed=0)
@@ -540,7 +547,7 @@ def test_a_cell_mathematically_on_theta_minus_is_a_candidate(name):
     on_threshold = float(prob_from_logodds(np.array([lp + ln]))[0])
     assert abs(on_threshold - 0.5) < 1e-12
     policy = make_policy(name)
-    env = search_v0.parallel_env(
+    env = parallel_env(
         **policy.env_kwargs(dict(grid_shape=(4, 4), n_uavs=2, p=0.9, q=0.1, max_cycles=50))
     )
     env.reset(seed=0)
@@ -560,7 +567,7 @@ def test_an_env_without_the_policys_settings_says_how_to_build_the_right_one():
     """``make_policy("DDI")`` then an env with the defaults: the error names every setting DDI
     needs (``policy.required_env_kwargs``), a constructor call that works, and the helper."""
     policy = make_policy("DDI")
-    env = search_v0.parallel_env()
+    env = parallel_env()
     env.reset(seed=0)
     with pytest.raises(ValueError) as info:
         policy.reset(env, seed=0)
@@ -575,3 +582,43 @@ def test_an_env_without_the_policys_settings_says_how_to_build_the_right_one():
     policy.reset(fixed, seed=0)
     assert dict(policy.required_env_kwargs) == {k: getattr(fixed.config, k)
                                                 for k in policy.required_env_kwargs}  # fmt: skip
+
+
+# --- info formats ------------------------------------------------------------------------------
+
+
+def _actions_of(name, info_format, **env_kwargs):
+    policy = make_policy(name)
+    env = search_v0.parallel_env(**policy.env_kwargs(env_kwargs), info_format=info_format)
+    observations, infos = env.reset(seed=3)
+    policy.reset(env, seed=3)
+    actions = []
+    while env.agents:
+        step = policy.act(observations, infos)
+        actions.append(step)
+        observations, _, _, _, infos = env.step(step)
+    return actions, env.last_episode
+
+
+@pytest.mark.parametrize("name", [*ALGORITHMS, "auction"])
+@pytest.mark.parametrize("comm_range", [math.inf, 2.0])
+def test_policies_decide_alike_under_both_info_formats(name, comm_range):
+    """Every search policy makes the same moves, step for step, from the default array infos
+    (neighbours a 0/1 row per holder, cells as arrays) and from the "python" ones (neighbours
+    by name, cells as tuples); links come and go at r = 2."""
+    kwargs = {"grid_shape": (5, 6), "n_uavs": 3, "comm_range": comm_range, "max_cycles": 120}
+    arrays, episode = _actions_of(name, "arrays", **kwargs)
+    python, episode_python = _actions_of(name, "python", **kwargs)
+    assert arrays == python and episode == episode_python
+
+
+def test_neighbour_names_reads_both_info_formats():
+    from baselines.policies.common import neighbour_names
+
+    holders = ["uav_0", "uav_1", "uav_2", "ground_station"]
+    row = np.array([1, 0, 1, 1], dtype=np.int8)
+    assert neighbour_names(row, holders) == ("uav_0", "uav_2", "ground_station")
+    assert neighbour_names(("uav_1",), holders) == ("uav_1",)
+    assert neighbour_names(None, holders) == () == neighbour_names(np.zeros(4, np.int8), holders)
+    with pytest.raises(ValueError, match="a 0/1 neighbours row of 4 holders needs their 4 names"):
+        neighbour_names(row, holders[:2])
