@@ -70,16 +70,18 @@ Rewards
     observations follow the E moves, so ``Σ_t g_t / E`` is the episode's g (Eq. 3.15).
 
 Infos
-    ``infos[agent]``: ``action_mask`` (int8, 14), ``node`` ``(depth, row, column)`` (depth 1 is
-    the root), ``t``. On the last step every agent's info has ``episode``: ``g`` (Eq. 3.15),
+    The default (``info_format="arrays"``): ``infos[agent]``: ``action_mask`` int8 (14,),
+    ``node`` int64 (3,) ``(depth, row, column)`` (depth 1 is the root), ``t`` int64, fixed
+    shapes at every step (TorchRL's ``PettingZooWrapper`` takes the env as it comes); the
+    episode's statistics in ``env.last_episode`` once it ends. ``info_format="python"``: the
+    same as Python values (``node`` a tuple), and on the last step every agent's info also holds
+    ``episode`` (the default up to 0.3.0). ``env.last_episode``: ``g`` (Eq. 3.15),
     ``upsilon`` Υ/(B·E), ``psi`` Ψ/(B·E), ``cost`` C = Σ_t Σ_i (ε − d_i) (Eq. 6.5, 6.6),
     ``upsilon_sum``, ``psi_sum``, ``cost_per_uav_step`` C/(A·E), ``length`` E,
     ``observations_per_depth`` (target observations by the depth of the best observer, ε
     ints), ``observations_per_target_depth`` (B × ε), ``uav_steps_per_depth`` (ε ints); the
-    same dict is ``env.last_episode``. ``info_format="arrays"`` (for array libraries such as
-    TorchRL): ``action_mask`` int8 (14,), ``node`` int64 (3,), ``t`` int64 at every step, and
-    the episode statistics only in ``env.last_episode``. The ``action_mask`` and ``node`` arrays
-    are read-only and shared between steps (copy them to modify).
+    same dict is the "python" infos' ``episode``. The ``action_mask`` and ``node`` arrays are
+    read-only and shared between steps (copy them to modify).
 
 Accessors for scripted policies
     ``env.config`` (the frozen :class:`ObservationConfig`), ``env.tree`` (the
@@ -102,6 +104,8 @@ Speed
 Version history
     v0: initial release (uavsurv 0.1.0). uavsurv 0.2.0: no change of the dynamics. Compiled
     step (``kernel``): no change of any episode; infos' ``action_mask`` arrays became read-only.
+    Next release: the infos default to ``info_format="arrays"`` (``"python"`` gives 0.3.0's);
+    no episode changes.
 """
 
 from __future__ import annotations

@@ -87,24 +87,24 @@ Observations
     (``state_targets=True``) the true targets.
 
 Infos
-    ``infos[agent]``: ``action_mask`` (int8, 5), ``cell`` (row, col), ``detection`` (0/1 outcome
-    of this step, -1 at reset and for a UAV lost in this step; a Python int at
-    every step, no None: up to 0.3.0 it was None at reset), ``neighbours`` (holders directly
-    linked this step), ``step``.
-    On the last step of an episode every agent's info has ``episode``: ``search_time`` T,
+    The default (``info_format="arrays"``) holds fixed-shape numpy values at every step, so that
+    array libraries take the env as it comes (TorchRL's ``PettingZooWrapper(env=search_v0.
+    parallel_env(), use_mask=True)`` stacks every info value into a tensor, as VMAS's infos):
+    ``infos[agent]``: ``action_mask`` int8 (5,), ``cell`` int64 (2,) (row, col), ``detection``
+    int8 (0/1 outcome of this step, -1 at reset and for a UAV lost in this step),
+    ``neighbours`` int8 (H,), 1 for each holder (UAVs, then the ground station; the env's
+    ``config.holders``) directly linked this step, ``step`` int64 (with ``flight_time`` also
+    ``battery`` float64). The episode's statistics are in ``env.last_episode`` once it ends.
+    ``info_format="python"`` gives the same infos as Python values -- ``cell`` a tuple,
+    ``detection`` and ``step`` ints, ``neighbours`` a tuple of the linked holders' names -- and
+    on the last step every agent's info also holds ``episode`` (the default up to 0.3.0; a
+    tuple of names cannot be stacked into a tensor, hence the change).
+    ``env.last_episode`` (and the "python" infos' ``episode``): ``search_time`` T,
     ``terminated``, ``truncated``, ``declared_by``, ``declared_cells``, ``n_declared``,
     ``false_declarations``, ``missed_targets``, ``error`` (some declared cell is empty, section
     5.4.1), ``fdr`` (false declarations / B, the thesis's definition), ``target_cells``,
     ``obs_std`` (standard deviation over cells of the number of observations, Fig. 5.7),
-    ``obs_mean``; the same dict is ``env.last_episode``.
-    ``info_format="arrays"`` (for array libraries such as TorchRL, whose ``PettingZooWrapper``
-    stacks every info value into a tensor): every value is a numpy array of a fixed dtype and
-    shape at every step -- ``action_mask`` int8 (5,), ``cell`` int64 (2,), ``detection`` int8
-    (-1 at reset), ``neighbours`` int8 (H,), 1 for each holder (UAVs, then the ground station)
-    directly linked, ``step`` int64 -- and the episode statistics are only in
-    ``env.last_episode``. The default ``"python"`` infos cannot be stacked so (``neighbours``
-    is a tuple of names whose length changes, ``episode`` a dict of the last step):
-    ``PettingZooWrapper(env=search_v0.parallel_env(info_format="arrays"), use_mask=True)``.
+    ``obs_mean``.
 
 Missions beyond the thesis (chapter 7's future work; every one off by default)
     *UAV loss* (``uav_failure_prob``, and ``reset(options={"failures": {"uav_1": 40}})``: uav_1
@@ -169,7 +169,10 @@ Version history
     ``scenario``, all off by default: every default result is unchanged (tests/golden). Next
     release: ``avg_unvisited`` defaults to ``"literal"`` (Eq. 4.4 as printed; ``"ignore"``, the
     previous default, stays an option), so default AVG and WIOG results differ from 0.3.0's;
-    the option ``merge_simultaneous`` (default ``"fuse"``, unchanged behaviour).
+    the option ``merge_simultaneous`` (default ``"fuse"``, unchanged behaviour); the infos
+    default to ``info_format="arrays"`` (fixed-shape arrays that TorchRL's wrapper stacks;
+    ``neighbours`` a 0/1 row per holder, the episode statistics in ``env.last_episode``);
+    ``info_format="python"`` gives 0.3.0's infos. No episode changes.
 """
 
 from __future__ import annotations

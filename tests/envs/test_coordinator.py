@@ -75,14 +75,14 @@ def test_same_episode_as_parallel_env(env_id, module, kwargs, n_actions):
         for _ in range(200):
             action = rng.integers(0, n_actions, size=2)
             obs, reward, term, trunc, info = env.step(action)
-            _, prew, pterm, ptrunc, pinfos = par.step(
+            _, prew, pterm, ptrunc, _pinfos = par.step(
                 {a: int(action[i]) for i, a in enumerate(par.possible_agents)}
             )
             assert env.observation_space.contains(obs)
             assert reward == prew["uav_0"] and term == pterm["uav_0"] and trunc == ptrunc["uav_0"]
             assert np.array_equal(env.state(), par.state())
             if term or trunc:
-                assert info["episode_stats"] == pinfos["uav_0"]["episode"]
+                assert info["episode_stats"] == par.last_episode
                 break
 
 
@@ -100,8 +100,8 @@ def test_masks_and_invalid_moves():
     assert not flat[5 + 2] and not flat[5 + 4]  # uav_1 at (2, 3): no south, no east
     # an unavailable move leaves the UAV in place
     _, _, _, _, info = env.step(np.array([1, 4]))
-    assert info["agent_infos"]["uav_0"]["cell"] == (0, 0)
-    assert info["agent_infos"]["uav_1"]["cell"] == (2, 3)
+    assert tuple(info["agent_infos"]["uav_0"]["cell"]) == (0, 0)
+    assert tuple(info["agent_infos"]["uav_1"]["cell"]) == (2, 3)
     with pytest.raises(ValueError, match="integers"):
         env.step(np.array([0, 0, 0]))
 

@@ -186,10 +186,10 @@ def test_zero_targets_with_empty_target_cells_play_like_no_fixed_cells():
     ref, _ = plain.reset(seed=3)
     assert all(np.array_equal(obs[a], ref[a]) for a in obs)
     for _ in range(SEARCH["max_cycles"]):
-        _, _, terms, truncs, infos = empty.step({a: 4 for a in empty.agents})
+        _, _, terms, truncs, _infos = empty.step({a: 4 for a in empty.agents})
     # no target: the search never terminates, it truncates at max_cycles
     assert not any(terms.values()) and all(truncs.values())
-    episode = infos["uav_0"]["episode"]
+    episode = empty.last_episode
     assert episode["target_cells"] == [] and episode["missed_targets"] == 0
     assert episode["fdr"] == 0.0
     venv = SearchVectorEnv(2, seed=0, **SEARCH, n_targets=0, target_cells=np.zeros((0, 2), int))
@@ -218,8 +218,8 @@ def test_failure_steps_lie_within_the_episode():
     for _ in range(19):
         env.step({a: 0 for a in env.agents})
     assert env.agents == ["uav_0", "uav_1"]
-    *_, infos = env.step({a: 0 for a in env.agents})
-    assert infos["uav_0"]["episode"]["lost_uavs"] == {"uav_1": 20}
+    *_, _infos = env.step({a: 0 for a in env.agents})
+    assert env.last_episode["lost_uavs"] == {"uav_1": 20}
     coordinator = gymnasium.make("uavsurv/SearchCoordinator-v0", **SEARCH)
     with pytest.raises(ValueError, match=r"options\['failures'\]\['uav_0'\] must be <= 20"):
         coordinator.reset(seed=0, options={"failures": {"uav_0": 10**6}})

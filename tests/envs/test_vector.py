@@ -68,18 +68,18 @@ def _record(venv, actions: np.ndarray) -> dict[int, list[dict]]:
 
 def _replay(module, kwargs: dict, ep: dict) -> None:
     env = module.parallel_env(**kwargs)
-    obs, infos = env.reset(seed=ep["seed"])
+    obs, _ = env.reset(seed=ep["seed"])
     agents = env.possible_agents
     assert np.array_equal(np.stack([obs[a] for a in agents]), ep["obs"][0])
     for t, act in enumerate(ep["act"]):
-        obs, rewards, terms, truncs, infos = env.step(
+        obs, rewards, terms, truncs, _infos = env.step(
             {a: int(act[i]) for i, a in enumerate(agents)}
         )
         assert np.array_equal(np.stack([obs[a] for a in agents]), ep["obs"][t + 1])
         assert rewards[agents[0]] == ep["rew"][t]
     assert not env.agents, "the ParallelEnv episode must end where the batch's did"
     assert (terms[agents[0]], truncs[agents[0]]) == ep["end"]
-    assert infos[agents[0]]["episode"] == ep["info"]
+    assert env.last_episode == ep["info"]
     assert np.isclose(sum(ep["rew"]), ep["return"])
 
 

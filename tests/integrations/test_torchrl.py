@@ -105,14 +105,23 @@ def test_gym_env_makes_the_coordinators_with_default_arguments(env_id):
     env.close()
 
 
-def test_pettingzoo_wrapper_over_the_default_search_env_with_array_infos():
-    """The default search env, ``info_format="arrays"`` its only change: TorchRL's wrapper
-    builds, resets and takes masked random steps (the default "python" infos hold tuples of
-    names, which no tensor holds: the search_v0 doc says so)."""
-    env = PettingZooWrapper(env=search_v0.parallel_env(info_format="arrays"), use_mask=True)
+def test_pettingzoo_wrapper_over_the_default_search_env():
+    """The search env with its default arguments, as it comes: TorchRL's wrapper builds, resets
+    and takes masked random steps over whole episodes (the default infos are fixed-shape arrays;
+    ``info_format="python"`` gives Python values and neighbour names, which no tensor holds)."""
+    env = PettingZooWrapper(env=search_v0.parallel_env(max_cycles=12), use_mask=True)
     td = env.reset()
     assert td["uav", "action_mask"].shape == (2, 5) and td["uav", "info", "detection"].eq(-1).all()
-    td = env.rollout(5, break_when_any_done=False)
-    assert td.batch_size == (5,)
+    td = env.rollout(30, break_when_any_done=False)  # across episode ends and resets
+    assert td.batch_size == (30,) and bool(td["next", "done"].any())
     assert bool(td["uav", "action_mask"].gather(-1, td["uav", "action"].unsqueeze(-1)).all())
-    assert set(td["next", "uav", "info", "detection"].unique().tolist()) <= {0, 1}
+    assert set(td["next", "uav", "info", "detection"].unique().tolist()) <= {-1, 0, 1}
+    assert td["uav", "info", "neighbours"].shape[-1] == 3  # one 0/1 entry per holder
+
+
+def test_pettingzoo_wrapper_over_the_default_observation_env():
+    """The observation env with its default arguments wraps as it comes, too."""
+    env = PettingZooWrapper(env=observation_v0.parallel_env(max_cycles=12), use_mask=True)
+    td = env.rollout(30, break_when_any_done=False)
+    assert td.batch_size == (30,) and bool(td["next", "done"].any())
+    assert bool(td["uav", "action_mask"].gather(-1, td["uav", "action"].unsqueeze(-1)).all())

@@ -155,8 +155,9 @@ PARAMS: tuple[Param, ...] = (
     Param("action_mask_in_obs", False, "bool",
           "observations become Dict(observation=Box, action_mask=Box(0, 1, (14,), int8)).",
           boolean()),
-    Param("info_format", "python", "str",
-          'infos as Python values ("python") or fixed-shape arrays for TorchRL ("arrays").',
+    Param("info_format", "arrays", "str",
+          'infos as fixed-shape arrays ("arrays", which TorchRL stacks) or Python values '
+          '("python": names, tuples, the episode dict at the end).',
           choice(INFO_FORMATS)),
     Param("render_mode", None, "str | None", '"rgb_array" or "human".',
           render_mode(RENDER_MODES)),

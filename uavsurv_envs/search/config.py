@@ -324,8 +324,9 @@ PARAMS: tuple[Param, ...] = (
     Param("action_mask_in_obs", False, "bool",
           "observations become Dict(observation=Box, action_mask=Box(0, 1, (5,), int8)).",
           boolean()),
-    Param("info_format", "python", "str",
-          'infos as Python values ("python") or fixed-shape arrays for TorchRL ("arrays").',
+    Param("info_format", "arrays", "str",
+          'infos as fixed-shape arrays ("arrays", which TorchRL stacks) or Python values '
+          '("python": names, tuples, the episode dict at the end).',
           choice(INFO_FORMATS)),
     Param("kernel", DEFAULT_KERNEL, "str",
           'the step: compiled ("numba", bit-identical) or the numpy reference ("numpy").',

@@ -267,8 +267,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         b = self._slot
         masks = core.action_masks(b)
         if self.config.info_format == "arrays":
-            rows, cols = np.divmod(core.pos[b], core.cols)
-            return self._array_infos(masks, rows.tolist(), cols.tolist(), detection)
+            return self._array_infos(masks, detection)
         cells = self._cells
         pos = core.pos[b].tolist()
         # -1 at reset (no reading yet), as in the "arrays" format: an int at every step
@@ -294,27 +293,31 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
                 infos[a]["battery"] = battery[i]
         return infos
 
-    def _array_infos(
-        self, masks: np.ndarray, rows: list[int], cols: list[int], detection: bool
-    ) -> dict[str, dict]:
-        """``info_format="arrays"``: the same infos, each a numpy array of a fixed dtype and
-        shape at every step (``detection`` -1 at reset, ``neighbours`` a 0/1 row per holder)."""
+    def _array_infos(self, masks: np.ndarray, detection: bool) -> dict[str, dict]:
+        """``info_format="arrays"`` (the default): the same infos, each a numpy array of a fixed
+        dtype and shape at every step (``detection`` -1 at reset, ``neighbours`` a 0/1 row per
+        holder). Each step's values are rows of arrays made for that step (nothing is shared
+        with the env or with another step)."""
         core, b = self.core, self._slot
-        det = core.detection[b] if detection else np.full(core.n_uavs, -1, dtype=np.int8)
-        links = core.links[b, : core.n_uavs].astype(np.int8)  # (A, H)
+        a = core.n_uavs
+        det = core.detection[b].copy() if detection else np.full(a, -1, dtype=np.int8)
+        links = core.links[b, :a].astype(np.int8)  # (A, H)
+        cells = np.empty((a, 2), dtype=np.int64)
+        np.divmod(core.pos[b], core.cols, out=(cells[:, 0], cells[:, 1]))
         step = np.int64(core.t[b])
+        battery = None if core.battery is None else core.battery[b].astype(np.float64)
         infos = {}
-        for a in self.agents:
-            i = self._index[a]
-            infos[a] = {
+        for agent in self.agents:
+            i = self._index[agent]
+            infos[agent] = {
                 "action_mask": masks[i],
-                "cell": np.array([rows[i], cols[i]], dtype=np.int64),
-                "detection": np.int8(det[i]),
+                "cell": cells[i],
+                "detection": det[i],
                 "neighbours": links[i],
                 "step": step,
             }
-            if core.battery is not None:
-                infos[a]["battery"] = np.float64(core.battery[b, i])
+            if battery is not None:
+                infos[agent]["battery"] = battery[i]
         return infos
 
     def _neighbour_names(self, links: np.ndarray) -> list[tuple[str, ...]]:

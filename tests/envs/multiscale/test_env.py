@@ -98,9 +98,9 @@ def test_staying_at_root_scores_closed_form(depth, alpha):
     env.reset(seed=0)
     total = 0.0
     while env.agents:
-        _, rew, _, _, infos = env.step(dict.fromkeys(env.agents, MOVE_STAY))
+        _, rew, _, _, _infos = env.step(dict.fromkeys(env.agents, MOVE_STAY))
         total += rew["uav_0"]
-    g = infos["uav_0"]["episode"]["g"]
+    g = env.last_episode["g"]
     if alpha == 1.0:
         assert g == 1.0
     assert g == pytest.approx(alpha + (1 - alpha) / 2 ** (depth - 1), rel=1e-12)
@@ -122,7 +122,7 @@ def test_summed_rewards_equal_g_and_episode_info():
         cost += sum(5 - infos[a]["node"][0] for a in env.possible_agents)
         assert not any(terms.values())
         assert all(truncs.values()) == (steps == 200)
-    ep = infos["uav_0"]["episode"]
+    ep = env.last_episode
     assert steps == ep["length"] == 200
     assert total / 200 == pytest.approx(ep["g"], rel=1e-12)
     assert ep["g"] == pytest.approx(0.3 * ep["upsilon"] + 0.7 * ep["psi"], rel=1e-12)
@@ -131,7 +131,7 @@ def test_summed_rewards_equal_g_and_episode_info():
     assert sum(ep["uav_steps_per_depth"]) == 3 * 200
     assert np.array(ep["observations_per_target_depth"]).shape == (10, 5)
     assert 0.0 <= ep["g"] <= 1.0
-    assert all(infos[a]["episode"] == ep for a in env.possible_agents)
+    assert not any("episode" in infos[a] for a in env.possible_agents)  # default: arrays
 
 
 def test_observations_in_spaces_and_layout():
@@ -184,17 +184,17 @@ def test_no_detection_means_nothing_observed():
     env = observation_v0.parallel_env(p_detect=0.0, max_cycles=20)
     env.reset(seed=0)
     while env.agents:
-        _, _, _, _, infos = env.step(dict.fromkeys(env.agents, MOVE_STAY))
-    assert infos["uav_0"]["episode"]["g"] == 0.0
+        _, _, _, _, _infos = env.step(dict.fromkeys(env.agents, MOVE_STAY))
+    assert env.last_episode["g"] == 0.0
     assert (env.measurements().times < 0).all()
 
 
 def test_unavailable_move_stays_and_bad_actions_raise():
     env = observation_v0.parallel_env(depth=3)
     _, infos = env.reset(seed=0)
-    assert infos["uav_0"]["node"] == (1, 0, 0)
+    assert tuple(infos["uav_0"]["node"]) == (1, 0, 0)
     _, _, _, _, infos = env.step({"uav_0": 13, "uav_1": 5, "uav_2": 2})  # parent/E at root
-    assert [infos[a]["node"] for a in env.agents] == [(1, 0, 0), (1, 0, 0), (2, 1, 1)]
+    assert [tuple(infos[a]["node"]) for a in env.agents] == [(1, 0, 0), (1, 0, 0), (2, 1, 1)]
     for bad in (14, -1, 2.5, "3", None):
         with pytest.raises(ValueError):
             env.step({"uav_0": bad, "uav_1": 4, "uav_2": 4})

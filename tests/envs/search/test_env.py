@@ -124,13 +124,13 @@ def test_moves_and_action_mask_on_non_square_grid():
     assert infos["uav_0"]["action_mask"].tolist() == [1, 0, 1, 1, 0]
     assert infos["uav_0"]["action_mask"].dtype == np.int8
     _, _, _, _, infos = env.step({"uav_0": 1})  # north: off the grid, stays
-    assert infos["uav_0"]["cell"] == (0, 4)
+    assert tuple(infos["uav_0"]["cell"]) == (0, 4)
     _, _, _, _, infos = env.step({"uav_0": 2})  # south
-    assert infos["uav_0"]["cell"] == (1, 4)
+    assert tuple(infos["uav_0"]["cell"]) == (1, 4)
     _, _, _, _, infos = env.step({"uav_0": 3})  # west
-    assert infos["uav_0"]["cell"] == (1, 3)
+    assert tuple(infos["uav_0"]["cell"]) == (1, 3)
     obs, _, _, _, infos = env.step({"uav_0": 0})  # stay: observe again
-    assert infos["uav_0"]["cell"] == (1, 3)
+    assert tuple(infos["uav_0"]["cell"]) == (1, 3)
     assert obs["uav_0"][1, 1, 3] == 1.0 and obs["uav_0"][1].sum() == 1.0
     assert env.observation_counts("uav_0")[1, 3] == 2
     assert env.observation_counts("uav_0").sum() == 4  # one observation per step
@@ -167,9 +167,9 @@ def test_episode_info_on_termination_and_error_flag():
         grid_shape=(3, 3), n_uavs=1, p=1.0, q=0.0, target_cells=[(1, 1)], start=[(0, 1)]
     )
     env.reset(seed=0)
-    _, rewards, terms, truncs, infos = env.step({"uav_0": 2})
+    _, rewards, terms, truncs, _infos = env.step({"uav_0": 2})
     assert terms["uav_0"] and not truncs["uav_0"] and env.agents == []
-    ep = infos["uav_0"]["episode"]
+    ep = env.last_episode
     assert ep["search_time"] == 1 and ep["declared_cells"] == [(1, 1)]
     assert ep["error"] is False and ep["fdr"] == 0.0 and ep["missed_targets"] == 0
     assert rewards["uav_0"] == pytest.approx(1.0 - 0.01)
@@ -192,10 +192,9 @@ def test_false_declaration_counts_as_error():
     seeds_with_error = 0
     for seed in range(40):
         env.reset(seed=seed)
-        infos = {}
         while env.agents:
-            _, _, _, _, infos = env.step({"uav_0": 0})  # hover over the empty cell
-        ep = infos["uav_0"]["episode"]
+            _, _, _, _, _infos = env.step({"uav_0": 0})  # hover over the empty cell
+        ep = env.last_episode
         if ep["terminated"]:
             assert ep["declared_cells"] == [(0, 0)] and ep["error"] and ep["fdr"] == 1.0
             seeds_with_error += 1
@@ -208,8 +207,8 @@ def test_truncation_and_max_cycles_default():
     env = search_v0.parallel_env(grid_shape=(3, 4), n_targets=0, max_cycles=5)
     env.reset(seed=0)
     for _ in range(5):
-        _, _, terms, truncs, infos = env.step({a: 0 for a in env.agents})
-    assert truncs["uav_0"] and not terms["uav_0"] and infos["uav_0"]["episode"]["truncated"]
+        _, _, terms, truncs, _infos = env.step({a: 0 for a in env.agents})
+    assert truncs["uav_0"] and not terms["uav_0"] and env.last_episode["truncated"]
     assert env.agents == []
 
 
@@ -366,6 +365,7 @@ def test_zero_range_same_cell_links_only_colocated_holders():
     kw = dict(
         grid_shape=(3, 3), n_uavs=2, comm_range=0, comm_topology="both", start="ground_station"
     )
+    kw["info_format"] = "python"  # neighbours by name
     strict = search_v0.parallel_env(**kw)
     colocated = search_v0.parallel_env(zero_range="same_cell", **kw)
     _, infos = strict.reset(seed=0)
@@ -388,7 +388,12 @@ def test_zero_range_on_a_single_cell(zero_range, linked):
     # r = 0 links nobody under the thesis's reading (section 3.2.6), even when every holder is
     # in the one cell of a 1 x 1 grid (which a range "covering the diagonal" would suggest)
     env = search_v0.parallel_env(
-        grid_shape=(1, 1), n_uavs=2, comm_range=0, zero_range=zero_range, n_targets=0
+        grid_shape=(1, 1),
+        n_uavs=2,
+        comm_range=0,
+        zero_range=zero_range,
+        n_targets=0,
+        info_format="python",
     )
     env.reset(seed=0)
     *_, infos = env.step({"uav_0": 0, "uav_1": 0})
@@ -401,7 +406,8 @@ def test_zero_range_on_a_single_cell(zero_range, linked):
 def test_neighbours_of_large_teams(n_uavs):
     # 64 or more holders overflowed the int64 bit codes ("ground_station" appeared among the
     # neighbours under the UAV-only topology)
-    env = search_v0.parallel_env(grid_shape=(5, 5), n_uavs=n_uavs, comm_range=1.5, n_targets=0)
+    env = search_v0.parallel_env(grid_shape=(5, 5), n_uavs=n_uavs, comm_range=1.5, n_targets=0,
+                                 info_format="python")  # fmt: skip
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     for _ in range(5):
@@ -449,10 +455,10 @@ def test_large_team_memory_grows_with_links_not_with_a_squared_cells(merge):
     assert peak < 48 * 2**20
 
 
-def test_default_infos_hold_no_none_detection_is_minus_one_at_reset():
-    """The default ("python") infos: Python values, none of them None; ``detection`` is the int
-    -1 at reset (no reading yet), as in the "arrays" format, and 0/1 after a step."""
-    env = search_v0.parallel_env(**small())
+def test_python_infos_hold_no_none_detection_is_minus_one_at_reset():
+    """The "python" infos: Python values, none of them None; ``detection`` is the int -1 at
+    reset (no reading yet), as in the "arrays" format (the default), and 0/1 after a step."""
+    env = search_v0.parallel_env(**small(), info_format="python")
     _, infos = env.reset(seed=0)
     for info in infos.values():
         assert not any(v is None for v in info.values())

@@ -176,7 +176,7 @@ def test_a_move_into_a_no_fly_cell_stays_in_place():
                                  no_fly_cells=[(1, 1)], n_targets=0)  # fmt: skip
     env.reset(seed=0)
     _, _, _, _, infos = env.step({"uav_0": SOUTH})
-    assert infos["uav_0"]["cell"] == (0, 1)
+    assert tuple(infos["uav_0"]["cell"]) == (0, 1)
 
 
 @pytest.mark.parametrize("merge", ["none", "bu", "sdm"])

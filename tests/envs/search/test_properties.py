@@ -80,7 +80,7 @@ def test_range_zero_map_changes_only_where_the_uav_has_been(kw, seed):
 
     def check(env, before, after, infos):
         for a in env.possible_agents:
-            cell = infos[a]["cell"]
+            cell = tuple(int(x) for x in infos[a]["cell"])
             visited.setdefault(a, set()).add(cell)
             changed = np.argwhere(after[a] != before[a])
             assert {tuple(int(x) for x in c) for c in changed} <= visited[a]
