@@ -337,6 +337,10 @@ def legend_size(labels: list[str], scale: int = 1, extra_width: int = 0) -> tupl
     return (height, width)
 
 
+MIN_MARKER_PX = 10
+"""The least width in pixels of the marks of things in both envs' frames (a UAV's disc or
+mark, a target's cross or disc), whatever the grid or the quad-tree depth."""
+
 LEGEND_LINE = 12
 """Pixels (times the scale) from one legend row to the next."""
 LEGEND_SWATCH = 11

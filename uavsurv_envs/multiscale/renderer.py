@@ -33,7 +33,7 @@ PANEL = (246, 246, 246)
 SEPARATOR = (200, 200, 200)
 MIN_CELL_PX = 6
 """Quad-tree levels whose cells are narrower than this many pixels are not drawn."""
-MIN_MARKER_PX = 10
+MIN_MARKER_PX = rd.MIN_MARKER_PX
 """The least width in pixels of a target's disc and of a UAV's mark (the search renderer's
 floor too): a UAV's square narrower than this gets a disc this wide at its centre."""
 

@@ -21,7 +21,7 @@ OCCLUDED_HATCH = np.array([20, 105, 40], dtype=np.uint8)
 PANEL = np.array([246, 246, 246], dtype=np.uint8)
 TEXT = np.array([30, 30, 30], dtype=np.uint8)
 OCCLUDED_ALPHA = 0.35
-MIN_MARKER_PX = 10
+MIN_MARKER_PX = draw.MIN_MARKER_PX
 """The least size in pixels of the marks of things, whatever the grid: a UAV's disc (or X) and a
 target's cross are at least this wide (at least 1 % of the map's longer side, if more), the
 ground station's square 1.6 times it. Marks scale with the cell, 0.44 of it for a UAV; the floor
