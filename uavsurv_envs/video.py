@@ -185,6 +185,7 @@ def record_episode(
     path: str | os.PathLike,
     fps: float | None = None,
     max_frames: int | None = None,
+    stride: int = 1,
 ) -> Recording:
     """Play one episode of a ParallelEnv and write its frames as a video.
 
@@ -203,7 +204,10 @@ def record_episode(
         seed: the episode's seed (``env.reset(seed=seed)``).
         path: ``.gif`` or ``.mp4`` file (see :func:`write_video`).
         fps: frames per second; default ``env.metadata["render_fps"]`` (else 5).
-        max_frames: stop after this many frames (``None``: the whole episode).
+        max_frames: stop after this many steps' frames (``None``: the whole episode).
+        stride: keep the frame of the reset, of every ``stride``-th step and of the last step
+            (1: every frame); only kept frames are rendered. The video plays ``stride`` times
+            faster at the same ``fps``.
 
     Returns:
         :class:`Recording` ``(path, n_frames)``.
@@ -221,6 +225,8 @@ def record_episode(
         or max_frames < 1
     ):  # fmt: skip
         raise ValueError(f"max_frames must be an integer >= 1 or None, got {max_frames!r}")
+    if isinstance(stride, bool) or not isinstance(stride, (int, np.integer)) or stride < 1:
+        raise ValueError(f"stride must be an integer >= 1, got {stride!r}")
     if fps is None:
         fps = (getattr(env, "metadata", None) or {}).get("render_fps") or 5
     if path.suffix.lower() not in FORMATS:
@@ -236,12 +242,15 @@ def record_episode(
         observations, infos = env.reset(seed=seed)
         if policy is not None:
             policy.reset(env, seed=seed)
+        steps = 0
         count[0] = 1
         yield env.render()
-        while env.agents and (max_frames is None or count[0] < max_frames):
+        while env.agents and (max_frames is None or steps + 1 < max_frames):
             observations, _r, _te, _tr, infos = env.step(step_actions(observations, infos))
-            count[0] += 1
-            yield env.render()
+            steps += 1
+            if steps % stride == 0 or not env.agents or steps + 1 == max_frames:
+                count[0] += 1
+                yield env.render()  # every stride-th step, and the last (how it ended)
 
     written = write_video(frames(), path, fps)
     return Recording(written, count[0])

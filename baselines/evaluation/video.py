@@ -23,7 +23,7 @@ import math
 import operator
 import re
 import warnings
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -123,7 +123,7 @@ def record_setting(
             integer >= 1 (``stride``: or ``"auto"``), or invalid settings.
         ImportError: imageio (or imageio-ffmpeg for MP4) is missing.
     """
-    from uavsurv_envs.video import check_video_support, write_video
+    from uavsurv_envs.video import check_video_support, record_episode
 
     if fmt not in VIDEO_FORMATS:
         raise ValueError(f"fmt must be one of {VIDEO_FORMATS}, got {fmt!r}")
@@ -153,59 +153,39 @@ def record_setting(
         for seed in seeds:
             every = stride
             if every == "auto":
-                n_frames = _Episode(module, setting, seed, None, max_frames, 1).n_steps + 1
+                n_frames = _episode_steps(module, setting, seed, max_frames) + 1
                 every = auto_stride(n_frames, AUTO_MAX_FRAMES)
-            episode = _Episode(module, setting, seed, "rgb_array", max_frames, every)
+            policy, env = _episode(module, setting, "rgb_array")
             try:
-                path = out / video_name(label, episode.env.config.n_uavs, seed, fmt)
-                rate = fps or (getattr(episode.env, "metadata", None) or {}).get("render_fps")
-                write_video(episode.frames(), path, rate or 5)
+                path = out / video_name(label, env.config.n_uavs, seed, fmt)
+                record_episode(env, policy, seed, path, fps=fps, max_frames=max_frames,
+                               stride=every)  # fmt: skip
             finally:
-                episode.env.close()
+                env.close()
             paths.append(path)
     return paths
 
 
-class _Episode:
-    """One episode of ``setting`` with ``seed``, built as :func:`~.runner.run_episode` builds
-    it (a fresh policy, its ``env_kwargs``, env then policy reset with the seed); with
-    ``render_mode="rgb_array"``, :meth:`frames` renders the first frame, every ``stride``-th
-    and the last. Without rendering, constructing it plays the episode (``n_steps``)."""
+def _episode(module: Any, setting: Setting, render_mode: str | None) -> tuple[Any, Any]:
+    """A fresh policy and env of ``setting``, built as :func:`~.runner.run_episode` builds
+    them (the policy's ``env_kwargs``); reset both with the episode's seed, env first."""
+    policy = _build_policy(setting.algo, setting.policy_kwargs)
+    env_kwargs: dict[str, Any] = dict(policy.env_kwargs(setting.env_kwargs))
+    env_kwargs["render_mode"] = render_mode
+    return policy, module.parallel_env(**env_kwargs)
 
-    def __init__(self, module: Any, setting: Setting, seed: int, render_mode: str | None,
-                 max_frames: int | None, stride: int) -> None:  # fmt: skip
-        self.policy = _build_policy(setting.algo, setting.policy_kwargs)
-        env_kwargs: dict[str, Any] = dict(self.policy.env_kwargs(setting.env_kwargs))
-        env_kwargs["render_mode"] = render_mode
-        self.env = module.parallel_env(**env_kwargs)
-        self.seed, self.max_frames, self.stride = seed, max_frames, stride
-        self.n_steps = 0
-        if render_mode is None:
-            try:
-                for _ in self._steps():
-                    pass
-            finally:
-                self.env.close()
 
-    def _steps(self) -> Iterator[int]:
-        """Reset, then step until no agent is left (or ``max_frames`` frames): yields the
-        number of steps taken so far, from 0 (the reset)."""
-        observations, infos = self.env.reset(seed=self.seed)
-        self.policy.reset(self.env, seed=self.seed)
-        self.n_steps = 0
-        yield 0
-        while self.env.agents and (self.max_frames is None or self.n_steps + 1 < self.max_frames):
-            actions = self.policy.act(observations, infos)
-            observations, _r, _te, _tr, infos = self.env.step(actions)
-            self.n_steps += 1
-            yield self.n_steps
-
-    def frames(self) -> Iterator[Any]:
-        """The frames of the video (``(H, W, 3) uint8``), rendered only for kept steps."""
-        last = -1
-        for step in self._steps():
-            if step % self.stride == 0:
-                last = step
-                yield self.env.render()
-        if last != self.n_steps:
-            yield self.env.render()  # the last frame: how the episode ended
+def _episode_steps(module: Any, setting: Setting, seed: int, max_frames: int | None) -> int:
+    """The steps of the episode of ``setting`` with ``seed`` (at most ``max_frames - 1``, as
+    :func:`uavsurv_envs.video.record_episode` takes them), played without rendering."""
+    policy, env = _episode(module, setting, None)
+    try:
+        observations, infos = env.reset(seed=seed)
+        policy.reset(env, seed=seed)
+        steps = 0
+        while env.agents and (max_frames is None or steps + 1 < max_frames):
+            observations, _r, _te, _tr, infos = env.step(policy.act(observations, infos))
+            steps += 1
+        return steps
+    finally:
+        env.close()

@@ -349,3 +349,29 @@ def test_record_setting_mp4(tmp_path):
     setting = Setting("sweep", {"grid_shape": (4, 4), "n_uavs": 1, "max_cycles": 8})
     (path,) = record_setting(setting, [0], tmp_path, fmt="mp4")
     assert path.name == "sweep_A1_seed0.mp4" and path.stat().st_size > 0
+
+
+def test_record_episode_stride_keeps_the_first_every_kth_and_the_last_frame(monkeypatch):
+    kept = {}
+
+    def fake_write(frames, path, fps=5):
+        kept[str(path)] = list(frames)
+        return path
+
+    monkeypatch.setattr(video, "write_video", fake_write)
+    monkeypatch.setattr(video, "check_video_support", lambda fmt: None)
+
+    def hover(observations, infos):
+        return dict.fromkeys(observations, 0)
+
+    kwargs = {**SMALL, "render_mode": "rgb_array", "max_cycles": 10, "n_targets": 0}
+    every = video.record_episode(search_v0.parallel_env(**kwargs), hover, 0, "all.gif")
+    thinned = video.record_episode(search_v0.parallel_env(**kwargs), hover, 0, "k.gif", stride=4)
+    frames = kept["all.gif"]
+    assert every.n_frames == len(frames) == 11  # the reset and 10 steps
+    # steps 0, 4, 8 and the last (10)
+    assert thinned.n_frames == 4
+    pairs = zip(kept["k.gif"], (0, 4, 8, 10), strict=True)
+    assert all(np.array_equal(frame, frames[i]) for frame, i in pairs)
+    with pytest.raises(ValueError, match="stride must be an integer >= 1, got 0"):
+        video.record_episode(search_v0.parallel_env(**kwargs), hover, 0, "x.gif", stride=0)
