@@ -3,9 +3,9 @@ check made before anything is built or written (:func:`check_args`).
 
 The configuration rules are those of :mod:`training.train` (its module docstring): every key is
 defined once in :mod:`training.schema`, :class:`Args` is built from it. This module imports
-no training code, so the trainers (:mod:`training.train`, :mod:`training.batched_ppo`) and the
-tools that read run arguments (:mod:`training.imitation`, :mod:`training.mix`, benchmarks)
-share it without import cycles; :mod:`training.train` re-exports its names.
+no trainer at module level (the batched trainer's own checks are imported when a mappo/ippo
+run is checked), so the command (:mod:`training.train`, which re-exports every name) and
+tools that read run arguments (benchmarks) share it without import cycles.
 """
 
 from __future__ import annotations

@@ -197,8 +197,7 @@ class AuctionPolicy(SearchPolicy):
         free = set(agents)
         cells = {a: self._cell(infos, a) for a in agents}
         live = [a for a in self._agents if a in self._alive and a in infos]
-        named = {a: {"neighbours": self._neighbours(infos[a])} for a in live}
-        for group in link_groups(live, named):
+        for group in link_groups(live, infos, self._holders):
             members = [a for a in group if a in free]
             if members:
                 self._auction(members, cells)
