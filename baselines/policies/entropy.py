@@ -3,7 +3,6 @@
 
 from __future__ import annotations
 
-import ctypes
 import functools
 import itertools
 import math
@@ -11,11 +10,11 @@ from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
-from llvmlite import ir
-from numba.core import types
-from numba.extending import intrinsic
 
 from uavsurv_envs._core.jit import njit
+from uavsurv_envs._core.pcg64 import NEXT_UINT32 as _PCG64_NEXT_UINT32
+from uavsurv_envs._core.pcg64 import integers as _integers
+from uavsurv_envs._core.pcg64 import state_address
 from uavsurv_envs.search.actions import D_COL, D_ROW, Cell
 from uavsurv_envs.search.occupancy import bayes_posterior, prob_from_logodds
 from uavsurv_envs.validation import check_float, check_int
@@ -468,45 +467,6 @@ def _dcs_best(
         if total > high:
             high = total
     return _best_of(score, high, best)
-
-
-_PCG64_NEXT_UINT32 = np.uint64(
-    ctypes.cast(np.random.PCG64(0).ctypes.next_uint32, ctypes.c_void_p).value
-)
-"""Address of numpy's PCG64 ``next_uint32`` (buffered halves of its 64-bit outputs, as
-``Generator.integers`` uses it), called from compiled code by :func:`_call_uint32`; an
-argument, never a compiled-in constant (the cache outlives the process's addresses)."""
-
-
-@intrinsic
-def _call_uint32(typingctx: Any, address: Any, state: Any) -> Any:
-    """``uint32 f(state)`` for the C function at ``address`` (both uint64), from compiled
-    code: a plain integer argument, not a ctypes object each call has to convert."""
-    sig = types.uint32(types.uint64, types.uint64)
-
-    def codegen(context: Any, builder: Any, signature: Any, args: Any) -> Any:
-        fnty = ir.FunctionType(ir.IntType(32), [ir.IntType(64)])
-        return builder.call(builder.inttoptr(args[0], fnty.as_pointer()), [args[1]])
-
-    return sig, codegen
-
-
-@njit
-def _integers(next_uint32: Any, state: Any, count: int) -> int:
-    """``Generator.integers(count)`` of a PCG64 generator, ``2 <= count < 2**32``: numpy's
-    ``random_bounded_uint64_fill`` for ``rng = count - 1`` in 32 bits, Lemire's rejection
-    (``buffered_bounded_lemire_uint32``), drawing through the bit generator's own
-    ``next_uint32`` (the same values and generator state after; tests compare them)."""
-    mask32 = np.uint64(0xFFFFFFFF)
-    rng_excl = np.uint64(count)  # rng + 1
-    m = np.uint64(_call_uint32(next_uint32, state)) * rng_excl
-    leftover = m & mask32
-    if leftover < rng_excl:
-        threshold = (mask32 - np.uint64(count - 1)) % rng_excl
-        while leftover < threshold:
-            m = np.uint64(_call_uint32(next_uint32, state)) * rng_excl
-            leftover = m & mask32
-    return np.int64(m >> np.uint64(32))
 
 
 @njit
@@ -985,9 +945,7 @@ class DCSPolicy(SearchPolicy):
         paths, path_start, ends, end_start = self._sequence_table()
         key = self._memo_keys[agents[0]] if agents else None
         best, tail = self._best, self._tail
-        bits = self._rng.bit_generator
-        pcg64 = type(self._rng) is np.random.Generator and type(bits) is np.random.PCG64
-        state = np.uint64(bits.ctypes.state_address if pcg64 else 0)  # this step's: never kept
+        state = state_address(self._rng)  # this step's: never kept
         k, choice, learnt = 0, -1, -1
         while k < n:
             known = _ENTROPY_TABLES.known_for(key)
