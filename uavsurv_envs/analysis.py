@@ -69,8 +69,8 @@ from typing import Any
 
 import numpy as np
 
+from uavsurv_envs._core.validation import check_float
 from uavsurv_envs.search import occupancy
-from uavsurv_envs.validation import check_float
 
 __all__ = [
     "COUNTS",

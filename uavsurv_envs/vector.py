@@ -78,6 +78,7 @@ from gymnasium.utils import seeding
 
 from uavsurv_envs._core.names import agent_names
 from uavsurv_envs._core.params import MAX_ENVS
+from uavsurv_envs._core.validation import MAX_SEED, check_action_array, check_int, check_seed
 from uavsurv_envs.multiscale.config import ObservationConfig
 from uavsurv_envs.multiscale.core import ObservationCore
 from uavsurv_envs.multiscale.quadtree import N_MOVES
@@ -85,7 +86,6 @@ from uavsurv_envs.multiscale.views import observation_size
 from uavsurv_envs.search.config import SearchConfig
 from uavsurv_envs.search.core import N_ACTIONS, SearchCore
 from uavsurv_envs.search.views import channels
-from uavsurv_envs.validation import MAX_SEED, check_action_array, check_int, check_seed
 
 __all__ = [
     "ObservationVectorEnv",

@@ -17,11 +17,11 @@ from pettingzoo import ParallelEnv
 from uavsurv_envs._core import params
 from uavsurv_envs._core.names import agent_names
 from uavsurv_envs._core.render import HumanWindow
+from uavsurv_envs._core.validation import check_action, check_action_dict, check_seed
 from uavsurv_envs.multiscale.config import PARAMS, ObservationConfig
 from uavsurv_envs.multiscale.core import ObservationCore
 from uavsurv_envs.multiscale.quadtree import MOVE_STAY, N_MOVES, QuadTree
 from uavsurv_envs.multiscale.views import observation_space, state_space
-from uavsurv_envs.validation import check_action, check_action_dict, check_seed
 
 _MISSING = object()
 

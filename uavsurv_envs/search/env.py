@@ -11,11 +11,7 @@ from pettingzoo import ParallelEnv
 
 from uavsurv_envs._core import params
 from uavsurv_envs._core.names import agent_names
-from uavsurv_envs.search.config import GROUND_STATION, PARAMS, SearchConfig
-from uavsurv_envs.search.core import N_ACTIONS, SearchCore
-from uavsurv_envs.search.occupancy import prob_from_logodds
-from uavsurv_envs.search.views import channels
-from uavsurv_envs.validation import (
+from uavsurv_envs._core.validation import (
     check_action,
     check_action_dict,
     check_int,
@@ -23,6 +19,10 @@ from uavsurv_envs.validation import (
     choice_scalar,
     short_repr,
 )
+from uavsurv_envs.search.config import GROUND_STATION, PARAMS, SearchConfig
+from uavsurv_envs.search.core import N_ACTIONS, SearchCore
+from uavsurv_envs.search.occupancy import prob_from_logodds
+from uavsurv_envs.search.views import channels
 
 _NEIGHBOUR_CACHE_SIZE = 4096
 _WHOLE_LINKS_MAX = 16  # see CooperativeSearchEnv._neighbour_names
