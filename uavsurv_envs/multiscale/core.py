@@ -145,7 +145,6 @@ class ObservationCore:
         fp = np.zeros(kernels.N_FPARAMS)
         size = np.asarray(cfg.region_size, dtype=np.float64)
         fp[kernels.FP_LEAF_X], fp[kernels.FP_LEAF_Y] = tree._leaf_scale
-        fp[kernels.FP_WIDTH2], fp[kernels.FP_HEIGHT2] = 2.0 * size
         fp[kernels.FP_WIDTH], fp[kernels.FP_HEIGHT] = size
         fp[kernels.FP_SQRT_Q] = np.sqrt(cfg.process_noise)
         fp[kernels.FP_SQRT_U] = np.sqrt(cfg.obs_noise)

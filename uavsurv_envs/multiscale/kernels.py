@@ -16,7 +16,9 @@ Bit-identity rules kept here:
   (above 128 targets the core sums with numpy after the kernel);
 * the constant-velocity product ``Φ x`` (Eq. 3.2) is ``x + ẋ`` and ``ẋ + 0.0`` (the zeros of
   ``Φ`` are exact; ``+ 0.0`` turns ``-0.0`` into ``+0.0`` as the matrix product does);
-* ``np.remainder`` is ``fmod`` with the sign fix of numpy's ``npy_divmod``.
+* ``np.remainder`` is ``fmod`` with the sign fix of numpy's ``npy_divmod``
+  (:func:`uavsurv_envs._core.reflection.reflect_scalar`, the twin of the reference's
+  :func:`~uavsurv_envs._core.reflection.reflect`).
 
 Compiled code is cached on disk (``cache=True``), so only the first run after an install pays
 the compilation (measured by ``python -m benchmarks.bench_observation``); where no cache
@@ -30,16 +32,17 @@ import math
 import numpy as np
 
 from uavsurv_envs._core.jit import njit
+from uavsurv_envs._core.reflection import reflect_scalar
 
 # Columns of the integer node table (``node_table``) and the float one (``node_ftable``).
 NI_DEPTH, NI_ROW, NI_COL = 14, 15, 16  # after the 14 neighbours
 NF_RES, NF_FOV, NF_CENTRE = 0, 1, 5  # resolution, fov x0 y0 x1 y1, centre x y
 # Slots of the float parameter vector (``fparams``) and the integer one (``iparams``).
 (
-    FP_LEAF_X, FP_LEAF_Y, FP_WIDTH2, FP_HEIGHT2, FP_WIDTH, FP_HEIGHT, FP_SQRT_Q, FP_SQRT_U,
+    FP_LEAF_X, FP_LEAF_Y, FP_WIDTH, FP_HEIGHT, FP_SQRT_Q, FP_SQRT_U,
     FP_P_DETECT, FP_FALSE_ALARM, FP_RANGE, FP_ALPHA, FP_BETA, FP_INV_W, FP_INV_H, FP_INV_E,
-) = range(16)  # fmt: skip
-N_FPARAMS = 16
+) = range(14)  # fmt: skip
+N_FPARAMS = 14
 IP_DEPTH, IP_LEAF_SIDE, IP_NOISE, IP_DETECT, IP_FALSE_ALARM, IP_LIMITED = range(6)
 N_IPARAMS = 6
 
@@ -78,20 +81,6 @@ def _pairwise_sum(a, lo, n):
         res += a[lo + i]
         i += 1
     return res
-
-
-@_njit
-def _reflect(p, v, size, size2):
-    """Mirror ``p`` into ``[0, size]`` (``targets.reflect``): ``np.remainder`` by ``fmod``."""
-    m = np.fmod(p, size2)
-    if m != 0.0:
-        if m < 0.0:
-            m += size2
-    else:
-        m = 0.0
-    if m > size:
-        v = -v
-    return size - abs(m - size), v
 
 
 @_njit
@@ -210,7 +199,7 @@ def advance(actions, t, uav_node, targets, normal, uniform, ntab, ftab, fp, ip,
     depth = ip[IP_DEPTH]
     noise = ip[IP_NOISE] != 0
     sq = fp[FP_SQRT_Q]
-    w, h, w2, h2 = fp[FP_WIDTH], fp[FP_HEIGHT], fp[FP_WIDTH2], fp[FP_HEIGHT2]
+    w, h = fp[FP_WIDTH], fp[FP_HEIGHT]
     for k in range(n):
         for i in range(a):
             new = ntab[uav_node[k, i], actions[k, i]]
@@ -226,8 +215,8 @@ def advance(actions, t, uav_node, targets, normal, uniform, ntab, ftab, fp, ip,
                 vx += sq * normal[k, 4 * j + 1]
                 y += sq * normal[k, 4 * j + 2]
                 vy += sq * normal[k, 4 * j + 3]
-            x, vx = _reflect(x, vx, w, w2)
-            y, vy = _reflect(y, vy, h, h2)
+            x, vx = reflect_scalar(x, vx, w)
+            y, vy = reflect_scalar(y, vy, h)
             targets[k, j, 0] = x
             targets[k, j, 1] = vx
             targets[k, j, 2] = y

@@ -4,7 +4,9 @@ A target's state is ``(x, ẋ, y, ẏ)`` (Eq. 3.1) in metres and metres per step
 ``x' = Φ x + γ``, ``γ ~ N(0, Q)`` (Eq. 3.2) with the constant-velocity transition ``Φ`` of a
 one-step time interval, followed by a reflection at the region's border (the position is
 mirrored back inside and the crossing velocity component flips sign), so that targets never
-leave the region. A measurement is ``z = H x + ϑ``, ``ϑ ~ N(0, O)`` (Eq. 3.7).
+leave the region (:func:`~uavsurv_envs._core.reflection.reflect`, shared with the compiled
+step and the baselines, importable from here as before). A measurement is ``z = H x + ϑ``,
+``ϑ ~ N(0, O)`` (Eq. 3.7).
 
 Every function is pure and batched over leading axes: random numbers are drawn by the caller
 (one generator per episode) and passed in as standard-normal or uniform arrays, so that a batch
@@ -14,6 +16,10 @@ of episodes and a single episode with the same draws give identical results.
 from __future__ import annotations
 
 import numpy as np
+
+from uavsurv_envs._core.reflection import reflect
+
+__all__ = ["PHI", "H", "initial_states", "measure", "propagate", "reflect"]
 
 # Eq. 3.2: constant velocity over one time step, state (x, vx, y, vy).
 PHI = np.array(
@@ -49,24 +55,6 @@ def initial_states(
         ],
         axis=-1,
     )
-
-
-def reflect(pos: np.ndarray, vel: np.ndarray, size) -> tuple[np.ndarray, np.ndarray]:
-    """Fold positions back into ``[0, size]`` by mirror reflections at 0 and ``size``.
-
-    Any number of crossings in one step is handled (a triangle wave of period ``2 size``); the
-    velocity flips sign when the number of crossings is odd.
-
-    Args:
-        pos, vel: arrays of the same shape.
-        size: region extent, a scalar or an array broadcasting against ``pos``.
-
-    Returns:
-        ``(pos, vel)`` new arrays of the same shape.
-    """
-    m = np.remainder(pos, 2.0 * size)
-    odd = m > size
-    return size - np.abs(m - size), np.where(odd, -vel, vel)
 
 
 def propagate(
