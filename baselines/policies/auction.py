@@ -12,7 +12,7 @@ import numpy as np
 from uavsurv_envs.search.actions import STAY, Cell, action_towards
 from uavsurv_envs.validation import check_float
 
-from ..base import register_policy
+from ..interface import register_policy
 from .common import CANDIDATE_TOL, SearchPolicy, neighbour_names
 
 __all__ = ["AuctionPolicy", "link_groups", "sequential_auction"]

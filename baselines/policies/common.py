@@ -35,8 +35,8 @@ import numpy as np
 
 from uavsurv_envs.search.actions import STAY, Cell, action_towards
 
-from ..base import Policy
 from ..grid_paths import GridPaths
+from ..interface import Policy
 
 GROUND_STATION = "ground_station"
 BATTERY_MARGIN = 1

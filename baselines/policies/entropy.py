@@ -19,7 +19,7 @@ from uavsurv_envs.search.actions import D_COL, D_ROW, Cell
 from uavsurv_envs.search.occupancy import bayes_posterior, prob_from_logodds
 from uavsurv_envs.validation import check_float, check_int
 
-from ..base import register_policy
+from ..interface import register_policy
 from .common import SearchPolicy
 
 __all__ = [

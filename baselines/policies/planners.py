@@ -14,8 +14,8 @@ from uavsurv_envs.analysis import mean_observations_target, min_observations_tar
 from uavsurv_envs.search.actions import Cell
 from uavsurv_envs.validation import check_bool, check_choice, check_float, check_int
 
-from ..base import register_policy
 from ..follower import WaypointFollower
+from ..interface import register_policy
 from ..planning import METRICS, SOLVERS, solve_mtsp, solve_tsp
 from .common import CANDIDATE_TOL, GROUND_STATION, SearchPolicy, cells_of
 

@@ -50,7 +50,7 @@ from uavsurv_envs.multiscale import targets as tgt
 from uavsurv_envs.multiscale.quadtree import MOVE_STAY
 from uavsurv_envs.validation import check_float
 
-from ..base import Policy, register_policy
+from ..interface import Policy, register_policy
 
 __all__ = [
     "QuadtreeGreedy",

@@ -9,7 +9,7 @@ import numpy as np
 
 from uavsurv_envs.validation import check_bool
 
-from ..base import Policy, register_policy, register_policy_factory
+from ..interface import Policy, register_policy, register_policy_factory
 from .common import BatteryGuard, live_agents
 
 

@@ -48,7 +48,7 @@ import numpy as np
 
 from uavsurv_envs.search.actions import Cell, action_towards
 
-from ..base import register_policy
+from ..interface import register_policy
 from .common import SearchPolicy
 
 __all__ = ["CSPolicy", "LawnmowerSweep", "SweepPolicy", "USPolicy"]
