@@ -1,7 +1,8 @@
 """Environment parameters defined once: name, type, default, check and one line of doc.
 
 An environment lists its parameters as a tuple of :class:`Param` (``search/config.py``,
-``multiscale/config.py``). Everything else derives from that tuple:
+``multiscale/config.py``; the parameters both take are defined once, in
+:mod:`~uavsurv_envs._core.shared_params`). Everything else derives from that tuple:
 
 * :func:`resolve` validates keyword arguments (unknown names are refused with a "did you
   mean"), runs each parameter's check and returns the values, in declaration order;

@@ -12,35 +12,25 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-from uavsurv_envs import scenarios as _scenarios
 from uavsurv_envs._core import params as _params
-from uavsurv_envs._core.params import (
-    DEFAULT_KERNEL,
-    KERNELS,
-    MAX_STEPS,
-    Param,
-    check_kernel,
-    check_memory,
-)
-from uavsurv_envs.multiscale.quadtree import MAX_DEPTH, QuadTree, n_nodes
+from uavsurv_envs._core import shared_params as _shared
+from uavsurv_envs._core.params import KERNELS, MAX_STEPS, Param, check_memory
+from uavsurv_envs._core.shared_params import INFO_FORMATS as INFO_FORMATS
+from uavsurv_envs._core.shared_params import RENDER_MODES as RENDER_MODES
+from uavsurv_envs.multiscale.quadtree import MAX_DEPTH, N_MOVES, QuadTree, n_nodes
 from uavsurv_envs.validation import (
     as_sequence,
-    boolean,
     check_choice,
     check_float,
     check_int,
-    choice,
     choice_scalar,
     integer,
     is_sequence,
     real,
-    render_mode,
     short_repr,
 )
 
 START_MODES = ("root", "random_leaves")
-RENDER_MODES = ("human", "rgb_array")
-INFO_FORMATS = ("python", "arrays")
 
 MAX_UAVS = 1000
 """Largest ``n_uavs`` of the observation env: each UAV's observation holds 4 (A - 1) teammate
@@ -115,9 +105,7 @@ def _start(name: str, value: Any, ctx: Mapping[str, Any]) -> Any:
 
 
 PARAMS: tuple[Param, ...] = (
-    Param("scenario", None, "str | None",
-          "a preset of uavsurv_envs.scenarios; the other arguments override its values.",
-          lambda n, v, c: _scenarios.check(n, v, c)),
+    _shared.SCENARIO,
     Param("region_size", (4096.0, 4096.0), "tuple[float, float]",
           "(width, height) in metres (x east, y south), each 1e-3 to 1e9; non-square gives "
           "rectangular FOVs.", _region_size),
@@ -152,19 +140,11 @@ PARAMS: tuple[Param, ...] = (
     Param("comm_range", math.inf, "float",
           "metres between FOV centres within which a UAV hears a teammate; inf = always.",
           real(0.0, allow_inf=True)),
-    Param("action_mask_in_obs", False, "bool",
-          "observations become Dict(observation=Box, action_mask=Box(0, 1, (14,), int8)).",
-          boolean()),
-    Param("info_format", "arrays", "str",
-          'infos as fixed-shape arrays ("arrays", which TorchRL stacks) or Python values '
-          '("python": names, tuples, the episode dict at the end).',
-          choice(INFO_FORMATS)),
-    Param("render_mode", None, "str | None", '"rgb_array" or "human".',
-          render_mode(RENDER_MODES)),
-    Param("kernel", DEFAULT_KERNEL, "str",
-          f"the step's implementation, one of {KERNELS}: compiled (numba, the default) or the "
-          "numpy reference; both give bit-identical episodes.",
-          check_kernel),
+    _shared.action_mask_in_obs(N_MOVES),
+    _shared.INFO_FORMAT,
+    _shared.RENDER_MODE,
+    _shared.kernel(f"the step's implementation, one of {KERNELS}: compiled (numba, the default) "
+                   "or the numpy reference; both give bit-identical episodes."),
 )  # fmt: skip
 """Every argument of the multi-scale observation env, in the order of its signature."""
 
@@ -227,10 +207,7 @@ class _ObservationConfigBase:
             TypeError: an unknown argument.
             ValueError: an invalid value, naming the argument, the value and what is allowed.
         """
-        if "scenario" in kwargs:  # a numpy string names the preset too
-            kwargs = {**kwargs, "scenario": choice_scalar(kwargs["scenario"])}
-        kwargs = _scenarios.apply("observation", kwargs)
-        return cls(**_params.resolve(PARAMS, kwargs, "the observation env", _finish))
+        return cls(**_shared.resolve_env("observation", PARAMS, kwargs, _finish))
 
     def memory_parts(self, n_envs: int = 1, draw_ahead: int = 1) -> dict[str, int]:
         """Estimated bytes of ``n_envs`` episodes' arrays, by part (:func:`memory_parts`)."""

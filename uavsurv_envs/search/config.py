@@ -15,17 +15,12 @@ import re
 from collections.abc import Mapping
 from typing import Any
 
-from uavsurv_envs import scenarios as _scenarios
 from uavsurv_envs._core import params as _params
+from uavsurv_envs._core import shared_params as _shared
 from uavsurv_envs._core.names import GROUND_STATION, agent_names
-from uavsurv_envs._core.params import (
-    DEFAULT_KERNEL,
-    MAX_REWARD,
-    MAX_STEPS,
-    Param,
-    check_kernel,
-    check_memory,
-)
+from uavsurv_envs._core.params import MAX_REWARD, MAX_STEPS, Param, check_memory
+from uavsurv_envs._core.shared_params import INFO_FORMATS as INFO_FORMATS
+from uavsurv_envs._core.shared_params import RENDER_MODES as RENDER_MODES
 from uavsurv_envs.search import comms
 from uavsurv_envs.search.merging import (
     MERGE_RULES,
@@ -47,7 +42,6 @@ from uavsurv_envs.validation import (
     is_sequence,
     optional,
     real,
-    render_mode,
     short_repr,
 )
 
@@ -57,8 +51,6 @@ RELAYS = ("none", "connected")
 ZERO_RANGES = ("none", "same_cell")
 TERMINATIONS = ("any_holder", "team")
 STARTS = ("random", "ground_station")
-RENDER_MODES = ("human", "rgb_array")
-INFO_FORMATS = ("python", "arrays")
 
 MAX_GRID_SIDE = 2**15
 """Largest side of ``grid_shape``: a grid has at most 2**30 cells, whose flat indices fit the
@@ -230,9 +222,7 @@ def _steps(name: str, value: Any, ctx: Mapping[str, Any]) -> int:
 
 
 PARAMS: tuple[Param, ...] = (
-    Param("scenario", None, "str | None",
-          "a preset of uavsurv_envs.scenarios; the other arguments override its values.",
-          lambda n, v, c: _scenarios.check(n, v, c)),
+    _shared.SCENARIO,
     Param("grid_shape", (10, 10), "tuple[int, int]",
           f"(L, W) rows and columns, each 1 to {MAX_GRID_SIDE} (and within the memory budget).",
           lambda n, v, c: check_shape2(n, v, 1, MAX_GRID_SIDE)),
@@ -321,18 +311,11 @@ PARAMS: tuple[Param, ...] = (
     Param("penalty_time", 0.01, "float", "penalty per step, 0 to 1e9.", _reward),
     Param("state_targets", False, "bool",
           "include the true target layout in state() (for critics).", boolean()),
-    Param("action_mask_in_obs", False, "bool",
-          "observations become Dict(observation=Box, action_mask=Box(0, 1, (5,), int8)).",
-          boolean()),
-    Param("info_format", "arrays", "str",
-          'infos as fixed-shape arrays ("arrays", which TorchRL stacks) or Python values '
-          '("python": names, tuples, the episode dict at the end).',
-          choice(INFO_FORMATS)),
-    Param("kernel", DEFAULT_KERNEL, "str",
-          'the step: compiled ("numba", bit-identical) or the numpy reference ("numpy").',
-          check_kernel),
-    Param("render_mode", None, "str | None", '"rgb_array" or "human".',
-          render_mode(RENDER_MODES)),
+    _shared.action_mask_in_obs(5),
+    _shared.INFO_FORMAT,
+    _shared.kernel('the step: compiled ("numba", bit-identical) or the numpy reference '
+                   '("numpy").'),
+    _shared.RENDER_MODE,
     Param("render_map", "uav_0", "str", 'whose map the frame shows ("uav_i" or "ground_station").',
           _render_map),
 )  # fmt: skip
@@ -471,10 +454,7 @@ class _SearchConfigBase:
             TypeError: an unknown argument.
             ValueError: an invalid value, naming the argument, the value and what is allowed.
         """
-        if "scenario" in kwargs:  # a numpy string names the preset too
-            kwargs = {**kwargs, "scenario": choice_scalar(kwargs["scenario"])}
-        kwargs = _scenarios.apply("search", kwargs)
-        return cls(**_params.resolve(PARAMS, kwargs, "the search env", _finish))
+        return cls(**_shared.resolve_env("search", PARAMS, kwargs, _finish))
 
     def memory_parts(self, n_envs: int = 1) -> dict[str, int]:
         """Estimated bytes of ``n_envs`` episodes' arrays, by part (:func:`memory_parts`)."""
