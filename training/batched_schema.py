@@ -1,12 +1,12 @@
 """``mappo`` and ``ippo`` in the training schema (:mod:`training.schema`): their
-``algo_kwargs`` (BenchMARL's names, defaults from :data:`training.batched_ppo.PPO_KEYS`) and
+``algo_kwargs`` (BenchMARL's names, defaults from :data:`training.batched_settings.PPO_KEYS`) and
 ``policy_kwargs``, registered with :func:`training.schema.register_algorithm` (unless already
 registered). Importing this module registers them (``training.train`` does); the trainer's own
-checks (:func:`training.batched_ppo.check_args`) then check the relations between them."""
+checks (:func:`training.batched_settings.check_args`) then check the relations between them."""
 
 from __future__ import annotations
 
-from .batched_ppo import PPO_KEYS
+from .batched_settings import PPO_KEYS
 from .schema import (
     ALGORITHMS,
     Algorithm,
