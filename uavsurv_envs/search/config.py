@@ -22,6 +22,7 @@ from uavsurv_envs._core.params import MAX_REWARD, MAX_STEPS, Param, check_memory
 from uavsurv_envs._core.shared_params import INFO_FORMATS as INFO_FORMATS
 from uavsurv_envs._core.shared_params import RENDER_MODES as RENDER_MODES
 from uavsurv_envs.search import comms
+from uavsurv_envs.search.actions import N_ACTIONS
 from uavsurv_envs.search.merging import (
     MERGE_RULES,
     RECEIVER_RULES,
@@ -311,7 +312,7 @@ PARAMS: tuple[Param, ...] = (
     Param("penalty_time", 0.01, "float", "penalty per step, 0 to 1e9.", _reward),
     Param("state_targets", False, "bool",
           "include the true target layout in state() (for critics).", boolean()),
-    _shared.action_mask_in_obs(5),
+    _shared.action_mask_in_obs(N_ACTIONS),
     _shared.INFO_FORMAT,
     _shared.kernel('the step: compiled ("numba", bit-identical) or the numpy reference '
                    '("numpy").'),
