@@ -23,8 +23,8 @@ from typing import Any
 
 from ..base import Policy
 from .backends import Journal, execute
-from .runner import ENVS, Setting, build_policy
 from .scenario import argument, common, like_for_like, resolve
+from .settings import ENVS, Setting, build_policy
 from .specs import AlgoSpec, parse_algo
 from .stats import summarize_observation, summarize_search
 

@@ -1,4 +1,4 @@
-"""Videos of evaluated episodes: the episodes of a :class:`~.runner.Setting`, replayed with
+"""Videos of evaluated episodes: the episodes of a :class:`~.settings.Setting`, replayed with
 ``render_mode="rgb_array"`` and written by :func:`uavsurv_envs.video.write_video`.
 
 An episode is built exactly as :func:`~.runner.run_episode` builds it (the same policy
@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from ..base import EnvShiftWarning
-from .runner import ENVS, Setting, _build_policy
+from .settings import ENVS, Setting, build_policy
 
 __all__ = ["AUTO_MAX_FRAMES", "VIDEO_FORMATS", "auto_stride", "check_stride", "record_setting",
            "video_name"]  # fmt: skip
@@ -169,7 +169,7 @@ def record_setting(
 def _episode(module: Any, setting: Setting, render_mode: str | None) -> tuple[Any, Any]:
     """A fresh policy and env of ``setting``, built as :func:`~.runner.run_episode` builds
     them (the policy's ``env_kwargs``); reset both with the episode's seed, env first."""
-    policy = _build_policy(setting.algo, setting.policy_kwargs)
+    policy = build_policy(setting.algo, setting.policy_kwargs)
     env_kwargs: dict[str, Any] = dict(policy.env_kwargs(setting.env_kwargs))
     env_kwargs["render_mode"] = render_mode
     return policy, module.parallel_env(**env_kwargs)

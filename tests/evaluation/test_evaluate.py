@@ -15,7 +15,7 @@ from hypothesis import strategies as st
 
 from baselines import evaluate as ev
 from baselines import reproduce as rp
-from baselines.evaluation import runner, stats
+from baselines.evaluation import replay, runner, stats
 from baselines.evaluation.stats import summarize_observation
 
 SMALL = {"grid_shape": (4, 5), "n_uavs": 2}
@@ -117,14 +117,14 @@ def test_batched_episodes_equal_single_episodes(algo, env_kwargs, policy_kwargs,
 def test_replayed_sweep_rows_equal_single_episodes(
     shape, n_uavs, algo, merge, comm_range, window, seed
 ):
-    # The sweep on an open grid is replayed from its fixed moves (runner._replay_fixed_moves,
+    # The sweep on an open grid is replayed from its fixed moves (replay.replay_fixed_moves,
     # no dicts, windows of `window` steps): every row is run_episode's.
     kw = {"grid_shape": shape, "n_uavs": n_uavs, "n_targets": 1, "max_cycles": 25}
     if algo == "sweep":
         kw.update(merge=merge, comm_range=comm_range)
     setting = ev.Setting(algo, kw)
     seeds = [seed + k for k in range(5)]
-    with mock.patch.object(runner, "REPLAY_WINDOW", window):
+    with mock.patch.object(replay, "REPLAY_WINDOW", window):
         batched = ev.run_search_batch(setting, seeds, slots=2)
     for s_, (row, _cpu) in zip(seeds, batched, strict=True):
         assert row == ev.run_episode(algo, kw, s_)
@@ -132,14 +132,14 @@ def test_replayed_sweep_rows_equal_single_episodes(
 
 def test_replay_is_used_for_the_sweep_only_where_its_moves_are_fixed():
     calls = []
-    real = runner._replay_fixed_moves
+    real = runner.replay_fixed_moves
 
     def spy(batch, queue, running, rows, start_next):
         before = len(queue)
         real(batch, queue, running, rows, start_next)
         calls.append(before - len(queue) - len(running))  # episodes finished by the replay
 
-    with mock.patch.object(runner, "_replay_fixed_moves", spy):
+    with mock.patch.object(runner, "replay_fixed_moves", spy):
         ev.run_search_batch(ev.Setting("sweep", SMALL), [1, 2, 3])
         ev.run_search_batch(ev.Setting("DDI", SMALL), [1, 2, 3])
         ev.run_search_batch(ev.Setting("sweep", {**SMALL, "no_fly_cells": [(1, 1)]}), [1, 2])
