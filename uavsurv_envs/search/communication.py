@@ -1,9 +1,11 @@
 """Step 4 of a search step: who hears whom (section 3.2.6) and the merge of section 4.3.
 
-:class:`Communication` belongs to one :class:`~uavsurv_envs.search.core.SearchCore` and updates
-its arrays in place: the links and neighbour sets of the step, the sensor logs every holder has
-heard of (they travel with every strategy but ``"none"``, so ``observation_counts`` works for
-all), and the maps through the configured :class:`~uavsurv_envs.search.merging.MergeRule`.
+:class:`Communication` belongs to one :class:`~uavsurv_envs.search.core.SearchCore`; its methods
+take the batch's :class:`~uavsurv_envs.search.state.SearchTables` and update the
+:class:`~uavsurv_envs.search.state.SearchState`'s arrays in place: the links and neighbour
+sets of the step, the sensor logs every holder has heard of (they travel with every strategy
+but ``"none"``, so ``observation_counts`` works for all), and the maps through the configured
+:class:`~uavsurv_envs.search.merging.MergeRule`.
 
 Three exact paths, chosen per step, that give identical maps (tests compare them):
 
@@ -39,16 +41,12 @@ some 50 ms compiled, which is about the undelayed step's time.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
 from uavsurv_envs.search import comms, merging, sensor_log
 from uavsurv_envs.search.config import SearchConfig
 from uavsurv_envs.search.occupancy import LOGODDS_CAP
-
-if TYPE_CHECKING:
-    from uavsurv_envs.search.core import SearchCore
+from uavsurv_envs.search.state import SearchState, SearchTables, everyone_alive
 
 _CHUNK_ELEMENTS = 1 << 21
 """Pair comparisons are cut into pieces of about this many elements."""
@@ -62,8 +60,8 @@ def _kernels():
 
 
 def merging_code(rule: merging.MergeRule) -> int:
-    """The compiled kernels' code of a merge rule (``kernels.RULE_CODES``)."""
-    return _kernels().RULE_CODES[rule.name]
+    """The compiled kernels' code of a merge rule (the registry's ``merging.MERGE_CODES``)."""
+    return merging.MERGE_CODES[rule.name]
 
 
 class _Layout:
@@ -167,28 +165,33 @@ class Communication:
             self._const_links = np.broadcast_to(self.topology, (n, h, h)).copy()
             self._const_adj = np.broadcast_to(self.full_adjacency, (n, h, h)).copy()
 
+    def shares(self, array: np.ndarray) -> bool:
+        """``array`` is one of the constant link arrays this stage hands to the state on a
+        complete graph (:meth:`run`): a writer must copy it first."""
+        return self.always_full and (array is self._const_links or array is self._const_adj)
+
     # -- the graph --------------------------------------------------------------------------------
 
-    def links(self, core: SearchCore, draw_losses: bool) -> np.ndarray:
+    def links(self, tables: SearchTables, state: SearchState, draw_losses: bool) -> np.ndarray:
         """``(N, H, H)`` direct links of this step (no diagonal): in range (section 3.2.6),
         allowed by the topology, and not dropped (``packet_loss``, one draw per link from each
         episode's generator, when ``draw_losses``)."""
         cfg = self.config
-        n, h = core.n_envs, cfg.n_holders
+        n, h = tables.n_envs, cfg.n_holders
         if not self.enabled:
             return np.zeros((n, h, h), dtype=bool)
-        hpos = core.pos
+        hpos = state.pos
         if cfg.ground_station is not None:
-            gs = np.full((n, 1), core.gs_cell, dtype=np.int64)
-            hpos = np.concatenate([core.pos, gs], axis=1)
-        rows, cols = np.divmod(hpos, core.cols)
+            gs = np.full((n, 1), tables.gs_cell, dtype=np.int64)
+            hpos = np.concatenate([state.pos, gs], axis=1)
+        rows, cols = np.divmod(hpos, tables.cols)
         links = comms.in_range(rows, cols, cfg.comm_range, cfg.zero_range == "same_cell")
         links &= self.topology
-        if not core._everyone_alive():  # a lost UAV talks to nobody
-            alive = core.alive_holders()
+        if not everyone_alive(tables, state):  # a lost UAV talks to nobody
+            alive = state.alive_holders()
             links &= alive[:, :, None] & alive[:, None, :]
         if draw_losses and cfg.packet_loss > 0.0:
-            links = comms.drop_links(links, cfg.packet_loss, core.rngs)
+            links = comms.drop_links(links, cfg.packet_loss, state.rngs)
         return links
 
     def adjacency(self, links: np.ndarray) -> np.ndarray:
@@ -198,135 +201,159 @@ class Communication:
             adj = comms.connected_closure(adj)
         return adj
 
-    def reset(self, core: SearchCore, slots: np.ndarray) -> None:
+    def reset(self, tables: SearchTables, state: SearchState, slots: np.ndarray) -> None:
         """The links of freshly reset episodes (no losses are drawn at reset)."""
-        links = self.links(core, draw_losses=False)
-        core.links[slots] = links[slots]
-        core.adjacency[slots] = self.adjacency(links)[slots]
+        links = self.links(tables, state, draw_losses=False)
+        state.links[slots] = links[slots]
+        state.adjacency[slots] = self.adjacency(links)[slots]
 
     # -- the step ---------------------------------------------------------------------------------
 
-    def run(self, core: SearchCore, detect: np.ndarray) -> None:
+    def run(self, tables: SearchTables, state: SearchState, detect: np.ndarray) -> None:
         """Exchange and merge after this step's observations ``detect`` ``(N, A)``, in place."""
         if self.delay > 0:
-            self._run_delayed(core)
+            self._run_delayed(tables, state)
             return
-        if self.always_full and core._everyone_alive():
-            core.adjacency, core.links = self._const_adj, self._const_links
-            self._learn_all(core, detect)
+        if self.always_full and everyone_alive(tables, state):
+            state.adjacency, state.links = self._const_adj, self._const_links
+            self._learn_all(tables, state, detect)
             if self.observed_cells_only:
-                self._merge_observed_cells(core)
+                self._merge_observed_cells(tables, state)
                 return
             full: np.ndarray | None = self.participants
         else:
-            known = core.known.copy()
-            known[core._bi, core._ai, core._ai] = core.t[:, None]
-            core.links = self.links(core, draw_losses=True)
-            core.adjacency = adj = self.adjacency(core.links)
+            known = self._own_prefixes(tables, state)
+            state.links = self.links(tables, state, draw_losses=True)
+            state.adjacency = adj = self.adjacency(state.links)
             full = self.participants if (adj == self.full_adjacency).all() else None
             if self.enabled:
                 known = sensor_log.newest_prefixes(known, adj)
-            stamps = core.stamps if self.rule is not None and not self.rule.merges_values else None
-            sensor_log.learn(core.log, core.known, known, core.origin_class, core.cnt_pos,
-                             core.cnt_neg, stamps=stamps)  # fmt: skip
-            core.known = known
+            self._learn(tables, state, known)
         if self.rule is None:
             return
         if not self.rule.merges_values:  # SDM: stamps were raised by sensor_log.learn
-            core.logodds = self.sdm_logodds(
-                core, np.moveaxis(core.cnt_pos, 2, -1), np.moveaxis(core.cnt_neg, 2, -1)
-            )
+            self._sdm_maps(tables, state)
         elif full is None and self.column_merge:
-            self._merge_triggered(core)
+            self._merge_triggered(tables, state)
         else:
-            fresh = np.zeros(core.logodds.shape)
-            fresh[core._bi, core._ai, core.pos] = core.obs_llr
-            core.logodds, core.stamps = self.rule.dense(
-                core.logodds, core.stamps, core.adjacency, full, core.t, fresh
-            )
+            state.logodds, state.stamps = self.rule.dense(
+                state.logodds, state.stamps, state.adjacency, full, state.t,
+                self._own_fresh(tables, state),
+            )  # fmt: skip
+
+    @staticmethod
+    def _own_prefixes(tables: SearchTables, state: SearchState) -> np.ndarray:
+        """``(N, H, A)`` the sensor-log prefixes each holder knows, with each UAV's own log up
+        to this step."""
+        known = state.known.copy()
+        known[tables.bi, tables.ai, tables.ai] = state.t[:, None]
+        return known
+
+    def _learn(self, tables: SearchTables, state: SearchState, known: np.ndarray) -> None:
+        """Each holder learns the readings of the prefixes ``known`` it did not know
+        (:func:`~uavsurv_envs.search.sensor_log.learn`; under SDM raising the stamps)."""
+        stamps = state.stamps if self.rule is not None and not self.rule.merges_values else None
+        sensor_log.learn(state.log, state.known, known, tables.origin_class, state.cnt_pos,
+                         state.cnt_neg, stamps=stamps)  # fmt: skip
+        state.known = known
+
+    def _sdm_maps(self, tables: SearchTables, state: SearchState) -> None:
+        """SDM: every map from its counts (:meth:`sdm_logodds`)."""
+        state.logodds = self.sdm_logodds(
+            tables, np.moveaxis(state.cnt_pos, 2, -1), np.moveaxis(state.cnt_neg, 2, -1)
+        )
 
     # -- delayed links ---------------------------------------------------------------------------
 
-    def _run_delayed(self, core: SearchCore) -> None:
+    def _run_delayed(self, tables: SearchTables, state: SearchState) -> None:
         """Send this step's messages and merge those sent ``delay`` steps ago (module
         docstring)."""
-        h = core.n_holders
-        known = core.known.copy()
-        known[core._bi, core._ai, core._ai] = core.t[:, None]
-        core.links = self.links(core, draw_losses=True)
+        h = tables.n_holders
+        known = self._own_prefixes(tables, state)
+        state.links = self.links(tables, state, draw_losses=True)
         k = self._ring_next
         self._ring_next = (k + 1) % self.delay
         lo_d, st_d = self._ring_logodds[k].copy(), self._ring_stamps[k].copy()
         known_d, links_d = self._ring_known[k].copy(), self._ring_links[k].copy()
-        valid = (self._ring_t[k] == core.t - self.delay) & (core.t > self.delay)
-        self._ring_logodds[k], self._ring_stamps[k] = core.logodds, core.stamps
-        self._ring_known[k], self._ring_links[k], self._ring_t[k] = known, core.links, core.t
+        valid = (self._ring_t[k] == state.t - self.delay) & (state.t > self.delay)
+        self._ring_logodds[k], self._ring_stamps[k] = state.logodds, state.stamps
+        self._ring_known[k], self._ring_links[k], self._ring_t[k] = known, state.links, state.t
         # receiver i takes what j sent over their link d steps ago, if i is still flying
-        arriving = links_d & valid[:, None, None] & core.alive_holders()[:, :, None]
-        core.adjacency = arriving | np.eye(h, dtype=bool)
+        arriving = links_d & valid[:, None, None] & state.alive_holders()[:, :, None]
+        state.adjacency = arriving | np.eye(h, dtype=bool)
         if self.compiled_delay:
             _kernels().arriving_prefixes(arriving, known, known_d)
         elif self.enabled:
             b, recv, send = np.nonzero(arriving)
             if b.size:
                 np.maximum.at(known, (b, recv), known_d[b, send])
-        stamps = core.stamps if self.rule is not None and not self.rule.merges_values else None
-        sensor_log.learn(core.log, core.known, known, core.origin_class, core.cnt_pos,
-                         core.cnt_neg, stamps=stamps)  # fmt: skip
-        core.known = known
+        self._learn(tables, state, known)
         if self.rule is None:
             return
         if not self.rule.merges_values:
-            core.logodds = self.sdm_logodds(
-                core, np.moveaxis(core.cnt_pos, 2, -1), np.moveaxis(core.cnt_neg, 2, -1)
-            )
+            self._sdm_maps(tables, state)
         elif self.column_merge and self.compiled_delay:
-            self._merge_arriving_compiled(core, arriving, lo_d, st_d)
+            self._merge_arriving_compiled(tables, state, arriving, lo_d, st_d)
         elif self.column_merge:
-            self._merge_arriving(core, arriving, lo_d, st_d)
+            self._merge_arriving(tables, state, arriving, lo_d, st_d)
         else:
-            self._merge_arriving_dense(core, arriving, lo_d, st_d)
+            self._merge_arriving_dense(tables, state, arriving, lo_d, st_d)
 
-    def _own_fresh(self, core: SearchCore) -> np.ndarray:
+    def _own_fresh(self, tables: SearchTables, state: SearchState) -> np.ndarray:
         """``(N, H, C)`` log-likelihood ratios of this step's own observations."""
-        fresh = np.zeros(core.logodds.shape)
-        fresh[core._bi, core._ai, core.pos] = core.obs_llr
+        fresh = np.zeros(state.logodds.shape)
+        fresh[tables.bi, tables.ai, state.pos] = state.obs_llr
         return fresh
 
     def _merge_arriving_dense(
-        self, core: SearchCore, arriving: np.ndarray, lo_d: np.ndarray, st_d: np.ndarray
+        self,
+        tables: SearchTables,
+        state: SearchState,
+        arriving: np.ndarray,
+        lo_d: np.ndarray,
+        st_d: np.ndarray,
     ) -> None:
         """The reference: each receiver and the arriving maps as ``2H`` holders of the rule's
         dense implementation (receiver ``i`` is linked to the virtual holder ``H + j`` of what
         ``j`` sent; the virtual holders merge with nobody)."""
-        n, h = core.n_envs, core.n_holders
+        n, h = tables.n_envs, tables.n_holders
         eye = np.eye(h, dtype=bool)
         adj = np.zeros((n, 2 * h, 2 * h), dtype=bool)
         adj[:, :h, :h] = eye
         adj[:, :h, h:] = arriving
         adj[:, h:, h:] = eye
-        lo = np.concatenate([core.logodds, lo_d], axis=1)
-        st = np.concatenate([core.stamps, st_d], axis=1)
-        fresh = np.concatenate([self._own_fresh(core), np.zeros(lo_d.shape)], axis=1)
-        new_lo, new_st = self.rule.dense(lo, st, adj, None, core.t, fresh)
-        core.logodds, core.stamps = new_lo[:, :h].copy(), new_st[:, :h].copy()
+        lo = np.concatenate([state.logodds, lo_d], axis=1)
+        st = np.concatenate([state.stamps, st_d], axis=1)
+        fresh = np.concatenate([self._own_fresh(tables, state), np.zeros(lo_d.shape)], axis=1)
+        new_lo, new_st = self.rule.dense(lo, st, adj, None, state.t, fresh)
+        state.logodds, state.stamps = new_lo[:, :h].copy(), new_st[:, :h].copy()
 
     def _merge_arriving_compiled(
-        self, core: SearchCore, arriving: np.ndarray, lo_d: np.ndarray, st_d: np.ndarray
+        self,
+        tables: SearchTables,
+        state: SearchState,
+        arriving: np.ndarray,
+        lo_d: np.ndarray,
+        st_d: np.ndarray,
     ) -> None:
         """:meth:`_merge_arriving` compiled (:func:`~uavsurv_envs.search.kernels.merge_arriving`,
         bit for bit), in place."""
         for name in ("logodds", "stamps"):
-            arr = getattr(core, name)
+            arr = getattr(state, name)
             if not (arr.flags.c_contiguous and arr.flags.writeable):
-                setattr(core, name, np.array(arr, order="C"))
+                setattr(state, name, np.array(arr, order="C"))
         _kernels().merge_arriving(
-            arriving, core.logodds, core.stamps, lo_d, st_d, core.pos, core.obs_llr, core.t,
+            arriving, state.logodds, state.stamps, lo_d, st_d, state.pos, state.obs_llr, state.t,
             *self._delay_kconst,
         )  # fmt: skip
 
     def _merge_arriving(
-        self, core: SearchCore, arriving: np.ndarray, lo_d: np.ndarray, st_d: np.ndarray
+        self,
+        tables: SearchTables,
+        state: SearchState,
+        arriving: np.ndarray,
+        lo_d: np.ndarray,
+        st_d: np.ndarray,
     ) -> None:
         """The merge of the arriving maps, restricted to the (episode, receiver, cell) triples
         where an arriving stamp differs from the receiver's (as :meth:`_merge_triggered`): the
@@ -336,8 +363,8 @@ class Communication:
         pb, pi, pj = np.nonzero(arriving)
         if pb.size == 0:
             return
-        h, c = core.n_holders, core.n_cells
-        lo, st = core.logodds, core.stamps
+        h, c = tables.n_holders, tables.n_cells
+        lo, st = state.logodds, state.stamps
         chunk = max(1, _CHUNK_ELEMENTS // c)
         found = []
         for k in range(0, pb.size, chunk):
@@ -352,21 +379,21 @@ class Communication:
         sender, b_e, c_e = lay.sender, lay.b_e, lay.c_e
         values = np.where(lay.own, lo[b_e, sender, c_e], lo_d[b_e, sender, c_e])
         stamps = np.where(lay.own, st[b_e, sender, c_e], st_d[b_e, sender, c_e])
-        self._merge_groups(core, lay, values, stamps, lay.own)
+        self._merge_groups(tables, state, lay, values, stamps, lay.own)
 
     def _merge_groups(
-        self, core: SearchCore, lay: _Layout, values: np.ndarray, stamps: np.ndarray,
-        observers: np.ndarray,
+        self, tables: SearchTables, state: SearchState, lay: _Layout, values: np.ndarray,
+        stamps: np.ndarray, observers: np.ndarray,
     ) -> None:  # fmt: skip
         """Merge each receiver's group by the rule (:class:`~merging.Groups`), in place; the
         entries ``observers`` carry their UAV's own reading of this step where it is in the
         cell."""
-        lo, st = core.logodds, core.stamps
+        lo, st = state.logodds, state.stamps
         sender, b_e, c_e = lay.sender, lay.b_e, lay.c_e
         fresh = np.zeros(sender.size)
-        uav = observers & (sender < core.n_uavs)
+        uav = observers & (sender < tables.n_uavs)
         bu, su = b_e[uav], sender[uav]
-        fresh[uav] = np.where(core.pos[bu, su] == c_e[uav], core.obs_llr[bu, su], 0.0)
+        fresh[uav] = np.where(state.pos[bu, su] == c_e[uav], state.obs_llr[bu, su], 0.0)
         b_g, h_g, c_g = lay.b_g, lay.h_g, lay.c_g
         groups = merging.Groups(
             starts=lay.starts,
@@ -377,14 +404,18 @@ class Communication:
             fresh_llr=fresh,
             own_logodds=lo[b_g, h_g, c_g],
             own_stamps=st[b_g, h_g, c_g],
-            now=core.t[b_g],
+            now=state.t[b_g],
         )
         new_lo, new_st = self.rule.groups(groups)
         lo[b_g, h_g, c_g] = new_lo
         st[b_g, h_g, c_g] = new_st
 
     def sdm_logodds(
-        self, core: SearchCore, pos: np.ndarray, neg: np.ndarray, cells: np.ndarray | None = None
+        self,
+        tables: SearchTables,
+        pos: np.ndarray,
+        neg: np.ndarray,
+        cells: np.ndarray | None = None,
     ) -> np.ndarray:
         """Sensed data merging: repeated Eq. 4.1 is a sum of log-likelihood ratios,
         ``sum_k n_pos[k] l_pos[k] + n_neg[k] l_neg[k]`` over sensor classes (last axis),
@@ -394,59 +425,61 @@ class Communication:
         (default: the last of those axes is the cell)."""
         lo = np.zeros(pos.shape[:-1])
         occluded = None
-        if core.config.occluded_cells:
-            where = np.arange(core.n_cells) if cells is None else cells
-            occluded = np.broadcast_to(core.occluded[where], lo.shape)
+        if tables.config.occluded_cells:
+            where = np.arange(tables.n_cells) if cells is None else cells
+            occluded = np.broadcast_to(tables.occluded[where], lo.shape)
         for k in range(pos.shape[-1]):
-            l_pos, l_neg = core.class_l_pos[k], core.class_l_neg[k]
+            l_pos, l_neg = tables.class_l_pos[k], tables.class_l_neg[k]
             if occluded is not None:
-                l_pos = np.where(occluded, core.occ_l_pos, l_pos)
-                l_neg = np.where(occluded, core.occ_l_neg, l_neg)
+                l_pos = np.where(occluded, tables.occ_l_pos, l_pos)
+                l_neg = np.where(occluded, tables.occ_l_neg, l_neg)
             lo += pos[..., k] * l_pos
             lo += neg[..., k] * l_neg
         return np.minimum(np.maximum(lo, -LOGODDS_CAP), LOGODDS_CAP)
 
-    def _fresh_columns(self, core: SearchCore, b: np.ndarray, cells: np.ndarray) -> np.ndarray:
+    def _fresh_columns(
+        self, tables: SearchTables, state: SearchState, b: np.ndarray, cells: np.ndarray
+    ) -> np.ndarray:
         """``(M, H, K)`` log-likelihood ratios of this step's own observations in the columns
         ``(b[m], cells[m, k])`` (0 for holders that did not observe that cell)."""
-        a = core.n_uavs
-        out = np.zeros((b.shape[0], core.n_holders, cells.shape[1]))
-        observed = core.pos[b][:, :, None] == cells[:, None, :]  # (M, A, K)
-        out[:, :a] = np.where(observed, core.obs_llr[b][:, :, None], 0.0)
+        a = tables.n_uavs
+        out = np.zeros((b.shape[0], tables.n_holders, cells.shape[1]))
+        observed = state.pos[b][:, :, None] == cells[:, None, :]  # (M, A, K)
+        out[:, :a] = np.where(observed, state.obs_llr[b][:, :, None], 0.0)
         return out
 
-    def _learn_all(self, core: SearchCore, detect: np.ndarray) -> None:
+    def _learn_all(self, tables: SearchTables, state: SearchState, detect: np.ndarray) -> None:
         """Complete graph: every participant hears every UAV's reading of this step (the log
         windows are all one event long)."""
-        t = core.t[:, None, None]
-        b = core._bi[:, :, None]  # (N, 1, 1)
+        t = state.t[:, None, None]
+        b = tables.bi[:, :, None]  # (N, 1, 1)
         h = self._part_idx[None, :, None]  # (1, P, 1)
-        k = core.origin_class[None, None, :]  # (1, 1, A)
-        c = core.pos[:, None, :]  # (N, 1, A)
-        d = np.broadcast_to(detect[:, None, :], (core.n_envs, h.shape[1], core.n_uavs))
-        np.add.at(core.cnt_pos, (b, h, k, c), d)
-        np.add.at(core.cnt_neg, (b, h, k, c), ~d)
-        core.known[:, self._part_idx, :] = t
+        k = tables.origin_class[None, None, :]  # (1, 1, A)
+        c = state.pos[:, None, :]  # (N, 1, A)
+        d = np.broadcast_to(detect[:, None, :], (tables.n_envs, h.shape[1], tables.n_uavs))
+        np.add.at(state.cnt_pos, (b, h, k, c), d)
+        np.add.at(state.cnt_neg, (b, h, k, c), ~d)
+        state.known[:, self._part_idx, :] = t
         if self.rule is not None and not self.rule.merges_values:
-            core.stamps[b, h, c] = t
+            state.stamps[b, h, c] = t
 
-    def _merge_observed_cells(self, core: SearchCore) -> None:
+    def _merge_observed_cells(self, tables: SearchTables, state: SearchState) -> None:
         """The merge restricted to the columns of the cells observed this step (exact under the
         complete-graph invariant, see :attr:`observed_cells_only`); duplicate columns merge
         alike."""
-        b = core._bi[:, :, None]  # (N, 1, 1)
-        h = np.arange(core.n_holders)[None, :, None]  # (1, H, 1)
-        c = core.pos[:, None, :]  # (N, 1, A)
-        lo, st = core.logodds[b, h, c], core.stamps[b, h, c]  # (N, H, A)
+        b = tables.bi[:, :, None]  # (N, 1, 1)
+        h = np.arange(tables.n_holders)[None, :, None]  # (1, H, 1)
+        c = state.pos[:, None, :]  # (N, 1, A)
+        lo, st = state.logodds[b, h, c], state.stamps[b, h, c]  # (N, H, A)
         if not self.rule.merges_values:  # occupancy from the integer counts of these cells
-            lo = self.sdm_logodds(core, core.cnt_pos[b, h, :, c], core.cnt_neg[b, h, :, c], c)
+            lo = self.sdm_logodds(tables, state.cnt_pos[b, h, :, c], state.cnt_neg[b, h, :, c], c)
         else:
-            fresh = self._fresh_columns(core, np.arange(core.n_envs), core.pos)
-            lo, st = self.rule.dense(lo, st, core.adjacency, self.participants, core.t, fresh)
-        core.logodds[b, h, c] = lo
-        core.stamps[b, h, c] = st
+            fresh = self._fresh_columns(tables, state, np.arange(tables.n_envs), state.pos)
+            lo, st = self.rule.dense(lo, st, state.adjacency, self.participants, state.t, fresh)
+        state.logodds[b, h, c] = lo
+        state.stamps[b, h, c] = st
 
-    def _merge_triggered(self, core: SearchCore) -> None:
+    def _merge_triggered(self, tables: SearchTables, state: SearchState) -> None:
         """The merge restricted to the (episode, holder, cell) triples that trigger, in place:
         holders with a linked neighbour whose time stamp differs from theirs, or that observed
         the cell in this step together with a linked neighbour.
@@ -456,20 +489,20 @@ class Communication:
         these receivers is therefore exact; its cost follows the number of cells on which
         linked UAVs disagree times their numbers of neighbours, instead of ``N H^2 C``.
         """
-        adj = core.adjacency
+        adj = state.adjacency
         pair_linked = adj[:, self._pair_i, self._pair_j] | adj[:, self._pair_j, self._pair_i]
         pb, pk = np.nonzero(pair_linked)  # linked holder pairs (episode, pair)
         if pb.size == 0:
             return
-        h, c = core.n_holders, core.n_cells
+        h, c = tables.n_holders, tables.n_cells
         hi, hj = self._pair_i[pk], self._pair_j[pk]
-        lo, st = core.logodds, core.stamps
+        lo, st = state.logodds, state.stamps
         chunk = max(1, _CHUNK_ELEMENTS // c)
         found = []
         for k in range(0, pb.size, chunk):
             b, i, j = pb[k : k + chunk], hi[k : k + chunk], hj[k : k + chunk]
             si, sj = st[b, i], st[b, j]  # (P', C)
-            now = core.t[b][:, None]
+            now = state.t[b][:, None]
             p_idx, cells = np.nonzero((si != sj) | ((si == now) & (sj == now)))
             base = b[p_idx] * h
             found += [(base + i[p_idx]) * c + cells, (base + j[p_idx]) * c + cells]
@@ -480,4 +513,6 @@ class Communication:
         lay = _Layout(receivers, adj, h, c, own_first=False)
         sender, b_e, c_e = lay.sender, lay.b_e, lay.c_e
         observers = np.ones(sender.size, dtype=bool)
-        self._merge_groups(core, lay, lo[b_e, sender, c_e], st[b_e, sender, c_e], observers)
+        self._merge_groups(
+            tables, state, lay, lo[b_e, sender, c_e], st[b_e, sender, c_e], observers
+        )

@@ -1,18 +1,18 @@
-"""Declarations, the end of the search and the team reward (Eq. 3.8, 3.9; section 5.4.1)."""
+"""Step 5 of a search step, a function of ``(tables, state)``: declarations, the end of the search
+and the team reward (Eq. 3.8, 3.9; section 5.4.1), and the episode's metrics. Compiled twin:
+``kernels.declare``."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from uavsurv_envs._core.names import GROUND_STATION, agent_names
-
-if TYPE_CHECKING:
-    from uavsurv_envs.search.core import SearchCore
+from uavsurv_envs.search.state import SearchState, SearchTables, losses_possible
 
 
-def declare(core: SearchCore) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def declare(tables: SearchTables, state: SearchState) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Step 5: cells with ``P >= theta_plus`` are declared (Eq. 3.9) and the episode ends when
     a holder (``termination="any_holder"``, Eq. 3.8) or the team together has declared
     ``n_targets`` cells; updates ``team_declared``, ``terminated``, ``truncated`` in place.
@@ -22,75 +22,76 @@ def declare(core: SearchCore) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         declared target cell, ``- penalty_false`` per newly declared empty cell,
         ``- penalty_time`` per step.
     """
-    cfg = core.config
-    declared = declared_by_all(core)  # (N, Ha, C)
-    new = declared.any(axis=1) & ~core.team_declared
-    n_true = (new & core.targets).sum(axis=1)
+    cfg = tables.config
+    declared = declared_by_all(tables, state)  # (N, Ha, C)
+    new = declared.any(axis=1) & ~state.team_declared
+    n_true = (new & state.targets).sum(axis=1)
     n_false = new.sum(axis=1) - n_true
-    core.team_declared |= new
+    state.team_declared |= new
     if cfg.n_targets == 0:
-        finished = np.zeros(core.n_envs, dtype=bool)
+        finished = np.zeros(tables.n_envs, dtype=bool)
     elif cfg.termination == "any_holder":
         finished = (declared.sum(axis=2) >= cfg.n_targets).any(axis=1)
     else:
-        finished = core.team_declared.sum(axis=1) >= cfg.n_targets
-    if core.losses_possible:  # every UAV lost: the search cannot go on (an absorbing state)
-        finished = finished | ~core.alive.any(axis=1)
+        finished = state.team_declared.sum(axis=1) >= cfg.n_targets
+    if losses_possible(tables, state):
+        # every UAV lost: the search cannot go on (an absorbing state)
+        finished = finished | ~state.alive.any(axis=1)
     rewards = cfg.reward_correct * n_true - cfg.penalty_false * n_false - cfg.penalty_time
-    core.terminated = finished
-    core.truncated = ~finished & (core.t >= cfg.max_cycles)
-    return rewards.astype(np.float64), core.terminated.copy(), core.truncated.copy()
+    state.terminated = finished
+    state.truncated = ~finished & (state.t >= cfg.max_cycles)
+    return rewards.astype(np.float64), state.terminated.copy(), state.truncated.copy()
 
 
-def declared_by_all(core: SearchCore) -> np.ndarray:
+def declared_by_all(tables: SearchTables, state: SearchState) -> np.ndarray:
     """``(N, Ha, C)`` bool cells each active holder declares (a lost UAV declares nothing)."""
-    declared = core.logodds[:, : core.n_active] >= core.theta_logodds
-    if core.losses_possible:
-        declared &= core.alive_holders()[:, : core.n_active, None]
+    declared = state.logodds[:, : tables.n_active] >= tables.theta_logodds
+    if losses_possible(tables, state):
+        declared &= state.alive_holders()[:, : tables.n_active, None]
     return declared
 
 
-def declared_by(core: SearchCore, b: int) -> np.ndarray:
+def declared_by(tables: SearchTables, state: SearchState, b: int) -> np.ndarray:
     """``(Ha, C)`` bool cells each active holder of episode ``b`` currently declares (a lost
     UAV declares nothing)."""
-    declared = core.logodds[b, : core.n_active] >= core.theta_logodds
-    if core.losses_possible:
-        declared &= core.alive_holders()[b, : core.n_active, None]
+    declared = state.logodds[b, : tables.n_active] >= tables.theta_logodds
+    if losses_possible(tables, state):
+        declared &= state.alive_holders()[b, : tables.n_active, None]
     return declared
 
 
-def episode_stats(core: SearchCore, b: int) -> dict[str, Any]:
+def episode_stats(tables: SearchTables, state: SearchState, b: int) -> dict[str, Any]:
     """Metrics of episode ``b`` (call when it has ended), as in section 5.4.1.
 
     ``declared_cells`` are those of the first holder that reached ``n_targets`` declared
     cells (``termination="any_holder"``), else the team's declared cells.
     """
-    cfg = core.config
+    cfg = tables.config
     declared_holder = None
-    if core.terminated[b] and cfg.termination == "any_holder" and cfg.n_targets > 0:
-        per_holder = declared_by(core, b)
+    if state.terminated[b] and cfg.termination == "any_holder" and cfg.n_targets > 0:
+        per_holder = declared_by(tables, state, b)
         counts = per_holder.sum(axis=1)
         declared_holder = int(np.argmax(counts >= cfg.n_targets))
         chosen = per_holder[declared_holder]
     else:
-        chosen = core.team_declared[b]
+        chosen = state.team_declared[b]
     cells = np.flatnonzero(chosen)
-    target_mask = core.targets[b]
+    target_mask = state.targets[b]
     targets = np.flatnonzero(target_mask)
     n_false = int(np.count_nonzero(chosen & ~target_mask))  # declared cells without a target
     n_missed = int(np.count_nonzero(target_mask & ~chosen))
-    lost = core.lost_at[b]
-    until = np.where(lost > 0, lost - 1, int(core.t[b]))  # a lost UAV's last reading
-    true_counts = core.log.cell_counts(b, int(core.t[b]), core.n_cells, until)
-    holder_names = [*agent_names(core.n_uavs), GROUND_STATION]
+    lost = state.lost_at[b]
+    until = np.where(lost > 0, lost - 1, int(state.t[b]))  # a lost UAV's last reading
+    true_counts = state.log.cell_counts(b, int(state.t[b]), tables.n_cells, until)
+    holder_names = [*agent_names(tables.n_uavs), GROUND_STATION]
 
     def as_cells(flat: np.ndarray) -> list[tuple[int, int]]:
-        return [tuple(int(x) for x in divmod(int(k), core.cols)) for k in flat]
+        return [tuple(int(x) for x in divmod(int(k), tables.cols)) for k in flat]
 
     stats = {
-        "search_time": int(core.t[b]),
-        "terminated": bool(core.terminated[b]),
-        "truncated": bool(core.truncated[b]),
+        "search_time": int(state.t[b]),
+        "terminated": bool(state.terminated[b]),
+        "truncated": bool(state.truncated[b]),
         "declared_by": None if declared_holder is None else holder_names[declared_holder],
         "declared_cells": as_cells(cells),
         "n_declared": int(cells.size),
@@ -102,7 +103,7 @@ def episode_stats(core: SearchCore, b: int) -> dict[str, Any]:
         "obs_std": float(true_counts.std()),
         "obs_mean": float(true_counts.mean()),
     }
-    if core.losses_possible:
+    if losses_possible(tables, state):
         stats["lost_uavs"] = {holder_names[i]: int(lost[i]) for i in np.flatnonzero(lost)}
-        stats["all_lost"] = bool(not core.alive[b].any())
+        stats["all_lost"] = bool(not state.alive[b].any())
     return stats

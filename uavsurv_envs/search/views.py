@@ -1,18 +1,18 @@
-"""What the agents and a centralized critic see of a :class:`~uavsurv_envs.search.core.SearchCore`:
-the RL observation of each UAV and the global state (the channels are documented on the env's
-page, :mod:`uavsurv_envs.search_v0`)."""
+"""What the agents and a centralized critic see of the search world, functions of
+``(tables, state, ...)`` (:mod:`~uavsurv_envs.search.state`): the RL observation of each UAV and
+the global state (the channels are documented on the env's page, :mod:`uavsurv_envs.search_v0`).
+The compiled twin of the observation is ``kernels.observations``."""
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
+from uavsurv_envs.search.compiled import CompiledStep, kernels
 from uavsurv_envs.search.config import SearchConfig
 from uavsurv_envs.search.occupancy import prob_from_logodds
-
-if TYPE_CHECKING:
-    from uavsurv_envs.search.core import SearchCore
+from uavsurv_envs.search.state import SearchState, SearchTables, losses_possible
 
 CHANNELS = ("belief", "position", "teammates", "staleness", "ground_station")
 """The channels of a UAV's observation, in order: its own occupancy map P (Eq. 4.1, after this
@@ -56,99 +56,114 @@ def _select(slots: np.ndarray | list[int] | None, *arrays: np.ndarray) -> tuple[
     return tuple(a[slots] for a in arrays)
 
 
-def observations(core: SearchCore, slots: np.ndarray | list[int] | None = None) -> np.ndarray:
+def observations(
+    tables: SearchTables,
+    state: SearchState,
+    slots: np.ndarray | list[int] | None = None,
+    compiled: CompiledStep | None = None,
+) -> np.ndarray:
     """``(N, A, K, L, W)`` float32 observations of all UAVs, or of the episodes in ``slots``:
     own map P, own position, linked teammates, staleness, ground-station cell, then the extra
-    channels of :func:`channels` (``K = 5`` without them). A lost UAV's observation is zeros."""
-    a, c = core.n_uavs, core.n_cells
-    if core.compiled and core.obs_channels == N_CHANNELS:
+    channels of :func:`channels` (``K = 5`` without them). A lost UAV's observation is zeros.
+    With ``compiled`` (the core's compiled step), the same values from its kernels."""
+    a, c = tables.n_uavs, tables.n_cells
+    names = channels(tables.config)
+    if compiled is not None and len(names) == N_CHANNELS:
         if slots is None:
-            return _observations_compiled(core)
-        if 2 * len(slots) >= core.n_envs:  # most of the batch: every episode is cheaper
-            return _observations_compiled(core)[np.asarray(slots, dtype=np.int64)]
+            return _observations_compiled(tables, state, compiled)
+        if 2 * len(slots) >= tables.n_envs:  # most of the batch: every episode is cheaper
+            whole = _observations_compiled(tables, state, compiled)
+            return whole[np.asarray(slots, dtype=np.int64)]
     lo, pos, links, t, stamps = _select(
-        slots, core.logodds, core.pos, core.links, core.t, core.stamps
+        slots, state.logodds, state.pos, state.links, state.t, state.stamps
     )
     n = pos.shape[0]
-    names = channels(core.config)
     obs = np.zeros((n, a, len(names), c), dtype=np.float32)
     # float32 output: P = (1 + tanh(l / 2)) / 2 is exact to float32 precision and cheap.
     np.tanh(lo[:, :a] * 0.5, out=obs[:, :, BELIEF], casting="same_kind")
     obs[:, :, BELIEF] += 1.0
     obs[:, :, BELIEF] *= 0.5
-    if core.compiled:  # the same values in one compiled pass (kernels.observations)
-        core._kernels.observations(obs, pos, links, t, stamps, core.gs_cell,
-                                   core.inv_max_cycles, _NO_CELLS, False)  # fmt: skip
+    if compiled is not None:  # the same values in one compiled pass (kernels.observations)
+        kernels().observations(obs, pos, links, t, stamps, tables.gs_cell,
+                                   tables.inv_max_cycles, _NO_CELLS, False)  # fmt: skip
     else:
         obs[np.arange(n)[:, None], np.arange(a)[None, :], POSITION, pos] = 1.0
         b, i, j = np.nonzero(links[:, :a, :a])  # teammates (no diagonal)
         obs[b, i, TEAMMATES, pos[b, j]] = 1.0
-        obs[:, :, STALENESS] = staleness(t, stamps[:, :a], core.config.max_cycles)
-        if core.gs_cell >= 0:
-            obs[:, :, GROUND_STATION_CELL, core.gs_cell] = 1.0
+        obs[:, :, STALENESS] = staleness(t, stamps[:, :a], tables.config.max_cycles)
+        if tables.gs_cell >= 0:
+            obs[:, :, GROUND_STATION_CELL, tables.gs_cell] = 1.0
     k = N_CHANNELS
-    if core.battery is not None:
-        (battery,) = _select(slots, core.battery)
-        obs[:, :, k] = (battery / core.config.flight_time).astype(np.float32)[:, :, None]
+    if state.battery is not None:
+        (battery,) = _select(slots, state.battery)
+        obs[:, :, k] = (battery / tables.config.flight_time).astype(np.float32)[:, :, None]
         k += 1
-    if core.has_obstacles:
-        obs[:, :, k] = ~core.enterable
+    if tables.has_obstacles:
+        obs[:, :, k] = ~tables.enterable
         k += 1
-    if core.config.occluded_cells:
-        obs[:, :, k] = core.occluded
-    if core.losses_possible:
-        (alive,) = _select(slots, core.alive)
+    if tables.config.occluded_cells:
+        obs[:, :, k] = tables.occluded
+    if losses_possible(tables, state):
+        (alive,) = _select(slots, state.alive)
         obs[~alive] = 0.0
-    return obs.reshape(n, a, len(names), core.rows, core.cols)
+    return obs.reshape(n, a, len(names), tables.rows, tables.cols)
 
 
-def _observations_compiled(core: SearchCore) -> np.ndarray:
+def _observations_compiled(
+    tables: SearchTables, state: SearchState, compiled: CompiledStep
+) -> np.ndarray:
     """:func:`observations` of every episode without extra channels, the same values: the
     belief as below (numpy's ``tanh``), the other channels in one compiled pass."""
-    n, a = core.n_envs, core.n_uavs
-    obs = np.empty((n, a, N_CHANNELS, core.n_cells), dtype=np.float32)  # the kernel fills all
-    tanh = _belief_tanh(core)
-    core._kernels.observations(obs, core.pos, core.links, core.t, core.stamps, core.gs_cell,
-                               core.inv_max_cycles, tanh, True)  # fmt: skip
-    if core.losses_possible:
-        obs[~core.alive] = 0.0
-    return obs.reshape(n, a, N_CHANNELS, core.rows, core.cols)
+    n, a = tables.n_envs, tables.n_uavs
+    obs = np.empty((n, a, N_CHANNELS, tables.n_cells), dtype=np.float32)  # the kernel fills all
+    tanh = belief_tanh(compiled, state.logodds, a)
+    kernels().observations(obs, state.pos, state.links, state.t, state.stamps, tables.gs_cell,
+                               tables.inv_max_cycles, tanh, True)  # fmt: skip
+    if losses_possible(tables, state):
+        obs[~state.alive] = 0.0
+    return obs.reshape(n, a, N_CHANNELS, tables.rows, tables.cols)
 
 
 INCREMENTAL_TANH_MIN = 4096
-"""From this many (episode, UAV, cell) values on, :func:`_belief_tanh` recomputes ``tanh`` only
+"""From this many (episode, UAV, cell) values on, :func:`belief_tanh` recomputes ``tanh`` only
 where the log-odds changed since the last call (below it the whole map is cheaper)."""
 
 
-def _belief_tanh(core: SearchCore) -> np.ndarray:
+def belief_tanh(compiled: CompiledStep, logodds: np.ndarray, n_uavs: int) -> np.ndarray:
     """``np.tanh(logodds[:, :A] * 0.5)`` ``(N, A, C)`` float64, the belief channel's input.
 
-    Large batches keep the last call's ``tanh`` beside the core and pass only the log-odds that
-    the compiled step changed since (a step writes a few cells of each map; its lists,
-    :func:`kernels.gather_dirty`, mark the whole episode after a reset, a reference step or an
-    overflow) through ``np.tanh``: the same ufunc on the same float64 inputs gives the same
+    Large batches keep the last call's ``tanh`` in the core's compiled step and pass only the
+    log-odds that the compiled step changed since (a step writes a few cells of each map; its
+    lists, :func:`kernels.gather_dirty`, mark the whole episode after a reset, a reference step or
+    an overflow) through ``np.tanh``: the same ufunc on the same float64 inputs gives the same
     values element by element, so the result is the whole map's ``np.tanh`` (tests compare
     both). The kept ``tanh`` is not pickled or copied: a copy of the core starts over from
     the whole map. Small maps use the whole-map call, in a buffer kept between steps (two fresh
     allocations of the map's size per step cost more than the ``tanh`` itself).
     """
-    n, a, c = core.n_envs, core.n_uavs, core.n_cells
-    buffers = core.__dict__.get("_scratch_buffers", {})
-    fresh = "tanh" not in buffers
-    out = core._scratch("tanh", (n, a, c), np.float64)
+    n, a, c = logodds.shape[0], n_uavs, logodds.shape[2]
+    fresh = not compiled.has_scratch("tanh")
+    out = compiled.scratch("tanh", (n, a, c), np.float64)
     if n * a * c < INCREMENTAL_TANH_MIN or fresh:
-        np.multiply(core.logodds[:, :a], 0.5, out=out)
+        np.multiply(logodds[:, :a], 0.5, out=out)
         np.tanh(out, out=out)
-        core._dirty_n[:] = 0  # out is the whole map's: nothing is stale
+        compiled.dirty_n[:] = 0  # out is the whole map's: nothing is stale
         return out
-    size = n * (a * c + core._dirty.shape[1])
-    index = core._scratch("tanh_index", (size,), np.int64)
-    values = core._scratch("tanh_values", (size,), np.float64)
-    k = core._kernels.gather_dirty(core.logodds, a, core._dirty, core._dirty_n, index, values)
+    dirty, dirty_n = compiled.dirty, compiled.dirty_n
+    size = n * (a * c + dirty.shape[1])
+    index = compiled.scratch("tanh_index", (size,), np.int64)
+    values = compiled.scratch("tanh_values", (size,), np.float64)
+    k = kernels().gather_dirty(logodds, a, dirty, dirty_n, index, values)
     changed = values[:k]
     np.tanh(changed, out=changed)
     out.reshape(-1)[index[:k]] = changed
     return out
+
+
+def _belief_tanh(core: Any) -> np.ndarray:
+    """:func:`belief_tanh` of a :class:`~uavsurv_envs.search.core.SearchCore` with a compiled
+    step (its maps, its bookkeeping)."""
+    return belief_tanh(core.compiled_step, core.logodds, core.n_uavs)
 
 
 def state_channels(config: SearchConfig) -> int:
@@ -158,33 +173,35 @@ def state_channels(config: SearchConfig) -> int:
     return config.n_uavs + 2 * config.n_holders + 1 + int(config.state_targets) + extra
 
 
-def state(core: SearchCore, slots: np.ndarray | list[int] | None = None) -> np.ndarray:
+def state(
+    tables: SearchTables, state: SearchState, slots: np.ndarray | list[int] | None = None
+) -> np.ndarray:
     """``(N, S, L, W)`` float32 global view: one position channel per UAV (zeros for a lost
     UAV), the occupancy map and the staleness of every holder, the ground-station cell, (with
     ``flight_time``) one channel per UAV holding its battery fraction, (with obstacles) the
     blocked cells and (with ``state_targets=True``, always last) the true target layout; with
     ``slots``, of those episodes only."""
     pos, lo, t, stamps, targets = _select(
-        slots, core.pos, core.logodds, core.t, core.stamps, core.targets
+        slots, state.pos, state.logodds, state.t, state.stamps, state.targets
     )
-    n, a, h, c = pos.shape[0], core.n_uavs, core.n_holders, core.n_cells
-    out = np.zeros((n, state_channels(core.config), c), dtype=np.float32)
+    n, a, h, c = pos.shape[0], tables.n_uavs, tables.n_holders, tables.n_cells
+    out = np.zeros((n, state_channels(tables.config), c), dtype=np.float32)
     out[np.arange(n)[:, None], np.arange(a)[None, :], pos] = 1.0
     prob_from_logodds(lo, out=out[:, a : a + h])
-    out[:, a + h : a + 2 * h] = staleness(t, stamps, core.config.max_cycles)
-    if core.gs_cell >= 0:
-        out[:, a + 2 * h, core.gs_cell] = 1.0
+    out[:, a + h : a + 2 * h] = staleness(t, stamps, tables.config.max_cycles)
+    if tables.gs_cell >= 0:
+        out[:, a + 2 * h, tables.gs_cell] = 1.0
     k = a + 2 * h + 1
-    if core.battery is not None:
-        (battery,) = _select(slots, core.battery)
-        out[:, k : k + a] = (battery / core.config.flight_time)[:, :, None]
+    if state.battery is not None:
+        (battery,) = _select(slots, state.battery)
+        out[:, k : k + a] = (battery / tables.config.flight_time)[:, :, None]
         k += a
-    if core.has_obstacles:
-        out[:, k] = ~core.enterable
+    if tables.has_obstacles:
+        out[:, k] = ~tables.enterable
         k += 1
-    if core.config.state_targets:  # always the last channel (the coordinator drops it)
+    if tables.config.state_targets:  # always the last channel (the coordinator drops it)
         out[:, k] = targets
-    if core.losses_possible:
-        (alive,) = _select(slots, core.alive)
+    if losses_possible(tables, state):
+        (alive,) = _select(slots, state.alive)
         out[:, :a] *= alive[:, :, None]
-    return out.reshape(n, -1, core.rows, core.cols)
+    return out.reshape(n, -1, tables.rows, tables.cols)
