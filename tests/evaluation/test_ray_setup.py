@@ -18,7 +18,7 @@ import pytest
 
 ray = pytest.importorskip("ray")
 
-from baselines.evaluation import backends  # noqa: E402
+from baselines.evaluation import backends, ray_setup  # noqa: E402
 from baselines.evaluation.backends import RayUnavailable  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -59,17 +59,17 @@ def test_a_concrete_address_is_joined_as_given_or_at_this_machines_address(
     no_ray_env, monkeypatch, address, target
 ):
     monkeypatch.setenv("RAY_ADDRESS", "10.0.0.1:1")  # read for "auto" only
-    assert backends._bootstrap_address(address, here) == target
+    assert ray_setup._bootstrap_address(address, here) == target
 
 
 def test_auto_is_ray_address_then_the_last_head_started_here(no_ray_env, monkeypatch):
-    assert backends._bootstrap_address("auto", here) is None  # nothing named: Ray looks itself
+    assert ray_setup._bootstrap_address("auto", here) is None  # nothing named: Ray looks itself
     write_last_head(no_ray_env, "10.9.9.9:6379")
-    assert backends._bootstrap_address("auto", here) == "10.9.9.9:6379"
+    assert ray_setup._bootstrap_address("auto", here) == "10.9.9.9:6379"
     monkeypatch.setenv("RAY_ADDRESS", "localhost:7000")
-    assert backends._bootstrap_address("auto", here) == f"{HERE}:7000"
+    assert ray_setup._bootstrap_address("auto", here) == f"{HERE}:7000"
     monkeypatch.setenv("RAY_ADDRESS", "auto")  # as Ray: RAY_ADDRESS=auto looks further
-    assert backends._bootstrap_address("auto", here) == "10.9.9.9:6379"
+    assert ray_setup._bootstrap_address("auto", here) == "10.9.9.9:6379"
 
 
 BAD = ["head", "head:", ":6379", "head:abc", "head:0", "head:65536", "::1:6379", "[::1]6379",
@@ -79,7 +79,7 @@ BAD = ["head", "head:", ":6379", "head:abc", "head:0", "head:65536", "::1:6379",
 @pytest.mark.parametrize("address", BAD)
 def test_a_malformed_address_is_refused_naming_it_and_the_allowed_forms(no_ray_env, address):
     with pytest.raises(RayUnavailable) as caught:
-        backends._bootstrap_address(address, here)
+        ray_setup._bootstrap_address(address, here)
     message = str(caught.value)
     assert f"--ray-address {address!r}" in message
     assert "HOST:PORT (a port from 1 to 65535), [IPv6]:PORT or auto" in message
@@ -88,10 +88,10 @@ def test_a_malformed_address_is_refused_naming_it_and_the_allowed_forms(no_ray_e
 def test_a_malformed_ray_address_variable_or_head_file_is_named(no_ray_env, monkeypatch):
     write_last_head(no_ray_env, "no port")
     with pytest.raises(RayUnavailable, match=r"'no port' in .*ray_current_cluster"):
-        backends._bootstrap_address("auto", here)
+        ray_setup._bootstrap_address("auto", here)
     monkeypatch.setenv("RAY_ADDRESS", "ray://head:10001")
     with pytest.raises(RayUnavailable, match=r"RAY_ADDRESS='ray://head:10001' \(read for"):
-        backends._bootstrap_address("auto", here)
+        ray_setup._bootstrap_address("auto", here)
 
 
 def test_the_same_host_and_port_as_rays_own_resolution(no_ray_env, monkeypatch):
@@ -102,11 +102,11 @@ def test_the_same_host_and_port_as_rays_own_resolution(no_ray_env, monkeypatch):
         pytest.skip("this Ray has no canonicalize_bootstrap_address")
     ip = ray.util.get_node_ip_address
     for address, _ in RESOLVED:
-        assert backends._bootstrap_address(address, ip) == resolve(address)
+        assert ray_setup._bootstrap_address(address, ip) == resolve(address)
     write_last_head(no_ray_env, "localhost:6390")  # "auto" is compared where a file names it
-    assert backends._bootstrap_address("auto", ip) == resolve("auto")
+    assert ray_setup._bootstrap_address("auto", ip) == resolve("auto")
     monkeypatch.setenv("RAY_ADDRESS", "127.0.0.1:6391")
-    assert backends._bootstrap_address("auto", ip) == resolve("auto")
+    assert ray_setup._bootstrap_address("auto", ip) == resolve("auto")
 
 
 def test_auto_with_nothing_to_join_says_so(no_ray_env, monkeypatch):
@@ -147,12 +147,12 @@ def test_a_local_ray_after_ray_was_imported_is_on_127_0_0_1_only(monkeypatch):
 
 FIRST_IMPORT = """
 import json, os, sys
-from baselines.evaluation import backends
+from baselines.evaluation import backends, ray_setup
 
 def private_switch(ray):
     raise AssertionError("Ray's private switch was used")
 
-backends._ray_constants = private_switch
+ray_setup._ray_constants = private_switch
 assert "ray" not in sys.modules
 ray = backends.init_ray(1, None)
 try:
