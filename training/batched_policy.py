@@ -40,7 +40,14 @@ import numpy as np
 
 from ..baselines.base import Policy
 from .features import ObsFeatures
-from .policy import TrainedPolicy, _tuples, features_for, summarize
+from .policy import (
+    TrainedPolicy,
+    evaluation_env,
+    features_for,
+    open_run,
+    record_finished,
+    summarize,
+)
 
 BATCHED_ALGOS = ("mappo", "ippo")
 """``algo`` values trained by :mod:`training.batched_ppo`: MAPPO (central critic on the
@@ -268,31 +275,14 @@ class BatchedPPOPolicy(TrainedPolicy):
         self.actor = actor
         self.deterministic = bool(deterministic)
         self.features: ObsFeatures = features_for(cfg)
-        self._env: Any = None
-        self._rng = np.random.default_rng()
 
-    def reset(self, env: Any, seed: int | None = None) -> None:
-        """Start an episode on ``env``; ``seed`` seeds the policy's own generator.
-
-        Raises:
-            ValueError: the env's settings differ from the training env's.
-        """
-        self.check_env(env)
-        self._env = env
-        self._agents = list(env.possible_agents)
-        self._rng = self.make_rng(seed)
-
-    def act(
-        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
-    ) -> dict[str, int]:
+    def _moves(
+        self, live: list[str], observations: Mapping[str, Any],
+        infos: Mapping[str, Mapping[str, Any]],
+    ) -> dict[str, int]:  # fmt: skip
         """Every live UAV's move from the actor, never one its mask forbids."""
         import torch
 
-        if self._env is None:
-            raise RuntimeError("call reset(env, seed) before act()")
-        live = [a for a in self._agents if a in observations]
-        if not live:
-            return {}
         raw, masks = [], []
         for agent in self._agents:
             ob = observations.get(agent)
@@ -329,13 +319,7 @@ def load_policy(
     threads = kwargs.pop("torch_threads", 1)
     if kwargs:
         raise ValueError(f"unknown arguments for a {algo} policy: {sorted(kwargs)}")
-    model_path, cfg = read_run(path)
-    if str(cfg["algo"]).lower() != str(algo).lower():
-        raise ValueError(f"{model_path} was trained with {cfg['algo']!r}, not {algo!r}")
-    if threads is not None:
-        import torch
-
-        torch.set_num_threads(int(threads))
+    model_path, cfg = open_run(path, algo, read_run, threads)
     _, actor, _ = load_model(model_path)
     policy = BatchedPPOPolicy(actor, cfg, deterministic=deterministic)
     policy.name = f"{str(algo).lower()}:{path}"  # type: ignore[misc]  # per instance
@@ -359,15 +343,9 @@ def evaluate_model(
     """
     import torch
 
-    from uavsurv_envs.vector import make_vector_env
-
     device = next(actor.parameters()).device  # the logits come back to the CPU for sampling
-    slots = min(n_episodes, max_slots)
-    venv = make_vector_env(cfg["env"], slots, seed,
-                           **{k: _tuples(v) for k, v in cfg["env_kwargs"].items()})  # fmt: skip
-    features = features_for(cfg)
+    venv, slots, features, agent_index = evaluation_env(cfg, n_episodes, seed, max_slots)
     a = venv.n_uavs
-    agent_index = np.tile(np.arange(a), slots)
     generator = torch.Generator().manual_seed(int(seed))
     obs, infos = venv.reset()
     results: dict[int, dict[str, Any]] = {}
@@ -378,13 +356,7 @@ def evaluate_model(
             actions = masked_actions(actor(x.to(device)).cpu(), masks, deterministic, generator)
         seeds = infos["episode_seed"]
         obs, _, _, _, infos = venv.step(actions.numpy().reshape(slots, a))
-        for j, k in enumerate(infos.get("done_slots", np.zeros(0, np.int64)).tolist()):
-            s = int(seeds[k])
-            if s < seed + n_episodes:
-                row = {"seed": s, "return": float(infos["final_return"][j]),
-                       "length": int(infos["final_length"][j])}  # fmt: skip
-                row.update(infos["final_info"][j])
-                results[s] = row
+        record_finished(results, infos, seeds, seed, n_episodes)
     return [results[s] for s in sorted(results)]
 
 

@@ -118,25 +118,15 @@ class Trainer:
             normalize_advantage_exclude_dims=(-2,),  # statistics per UAV (TorchRL multi-agent)
             functional=False,
         )
+        # the keys the loss and GAE share: the agents' group's entries of the rollout
+        value_keys = {"value": (GROUP, "state_value"), "advantage": (GROUP, "advantage"),
+                      "value_target": (GROUP, "value_target"), "reward": (GROUP, "reward"),
+                      "done": (GROUP, "done"), "terminated": (GROUP, "terminated")}  # fmt: skip
         self.loss.set_keys(
-            action=(GROUP, "action"),
-            sample_log_prob=(GROUP, "action_log_prob"),
-            value=(GROUP, "state_value"),
-            advantage=(GROUP, "advantage"),
-            value_target=(GROUP, "value_target"),
-            reward=(GROUP, "reward"),
-            done=(GROUP, "done"),
-            terminated=(GROUP, "terminated"),
+            action=(GROUP, "action"), sample_log_prob=(GROUP, "action_log_prob"), **value_keys
         )
         self.gae = GAE(gamma=p["gamma"], lmbda=p["lmbda"], value_network=None, time_dim=0)
-        self.gae.set_keys(
-            value=(GROUP, "state_value"),
-            advantage=(GROUP, "advantage"),
-            value_target=(GROUP, "value_target"),
-            reward=(GROUP, "reward"),
-            done=(GROUP, "done"),
-            terminated=(GROUP, "terminated"),
-        )
+        self.gae.set_keys(**value_keys)
         self.loss.to(self.device)
         self.params = [*self.actor.parameters(), *self.critic.parameters()]
         self.optimizer = torch.optim.Adam(self.params, lr=p["lr"], eps=1e-5)

@@ -85,6 +85,16 @@ def evaluate_checkpoints(
     return rows
 
 
+def _axes() -> tuple[Any, Any]:
+    """A figure and its axes, drawn with matplotlib's file backend (Agg)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt.subplots(figsize=(6.4, 4.0))
+
+
 def _finish(fig: Any, ax: Any, metric: str, out: str, hlines: dict[str, float] | None,
             title: str | None, x: str = "timesteps", first_colour: int = 0) -> None:  # fmt: skip
     """Reference levels, labels, legend; save ``out`` and close the figure."""
@@ -115,12 +125,7 @@ def plot_runs(
 ) -> None:
     """Plot ``metric`` of each run against ``x`` (:data:`X_LABELS`), with optional reference
     levels."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    fig, ax = _axes()
     for run in runs:
         rows = read_evaluations(run, csv_name)
         ax.plot([r[x] for r in rows], [r[metric] for r in rows], marker="o", ms=3,
@@ -178,12 +183,7 @@ def plot_groups(
 ) -> None:
     """One mean curve with its lowest-highest band (:func:`seed_band`) per group of runs
     (label -> runs), on shared axes; reference levels take the colours after the groups'."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    fig, ax = _axes()
     for k, (label, runs) in enumerate(groups.items()):
         steps, mean, low, high = seed_band(runs, metric, csv_name, x)
         seeds = f"mean of {len(runs)} seeds" if len(runs) > 1 else "1 seed"

@@ -26,7 +26,7 @@ training's periodic evaluation uses it.
 from __future__ import annotations
 
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -200,6 +200,38 @@ class TrainedPolicy(Policy):
             cfg, self.required_env_kwargs
         )
         self.solver = None
+        self._env: Any = None
+        self._rng = np.random.default_rng()
+
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        """Start an episode on ``env``; ``seed`` seeds the policy's own generator (used to sample
+        actions when not deterministic; torch's global generator is never used).
+
+        Raises:
+            ValueError: the env's settings differ from the training env's.
+        """
+        self.check_env(env)
+        self._env = env
+        self._agents = list(env.possible_agents)
+        self._rng = self.make_rng(seed)
+
+    def act(
+        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
+    ) -> dict[str, int]:
+        """Every live UAV's move (:meth:`_moves`; none when no UAV is live)."""
+        if self._env is None:
+            raise RuntimeError("call reset(env, seed) before act()")
+        live = [a for a in self._agents if a in observations]
+        if not live:
+            return {}
+        return self._moves(live, observations, infos)
+
+    def _moves(
+        self, live: list[str], observations: Mapping[str, Any],
+        infos: Mapping[str, Mapping[str, Any]],
+    ) -> dict[str, int]:  # fmt: skip
+        """The moves of the ``live`` UAVs (every trained policy's own)."""
+        raise NotImplementedError
 
     def env_kwargs(self, user_kwargs: Mapping[str, Any] | None = None) -> dict[str, Any]:
         """The training env's arguments, overridden by ``user_kwargs``.
@@ -250,24 +282,18 @@ class LearnedPolicy(TrainedPolicy):
         self.model = model
         self.deterministic = bool(deterministic)
         self.features = features_for(cfg)
-        self._env: Any = None
-        self._rng = np.random.default_rng()
         space = model.action_space
         self._n_dims = len(space.nvec) if isinstance(space, spaces.MultiDiscrete) else 1
         self._n_actions = int(space.nvec[0]) if self._n_dims > 1 else int(getattr(space, "n", 0))
         self.masked = str(cfg.get("algo", "")).lower() in MASKED_ALGOS
 
     def reset(self, env: Any, seed: int | None = None) -> None:
-        """Start an episode on ``env``; ``seed`` seeds the policy's own generator (used to sample
-        actions when not deterministic; torch's global generator is never used).
+        """:meth:`TrainedPolicy.reset`, then size-free inputs built for ``env``.
 
         Raises:
             ValueError: the env's settings differ from the training env's.
         """
-        self.check_env(env)
-        self._env = env
-        self._agents = list(env.possible_agents)
-        self._rng = self.make_rng(seed)
+        super().reset(env, seed)
         if self.features is not None and size_free(self.cfg):
             self._size_free_features(env)
 
@@ -304,15 +330,11 @@ class LearnedPolicy(TrainedPolicy):
             logits = logits + self._rng.gumbel(size=logits.shape)
         return logits.argmax(axis=-1)
 
-    def act(
-        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
-    ) -> dict[str, int]:
+    def _moves(
+        self, live: list[str], observations: Mapping[str, Any],
+        infos: Mapping[str, Mapping[str, Any]],
+    ) -> dict[str, int]:  # fmt: skip
         """Every live UAV's move from the model."""
-        if self._env is None:
-            raise RuntimeError("call reset(env, seed) before act()")
-        live = [a for a in self._agents if a in observations]
-        if not live:
-            return {}
         masks = None
         if self.masked:
             full = np.ones(self._n_actions, dtype=np.int8)
@@ -352,6 +374,65 @@ def actor_logits(policy: Any, x: np.ndarray) -> np.ndarray:
     return logits.cpu().numpy().astype(np.float64)
 
 
+def open_run(
+    path: str | Path,
+    algo: str,
+    read: Callable[[str | Path], tuple[Path, dict[str, Any]]],
+    threads: int | None,
+) -> tuple[Path, dict[str, Any]]:
+    """``read(path)``'s ``(model path, run config)``, checked to be a run of ``algo``; torch
+    set to ``threads`` threads (None: left alone). Every trainer's ``load_policy`` opens its run
+    with it.
+
+    Raises:
+        ValueError: ``algo`` differs from the run's.
+    """
+    model_path, cfg = read(path)
+    if str(cfg.get("algo", algo)).lower() != str(algo).lower():
+        raise ValueError(f"{model_path} was trained with {cfg['algo']!r}, not {algo!r}")
+    if threads is not None:
+        import torch
+
+        torch.set_num_threads(int(threads))
+    return model_path, cfg
+
+
+def evaluation_env(
+    cfg: Mapping[str, Any], n_episodes: int, seed: int, max_slots: int
+) -> tuple[Any, int, ObsFeatures | None, np.ndarray]:
+    """``(vector env, slots, input features, agent index)`` of an evaluation of ``n_episodes``
+    episodes from ``seed`` on the training env, at most ``max_slots`` at once."""
+    from uavsurv_envs.vector import make_vector_env
+
+    slots = min(n_episodes, max_slots)
+    venv = make_vector_env(
+        cfg["env"], slots, seed, **{k: _tuples(v) for k, v in cfg["env_kwargs"].items()}
+    )
+    features = features_for(cfg)
+    agent_index = np.tile(np.arange(venv.n_uavs), slots)
+    return venv, slots, features, agent_index
+
+
+def record_finished(
+    results: dict[int, dict[str, Any]], infos: Mapping[str, Any], seeds: np.ndarray, seed: int,
+    n_episodes: int,
+) -> None:  # fmt: skip
+    """Add the episodes the vector env's step finished (``infos["done_slots"]``, their slots'
+    ``seeds`` before the step) to ``results`` by seed, those of ``seed .. seed + n_episodes - 1``
+    only: ``seed``, ``return``, ``length`` and the env's episode statistics."""
+    if "done_slots" in infos:
+        for j, k in enumerate(infos["done_slots"].tolist()):
+            s = int(seeds[k])
+            if s < seed + n_episodes:
+                row = {
+                    "seed": s,
+                    "return": float(infos["final_return"][j]),
+                    "length": int(infos["final_length"][j]),
+                }
+                row.update(infos["final_info"][j])
+                results[s] = row
+
+
 def load_policy(
     path: str | Path, algo: str = "ppo", deterministic: bool = True, **kwargs: Any
 ) -> LearnedPolicy:
@@ -373,13 +454,7 @@ def load_policy(
     if kwargs:
         raise ValueError(f"unknown arguments for a learned policy: {sorted(kwargs)}")
     cls = algo_class(algo)
-    model_path, cfg = read_run(path)
-    if cfg.get("algo", algo).lower() != algo.lower():
-        raise ValueError(f"{model_path} was trained with {cfg['algo']!r}, not {algo!r}")
-    if threads is not None:
-        import torch
-
-        torch.set_num_threads(int(threads))
+    model_path, cfg = open_run(path, algo, read_run, threads)
     model = cls.load(model_path, device=device)
     policy = LearnedPolicy(model, cfg, deterministic=deterministic)
     policy.name = f"{algo.lower()}:{path}"  # type: ignore[misc]  # per instance
@@ -400,16 +475,9 @@ def evaluate_batched(
         One dict per episode, in seed order: ``seed``, ``return``, ``length`` and the env's
         episode statistics (``search_time``, ``error`` ... or ``g`` ...).
     """
-    from uavsurv_envs.vector import make_vector_env
-
     env = cfg["env"]
-    slots = min(n_episodes, max_slots)
-    venv = make_vector_env(
-        env, slots, seed, **{k: _tuples(v) for k, v in cfg["env_kwargs"].items()}
-    )
-    features = features_for(cfg)
+    venv, slots, features, agent_index = evaluation_env(cfg, n_episodes, seed, max_slots)
     a = venv.n_uavs
-    agent_index = np.tile(np.arange(a), slots)
     masked = str(cfg.get("algo", "")).lower() in MASKED_ALGOS
     obs, infos = venv.reset()
     results: dict[int, dict[str, Any]] = {}
@@ -427,17 +495,7 @@ def evaluate_batched(
         actions = np.asarray(actions).reshape(slots, a)
         seeds = infos["episode_seed"]
         obs, _, _, _, infos = venv.step(actions.astype(np.int64))
-        if "done_slots" in infos:
-            for j, k in enumerate(infos["done_slots"].tolist()):
-                s = int(seeds[k])
-                if s < seed + n_episodes:
-                    row = {
-                        "seed": s,
-                        "return": float(infos["final_return"][j]),
-                        "length": int(infos["final_length"][j]),
-                    }
-                    row.update(infos["final_info"][j])
-                    results[s] = row
+        record_finished(results, infos, seeds, seed, n_episodes)
     return [results[s] for s in sorted(results)]
 
 

@@ -308,26 +308,14 @@ class RLlibPolicy(TrainedPolicy):
         super().__init__(cfg)
         self.module = module
         self.deterministic = bool(deterministic)
-        self._env: Any = None
-        self._rng = np.random.default_rng()
 
-    def reset(self, env: Any, seed: int | None = None) -> None:
-        self.check_env(env)
-        self._env = env
-        self._agents = list(env.possible_agents)
-        self._rng = self.make_rng(seed)
-
-    def act(
-        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
-    ) -> dict[str, int]:
-        if self._env is None:
-            raise RuntimeError("call reset(env, seed) before act()")
+    def _moves(
+        self, live: list[str], observations: Mapping[str, Any],
+        infos: Mapping[str, Mapping[str, Any]],
+    ) -> dict[str, int]:  # fmt: skip
         import torch
         from ray.rllib.core.columns import Columns
 
-        live = [a for a in self._agents if a in observations]
-        if not live:
-            return {}
         items = [rllib_observation(self.env_name, observations[a], infos[a]["action_mask"])
                  for a in live]  # fmt: skip
         batch = {Columns.OBS: {key: torch.as_tensor(np.stack([i[key] for i in items]))

@@ -133,19 +133,20 @@ class MaskedPPOTorchRLModule(DefaultPPOTorchRLModule):
             )
         return {**batch, Columns.OBS: obs[OBSERVATIONS]}, obs[MASK]
 
-    @override(DefaultPPOTorchRLModule)
-    def _forward(self, batch: dict[str, Any], **kwargs: Any) -> dict[str, Any]:
+    def _masked(self, forward: Any, batch: dict[str, Any], **kwargs: Any) -> dict[str, Any]:
+        """``forward`` (the default module's pass) on the observations, its logits masked."""
         inner, mask = self._split(batch)
-        out = super()._forward(inner, **kwargs)
+        out = forward(inner, **kwargs)
         out[Columns.ACTION_DIST_INPUTS] = masked_logits(out[Columns.ACTION_DIST_INPUTS], mask)
         return out
 
     @override(DefaultPPOTorchRLModule)
+    def _forward(self, batch: dict[str, Any], **kwargs: Any) -> dict[str, Any]:
+        return self._masked(super()._forward, batch, **kwargs)
+
+    @override(DefaultPPOTorchRLModule)
     def _forward_train(self, batch: dict[str, Any], **kwargs: Any) -> dict[str, Any]:
-        inner, mask = self._split(batch)
-        out = super()._forward_train(inner, **kwargs)
-        out[Columns.ACTION_DIST_INPUTS] = masked_logits(out[Columns.ACTION_DIST_INPUTS], mask)
-        return out
+        return self._masked(super()._forward_train, batch, **kwargs)
 
     @override(ValueFunctionAPI)
     def compute_values(self, batch: dict[str, Any], embeddings: Any | None = None) -> Any:
