@@ -1,4 +1,5 @@
-"""The multi-scale observation env's parameters (defined once) and its validated config.
+"""The multi-scale observation env's parameters (defined once) and its validated config,
+:class:`MultiScaleConfig` (also importable as ``ObservationConfig``, its earlier name).
 
 :data:`PARAMS` is the single source of every argument of ``observation_v0.parallel_env``: the
 env constructor's signature, EzPickle, the vector env, the coordinator, the evaluation CLI's
@@ -192,13 +193,13 @@ def _finish(values: dict[str, Any]) -> dict[str, Any]:
     return values
 
 
-class _ObservationConfigBase:
-    """Derived quantities of an :class:`ObservationConfig` (fields: :data:`PARAMS`)."""
+class _MultiScaleConfigBase:
+    """Derived quantities of a :class:`MultiScaleConfig` (fields: :data:`PARAMS`)."""
 
     comm_range: float
 
     @classmethod
-    def create(cls, **kwargs: Any) -> ObservationConfig:
+    def create(cls, **kwargs: Any) -> MultiScaleConfig:
         """Validate ``kwargs`` (the env's arguments; missing ones take their defaults);
         ``start`` is normalised to ``"root"``, ``"random_leaves"`` or a tuple of
         ``(depth, row, column)`` triples.
@@ -230,10 +231,13 @@ class _ObservationConfigBase:
         return not math.isinf(self.comm_range)
 
 
-ObservationConfig = _params.make_config(
-    "ObservationConfig",
+MultiScaleConfig = _params.make_config(
+    "MultiScaleConfig",
     PARAMS,
-    _ObservationConfigBase,
+    _MultiScaleConfigBase,
     "All settings of the multi-scale observation env, validated and frozen (build with "
-    "``ObservationConfig.create``; fields: :data:`PARAMS`).",
+    "``MultiScaleConfig.create``; fields: :data:`PARAMS`).",
 )
+
+ObservationConfig = MultiScaleConfig
+"""Alias of :class:`MultiScaleConfig`, its name up to uavsurv 0.3.0 (code and pickles use it)."""

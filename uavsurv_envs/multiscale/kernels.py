@@ -1,9 +1,11 @@
 """Compiled step of the multi-scale observation core (numba), bit-identical to the numpy one.
 
-:class:`~uavsurv_envs.multiscale.core.ObservationCore` with ``kernel="numba"`` (the default when
-numba imports) runs its step, its sensing and its observations through the functions here; with
-``kernel="numpy"`` it runs the numpy reference, which the property test
-(``tests/envs/multiscale/test_compiled.py``) compares against episode for episode, bit for bit.
+:class:`~uavsurv_envs.multiscale.core.MultiScaleCore` with ``kernel="numba"`` (the default when
+numba imports) runs its step, its sensing and its observations through the functions here
+(called by :class:`~uavsurv_envs.multiscale.compiled.CompiledStep`); with ``kernel="numpy"``
+it runs the numpy reference (:mod:`.stages`, :mod:`.reward`, :mod:`.features`), which the
+property test (``tests/envs/multiscale/test_compiled.py``) compares against episode for
+episode, bit for bit.
 
 Bit-identity rules kept here:
 
@@ -56,7 +58,7 @@ def _pairwise_sum(a, lo, n):
     """``np.add.reduce`` of the float64 row ``a[lo:lo + n]`` for ``n <= 128`` (PW_BLOCKSIZE),
     to the last bit: sequential below 8 values, else 8 accumulators combined pairwise, then
     the rest. Longer rows (numpy halves them recursively) are summed by numpy itself, after
-    the kernel (:meth:`ObservationCore._advance_compiled`)."""
+    the kernel (:meth:`.compiled.CompiledStep.advance`, :func:`.reward.reward_and_psi`)."""
     if n < 8:
         res = -0.0
         for i in range(n):
@@ -91,7 +93,7 @@ def sense(slots, t, uav_node, targets, normal, n_off, uniform, ntab, ftab, fp, i
     Row ``r`` of ``normal``/``uniform`` belongs to ``slots[r]``; the measurement noise of UAV
     ``i`` and target ``j`` is ``normal[r, n_off + 2 (i B + j) + c]``, the missed detections
     ``uniform[r, i B + j]`` and the false alarms ``uniform[r, A B + 4 i + c]`` (the layout of
-    :meth:`ObservationCore._sense`).
+    :meth:`.draws.StepDraws.start` and :func:`.stages.sense`).
     """
     a = uav_node.shape[1]
     b = targets.shape[1]
@@ -187,7 +189,8 @@ def sense(slots, t, uav_node, targets, normal, n_off, uniform, ntab, ftab, fp, i
 def advance(actions, t, uav_node, targets, normal, uniform, ntab, ftab, fp, ip,
             seen, observed, best, best_uav, team_z, team_t, uav_z, uav_t, in_range,
             upsilon, psi, cost, obs_counts, uav_depth, rewards):  # fmt: skip
-    """One step of every episode (:meth:`ObservationCore._advance`, section 6.2, Fig. 6.2).
+    """One step of every episode (section 6.2, Fig. 6.2), the twin of
+    :meth:`MultiScaleCore._advance`'s stages.
 
     Moves (unavailable ones keep the UAV in place), target motion with reflection (Eq. 3.2),
     sensing (:func:`sense`), the team reward ``g_t = (1/B) Σ_j (α O_j + (1 - α) ŝ_j)``
@@ -253,7 +256,7 @@ def advance(actions, t, uav_node, targets, normal, uniform, ntab, ftab, fp, ip,
 @_njit
 def observations(uav_node, t, team_z, team_t, uav_z, uav_t, in_range, own, mate, fp, ip, out):
     """Every UAV's flat observation into ``out`` ``(n, A, obs_dim)`` float32 (layout in
-    :mod:`.views`; :meth:`ObservationCore.observations`): own node and mask rows of ``own``,
+    :mod:`.views`; :func:`.features.observations`): own node and mask rows of ``own``,
     the picture (known, x/width, y/height clipped, age/E), the teammates' rows of ``mate``."""
     n, a = uav_node.shape
     b = team_t.shape[1]

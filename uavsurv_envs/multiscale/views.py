@@ -1,7 +1,8 @@
 """Observation and state spaces of the multi-scale observation environment, and their layout.
 
 Observation of one UAV, a flat ``float32`` vector in [0, 1] of length
-``4 + 14 + 4 B + 4 (A - 1)`` (built by :meth:`ObservationCore.observations`):
+``4 + 14 + 4 B + 4 (A - 1)`` (built by :func:`.features.observations` and its compiled twin,
+:meth:`MultiScaleCore.observations` calls one of them):
 
 ==========================  ==========================================================
 slice                       content
@@ -29,12 +30,15 @@ from __future__ import annotations
 import numpy as np
 from gymnasium import spaces
 
-from uavsurv_envs.multiscale.config import ObservationConfig
-from uavsurv_envs.multiscale.core import OWN_FEATURES, TARGET_FEATURES, TEAMMATE_FEATURES
+from uavsurv_envs.multiscale.config import MultiScaleConfig
 from uavsurv_envs.multiscale.quadtree import N_MOVES
 
+OWN_FEATURES = 4  # normalised depth, x, y of the FOV centre, resolution s
+TARGET_FEATURES = 4  # known, x, y, age
+TEAMMATE_FEATURES = 4  # in range, normalised depth, x, y
 
-def observation_size(config: ObservationConfig) -> int:
+
+def observation_size(config: MultiScaleConfig) -> int:
     """Length of one UAV's flat observation vector."""
     return (
         OWN_FEATURES
@@ -44,7 +48,7 @@ def observation_size(config: ObservationConfig) -> int:
     )
 
 
-def observation_slices(config: ObservationConfig) -> dict[str, slice]:
+def observation_slices(config: MultiScaleConfig) -> dict[str, slice]:
     """Named slices of the flat observation: own, action_mask, targets, teammates."""
     t0 = OWN_FEATURES + N_MOVES
     t1 = t0 + TARGET_FEATURES * config.n_targets
@@ -56,7 +60,7 @@ def observation_slices(config: ObservationConfig) -> dict[str, slice]:
     }
 
 
-def observation_space(config: ObservationConfig) -> spaces.Space:
+def observation_space(config: MultiScaleConfig) -> spaces.Space:
     """``Box(0, 1, (obs_size,), float32)``, or a Dict with ``observation`` and ``action_mask``
     (``Box(0, 1, (14,), int8)``) when ``config.action_mask_in_obs``."""
     box = spaces.Box(0.0, 1.0, (observation_size(config),), np.float32)
@@ -65,10 +69,15 @@ def observation_space(config: ObservationConfig) -> spaces.Space:
     return spaces.Dict({"observation": box, "action_mask": spaces.Box(0, 1, (N_MOVES,), np.int8)})
 
 
-def state_space(config: ObservationConfig) -> spaces.Box:
+def state_size(config: MultiScaleConfig) -> int:
+    """Length of ``state()``: ``1 + 4 A + 8 B``."""
+    return 1 + OWN_FEATURES * config.n_uavs + (4 + TARGET_FEATURES) * config.n_targets
+
+
+def state_space(config: MultiScaleConfig) -> spaces.Box:
     """Bounds of ``state()``: [0, 1] except the true target velocities (unbounded)."""
     a, b = config.n_uavs, config.n_targets
-    size = 1 + OWN_FEATURES * a + 4 * b + TARGET_FEATURES * b
+    size = state_size(config)
     low = np.zeros(size, dtype=np.float32)
     high = np.ones(size, dtype=np.float32)
     truth = 1 + OWN_FEATURES * a
