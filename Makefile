@@ -30,9 +30,11 @@ test: $(VENV)/.test-installed
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
 
+## lint: ruff (lint and format) over the tree, mypy over uavsurv_envs ([tool.mypy] in pyproject.toml)
 lint: $(VENV)/.test-installed
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
+	$(BIN)/mypy uavsurv_envs
 
 bench: $(VENV)/.test-installed
 	$(BIN)/pip install --quiet -e ".[bench]"

@@ -57,7 +57,7 @@ Version history
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+from typing import Any
 
 import gymnasium
 import numpy as np
@@ -134,7 +134,10 @@ def observation_coordinator_obs(
 class _Coordinator(gymnasium.Env):
     """A single agent choosing the moves of all UAVs of a wrapped ParallelEnv."""
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["human", "rgb_array"], "render_fps": 5}
+    metadata: dict[str, Any] = {  # noqa: RUF012  (declared so by gymnasium's Env)
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 5,
+    }
     parallel_env: Any
 
     def __init__(self, parallel_env: Any, n_actions: int) -> None:
@@ -203,7 +206,7 @@ class _Coordinator(gymnasium.Env):
         """The wrapped ParallelEnv's ``state()``."""
         return self.parallel_env.state()
 
-    def render(self) -> np.ndarray | None:
+    def render(self) -> np.ndarray | None:  # type: ignore[override]  # gymnasium's: a TypeVar
         """The ParallelEnv's frame."""
         return self.parallel_env.render()
 
@@ -284,7 +287,7 @@ class _CoordinatorVectorEnv(gymnasium.vector.VectorEnv):
     one draws ``s`` from OS entropy). A list of seeds and ``options`` are not supported.
     """
 
-    metadata: ClassVar[dict[str, Any]] = {
+    metadata: dict[str, Any] = {  # noqa: RUF012  (declared so by gymnasium's VectorEnv)
         "autoreset_mode": gymnasium.vector.AutoresetMode.SAME_STEP,
         "render_modes": [],
     }

@@ -112,10 +112,12 @@ from __future__ import annotations
 
 from typing import Any
 
+from pettingzoo import AECEnv
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from uavsurv_envs._core.params import doc_table
+from uavsurv_envs._core.signature import same_signature
 from uavsurv_envs.multiscale.config import PARAMS, ObservationConfig
 from uavsurv_envs.multiscale.env import MultiScaleObservationEnv
 
@@ -124,17 +126,20 @@ __doc__ = __doc__.replace("{arguments}", doc_table(PARAMS))
 __all__ = ["MultiScaleObservationEnv", "ObservationConfig", "env", "parallel_env", "raw_env"]
 
 
+@same_signature(MultiScaleObservationEnv)
 def parallel_env(**kwargs: Any) -> MultiScaleObservationEnv:
     """The native ParallelEnv (arguments in the module docstring)."""
     return MultiScaleObservationEnv(**kwargs)
 
 
-def raw_env(**kwargs: Any):
+@same_signature(MultiScaleObservationEnv)
+def raw_env(**kwargs: Any) -> AECEnv:
     """The AEC view without wrappers (``parallel_to_aec``)."""
     return parallel_to_aec(MultiScaleObservationEnv(**kwargs))
 
 
-def env(**kwargs: Any):
+@same_signature(MultiScaleObservationEnv)
+def env(**kwargs: Any) -> AECEnv:
     """The AEC environment with PettingZoo's usual ``OrderEnforcingWrapper``.
 
     (No ``AssertOutOfBoundsWrapper``: the env itself raises ``ValueError`` for an action outside

@@ -177,10 +177,14 @@ Version history
 
 from __future__ import annotations
 
+from typing import Any
+
+from pettingzoo import AECEnv
 from pettingzoo.utils import wrappers
 from pettingzoo.utils.conversions import parallel_to_aec
 
 from uavsurv_envs._core.params import doc_table
+from uavsurv_envs._core.signature import same_signature
 from uavsurv_envs.search.config import PARAMS, SearchConfig
 from uavsurv_envs.search.env import CooperativeSearchEnv
 
@@ -189,17 +193,20 @@ __doc__ = __doc__.replace("{arguments}", doc_table(PARAMS))
 __all__ = ["CooperativeSearchEnv", "SearchConfig", "env", "parallel_env", "raw_env"]
 
 
-def parallel_env(**kwargs) -> CooperativeSearchEnv:
+@same_signature(CooperativeSearchEnv)
+def parallel_env(**kwargs: Any) -> CooperativeSearchEnv:
     """The ParallelEnv (the native interface)."""
     return CooperativeSearchEnv(**kwargs)
 
 
-def raw_env(**kwargs):
+@same_signature(CooperativeSearchEnv)
+def raw_env(**kwargs: Any) -> AECEnv:
     """The AEC env without wrappers, derived from the ParallelEnv."""
     return parallel_to_aec(CooperativeSearchEnv(**kwargs))
 
 
-def env(**kwargs):
+@same_signature(CooperativeSearchEnv)
+def env(**kwargs: Any) -> AECEnv:
     """The AEC env with PettingZoo's order-enforcing wrapper. (``AssertOutOfBoundsWrapper`` is
     left out: the env itself raises a ``ValueError`` naming the agent and the bad action.)"""
     aec = raw_env(**kwargs)

@@ -68,7 +68,7 @@ Version history
 from __future__ import annotations
 
 import time
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -76,7 +76,13 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
-from uavsurv_envs.vector import ObservationVectorEnv, SearchVectorEnv
+from uavsurv_envs.vector import ObservationVectorEnv, SearchVectorEnv, entropy_seed
+
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
+
+    from uavsurv_envs.multiscale.env import ObservationArguments
+    from uavsurv_envs.search.env import SearchArguments
 
 __all__ = ["ObservationTorchRLEnv", "SearchTorchRLEnv", "VectorTorchRLEnv", "make_torchrl_env"]
 
@@ -111,10 +117,11 @@ class VectorTorchRLEnv(EnvBase):
         self._next_seed: int | None = None  # base seed of the next full reset (set_seed)
         self._started = False
         # the vector env's latest returned (post-auto-reset) arrays: what _reset hands over
-        self._obs: np.ndarray | None = None
-        self._mask: np.ndarray | None = None
-        self._state: np.ndarray | None = None
-        self._seed: np.ndarray | None = None
+        # (empty until the first reset, which every step follows)
+        self._obs: np.ndarray = np.empty(0)
+        self._mask: np.ndarray = np.empty(0)
+        self._state: np.ndarray = np.empty(0)
+        self._seed: np.ndarray = np.empty(0)
         self._pending = np.zeros(self.n_envs, dtype=bool)  # restarted, not yet handed over
         self.last_finished: list[dict[str, Any]] = []
         """The episodes the last step ended: ``seed``, ``return`` (the env's undiscounted team
@@ -171,7 +178,7 @@ class VectorTorchRLEnv(EnvBase):
     def _set_seed(self, seed: int | None) -> None:
         """Base seed of the next full reset (``None``: fresh OS entropy, as the vector env)."""
         if seed is None:
-            seed = int(np.random.SeedSequence().entropy % (2**31))
+            seed = entropy_seed()
         self._next_seed = int(seed)
 
     # -- reset and step ---------------------------------------------------------------------------
@@ -319,25 +326,18 @@ class SearchTorchRLEnv(VectorTorchRLEnv):
     """
 
     def __init__(self, n_envs: int = 1, seed: int | None = None, device: Any = "cpu",
-                 **env_kwargs: Any) -> None:  # fmt: skip
+                 **env_kwargs: Unpack[SearchArguments]) -> None:  # fmt: skip
         super().__init__(SearchVectorEnv(n_envs=n_envs, seed=seed, **env_kwargs), device=device)
 
 
 class ObservationTorchRLEnv(VectorTorchRLEnv):
-    """``n_envs`` episodes of ``uavsurv/observation-v0`` as one TorchRL env (module docstring).
-
-    Args:
-        n_envs: episodes (the batch size).
-        seed: base seed (:mod:`uavsurv_envs.vector`), ``None`` for OS entropy.
-        device: torch device of the outputs.
-        **env_kwargs: the ParallelEnv's arguments.
-    """
+    """``n_envs`` episodes of ``uavsurv/observation-v0`` as one TorchRL env (module docstring);
+    arguments as :class:`SearchTorchRLEnv`'s (``**env_kwargs``: the observation env's)."""
 
     def __init__(self, n_envs: int = 1, seed: int | None = None, device: Any = "cpu",
-                 **env_kwargs: Any) -> None:  # fmt: skip
-        super().__init__(
-            ObservationVectorEnv(n_envs=n_envs, seed=seed, **env_kwargs), device=device
-        )
+                 **env_kwargs: Unpack[ObservationArguments]) -> None:  # fmt: skip
+        venv = ObservationVectorEnv(n_envs=n_envs, seed=seed, **env_kwargs)
+        super().__init__(venv, device=device)
 
 
 def make_torchrl_env(env: str, n_envs: int = 1, seed: int | None = None, device: Any = "cpu",

@@ -70,7 +70,7 @@ from __future__ import annotations
 import functools
 import time
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 from gymnasium import spaces
@@ -95,11 +95,23 @@ __all__ = [
     "to_sb3",
 ]
 
+if TYPE_CHECKING:
+    from typing_extensions import Unpack
+
+    from uavsurv_envs.multiscale.env import ObservationArguments
+    from uavsurv_envs.search.env import SearchArguments
+
+
+def entropy_seed() -> int:
+    """A seed from OS entropy, below 2**31 (what ``seed=None`` stands for)."""
+    entropy = np.random.SeedSequence().entropy  # an int when drawn from the OS
+    return int(cast(int, entropy) % (2**31))
+
 
 def _base_seed(seed: int | None) -> int:
     seed = check_seed("seed", seed, MAX_SEED)
     if seed is None:
-        return int(np.random.SeedSequence().entropy % (2**31))
+        return entropy_seed()
     return seed
 
 
@@ -132,7 +144,7 @@ class _BatchedVectorEnv:
         self.render_mode: str | None = None
         shape = self._obs_shape(self.config)
         self.single_observation_space = spaces.Box(0.0, 1.0, shape, np.float32)
-        self.single_action_space = spaces.Discrete(self.n_actions)
+        self.single_action_space: spaces.Discrete = spaces.Discrete(self.n_actions)
         self.seed_base = _base_seed(seed)
         self.episode_index = np.zeros(self.n_envs, dtype=np.int64)  # episodes started per slot
         self.episode_seed = np.zeros(self.n_envs, dtype=np.int64)
@@ -252,6 +264,11 @@ class SearchVectorEnv(_BatchedVectorEnv):
     config_class = SearchConfig
     core_class = SearchCore
 
+    def __init__(
+        self, n_envs: int = 1, seed: int | None = None, **env_kwargs: Unpack[SearchArguments]
+    ) -> None:
+        super().__init__(n_envs, seed, **env_kwargs)
+
     @staticmethod
     def _obs_shape(config: Any) -> tuple[int, ...]:
         return (len(channels(config)), *config.grid_shape)
@@ -260,11 +277,8 @@ class SearchVectorEnv(_BatchedVectorEnv):
 class ObservationVectorEnv(_BatchedVectorEnv):
     """``n_envs`` multi-scale observation episodes (``uavsurv/observation-v0``) stepped together.
 
-    Args:
-        n_envs: number of episodes (slots) in the batch, 1 to 2**20; their arrays must fit the
-            memory budget (:mod:`uavsurv_envs._core.params`), checked before allocating.
-        seed: base seed (module docstring), ``None`` for OS entropy.
-        **env_kwargs: the ParallelEnv's arguments (validated by :class:`ObservationConfig`).
+    Arguments as :class:`SearchVectorEnv`'s; ``**env_kwargs`` are the observation ParallelEnv's
+    (validated by :class:`ObservationConfig`).
     """
 
     env_name = "observation"
@@ -274,7 +288,9 @@ class ObservationVectorEnv(_BatchedVectorEnv):
 
     draw_ahead = 16
 
-    def __init__(self, n_envs: int = 1, seed: int | None = None, **env_kwargs: Any) -> None:
+    def __init__(
+        self, n_envs: int = 1, seed: int | None = None, **env_kwargs: Unpack[ObservationArguments]
+    ) -> None:
         super().__init__(n_envs, seed, **env_kwargs)
         # Every episode gets a new generator at its reset, so each slot may draw its step noise
         # for several steps at once (the same numbers, fewer generator calls).
@@ -285,7 +301,7 @@ class ObservationVectorEnv(_BatchedVectorEnv):
         return (observation_size(config),)
 
 
-VECTOR_ENVS: dict[str, type[_BatchedVectorEnv]] = {
+VECTOR_ENVS: dict[str, type[SearchVectorEnv] | type[ObservationVectorEnv]] = {
     "search": SearchVectorEnv,
     "observation": ObservationVectorEnv,
 }

@@ -152,7 +152,8 @@ def _write_gif(imageio: Any, tmp: Path, frames: Iterable[np.ndarray], fps: float
     with v3.imopen(tmp, "w", plugin="pillow", extension=".gif") as file:
         for frame in _checked(frames):
             # pillow takes the duration of a frame in milliseconds; loop=0: forever.
-            file.write(frame, is_batch=False, duration=1000.0 / fps, loop=0)
+            # (pillow's keywords; imageio's typed plugin base names none of them)
+            file.write(frame, is_batch=False, duration=1000.0 / fps, loop=0)  # type: ignore[call-arg]
             n += 1
     return n  # the plugin saves the file on closing (nothing when there is no frame)
 

@@ -170,9 +170,9 @@ def check_seed(name: str, value: Any, high: int | None = None) -> int | None:
     if value is None:
         return None
     value = _scalar(value)
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 0:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral) or int(value) < 0:
         raise ValueError(f"{name} must be a non-negative integer or None, got {short_repr(value)}")
-    if high is not None and value > high:
+    if high is not None and int(value) > high:
         raise ValueError(f"{name} must be <= {high}, got {value}")
     return int(value)
 
@@ -239,7 +239,7 @@ def check_action(agent: str, value: Any, n: int) -> int:
     if type(value) is int and 0 <= value < n:  # the common case, without the ABC check
         return value
     ok = (
-        isinstance(value, numbers.Integral) and not isinstance(value, bool) and 0 <= value < n
+        isinstance(value, numbers.Integral) and not isinstance(value, bool) and 0 <= int(value) < n
     ) or (
         getattr(value, "shape", None) in ((), (1,))
         and getattr(getattr(value, "dtype", None), "kind", "") in ("i", "u")

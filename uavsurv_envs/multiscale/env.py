@@ -5,9 +5,10 @@ Documentation of the environment: :mod:`uavsurv_envs.observation_v0`.
 
 from __future__ import annotations
 
+import math
 import warnings
 from collections.abc import Mapping
-from typing import Any, ClassVar, NamedTuple
+from typing import TYPE_CHECKING, Any, ClassVar, NamedTuple, TypedDict
 
 import numpy as np
 from gymnasium import spaces
@@ -16,12 +17,16 @@ from pettingzoo import ParallelEnv
 
 from uavsurv_envs._core import params
 from uavsurv_envs._core.names import agent_names
+from uavsurv_envs._core.params import DEFAULT_KERNEL
 from uavsurv_envs._core.render import HumanWindow
 from uavsurv_envs._core.validation import check_action, check_action_dict, check_seed
 from uavsurv_envs.multiscale.config import PARAMS, ObservationConfig
 from uavsurv_envs.multiscale.core import ObservationCore
 from uavsurv_envs.multiscale.quadtree import MOVE_STAY, N_MOVES, QuadTree
 from uavsurv_envs.multiscale.views import observation_space, state_space
+
+if TYPE_CHECKING:
+    from uavsurv_envs.multiscale.renderer import ObservationRenderer
 
 _MISSING = object()
 
@@ -40,6 +45,34 @@ class Measurements(NamedTuple):
     positions: np.ndarray
     times: np.ndarray
     t: int
+
+
+# <arguments observation>: written by `python -m tools.signatures` from PARAMS; do not edit
+class ObservationArguments(TypedDict, total=False):
+    """The keyword arguments of the observation env (types only; defaults and docs: ``PARAMS``),
+    for ``**kwargs: Unpack[ObservationArguments]``."""
+
+    scenario: str | None
+    region_size: tuple[float, float]
+    depth: int
+    n_uavs: int
+    n_targets: int
+    alpha: float
+    max_cycles: int
+    start: str | list[tuple[int, int, int]]
+    target_speed: float
+    process_noise: float
+    obs_noise: float
+    p_detect: float
+    false_alarm_rate: float
+    comm_range: float
+    action_mask_in_obs: bool
+    info_format: str
+    render_mode: str | None
+    kernel: str
+
+
+# </arguments>
 
 
 class MultiScaleObservationEnv(ParallelEnv, EzPickle):
@@ -61,19 +94,51 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         "render_fps": 10,
     }
 
-    def __init__(self, **kwargs: Any) -> None:
-        """Build the env; the keyword arguments are
-        :data:`~uavsurv_envs.multiscale.config.PARAMS` (documented in
-        :mod:`uavsurv_envs.observation_v0`)."""
-        EzPickle.__init__(self, **kwargs)
-        self.config = ObservationConfig.create(**kwargs)
+    if TYPE_CHECKING:
+        # <signature observation>: written by `python -m tools.signatures` from PARAMS; do not edit
+        def __init__(
+            self,
+            *,
+            scenario: str | None = None,
+            region_size: tuple[float, float] = (4096.0, 4096.0),
+            depth: int = 5,
+            n_uavs: int = 3,
+            n_targets: int = 8,
+            alpha: float = 0.5,
+            max_cycles: int = 1000,
+            start: str | list[tuple[int, int, int]] = "root",
+            target_speed: float = 5.0,
+            process_noise: float = 0.1,
+            obs_noise: float = 1.0,
+            p_detect: float = 1.0,
+            false_alarm_rate: float = 0.0,
+            comm_range: float = math.inf,
+            action_mask_in_obs: bool = False,
+            info_format: str = "arrays",
+            render_mode: str | None = None,
+            kernel: str = DEFAULT_KERNEL,
+        ) -> None: ...
+
+        # </signature>
+    else:
+
+        def __init__(self, **kwargs: Any) -> None:
+            """Build the env; the keyword arguments are
+            :data:`~uavsurv_envs.multiscale.config.PARAMS` (documented in
+            :mod:`uavsurv_envs.observation_v0`)."""
+            EzPickle.__init__(self, **kwargs)
+            self._build(ObservationConfig.create(**kwargs))
+
+    def _build(self, config: ObservationConfig) -> None:
+        """The constructor's work once the arguments are validated (``config``)."""
+        self.config = config
         self.render_mode = self.config.render_mode
         self.core = ObservationCore(self.config, n_envs=1)
         self.tree: QuadTree = self.core.tree
         self.possible_agents = agent_names(self.config.n_uavs)
         self.agents: list[str] = []
         obs_space = observation_space(self.config)
-        act_space = spaces.Discrete(N_MOVES)
+        act_space: spaces.Discrete = spaces.Discrete(N_MOVES)
         self.observation_spaces = dict.fromkeys(self.possible_agents, obs_space)
         self.action_spaces = dict.fromkeys(self.possible_agents, act_space)
         self.state_space = state_space(self.config)
@@ -97,7 +162,7 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         self.last_episode: dict[str, Any] | None = None
         """The ``episode`` statistics of the last finished episode (with ``info_format=
         "arrays"`` the only place they are given)."""
-        self._renderer = None
+        self._renderer: ObservationRenderer | None = None
         self._window: HumanWindow | None = None
 
     # -- copies ---------------------------------------------------------------------------------
@@ -265,7 +330,7 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
 
     # -- rendering ------------------------------------------------------------------------------
 
-    def _get_renderer(self):
+    def _get_renderer(self) -> ObservationRenderer:
         if self._renderer is None:
             from uavsurv_envs.multiscale.renderer import ObservationRenderer
 
@@ -295,4 +360,4 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
             self._window = None
 
 
-MultiScaleObservationEnv.__init__.__signature__ = params.signature(PARAMS)  # type: ignore[attr-defined]
+MultiScaleObservationEnv.__init__.__signature__ = params.signature(PARAMS)  # type: ignore[attr-defined, unused-ignore]

@@ -218,4 +218,5 @@ def _uav_swatch(i: int, d: int, depth: int):
 
 
 def _dark(colour) -> tuple[int, int, int]:
-    return tuple(int(x * 0.6) for x in colour)
+    r, g, b = (int(x * 0.6) for x in colour)
+    return r, g, b

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Any, ClassVar
+import math
+from collections.abc import Mapping
+from typing import TYPE_CHECKING, Any, ClassVar, TypedDict
 
 import numpy as np
 from gymnasium import spaces
@@ -11,6 +13,7 @@ from pettingzoo import ParallelEnv
 
 from uavsurv_envs._core import params
 from uavsurv_envs._core.names import agent_names
+from uavsurv_envs._core.params import DEFAULT_KERNEL
 from uavsurv_envs._core.validation import (
     check_action,
     check_action_dict,
@@ -24,8 +27,64 @@ from uavsurv_envs.search.core import N_ACTIONS, SearchCore
 from uavsurv_envs.search.occupancy import prob_from_logodds
 from uavsurv_envs.search.views import channels
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from uavsurv_envs.search.renderer import SearchRenderer
+
 _NEIGHBOUR_CACHE_SIZE = 4096
 _WHOLE_LINKS_MAX = 16  # see CooperativeSearchEnv._neighbour_names
+
+
+# <arguments search>: written by `python -m tools.signatures` from PARAMS; do not edit
+class SearchArguments(TypedDict, total=False):
+    """The keyword arguments of the search env (types only; defaults and docs: ``PARAMS``),
+    for ``**kwargs: Unpack[SearchArguments]``."""
+
+    scenario: str | None
+    grid_shape: tuple[int, int]
+    n_uavs: int
+    n_targets: int
+    target_cells: list[tuple[int, int]] | None
+    start: str | list[tuple[int, int]]
+    ground_station: tuple[int, int] | None
+    p: float
+    q: float
+    sensors: list[tuple[float, float]] | None
+    theta_plus: float
+    max_cycles: int | None
+    comm_range: float
+    zero_range: str
+    relay: str
+    merge: str
+    wiog_weight: float
+    avg_unvisited: str
+    merge_receivers: str
+    merge_simultaneous: str
+    comm_topology: str
+    packet_loss: float
+    comm_delay: int
+    uav_failure_prob: float
+    flight_time: int | None
+    recharge_steps: int
+    region_mask: ArrayLike | None
+    no_fly_cells: list[tuple[int, int]] | None
+    occluded_cells: list[tuple[int, int]] | None
+    occluded_p: float
+    occluded_q: float
+    termination: str
+    reward_correct: float
+    penalty_false: float
+    penalty_time: float
+    state_targets: bool
+    action_mask_in_obs: bool
+    info_format: str
+    kernel: str
+    render_mode: str | None
+    render_map: str
+
+
+# </arguments>
 
 
 class CooperativeSearchEnv(ParallelEnv, EzPickle):
@@ -51,11 +110,67 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         "render_fps": 5,
     }
 
-    def __init__(self, **kwargs: Any) -> None:
-        """Build the env; the keyword arguments are :data:`~uavsurv_envs.search.config.PARAMS`
-        (documented in :mod:`uavsurv_envs.search_v0`)."""
-        EzPickle.__init__(self, **kwargs)
-        self.config = SearchConfig.create(**kwargs)
+    if TYPE_CHECKING:
+        # <signature search>: written by `python -m tools.signatures` from PARAMS; do not edit
+        def __init__(
+            self,
+            *,
+            scenario: str | None = None,
+            grid_shape: tuple[int, int] = (10, 10),
+            n_uavs: int = 2,
+            n_targets: int = 1,
+            target_cells: list[tuple[int, int]] | None = None,
+            start: str | list[tuple[int, int]] = "random",
+            ground_station: tuple[int, int] | None = (0, 0),
+            p: float = 0.9,
+            q: float = 0.2,
+            sensors: list[tuple[float, float]] | None = None,
+            theta_plus: float = 0.99,
+            max_cycles: int | None = None,
+            comm_range: float = math.inf,
+            zero_range: str = "none",
+            relay: str = "none",
+            merge: str = "bu",
+            wiog_weight: float = 0.7,
+            avg_unvisited: str = "literal",
+            merge_receivers: str = "all",
+            merge_simultaneous: str = "fuse",
+            comm_topology: str = "uav",
+            packet_loss: float = 0.0,
+            comm_delay: int = 0,
+            uav_failure_prob: float = 0.0,
+            flight_time: int | None = None,
+            recharge_steps: int = 1,
+            region_mask: ArrayLike | None = None,
+            no_fly_cells: list[tuple[int, int]] | None = None,
+            occluded_cells: list[tuple[int, int]] | None = None,
+            occluded_p: float = 0.7,
+            occluded_q: float = 0.3,
+            termination: str = "any_holder",
+            reward_correct: float = 1.0,
+            penalty_false: float = 1.0,
+            penalty_time: float = 0.01,
+            state_targets: bool = False,
+            action_mask_in_obs: bool = False,
+            info_format: str = "arrays",
+            kernel: str = DEFAULT_KERNEL,
+            render_mode: str | None = None,
+            render_map: str = "uav_0",
+        ) -> None: ...
+
+        # </signature>
+    else:
+
+        def __init__(self, **kwargs: Any) -> None:
+            """Build the env; the keyword arguments are
+            :data:`~uavsurv_envs.search.config.PARAMS` (documented in
+            :mod:`uavsurv_envs.search_v0`)."""
+            EzPickle.__init__(self, **kwargs)
+            self._build(SearchConfig.create(**kwargs))
+
+    def _build(self, config: SearchConfig) -> None:
+        """The constructor's work once the arguments are validated (``config``)."""
+        self.config = config
         self.render_mode = self.config.render_mode
         self.core = SearchCore(self.config, n_envs=1)
         self._slot = 0  # this episode's index in the core (see SearchEpisodeBatch)
@@ -71,10 +186,12 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         box = spaces.Box(0.0, 1.0, (len(channels(self.config)), rows, cols), np.float32)
         if self.config.action_mask_in_obs:
             mask_space = spaces.Box(0, 1, (N_ACTIONS,), np.int8)
-            self._observation_space = spaces.Dict({"observation": box, "action_mask": mask_space})
+            self._observation_space: spaces.Box | spaces.Dict = spaces.Dict(
+                {"observation": box, "action_mask": mask_space}
+            )
         else:
             self._observation_space = box
-        self._action_space = spaces.Discrete(N_ACTIONS)
+        self._action_space: spaces.Discrete = spaces.Discrete(N_ACTIONS)
         self.state_space = spaces.Box(
             0.0, 1.0, (self.core.state_channels(), rows, cols), np.float32
         )
@@ -93,7 +210,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         self.last_episode: dict[str, Any] | None = None
         """The ``episode`` statistics of the last finished episode (with ``info_format=
         "arrays"`` the only place they are given)."""
-        self._renderer = None
+        self._renderer: SearchRenderer | None = None
 
     # ------------------------------------------------------------------ copies
     def __getstate__(self) -> dict[str, Any]:
@@ -188,7 +305,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
             float(rewards[0]), bool(terminated[0]), bool(truncated[0]), self.core.observations()[0]
         )
 
-    def _action_array(self, actions: dict[str, Any]) -> np.ndarray:
+    def _action_array(self, actions: Mapping[str, Any]) -> np.ndarray:
         """The validated ``(A,)`` int64 actions of a step."""
         if type(actions) is dict and len(actions) == len(self.agents) == len(self._index):
             # the common case: a plain dict of Python ints for every UAV (checked as below)
@@ -422,4 +539,4 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
             self._renderer = None
 
 
-CooperativeSearchEnv.__init__.__signature__ = params.signature(PARAMS)  # type: ignore[attr-defined]
+CooperativeSearchEnv.__init__.__signature__ = params.signature(PARAMS)  # type: ignore[attr-defined, unused-ignore]

@@ -67,7 +67,7 @@ class SearchRenderer:
         # Cells that cannot be entered: outside the region, or no-fly inside it.
         outside = np.zeros(rows * cols, dtype=bool)
         if cfg.region_mask is not None:
-            outside = ~np.array(cfg.region_mask, dtype=bool).reshape(-1)
+            outside = ~np.array(cfg.region_mask, dtype=np.bool_).reshape(-1)
         no_fly = ~np.asarray(core.enterable, dtype=bool) & ~outside
         occluded = np.asarray(core.occluded, dtype=bool)
         self.kinds = {"outside": outside.any(), "no_fly": no_fly.any(), "occluded": occluded.any()}
