@@ -14,6 +14,15 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+Observations = Mapping[str, Any]
+"""A step's observations, by live agent (what ``env.reset`` and ``env.step`` return)."""
+
+Infos = Mapping[str, Mapping[str, Any]]
+"""A step's infos, by agent."""
+
+Actions = dict[str, int]
+"""The actions of the next ``env.step``, by live agent."""
+
 _REGISTRY: dict[str, Callable[..., Policy]] = {}
 """Every registered policy by name: the scripted ones register when their module is imported
 (:mod:`baselines.policies`), others with :func:`register_policy` or
@@ -126,9 +135,7 @@ class Policy(ABC):
         """Start a new episode on ``env`` (already reset). ``seed`` seeds the policy's own RNG."""
 
     @abstractmethod
-    def act(
-        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
-    ) -> dict[str, int]:
+    def act(self, observations: Observations, infos: Infos) -> Actions:
         """Return the action of every live agent for the next step."""
 
     @staticmethod

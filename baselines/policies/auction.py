@@ -12,7 +12,7 @@ import numpy as np
 from uavsurv_envs.search.actions import STAY, Cell, action_towards
 from uavsurv_envs.validation import check_float
 
-from ..interface import register_policy
+from ..interface import Actions, Infos, Observations, register_policy
 from .common import CANDIDATE_TOL, SearchPolicy, neighbour_names
 
 __all__ = ["AuctionPolicy", "link_groups", "sequential_auction"]
@@ -187,12 +187,7 @@ class AuctionPolicy(SearchPolicy):
         it cannot go)."""
         return self.bid_values(self._paths.distances_from(cell), belief)
 
-    def _act(
-        self,
-        agents: list[str],
-        observations: Mapping[str, Any],
-        infos: Mapping[str, Mapping[str, Any]],
-    ) -> dict[str, int]:
+    def _act(self, agents: list[str], observations: Observations, infos: Infos) -> Actions:
         """Goals from this step's auctions; one move towards the goal for every UAV."""
         free = set(agents)
         cells = {a: self._cell(infos, a) for a in agents}

@@ -36,7 +36,7 @@ import numpy as np
 from uavsurv_envs.search.actions import STAY, Cell, action_towards
 
 from ..grid_paths import GridPaths
-from ..interface import Policy
+from ..interface import Actions, Infos, Observations, Policy
 
 GROUND_STATION = "ground_station"
 BATTERY_MARGIN = 1
@@ -222,9 +222,7 @@ class SearchPolicy(Policy):
     def _reset(self) -> None:
         """Per-algorithm initialisation (env, rng and agents are set)."""
 
-    def act(
-        self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
-    ) -> dict[str, int]:
+    def act(self, observations: Observations, infos: Infos) -> Actions:
         """The action of every live UAV: the battery guard's for those it controls, the
         algorithm's (:meth:`_act`) for the others."""
         live = self._live(observations)
@@ -243,12 +241,7 @@ class SearchPolicy(Policy):
         actions.update(overrides)
         return actions
 
-    def _act(
-        self,
-        agents: list[str],
-        observations: Mapping[str, Any],
-        infos: Mapping[str, Mapping[str, Any]],
-    ) -> dict[str, int]:
+    def _act(self, agents: list[str], observations: Observations, infos: Infos) -> Actions:
         """The algorithm's actions for ``agents`` (live, not under the battery guard, in index
         order)."""
         raise NotImplementedError

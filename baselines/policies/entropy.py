@@ -19,7 +19,7 @@ from uavsurv_envs._core.pcg64 import state_address
 from uavsurv_envs.search.actions import D_COL, D_ROW, Cell
 from uavsurv_envs.validation import check_float, check_int
 
-from ..interface import register_policy
+from ..interface import Actions, Infos, Observations, register_policy
 from .common import SearchPolicy
 from .dcs_kernels import _dcs_best, _dcs_step, _integers  # noqa: F401 (_integers: re-exported)
 from .entropy_tables import (
@@ -319,12 +319,7 @@ class DCSPolicy(SearchPolicy):
         self._intentions[agent] = []  # flying home: its look-ahead is void
         self._intent_len[self._index[agent]] = 0
 
-    def _act(
-        self,
-        agents: list[str],
-        observations: Mapping[str, Any],
-        infos: Mapping[str, Mapping[str, Any]],
-    ) -> dict[str, int]:
+    def _act(self, agents: list[str], observations: Observations, infos: Infos) -> Actions:
         """Every UAV's first move of its best look-ahead sequence, in index order."""
         if self._fused:
             return self._fused_act(agents, infos)

@@ -15,7 +15,7 @@ from uavsurv_envs.search.actions import Cell
 from uavsurv_envs.validation import check_bool, check_choice, check_float, check_int
 
 from ..follower import WaypointFollower
-from ..interface import register_policy
+from ..interface import Actions, Infos, Observations, register_policy
 from ..planning import METRICS, SOLVERS, solve_mtsp, solve_tsp
 from .common import CANDIDATE_TOL, GROUND_STATION, SearchPolicy, cells_of
 
@@ -252,12 +252,7 @@ class CCTPolicy(_PlannerPolicy):
             self._loops_left[i] = 0
             self._followers[i].clear()
 
-    def _act(
-        self,
-        agents: list[str],
-        observations: Mapping[str, Any],
-        infos: Mapping[str, Mapping[str, Any]],
-    ) -> dict[str, int]:
+    def _act(self, agents: list[str], observations: Observations, infos: Infos) -> Actions:
         """Next move of every UAV along the ground station's team plan."""
         cells = {agent: self._cell(infos, agent) for agent in agents}
         waiting = [self._advance(self._index[a], cells[a]) for a in agents]
@@ -435,12 +430,7 @@ class _IndividualPlanPolicy(_PlannerPolicy):
             if candidates[cell]:
                 self._candidates[j][cell] = True
 
-    def _act(
-        self,
-        agents: list[str],
-        observations: Mapping[str, Any],
-        infos: Mapping[str, Mapping[str, Any]],
-    ) -> dict[str, int]:
+    def _act(self, agents: list[str], observations: Observations, infos: Infos) -> Actions:
         """Next move of every UAV from its own path, map and last observation."""
         actions = {}
         for agent in agents:

@@ -48,7 +48,7 @@ import numpy as np
 
 from uavsurv_envs.search.actions import Cell, action_towards
 
-from ..interface import register_policy
+from ..interface import Actions, Infos, Observations, register_policy
 from .common import SearchPolicy
 
 __all__ = ["CSPolicy", "LawnmowerSweep", "SweepPolicy", "USPolicy"]
@@ -276,12 +276,7 @@ class SweepPolicy(SearchPolicy):
             return False
         return self._paths.reachable(cell, goal)
 
-    def _act(
-        self,
-        agents: list[str],
-        observations: Mapping[str, Any],
-        infos: Mapping[str, Mapping[str, Any]],
-    ) -> dict[str, int]:
+    def _act(self, agents: list[str], observations: Observations, infos: Infos) -> Actions:
         """The next sweep move of every live UAV."""
         if self._paths.obstacle_free and self._ranged is None:
             return self._open_act(agents, infos)
