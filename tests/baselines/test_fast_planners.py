@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from baselines import make_policy
 from baselines.planning import solve_mtsp, solve_tsp
 from baselines.policies.entropy import EntropyTableCache, entropy_reduction_table
+from tests.baselines.helpers import policy_lockstep
 from uavsurv_envs import search_v0
 from uavsurv_envs.search.occupancy import prob_from_logodds
 
@@ -22,20 +23,8 @@ def lockstep(name, seed, policy_kwargs=None, options=None, **env_kwargs):
     """One episode driven by the fast policy, the reference deciding alongside from the same
     observations; every step's actions and every generator state must agree. Returns the
     number of steps."""
-    fast = make_policy(name, **(policy_kwargs or {}))
-    ref = make_policy(name, reference=True, **(policy_kwargs or {}))
-    env = search_v0.parallel_env(**fast.env_kwargs(env_kwargs))
-    obs, infos = env.reset(seed=seed, options=options)
-    fast.reset(env, seed=seed + 1)
-    ref.reset(env, seed=seed + 1)
-    steps = 0
-    while env.agents:
-        actions = fast.act(obs, infos)
-        assert actions == ref.act(obs, infos), (name, steps)
-        assert fast._rng.bit_generator.state == ref._rng.bit_generator.state, (name, steps)
-        obs, _, _, _, infos = env.step(actions)
-        steps += 1
-    return steps
+    return policy_lockstep(search_v0, name, seed, policy_kwargs, env_kwargs, options=options,
+                           rng=lambda policy: policy._rng)  # fmt: skip
 
 
 MISSIONS = {

@@ -12,6 +12,7 @@ from hypothesis import strategies as st
 from baselines import make_policy
 from baselines.evaluation import runner
 from baselines.evaluation.runner import Setting, run_episode
+from tests.baselines.helpers import policy_lockstep
 from uavsurv_envs import observation_v0
 
 NAMES = ("quadtree-greedy", "quadtree-greedy-marginal")
@@ -21,24 +22,15 @@ def lockstep(name, seed, policy_kwargs=None, **env_kwargs):
     """One episode driven by the compiled policy, the reference deciding alongside from the
     same observations; actions, generator states, target estimates and (Algorithm 6) the
     final ``v_k`` must agree at every step. Returns the number of steps."""
-    fast = make_policy(name, **(policy_kwargs or {}))
-    ref = make_policy(name, reference=True, **(policy_kwargs or {}))
-    env = observation_v0.parallel_env(**fast.env_kwargs(env_kwargs))
-    obs, infos = env.reset(seed=seed)
-    fast.reset(env, seed=seed + 1)
-    ref.reset(env, seed=seed + 1)
-    steps = 0
-    while env.agents:
-        actions = fast.act(obs, infos)
-        assert actions == ref.act(obs, infos), (name, steps)
-        assert fast.rng.bit_generator.state == ref.rng.bit_generator.state, (name, steps)
+
+    def check(fast, ref):
         for key in ("estimates", "_last_z", "_last_t"):
             np.testing.assert_array_equal(getattr(fast, key), getattr(ref, key), err_msg=key)
         if name == "quadtree-greedy":
             np.testing.assert_array_equal(fast.values, ref.values)
-        obs, _, _, _, infos = env.step(actions)
-        steps += 1
-    return steps
+
+    return policy_lockstep(observation_v0, name, seed, policy_kwargs, env_kwargs,
+                           rng=lambda policy: policy.rng, check=check)  # fmt: skip
 
 
 def explicit_start(data, depth, n_uavs):

@@ -66,33 +66,30 @@ def test_values_follow_eq_6_3():
     assert policy.values[tree.index(2, 0, 0)] == pytest.approx(1.25)
 
 
-def test_tie_between_children_goes_to_first_in_temp_order():
+# The first maximum of v over temp = [w1..w4, w, w1-..w8-, w0] (Alg. 6 lines 25-26): children
+# NW, NE, SE, SW, the node, the neighbours anti-clockwise from the east, the parent.
+TIES = {
     # One target in the NE and one in the SW quarter: equal v for two children -> NE (1).
-    acts, _ = greedy_moves([[600, 100], [100, 600]], [(1, 0, 0)], alpha=0.0)
-    assert acts == {"uav_0": 1}
+    "children NE before SW": ([[600, 100], [100, 600]], (1, 0, 0), 0.0, 1),
     # SE and SW tie -> SE (2) comes before SW (3) in w1..w4.
-    acts, _ = greedy_moves([[600, 600], [100, 600]], [(1, 0, 0)], alpha=0.0)
-    assert acts == {"uav_0": 2}
-
-
-def test_tie_between_depths_goes_deeper():
-    # α = 1: v ignores resolution; a single target seen from the node and from its child
-    # gives equal v, and the child wins (deeper first).
-    acts, _ = greedy_moves([[250, 50]], [(2, 0, 0)], alpha=1.0)
-    assert acts == {"uav_0": 1}  # child NE of (2, 0, 0) is the leaf (3, 0, 1)
+    "children SE before SW": ([[600, 600], [100, 600]], (1, 0, 0), 0.0, 2),
+    # alpha = 1: v ignores resolution; a single target seen from the node and from its child
+    # gives equal v, and the child wins (deeper first): NE of (2, 0, 0) is the leaf (3, 0, 1).
+    "deeper first": ([[250, 50]], (2, 0, 0), 1.0, 1),
     # From a leaf, a target both in the current node's parent and in the E neighbour: the
     # same-level E neighbour beats the parent.
-    acts, _ = greedy_moves([[250, 50]], [(3, 0, 0)], alpha=1.0)
-    assert acts == {"uav_0": 5}
-
-
-def test_tie_between_neighbours_is_anti_clockwise_from_east():
+    "neighbour before parent": ([[250, 50]], (3, 0, 0), 1.0, 5),
     # Leaf (3, 1, 1): targets in the N (3, 0, 1) and W (3, 1, 0) neighbours -> N (7) first.
-    acts, _ = greedy_moves([[300, 100], [100, 300]], [(3, 1, 1)], alpha=0.0)
-    assert acts == {"uav_0": 7}
+    "neighbours N before W": ([[300, 100], [100, 300]], (3, 1, 1), 0.0, 7),
     # S (3, 2, 1) and SE (3, 2, 2): S is move 11, SE 12 -> S.
-    acts, _ = greedy_moves([[300, 500], [500, 500]], [(3, 1, 1)], alpha=0.0)
-    assert acts == {"uav_0": 11}
+    "neighbours S before SE": ([[300, 500], [500, 500]], (3, 1, 1), 0.0, 11),
+}
+
+
+@pytest.mark.parametrize(("positions", "node", "alpha", "move"), TIES.values(), ids=list(TIES))
+def test_ties_go_to_the_first_in_temp_order(positions, node, alpha, move):
+    acts, _ = greedy_moves(positions, [node], alpha=alpha)
+    assert acts == {"uav_0": move}
 
 
 def test_a_k_spreads_uavs():
