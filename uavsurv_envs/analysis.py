@@ -135,23 +135,25 @@ def _is_scalar(*values: Any) -> bool:
 
 
 def _count_args(p: Any, q: Any, theta_name: str, theta: Any, prior: Any) -> tuple[Any, ...]:
-    """The checked arguments of the observation counts: ``(scalar, p, q, theta, prior)``."""
+    """The checked arguments of the observation counts and what the counts read:
+    ``(scalar, p, q, gap, a, b)``, with ``gap = l(theta) - l(prior)`` the log-odds from the
+    prior to the threshold and ``(a, b)`` the log-likelihood ratios (:func:`_log_ratios`)."""
     scalar = _is_scalar(p, q, theta, prior)
     p, q = _check_sensor(p, q)
     theta = _check_real(theta_name, theta, 0.0, 1.0, low_open=True, high_open=True)
     prior = _check_real("prior", prior, 0.0, 1.0, low_open=True, high_open=True)
-    return scalar, p, q, theta, prior
-
-
-def _logodds(prob: np.ndarray) -> np.ndarray:
-    """Log-odds of probabilities in (0, 1)."""
-    return np.log(prob) - np.log1p(-prob)
+    gap = occupancy.logodds_from_prob(theta) - occupancy.logodds_from_prob(prior)
+    return (scalar, p, q, gap, *_log_ratios(p, q))
 
 
 def _log_ratios(p: np.ndarray, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``a = log(p/q)`` (+inf if q = 0) and ``b = log((1-p)/(1-q))`` (-inf if p = 1)."""
-    with np.errstate(divide="ignore"):
-        return np.log(p) - np.log(q), np.log1p(-p) - np.log1p(-q)
+    """``a = log(p/q)`` (+inf if q = 0) and ``b = log((1-p)/(1-q))`` (-inf if p = 1): Eq. 4.1's
+    log-likelihood ratios (:func:`~uavsurv_envs.search.occupancy.log_likelihood_ratios`) without
+    the maps' saturation. A finite ratio of float64 probabilities stays below 745 in magnitude
+    (the log of the smallest float64), so the saturated ones are exactly the infinite ones."""
+    a, b = occupancy.log_likelihood_ratios(p, q)  # a > 0 > b; saturated at +cap, -cap
+    cap = occupancy.LOGODDS_CAP
+    return np.where(a >= cap, np.inf, a), np.where(b <= -cap, -np.inf, b)
 
 
 def _count_reached(excess: np.ndarray, step: np.ndarray, satisfied: np.ndarray) -> np.ndarray:
@@ -223,10 +225,8 @@ def min_observations_target(p: Any, q: Any, theta_plus: Any, prior: Any = 0.5) -
     Raises:
         ValueError: if an argument is out of range.
     """
-    scalar, p, q, theta, prior = _count_args(p, q, "theta_plus", theta_plus, prior)
-    excess = _logodds(theta) - _logodds(prior)
-    a, _ = _log_ratios(p, q)
-    return _result(_count_reached(excess, a, excess <= COUNT_TOL), scalar)
+    scalar, p, q, gap, a, _ = _count_args(p, q, "theta_plus", theta_plus, prior)
+    return _result(_count_reached(gap, a, gap <= COUNT_TOL), scalar)
 
 
 def mean_observations_target(p: Any, q: Any, theta_plus: Any, prior: Any = 0.5) -> ArrayOrInt:
@@ -248,12 +248,10 @@ def mean_observations_target(p: Any, q: Any, theta_plus: Any, prior: Any = 0.5) 
     Raises:
         ValueError: if an argument is out of range.
     """
-    scalar, p, q, theta, prior = _count_args(p, q, "theta_plus", theta_plus, prior)
-    excess = _logodds(theta) - _logodds(prior)
-    a, b = _log_ratios(p, q)
+    scalar, p, q, gap, a, b = _count_args(p, q, "theta_plus", theta_plus, prior)
     with np.errstate(invalid="ignore"):
         gain = p * a + np.where(p < 1.0, (1.0 - p) * b, 0.0)  # D(p||q), 0 log 0 = 0
-    return _result(_count_reached(excess, gain, excess <= COUNT_TOL), scalar)
+    return _result(_count_reached(gap, gain, gap <= COUNT_TOL), scalar)
 
 
 def min_observations_empty(p: Any, q: Any, theta_minus: Any, prior: Any = 0.5) -> ArrayOrInt:
@@ -278,9 +276,8 @@ def min_observations_empty(p: Any, q: Any, theta_minus: Any, prior: Any = 0.5) -
     Raises:
         ValueError: if an argument is out of range.
     """
-    scalar, p, q, theta, prior = _count_args(p, q, "theta_minus", theta_minus, prior)
-    excess = _logodds(prior) - _logodds(theta)
-    _, b = _log_ratios(p, q)
+    scalar, p, q, gap, _, b = _count_args(p, q, "theta_minus", theta_minus, prior)
+    excess = -gap  # l(prior) - l(theta)
     return _result(_count_below(excess, -b, excess < -COUNT_TOL), scalar)
 
 
@@ -303,9 +300,8 @@ def mean_observations_empty(p: Any, q: Any, theta_minus: Any, prior: Any = 0.5) 
     Raises:
         ValueError: if an argument is out of range.
     """
-    scalar, p, q, theta, prior = _count_args(p, q, "theta_minus", theta_minus, prior)
-    excess = _logodds(prior) - _logodds(theta)
-    a, b = _log_ratios(p, q)
+    scalar, p, q, gap, a, b = _count_args(p, q, "theta_minus", theta_minus, prior)
+    excess = -gap  # l(prior) - l(theta)
     with np.errstate(invalid="ignore"):
         loss = -(np.where(q > 0.0, q * a, 0.0) + (1.0 - q) * b)  # D(q||p), 0 log 0 = 0
     return _result(_count_below(excess, loss, excess < -COUNT_TOL), scalar)
