@@ -76,6 +76,8 @@ CH5 = {
     "theta_plus": 0.99,
     "comm_range": 14.0,
 }
+FIG5_7 = {**CH5, "n_uavs": 3, "n_targets": 0, "max_cycles": 140}
+"""Fig. 5.7's set-up (the reproduction reads A, B and E from it)."""
 CH6 = {"n_uavs": 3, "n_targets": 8, "depth": 5, "alpha": 0.5, "max_cycles": 1000}
 
 _THESIS: list[tuple[str, str, dict[str, Any], str, str, str]] = [
@@ -105,9 +107,8 @@ _THESIS: list[tuple[str, str, dict[str, Any], str, str, str]] = [
      "comm_range (0-14)", "Fig. 5.5"),
     ("fig5_6", "search", dict(CH5), "Fig. 5.6: US, CS, DCS, CCT, CDI, DDI against A.",
      "n_uavs (2-5)", "Fig. 5.6"),
-    ("fig5_7", "search", {**CH5, "n_uavs": 3, "n_targets": 0, "max_cycles": 140},
-     "Fig. 5.7: the spread of the observations per cell over E = 140 steps, no targets.", "",
-     "Fig. 5.7"),
+    ("fig5_7", "search", FIG5_7, "Fig. 5.7: the spread of the observations per cell over "
+     f"E = {FIG5_7['max_cycles']} steps, no targets.", "", "Fig. 5.7"),
     ("fig5_8", "search", {**CH5, "n_uavs": 3, "comm_range": math.inf},
      "Fig. 5.8: T and e against the grid size, unlimited communication.",
      "grid_shape (4 x 4 - 20 x 20)", "Fig. 5.8"),
@@ -134,61 +135,38 @@ _THESIS: list[tuple[str, str, dict[str, Any], str, str, str]] = [
 
 # -- beyond the thesis (chapter 7's future work) --------------------------------------------------
 
-WIDE_AREA = {
-    "grid_shape": (50, 50),
-    "n_uavs": 10,
-    "n_targets": 5,
-    "start": "ground_station",
-    "ground_station": (0, 0),
-    "comm_range": 10.0,
-    "no_fly_cells": _block(20, 20, 10, 10),
-    "flight_time": 300,
-    "recharge_steps": 30,
-    "max_cycles": 5000,
-}
-FOREST = {
-    "grid_shape": (20, 20),
-    "n_uavs": 4,
-    "n_targets": 3,
-    "start": "ground_station",
-    "ground_station": (0, 0),
-    "comm_range": 6.0,
-    "occluded_cells": _block(0, 10, 20, 10),
-    "occluded_p": 0.7,
-    "occluded_q": 0.3,
-    "max_cycles": 4000,
-}
-LOSSY = {
-    "grid_shape": (20, 20),
-    "n_uavs": 5,
-    "n_targets": 2,
-    "start": "ground_station",
-    "ground_station": (0, 0),
-    "comm_range": 6.0,
-    "packet_loss": 0.3,
-    "comm_delay": 3,
-    "max_cycles": 4000,
-}
-ATTRITION = {
-    "grid_shape": (20, 20),
-    "n_uavs": 6,
-    "n_targets": 2,
-    "start": "ground_station",
-    "ground_station": (0, 0),
-    "comm_range": 8.0,
-    "uav_failure_prob": 0.002,
-    "max_cycles": 4000,
-}
-COAST = {
-    "grid_shape": (30, 30),
-    "n_uavs": 5,
-    "n_targets": 3,
-    "start": "ground_station",
-    "ground_station": (29, 0),
-    "comm_range": 8.0,
-    "region_mask": _region_coast(30, 30),
-    "max_cycles": 6000,
-}
+
+def _mission(
+    grid_shape: tuple[int, int],
+    n_uavs: int,
+    n_targets: int,
+    comm_range: float,
+    max_cycles: int,
+    ground_station: tuple[int, int] = (0, 0),
+    **features: Any,
+) -> dict[str, Any]:
+    """A mission beyond the thesis: the UAVs start at the ground station; ``features`` are the
+    arguments of the features it is built on."""
+    return {
+        "grid_shape": grid_shape,
+        "n_uavs": n_uavs,
+        "n_targets": n_targets,
+        "start": "ground_station",
+        "ground_station": ground_station,
+        "comm_range": comm_range,
+        **features,
+        "max_cycles": max_cycles,
+    }
+
+
+WIDE_AREA = _mission((50, 50), 10, 5, 10.0, 5000, no_fly_cells=_block(20, 20, 10, 10),
+                     flight_time=300, recharge_steps=30)  # fmt: skip
+FOREST = _mission((20, 20), 4, 3, 6.0, 4000, occluded_cells=_block(0, 10, 20, 10),
+                  occluded_p=0.7, occluded_q=0.3)  # fmt: skip
+LOSSY = _mission((20, 20), 5, 2, 6.0, 4000, packet_loss=0.3, comm_delay=3)
+ATTRITION = _mission((20, 20), 6, 2, 8.0, 4000, uav_failure_prob=0.002)
+COAST = _mission((30, 30), 5, 3, 8.0, 6000, ground_station=(29, 0),
+                 region_mask=_region_coast(30, 30))  # fmt: skip
 
 _BEYOND: list[tuple[str, str, dict[str, Any], str]] = [
     ("wide-area", "search", WIDE_AREA, "A 50 x 50 area searched by 10 UAVs from a ground station "
