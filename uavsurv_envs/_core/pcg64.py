@@ -9,7 +9,8 @@ freely: each advances the one generator state (``tests/envs/test_pcg64.py`` comp
 The functions' addresses (:data:`NEXT_DOUBLE`, :data:`NEXT_UINT32`) and a generator's
 :func:`state_address` are plain ``uint64`` *arguments* of the compiled functions, never
 compiled-in constants (the on-disk cache outlives the process's addresses); :func:`call_double`
-and :func:`call_uint32` call them from compiled code without a ctypes object per call.
+and :func:`call_uint32` call them from compiled code without a ctypes object per call. They are
+typed as compiled code calls them (numba types an intrinsic as its typing function).
 
 Used by the search env's compiled step (``rng.random``) and DCS's compiled decisions
 (``rng.integers`` for ties).
@@ -18,7 +19,8 @@ Used by the search env's compiled step (``rng.random``) and DCS's compiled decis
 from __future__ import annotations
 
 import ctypes
-from typing import Any
+from collections.abc import Callable
+from typing import Any, cast
 
 import numpy as np
 from llvmlite import ir
@@ -38,7 +40,7 @@ __all__ = [
 
 
 def _address(function: Any) -> np.uint64:
-    return np.uint64(ctypes.cast(function, ctypes.c_void_p).value)
+    return np.uint64(ctypes.cast(function, ctypes.c_void_p).value or 0)
 
 
 NEXT_DOUBLE = _address(np.random.PCG64(0).ctypes.next_double)
@@ -54,9 +56,9 @@ def state_address(rng: Any) -> np.uint64:
     """The address of the state of ``rng``'s bit generator if ``rng`` is a
     ``np.random.Generator`` over a ``np.random.PCG64``, else 0 (the caller then draws in
     Python). Valid while ``rng`` lives: take it per call, never keep it."""
-    bits = getattr(rng, "bit_generator", None)
-    pcg64 = type(rng) is np.random.Generator and type(bits) is np.random.PCG64
-    return np.uint64(bits.ctypes.state_address if pcg64 else 0)
+    if type(rng) is not np.random.Generator or type(rng.bit_generator) is not np.random.PCG64:
+        return np.uint64(0)
+    return np.uint64(rng.bit_generator.ctypes.state_address)
 
 
 def _caller(result: Any, ir_result: Any) -> Any:
@@ -74,18 +76,21 @@ def _caller(result: Any, ir_result: Any) -> Any:
     return typer
 
 
-@intrinsic
-def call_double(typingctx: Any, address: Any, state: Any) -> Any:
-    """``double f(state)`` for the C function at ``address`` (both uint64), from compiled
-    code: ``call_double(NEXT_DOUBLE, state)`` is one ``Generator.random()`` value."""
+def _call_double(typingctx: Any, address: Any, state: Any) -> Any:
     return _caller(types.float64, ir.DoubleType())(typingctx, address, state)
 
 
-@intrinsic
-def call_uint32(typingctx: Any, address: Any, state: Any) -> Any:
-    """``uint32 f(state)`` for the C function at ``address`` (both uint64), from compiled
-    code: a plain integer argument, not a ctypes object each call has to convert."""
+def _call_uint32(typingctx: Any, address: Any, state: Any) -> Any:
     return _caller(types.uint32, ir.IntType(32))(typingctx, address, state)
+
+
+call_double = cast(Callable[[np.uint64, np.uint64], float], intrinsic(_call_double))
+"""``double f(state)`` for the C function at ``address`` (both uint64), from compiled code:
+``call_double(NEXT_DOUBLE, state)`` is one ``Generator.random()`` value."""
+
+call_uint32 = cast(Callable[[np.uint64, np.uint64], int], intrinsic(_call_uint32))
+"""``uint32 f(state)`` for the C function at ``address`` (both uint64), from compiled code: a
+plain integer argument, not a ctypes object each call has to convert."""
 
 
 @njit
