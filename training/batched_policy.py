@@ -44,7 +44,7 @@ from .policy import (
     TrainedPolicy,
     evaluation_env,
     features_for,
-    open_run,
+    load_trained,
     record_finished,
     summarize,
 )
@@ -319,11 +319,11 @@ def load_policy(
     threads = kwargs.pop("torch_threads", 1)
     if kwargs:
         raise ValueError(f"unknown arguments for a {algo} policy: {sorted(kwargs)}")
-    model_path, cfg = open_run(path, algo, read_run, threads)
-    _, actor, _ = load_model(model_path)
-    policy = BatchedPPOPolicy(actor, cfg, deterministic=deterministic)
-    policy.name = f"{str(algo).lower()}:{path}"  # type: ignore[misc]  # per instance
-    return policy
+
+    def build(model_path: Path, cfg: dict[str, Any]) -> BatchedPPOPolicy:
+        return BatchedPPOPolicy(load_model(model_path)[1], cfg, deterministic)
+
+    return load_trained(path, algo, read_run, build, threads)
 
 
 def evaluate_model(

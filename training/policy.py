@@ -374,15 +374,16 @@ def actor_logits(policy: Any, x: np.ndarray) -> np.ndarray:
     return logits.cpu().numpy().astype(np.float64)
 
 
-def open_run(
+def load_trained(
     path: str | Path,
     algo: str,
     read: Callable[[str | Path], tuple[Path, dict[str, Any]]],
+    build: Callable[[Path, dict[str, Any]], TrainedPolicy],
     threads: int | None,
-) -> tuple[Path, dict[str, Any]]:
-    """``read(path)``'s ``(model path, run config)``, checked to be a run of ``algo``; torch
-    set to ``threads`` threads (None: left alone). Every trainer's ``load_policy`` opens its run
-    with it.
+) -> Any:
+    """The policy ``build(model path, run config)`` of the run ``read(path)`` finds, named
+    ``algo:path``: the run checked to be one of ``algo``, torch set to ``threads`` threads first
+    (None: left alone). Every trainer's ``load_policy`` loads its run with it.
 
     Raises:
         ValueError: ``algo`` differs from the run's.
@@ -394,7 +395,9 @@ def open_run(
         import torch
 
         torch.set_num_threads(int(threads))
-    return model_path, cfg
+    policy = build(model_path, cfg)
+    policy.name = f"{str(algo).lower()}:{path}"  # type: ignore[misc]  # per instance
+    return policy
 
 
 def evaluation_env(
@@ -454,11 +457,11 @@ def load_policy(
     if kwargs:
         raise ValueError(f"unknown arguments for a learned policy: {sorted(kwargs)}")
     cls = algo_class(algo)
-    model_path, cfg = open_run(path, algo, read_run, threads)
-    model = cls.load(model_path, device=device)
-    policy = LearnedPolicy(model, cfg, deterministic=deterministic)
-    policy.name = f"{algo.lower()}:{path}"  # type: ignore[misc]  # per instance
-    return policy
+
+    def build(model_path: Path, cfg: dict[str, Any]) -> LearnedPolicy:
+        return LearnedPolicy(cls.load(model_path, device=device), cfg, deterministic)
+
+    return load_trained(path, algo, read_run, build, threads)
 
 
 def evaluate_batched(

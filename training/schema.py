@@ -23,21 +23,9 @@ Where each part lives (this module gathers them: every name stays importable fro
 :mod:`training.run_checks` (:func:`check_run`, :func:`check_env_kwargs`,
 :func:`check_buffer_memory`).
 
-Bounds chosen here, not by the libraries:
-    * ``n_envs``, ``eval_episodes``, a mix component's ``n_envs`` and the mix's total: at most
-      :data:`MAX_EPISODES` = 65,536 episodes at once. Every array of the vector env and of the
-      batched evaluation has a leading episode axis, allocated when it is built: 65,536
-      episodes of the default 10 x 10 search with 2 UAVs take about 1.1 GiB (18 kB each,
-      measured after a reset) before any rollout buffer, larger grids and teams more. That is
-      about 2,000 times the shipped configs' 16 to 40 episodes (512 for the batched trainer)
-      and far beyond what a few cores step in useful time.
-      :func:`check_buffer_memory` then bounds the rollout (or replay) buffer by the machine's
-      memory, the allocation that grows with ``n_steps`` and the input length too.
-    * ``n_steps``: at most 2**20 steps per rollout and row (SB3's default is 2,048).
-    * ``seed``: at most 2**32 - 1 (SB3 seeds numpy's legacy generator, which refuses more);
-      ``eval_seed``: at most 2**61 (the vector env's seeds stay below 2**62 with the mix's
-      offsets and the episodes played).
-    * ``torch_threads``: at most 256.
+The bounds chosen here, not by the libraries (:data:`MAX_EPISODES`, :data:`MAX_N_STEPS`,
+:data:`MAX_SEED`, :data:`MAX_EVAL_SEED`, :data:`MAX_TORCH_THREADS`), and why: the
+docstring of :mod:`training.run_keys`.
 """
 
 from __future__ import annotations
