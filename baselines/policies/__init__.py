@@ -12,6 +12,13 @@ module                                 policies
                                        ``static-root`` (observation env)
 =====================================  ========================================================
 
+Beside them: :mod:`~baselines.policies.common` (what the search policies share: the base class,
+lost UAVs, the battery guard), :mod:`~baselines.policies.entropy_tables`
+(DCS's expected entropy reduction and its memo), :mod:`~baselines.policies.dcs_kernels` and
+:mod:`~baselines.policies.quadtree_kernels` (the compiled decisions of DCS and Algorithm 6).
+The policy interface they implement is :mod:`baselines.interface` (re-exported by
+:mod:`baselines.base`, which builds policies by name).
+
 The rest of this page documents the search baselines (``uavsurv/search-v0``, chapter 5).
 
 Every policy follows :class:`baselines.base.Policy`: ``make_policy(name, **kwargs)``, then
