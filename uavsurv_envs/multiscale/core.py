@@ -79,8 +79,7 @@ class MultiScaleCore:
         self.obs_dim, self.state_dim = tables.obs_dim, tables.state_dim
         self.multiscale_state = MultiScaleState.zeros(config, self.n_envs)
         self.draws = StepDraws(tables)
-        self._compiled = config.kernel == "numba"
-        self.compiled = CompiledStep(tables) if self._compiled else None
+        self.compiled = CompiledStep(tables) if config.kernel == "numba" else None
 
     uav_node = _state_array("uav_node", "``(n_envs, A)`` int64 flat node of each UAV.")
     targets = _state_array("targets", "``(n_envs, B, 4)`` float64 true states (x, ẋ, y, ẏ).")
@@ -123,10 +122,10 @@ class MultiScaleCore:
         n_start = 3 * b + (2 * a if self.config.start == "random_leaves" else 0)
         uni_start, normal, uni_sense = self.draws.start(slots_arr, rngs, n_start, 2 * a * b)
         s = slots_arr
-        tables, state = self.tables, self.multiscale_state
+        tables, state, compiled = self.tables, self.multiscale_state, self.compiled
         stages.start(tables, state, s, uni_start)
-        if self._compiled:
-            self.compiled.sense(state, s, normal, uni_sense)
+        if compiled is not None:
+            compiled.sense(state, s, normal, uni_sense)
         else:
             stages.sense(tables, state, s, normal.reshape(-1, a, b, 2), uni_sense)
 
@@ -156,11 +155,16 @@ class MultiScaleCore:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """:meth:`step` without argument checks (for callers that validated the actions); with
         ``obs`` (``(n_envs, A, obs_dim)`` float32) also writes :meth:`observations` into it."""
-        tables, state, draws = self.tables, self.multiscale_state, self.draws
+        tables, state, draws, compiled = (
+            self.tables,
+            self.multiscale_state,
+            self.draws,
+            self.compiled,
+        )
         n, a, b = self.n_envs, self.n_uavs, self.n_targets
         draws.step()
-        if self._compiled:
-            rewards = self.compiled.advance(state, actions, draws.normal, draws.uniform, obs)
+        if compiled is not None:
+            rewards = compiled.advance(state, actions, draws.normal, draws.uniform, obs)
         else:
             stages.move_uavs(tables, state, actions)
             stages.move_targets(tables, state, draws.normal[:, : 4 * b].reshape(n, b, 4))
@@ -189,7 +193,7 @@ class MultiScaleCore:
         ``slots``, of those episodes only."""
         if slots is not None:
             return self.observations()[np.asarray(slots, dtype=np.int64)]
-        if self._compiled:
+        if self.compiled is not None:
             draws = self.draws
             return self.compiled.observations(self.multiscale_state, draws.normal, draws.uniform)
         return features.observations(self.tables, self.multiscale_state)

@@ -14,7 +14,7 @@ targets' (and with ``start="random_leaves"`` the UAVs') uniforms, then one sensi
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -105,20 +105,22 @@ class StepDraws:
         return uni_start, normal, uni_sense
 
     def step(self) -> None:
-        """Every slot's draws of one step into :attr:`normal` (and :attr:`uniform`)."""
+        """Every slot's draws of one step into :attr:`normal` (and :attr:`uniform`); every
+        slot has been reset (has a generator)."""
+        rngs = cast(list[np.random.Generator], self.rngs)
         if self.ahead > 1:
-            pos, rows = self._ahead_pos, self._ahead_rows
+            pos, ahead_rows = self._ahead_pos, self._ahead_rows
             empty = np.flatnonzero(pos >= self.ahead)
             for k in empty.tolist():
-                self.rngs[k].standard_normal(out=rows[k])
+                rngs[k].standard_normal(out=ahead_rows[k])
             pos[empty] = 0
             self.normal[...] = self._ahead_buf[self._arange_n, pos]
             pos += 1
         elif self.n_uniform:
-            rows = zip(self.rngs, self._normal_rows, self._uniform_rows, strict=True)
+            rows = zip(rngs, self._normal_rows, self._uniform_rows, strict=True)
             for rng, normal, uniform in rows:
                 rng.standard_normal(out=normal)
                 rng.random(out=uniform)
         else:
-            for rng, normal in zip(self.rngs, self._normal_rows, strict=True):
+            for rng, normal in zip(rngs, self._normal_rows, strict=True):
                 rng.standard_normal(out=normal)

@@ -34,6 +34,8 @@ the root 5, a depth-2 node 9 and a leaf 10 (section 6.2).
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 
 from uavsurv_envs.validation import as_sequence, check_float, check_int, is_sequence
@@ -119,7 +121,7 @@ class QuadTree:
         x0, y0 = self.node_col * cell_w, self.node_row * cell_h
         self.fov = np.stack([x0, y0, x0 + cell_w, y0 + cell_h], axis=1)
         self.centre = np.stack([x0 + cell_w / 2, y0 + cell_h / 2], axis=1)
-        self.node_resolution = resolution(eps, self.node_depth)
+        self.node_resolution = cast(np.ndarray, resolution(eps, self.node_depth))  # (K,)
         self.depth_resolution = np.concatenate([[0.0], resolution(eps, np.arange(1, eps + 1))])
 
         self.neighbours = self._neighbour_table()

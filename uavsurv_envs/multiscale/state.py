@@ -87,6 +87,15 @@ class MultiScaleTables:
         )  # (K, 4 + 14)
 
 
+def _team_pictures(team_z: np.ndarray, team_t: np.ndarray, a: int) -> tuple[np.ndarray, ...]:
+    """Every one of ``a`` UAVs' pictures as a read-only view of the team's (unlimited
+    communication): ``(N, A, B, 2)`` and ``(N, A, B)``."""
+    n, b = team_t.shape
+    return np.broadcast_to(team_z[:, None], (n, a, b, 2)), np.broadcast_to(
+        team_t[:, None], (n, a, b)
+    )
+
+
 @dataclass(eq=False)
 class MultiScaleState:
     """The arrays of ``n_envs`` episodes (leading axis N), each documented with its shape.
@@ -131,14 +140,21 @@ class MultiScaleState:
     obs_counts: np.ndarray
     uav_depth: np.ndarray
     limited_comm: bool
-    uav_z: np.ndarray | None = field(default=None, repr=False)
-    uav_t: np.ndarray | None = field(default=None, repr=False)
+    uav_z: np.ndarray = field(repr=False)
+    uav_t: np.ndarray = field(repr=False)
 
     @classmethod
     def zeros(cls, config: MultiScaleConfig, n_envs: int) -> MultiScaleState:
         """The arrays of ``n_envs`` episodes before their first reset (no measurement held)."""
         n, a, b, eps = int(n_envs), config.n_uavs, config.n_targets, config.depth
         limited = config.limited_comm
+        team_z = np.zeros((n, b, 2), dtype=np.float64)
+        team_t = np.full((n, b), -1, dtype=np.int64)
+        if limited:
+            uav_z = np.zeros((n, a, b, 2), dtype=np.float64)
+            uav_t = np.full((n, a, b), -1, dtype=np.int64)
+        else:
+            uav_z, uav_t = _team_pictures(team_z, team_t, a)
         return cls(
             uav_node=np.zeros((n, a), dtype=np.int64),
             targets=np.zeros((n, b, 4), dtype=np.float64),
@@ -147,8 +163,8 @@ class MultiScaleState:
             observed=np.zeros((n, b), dtype=bool),
             best_resolution=np.zeros((n, b), dtype=np.float64),
             best_uav=np.zeros((n, b), dtype=np.int64),
-            team_z=np.zeros((n, b, 2), dtype=np.float64),
-            team_t=np.full((n, b), -1, dtype=np.int64),
+            team_z=team_z,
+            team_t=team_t,
             in_range=np.ones((n, a, a), dtype=bool),
             upsilon=np.zeros(n, dtype=np.float64),
             psi=np.zeros(n, dtype=np.float64),
@@ -156,8 +172,8 @@ class MultiScaleState:
             obs_counts=np.zeros((n, b, eps), dtype=np.int64),
             uav_depth=np.zeros((n, a, eps), dtype=np.int64),
             limited_comm=limited,
-            uav_z=np.zeros((n, a, b, 2), dtype=np.float64) if limited else None,
-            uav_t=np.full((n, a, b), -1, dtype=np.int64) if limited else None,
+            uav_z=uav_z,
+            uav_t=uav_t,
         )
 
     def __post_init__(self) -> None:
@@ -169,10 +185,8 @@ class MultiScaleState:
         self.uav_depth_flat = self.uav_depth.reshape(-1)
         self.obs_counts_flat = self.obs_counts.reshape(-1)
         if not self.limited_comm:
-            n, b = self.team_t.shape
             a = self.uav_node.shape[1]
-            self.uav_z = np.broadcast_to(self.team_z[:, None], (n, a, b, 2))
-            self.uav_t = np.broadcast_to(self.team_t[:, None], (n, a, b))
+            self.uav_z, self.uav_t = _team_pictures(self.team_z, self.team_t, a)
 
     def clear(self, s: np.ndarray) -> None:
         """Slots ``s`` back to the start of an episode: no step, no measurement, no sums."""
@@ -193,7 +207,7 @@ class MultiScaleState:
         (a plain copy would detach them: ``pickle`` and ``copy.deepcopy`` copy views as arrays)."""
         state = {f.name: getattr(self, f.name) for f in fields(self)}
         if not self.limited_comm:
-            state["uav_z"] = state["uav_t"] = None
+            del state["uav_z"], state["uav_t"]
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
