@@ -67,3 +67,19 @@ def test_cli_help_names_every_env_argument_and_its_default():
     assert "detection probability, 0.5 < p <= 1 (Eq. 3.4). (default 0.9)" in flat
     assert "(default ground_station)" not in flat  # the CLI's own default is said as such
     assert "default here: ground_station" in flat
+
+
+def test_the_parameters_both_envs_take_are_defined_once():
+    """scenario, info_format, render_mode: the same Param in both tables; action_mask_in_obs
+    and kernel: the same default, type and check, with each env's number of moves and step."""
+    from uavsurv_envs._core import shared_params
+
+    search = {p.name: p for p in SEARCH_PARAMS}
+    observation = {p.name: p for p in OBSERVATION_PARAMS}
+    for shared in (shared_params.SCENARIO, shared_params.INFO_FORMAT, shared_params.RENDER_MODE):
+        assert search[shared.name] is shared and observation[shared.name] is shared
+    for name in ("action_mask_in_obs", "kernel"):
+        s, o = search[name], observation[name]
+        assert (s.default, s.type, s.check) == (o.default, o.type, o.check)
+    assert "(0, 1, (5,), int8)" in search["action_mask_in_obs"].doc
+    assert "(0, 1, (14,), int8)" in observation["action_mask_in_obs"].doc

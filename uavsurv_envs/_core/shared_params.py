@@ -56,12 +56,15 @@ RENDER_MODE = Param("render_mode", None, "str | None", '"rgb_array" or "human".'
                     render_mode(RENDER_MODES))  # fmt: skip
 
 
+_check_bool = boolean()
+
+
 def action_mask_in_obs(n_actions: int) -> Param:
     """``action_mask_in_obs`` of an env of ``n_actions`` discrete moves."""
     return Param(
         "action_mask_in_obs", False, "bool",
         f"observations become Dict(observation=Box, action_mask=Box(0, 1, ({n_actions},), int8)).",
-        boolean(),
+        _check_bool,
     )  # fmt: skip
 
 
