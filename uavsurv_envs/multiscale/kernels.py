@@ -186,28 +186,27 @@ def sense(slots, t, uav_node, targets, normal, n_off, uniform, ntab, ftab, fp, i
 
 
 @_njit
-def advance(actions, t, uav_node, targets, normal, uniform, ntab, ftab, fp, ip,
-            seen, observed, best, best_uav, team_z, team_t, uav_z, uav_t, in_range,
-            upsilon, psi, cost, obs_counts, uav_depth, rewards):  # fmt: skip
-    """One step of every episode (section 6.2, Fig. 6.2), the twin of
-    :meth:`MultiScaleCore._advance`'s stages.
-
-    Moves (unavailable ones keep the UAV in place), target motion with reflection (Eq. 3.2),
-    sensing (:func:`sense`), the team reward ``g_t = (1/B) Σ_j (α O_j + (1 - α) ŝ_j)``
-    (Eq. 6.4 with OR/max, Eq. 3.15) into ``rewards``, and the running Υ, Ψ (Eq. 3.11, 3.14),
-    C (Eq. 6.5, 6.6) and the depth histograms.
-    """
+def move_uavs(actions, uav_node, ntab):
+    """Step 1, the twin of :func:`.stages.move_uavs`: each UAV to the node its action names
+    (column ``actions[k, i]`` of the node table); an unavailable move (-1) keeps it."""
     n, a = uav_node.shape
-    b = targets.shape[1]
-    depth = ip[IP_DEPTH]
-    noise = ip[IP_NOISE] != 0
-    sq = fp[FP_SQRT_Q]
-    w, h = fp[FP_WIDTH], fp[FP_HEIGHT]
     for k in range(n):
         for i in range(a):
             new = ntab[uav_node[k, i], actions[k, i]]
             if new >= 0:
                 uav_node[k, i] = new
+
+
+@_njit
+def move_targets(targets, normal, fp, ip):
+    """Step 2, the twin of :func:`.stages.move_targets`: ``Φ x`` (Eq. 3.2) as ``x + ẋ`` and
+    ``ẋ + 0.0``, the process noise ``sqrt(q) normal[k, 4 j + c]``, then the reflection at the
+    border (:func:`uavsurv_envs._core.reflection.reflect_scalar`)."""
+    n, b = targets.shape[0], targets.shape[1]
+    noise = ip[IP_NOISE] != 0
+    sq = fp[FP_SQRT_Q]
+    w, h = fp[FP_WIDTH], fp[FP_HEIGHT]
+    for k in range(n):
         for j in range(b):
             x = targets[k, j, 0] + targets[k, j, 1]
             vx = targets[k, j, 1] + 0.0
@@ -224,10 +223,19 @@ def advance(actions, t, uav_node, targets, normal, uniform, ntab, ftab, fp, ip,
             targets[k, j, 1] = vx
             targets[k, j, 2] = y
             targets[k, j, 3] = vy
-        t[k] += 1
-    slots = np.arange(n)
-    sense(slots, t, uav_node, targets, normal, 4 * b, uniform, ntab, ftab, fp, ip,
-          seen, observed, best, best_uav, team_z, team_t, uav_z, uav_t, in_range)  # fmt: skip
+
+
+@_njit
+def score(uav_node, observed, best, best_uav, ntab, fp, ip,
+          upsilon, psi, cost, obs_counts, uav_depth, rewards):  # fmt: skip
+    """Step 4, the twin of :func:`.reward.score`: the team reward
+    ``g_t = (1/B) Σ_j (α O_j + (1 - α) ŝ_j)`` (Eq. 6.4 with OR/max, Eq. 3.15) into
+    ``rewards``, and the running Υ, Ψ (Eq. 3.11, 3.14), C (Eq. 6.5, 6.6) and the depth
+    histograms. Above 128 targets the rewards and Ψ are left to numpy
+    (:func:`.reward.reward_and_psi`, after the kernel)."""
+    n, a = uav_node.shape
+    b = observed.shape[1]
+    depth = ip[IP_DEPTH]
     alpha, beta = fp[FP_ALPHA], fp[FP_BETA]
     vals = np.empty(b, dtype=np.float64)
     short = b <= 128  # else rewards and Ψ are numpy's sums, after the kernel
@@ -251,6 +259,27 @@ def advance(actions, t, uav_node, targets, normal, uniform, ntab, ftab, fp, ip,
             if observed[k, j]:
                 d = ntab[uav_node[k, best_uav[k, j]], NI_DEPTH]
                 obs_counts[k, j, d - 1] += 1
+
+
+@_njit
+def advance(actions, t, uav_node, targets, normal, uniform, ntab, ftab, fp, ip,
+            seen, observed, best, best_uav, team_z, team_t, uav_z, uav_t, in_range,
+            upsilon, psi, cost, obs_counts, uav_depth, rewards):  # fmt: skip
+    """One step of every episode (section 6.2, Fig. 6.2), stage for stage the twin of the
+    numpy reference (:meth:`MultiScaleCore._advance`): :func:`move_uavs`,
+    :func:`move_targets`, the clock, :func:`sense` (the measurement noise after the ``4 B``
+    process noise values of each row of ``normal``) and :func:`score`."""
+    n = uav_node.shape[0]
+    b = targets.shape[1]
+    move_uavs(actions, uav_node, ntab)
+    move_targets(targets, normal, fp, ip)
+    for k in range(n):
+        t[k] += 1
+    slots = np.arange(n)
+    sense(slots, t, uav_node, targets, normal, 4 * b, uniform, ntab, ftab, fp, ip,
+          seen, observed, best, best_uav, team_z, team_t, uav_z, uav_t, in_range)  # fmt: skip
+    score(uav_node, observed, best, best_uav, ntab, fp, ip,
+          upsilon, psi, cost, obs_counts, uav_depth, rewards)  # fmt: skip
 
 
 @_njit

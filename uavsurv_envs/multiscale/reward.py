@@ -2,9 +2,8 @@
 the episode's running sums (Eq. 6.4 with OR/max, Eq. 3.11, 3.14, 3.15, 6.5, 6.6), and the
 episode's objective and statistics read from them.
 
-The compiled twin of :func:`score` is the last loop of
-:func:`uavsurv_envs.multiscale.kernels.advance` (its sums over targets are numpy's pairwise
-ones, :func:`uavsurv_envs.multiscale.kernels._pairwise_sum`).
+The compiled twin of :func:`score` is :func:`uavsurv_envs.multiscale.kernels.score` (its sums
+over targets are numpy's pairwise ones, :func:`uavsurv_envs.multiscale.kernels._pairwise_sum`).
 """
 
 from __future__ import annotations

@@ -4,9 +4,9 @@ sensing (Eq. 3.5-3.7, 3.12, 3.13, 6.2).
 
 Each updates the :class:`~uavsurv_envs.multiscale.state.MultiScaleState` in place, with random
 numbers drawn by the caller (:class:`~uavsurv_envs.multiscale.draws.StepDraws`). Their compiled
-twins are the loops of :func:`uavsurv_envs.multiscale.kernels.advance` (moves and motion) and
-:func:`uavsurv_envs.multiscale.kernels.sense`; step 4 is
-:func:`uavsurv_envs.multiscale.reward.score`.
+twins have the same names in :mod:`uavsurv_envs.multiscale.kernels` (:func:`~.kernels.move_uavs`,
+:func:`~.kernels.move_targets`, :func:`~.kernels.sense`), which
+:func:`~.kernels.advance` composes; step 4 is :func:`uavsurv_envs.multiscale.reward.score`.
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
-"""The multi-scale observation stages on their own, on hand-computed values: a depth-2 tree
-over a 100 m x 100 m region (the root sees everything at resolution 1/2, the four leaves
-(2, r, c) a 50 m square each at resolution 1), two UAVs and two targets; and the state's copy."""
+"""The multi-scale observation stages on their own, numpy reference and compiled twin alike, on
+hand-computed values: a depth-2 tree over a 100 m x 100 m region (the root sees everything at
+resolution 1/2, the four leaves (2, r, c) a 50 m square each at resolution 1), two UAVs and two
+targets; and the state's copy."""
 
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from uavsurv_envs.multiscale import (
     ObservationConfig,
     ObservationCore,
     features,
+    kernels,
     reward,
     stages,
 )
@@ -47,20 +49,43 @@ def test_the_old_names_are_aliases():
     assert MultiScaleConfig.__name__ == "MultiScaleConfig"
 
 
-def test_moves_follow_the_tree_and_unavailable_ones_stay():
-    tables, state = world()
+def move_uavs(kernel, tables, state, actions):
+    if kernel == "numpy":
+        stages.move_uavs(tables, state, actions)
+    else:
+        kernels.move_uavs(actions, state.uav_node, CompiledStep(tables).ntab)
+
+
+def move_targets(kernel, tables, state, normal):
+    if kernel == "numpy":
+        stages.move_targets(tables, state, normal.reshape(1, -1, 4))
+    else:
+        compiled = CompiledStep(tables)
+        kernels.move_targets(state.targets, normal, compiled.fp, compiled.ip)
+
+
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+def test_moves_follow_the_tree_and_unavailable_ones_stay(kernel):
+    tables, state = world(kernel)
     place(state, [ROOT, NW], [(0.0, 0.0)] * 2)
-    stages.move_uavs(tables, state, np.array([[MOVE_CHILD_NW, MOVE_E]]))
+    move_uavs(kernel, tables, state, np.array([[MOVE_CHILD_NW, MOVE_E]]))
     assert state.uav_node.tolist() == [[NW, NE]]
-    stages.move_uavs(tables, state, np.array([[MOVE_PARENT, MOVE_CHILD_NW]]))  # a leaf has
+    move_uavs(kernel, tables, state, np.array([[MOVE_PARENT, MOVE_CHILD_NW]]))  # a leaf has
     assert state.uav_node.tolist() == [[ROOT, NE]]  # no child: it stays
 
 
-def test_targets_move_at_constant_velocity_and_reflect():
-    tables, state = world()
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+def test_targets_move_at_constant_velocity_and_reflect(kernel):
+    """x' = x + ẋ, then the mirror at the border: 98 + 5 = 103 -> 97 (ẋ flips), 10 - 12 = -2
+    -> 2 (ẏ flips); with q = 4 the noise 2 * (1, 0, -1, 0.5) is added before the mirror."""
+    tables, state = world(kernel)
     state.targets[0] = [[98.0, 5.0, 10.0, -12.0], [50.0, 0.0, 50.0, 1.0]]
-    stages.move_targets(tables, state, np.zeros((1, 2, 4)))
+    move_targets(kernel, tables, state, np.zeros((1, 8)))
     assert state.targets[0].tolist() == [[97.0, -5.0, 2.0, 12.0], [50.0, 0.0, 51.0, 1.0]]
+    tables, state = world(kernel, process_noise=4.0)
+    state.targets[0] = [[98.0, 5.0, 10.0, -12.0], [50.0, 0.0, 50.0, 1.0]]
+    move_targets(kernel, tables, state, np.array([[1.0, 0.0, -1.0, 0.5, 0.0, 0.0, 0.0, 0.0]]))
+    assert state.targets[0].tolist() == [[95.0, -5.0, 4.0, 11.0], [50.0, 0.0, 51.0, 1.0]]
 
 
 @pytest.mark.parametrize("kernel", ["numpy", "numba"])
@@ -83,15 +108,23 @@ def test_sensing_takes_the_best_observer(kernel):
     assert state.team_t[0].tolist() == [3, 3]
 
 
-def test_score_hand_computed():
+@pytest.mark.parametrize("kernel", ["numpy", "numba"])
+def test_score_hand_computed(kernel):
     """g = (1/B) Σ_j (α O_j + (1 - α) ŝ_j) = ((0.5 + 0.5) + (0.5 + 0.25)) / 2 = 0.875;
     C adds ε A - Σ_i d_i = 4 - 3 = 1; each depth histogram gains one count."""
-    tables, state = world()
+    tables, state = world(kernel)
     place(state, [NW, ROOT], [(10.0, 10.0), (60.0, 10.0)], t=1)
     state.observed[0] = [True, True]
     state.best_resolution[0] = [1.0, 0.5]
     state.best_uav[0] = [0, 1]
-    assert reward.score(tables, state).tolist() == [0.875]
+    if kernel == "numpy":
+        rewards = reward.score(tables, state)
+    else:
+        c, s = CompiledStep(tables), state
+        kernels.score(s.uav_node, s.observed, s.best_resolution, s.best_uav, c.ntab, c.fp, c.ip,
+                      s.upsilon, s.psi, s.cost, s.obs_counts, s.uav_depth, c.rewards)  # fmt: skip
+        rewards = c.rewards
+    assert rewards.tolist() == [0.875]
     assert (state.upsilon[0], state.psi[0], state.cost[0]) == (2.0, 1.5, 1)
     assert state.uav_depth[0].tolist() == [[0, 1], [1, 0]]  # UAV 0 at depth 2, UAV 1 at 1
     assert state.obs_counts[0].tolist() == [[0, 1], [1, 0]]  # by the best observer's depth
