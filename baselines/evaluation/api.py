@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from ..base import Policy
-from .backends import Journal, execute
+from .backends import Journal, check_counts, execute
 from .scenario import argument, common, like_for_like, resolve
 from .settings import ENVS, Setting, build_policy
 from .specs import AlgoSpec, parse_algo
@@ -175,10 +175,7 @@ def evaluate_settings(
     Raises:
         ValueError: an invalid setting (before any episode runs).
     """
-    if runs < 1:
-        raise ValueError(f"runs must be >= 1, got {runs}")
-    if jobs < 1:
-        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    check_counts(runs, jobs)
     checked = [check_setting(s, seed) for s in settings]
     start = time.perf_counter()
     all_rows, cpu = execute(settings, runs, seed, jobs, progress=progress, desc=desc,

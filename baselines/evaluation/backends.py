@@ -101,6 +101,14 @@ def run_episodes(
                    ray_address=ray_address)[0]  # fmt: skip
 
 
+def check_counts(runs: int, jobs: int) -> None:
+    """``runs`` and ``jobs`` checked (ValueError unless both are >= 1)."""
+    if runs < 1:
+        raise ValueError(f"runs must be >= 1, got {runs}")
+    if jobs < 1:
+        raise ValueError(f"jobs must be >= 1, got {jobs}")
+
+
 def execute(
     settings: Sequence[Setting],
     runs: int,
@@ -116,10 +124,7 @@ def execute(
 ) -> tuple[list[list[dict[str, Any]]], list[float]]:
     """:func:`run_episodes`, plus the CPU seconds of each setting's episodes, with an optional
     journal (``resume``: skip the episodes it holds)."""
-    if runs < 1:
-        raise ValueError(f"runs must be >= 1, got {runs}")
-    if jobs < 1:
-        raise ValueError(f"jobs must be >= 1, got {jobs}")
+    check_counts(runs, jobs)
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     saved = journal.done() if (journal is not None and resume) else {}

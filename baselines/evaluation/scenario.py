@@ -106,6 +106,19 @@ def _shape(labels: Sequence[str], learned: set[str]) -> str:
     return " (its input shape)" if set(labels) <= learned else ""
 
 
+def _agreed(wishes: Sequence[tuple[str, Any]], conflict: str, **fields: str) -> Any:
+    """The value every ``(label, value)`` wish shares (the same setting as the first's), else a
+    ValueError: ``conflict`` formatted with the first wish (``first``, ``value``), the first that
+    differs (``label``, ``other``) and ``fields``."""
+    first, value = wishes[0]
+    for label, other in wishes[1:]:
+        if not same_setting(other, value):
+            raise ValueError(
+                conflict.format(first=first, value=value, label=label, other=other, **fields)
+            )
+    return value
+
+
 def like_for_like(
     env: str,
     policies: Sequence[tuple[str, Mapping[str, Any], Mapping[str, Any] | None]],
@@ -191,13 +204,9 @@ def like_for_like(
             continue
         if key in own:
             continue  # each algorithm's own (its Policy.env_kwargs adds it to its rows)
-        first, value = wishes[0]
-        for label, other in wishes[1:]:
-            if not same_setting(other, value):
-                raise ValueError(
-                    f"{first} needs {key}={value!r} and {label} needs {key}={other!r}: the rows "
-                    f"of one comparison share {key}; compare them separately"
-                )
+        value = _agreed(wishes, "{first} needs {key}={value!r} and {label} needs {key}={other!r}: "
+                        "the rows of one comparison share {key}; compare them separately",
+                        key=key)  # fmt: skip
         holders = list(dict.fromkeys(label for label, _ in wishes))
         trained = []
         for label, other in preferred.get(key, []):
@@ -214,14 +223,10 @@ def like_for_like(
     for key, wishes in preferred.items():
         if key in required or asked(key) is not None:
             continue  # a requirement (checked above) or the user's value (the policy warns)
-        first, value = wishes[0]
-        for label, other in wishes[1:]:
-            if not same_setting(other, value):
-                raise ValueError(
-                    f"{first} was trained with {key}={value!r} and {label} with {key}={other!r}: "
-                    f"give {key}{where(key)} to run every row with one value (a policy off its "
-                    "training env runs with an EnvShiftWarning), or compare them separately"
-                )
+        value = _agreed(wishes, "{first} was trained with {key}={value!r} and {label} with "
+                        "{key}={other!r}: give {key}{where} to run every row with one value (a "
+                        "policy off its training env runs with an EnvShiftWarning), or compare "
+                        "them separately", key=key, where=where(key))  # fmt: skip
         if not same_setting(value, defaults.get(key, env_default.get(key))):
             shared[key] = value
         applied[key] = (value, [], list(dict.fromkeys(label for label, _ in wishes)))

@@ -16,6 +16,7 @@ import pytest
 
 from baselines.evaluation import backends, cli
 from baselines.evaluation.io import atomic_write, file_digest, row_scenario
+from tests.evaluation.failing import fail_after_chunks
 from tests.helpers import alive_process as _alive
 from tests.helpers import child_pids as _children
 
@@ -63,16 +64,9 @@ def test_a_failed_run_removes_stale_outputs_and_keeps_the_finished_episodes(
 ):
     for ext in ("csv", "json", "png"):
         (tmp_path / f"evaluate.{ext}").write_text("from an earlier run\n")
-    calls = []
-    real = backends.run_chunk
-
-    def crash_after_two(chunk):
-        if len(calls) == 2:
-            raise backends.WorkerDied("a worker process died 3 times (simulated)")
-        calls.append(1)
-        return real(chunk)
-
-    monkeypatch.setattr(backends, "run_chunk", crash_after_two)
+    fail_after_chunks(
+        monkeypatch, 2, backends.WorkerDied("a worker process died 3 times (simulated)")
+    )
     assert run_cli(tmp_path, "--jobs", "1", runs=20) == 3
     err = capsys.readouterr().err
     assert "simulated" in err and "--resume" in err
@@ -85,17 +79,8 @@ def test_a_failed_run_removes_stale_outputs_and_keeps_the_finished_episodes(
 def test_resume_gives_the_numbers_of_an_uninterrupted_run(tmp_path, monkeypatch, capsys):
     fresh = tmp_path / "fresh"
     assert run_cli(fresh, runs=20) == 0
-    calls = []
-    real = backends.run_chunk
-
-    def interrupted(chunk):
-        if len(calls) == 3:
-            raise KeyboardInterrupt
-        calls.append(1)
-        return real(chunk)
-
     killed = tmp_path / "killed"
-    monkeypatch.setattr(backends, "run_chunk", interrupted)
+    real = fail_after_chunks(monkeypatch, 3, KeyboardInterrupt)
     assert run_cli(killed, "--jobs", "1", runs=20) == 130
     assert "--resume" in capsys.readouterr().err
     monkeypatch.setattr(backends, "run_chunk", real)

@@ -23,6 +23,7 @@ import pytest
 from baselines.evaluation import backends, cli
 from baselines.evaluation.backends import Journal
 from baselines.evaluation.io import atomic_write
+from tests.evaluation.failing import fail_after_chunks
 from tests.helpers import alive_process as _alive
 from tests.helpers import child_pids as _children
 
@@ -61,16 +62,7 @@ def reference(tmp_path_factory) -> bytes:
 @pytest.fixture()
 def interrupted(tmp_path, monkeypatch, capsys) -> Path:
     """The journal of a run of SMALL stopped by Ctrl-C after three chunks (30 episodes)."""
-    calls = []
-    real = backends.run_chunk
-
-    def stop_after_three(chunk):
-        if len(calls) == 3:
-            raise KeyboardInterrupt
-        calls.append(1)
-        return real(chunk)
-
-    monkeypatch.setattr(backends, "run_chunk", stop_after_three)
+    real = fail_after_chunks(monkeypatch, 3, KeyboardInterrupt)
     assert run_cli(tmp_path, "--jobs", "1") == 130
     monkeypatch.setattr(backends, "run_chunk", real)
     capsys.readouterr()
