@@ -152,7 +152,7 @@ class Communication:
             with np.errstate(divide="ignore"):
                 weight = getattr(self.rule, "weight", 0.5)
                 log_w, log_1w = float(np.log(weight)), float(np.log1p(-weight))
-            # log(n) of the averages (merging._log_counts): n <= H distinct members a group
+            # log(n) of the averages (merge_dense.log_counts): n <= H distinct members a group
             self._delay_kconst = (
                 merging_code(self.rule), LOGODDS_CAP,
                 getattr(self.rule, "unvisited", "ignore") == "literal",
@@ -175,7 +175,8 @@ class Communication:
     def links(self, tables: SearchTables, state: SearchState, draw_losses: bool) -> np.ndarray:
         """``(N, H, H)`` direct links of this step (no diagonal): in range (section 3.2.6),
         allowed by the topology, and not dropped (``packet_loss``, one draw per link from each
-        episode's generator, when ``draw_losses``)."""
+        episode's generator, when ``draw_losses``). Compiled twin (with :meth:`adjacency`):
+        ``stage_kernels.link_graph``."""
         cfg = self.config
         n, h = tables.n_envs, cfg.n_holders
         if not self.enabled:

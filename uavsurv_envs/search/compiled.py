@@ -72,7 +72,7 @@ class CompiledStep:
         with np.errstate(divide="ignore"):
             weight = getattr(rule, "weight", 0.5)
             log_w, log_1w = float(np.log(weight)), float(np.log1p(-weight))
-        # log(n) of the averages (merging._log_counts), n <= H members
+        # log(n) of the averages (merge_dense.log_counts), n <= H members
         log_table = np.log(np.arange(1, tables.n_holders + 2, dtype=np.float64))
         self.kconst = (
             tables.move_table, tables.p, tables.q, tables.l_pos, tables.l_neg,

@@ -1,6 +1,6 @@
 """Step 5 of a search step, a function of ``(tables, state)``: declarations, the end of the search
 and the team reward (Eq. 3.8, 3.9; section 5.4.1), and the episode's metrics. Compiled twin:
-``kernels.declare``."""
+``stage_kernels.declare``."""
 
 from __future__ import annotations
 

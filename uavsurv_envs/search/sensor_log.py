@@ -67,7 +67,8 @@ def newest_prefixes(known: np.ndarray, adjacency: np.ndarray) -> np.ndarray:
     """Per holder and origin, the newest prefix among the neighbours: ``(N, H, A)``.
 
     Computed over the links (``adjacency`` without its diagonal), so memory grows with the
-    number of links times ``A``, not with ``H^2 A``.
+    number of links times ``A``, not with ``H^2 A``. Compiled twin (with :func:`learn`):
+    ``stage_kernels.learn_prefixes``.
     """
     h = adjacency.shape[1]
     b, recv, send = np.nonzero(adjacency & ~np.eye(h, dtype=bool))

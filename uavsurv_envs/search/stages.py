@@ -2,7 +2,7 @@
 losses, the move and the battery, the reading (Eq. 3.4), the own update (Eq. 4.1) and stamp.
 
 Each updates the :class:`~uavsurv_envs.search.state.SearchState` in place. Their compiled twins
-are the helpers of :mod:`~uavsurv_envs.search.kernels` named in each docstring; step 4 is
+are the helpers of :mod:`~uavsurv_envs.search.stage_kernels` named in each docstring; step 4 is
 :class:`~uavsurv_envs.search.communication.Communication`, step 5
 :func:`~uavsurv_envs.search.reward.declare`.
 """
@@ -40,8 +40,8 @@ def losses(tables: SearchTables, state: SearchState) -> None:
 
 def move(tables: SearchTables, state: SearchState, actions: np.ndarray) -> None:
     """Step 1: every UAV moves by its action (a move off the grid or into a cell that cannot be
-    entered stays; a lost UAV's action is 0), then the battery (:func:`fly`). Compiled twin:
-    ``kernels.move_sense_update``."""
+    entered stays; a lost UAV's action is 0), then the battery (:func:`fly`). Compiled twin (with
+    :func:`sense` and :func:`own_update`): ``stage_kernels.move_sense_update``."""
     start = state.pos
     state.pos = tables.move_table[state.pos, actions]
     if state.battery is not None:
@@ -90,7 +90,7 @@ def sense(
     """Step 2: one binary reading of the cell each UAV is in (Eq. 3.4): a detection where
     ``u < p`` over a target and ``u < q`` over an empty cell (in an occluded cell with
     ``(occluded_p, occluded_q)``); sets ``detection`` (-1 for a lost UAV) and ``obs_llr`` (0 for
-    a lost UAV). Compiled twin: ``kernels.sense_cell``.
+    a lost UAV). Compiled twin: ``stage_kernels.move_sense_update``.
 
     Returns:
         ``(detect, l_pos, l_neg)``: ``(N, A)`` bool readings and the ratios of the sensors that
@@ -125,7 +125,7 @@ def own_update(
     """Step 3: each UAV updates its own map by Bayes' rule (Eq. 4.1 in log-odds, saturated at
     the cap; not under SDM, ``merges_values=False``, whose maps are made from the counts),
     stamps the cell with the step and records the reading in its sensor log; a lost UAV keeps
-    its map. Compiled twin: ``kernels.own_update``."""
+    its map. Compiled twin: ``stage_kernels.move_sense_update``."""
     bi, ai, pos = tables.bi, tables.ai, state.pos
     everyone = everyone_alive(tables, state)
     alive = state.alive

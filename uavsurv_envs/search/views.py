@@ -1,7 +1,7 @@
 """What the agents and a centralized critic see of the search world, functions of
 ``(tables, state, ...)`` (:mod:`~uavsurv_envs.search.state`): the RL observation of each UAV and
 the global state (the channels are documented on the env's page, :mod:`uavsurv_envs.search_v0`).
-The compiled twin of the observation is ``kernels.observations``."""
+The compiled twin of the observation is ``stage_kernels.observations``."""
 
 from __future__ import annotations
 
@@ -83,7 +83,7 @@ def observations(
     np.tanh(lo[:, :a] * 0.5, out=obs[:, :, BELIEF], casting="same_kind")
     obs[:, :, BELIEF] += 1.0
     obs[:, :, BELIEF] *= 0.5
-    if compiled is not None:  # the same values in one compiled pass (kernels.observations)
+    if compiled is not None:  # the same values in one compiled pass (stage_kernels.observations)
         kernels().observations(obs, pos, links, t, stamps, tables.gs_cell,
                                    tables.inv_max_cycles, _NO_CELLS, False)  # fmt: skip
     else:
@@ -134,10 +134,10 @@ def belief_tanh(compiled: CompiledStep, logodds: np.ndarray, n_uavs: int) -> np.
 
     Large batches keep the last call's ``tanh`` in the core's compiled step and pass only the
     log-odds that the compiled step changed since (a step writes a few cells of each map; its
-    lists, :func:`kernels.gather_dirty`, mark the whole episode after a reset, a reference step or
-    an overflow) through ``np.tanh``: the same ufunc on the same float64 inputs gives the same
-    values element by element, so the result is the whole map's ``np.tanh`` (tests compare
-    both). The kept ``tanh`` is not pickled or copied: a copy of the core starts over from
+    lists, :func:`stage_kernels.gather_dirty`, mark the whole episode after a reset, a reference
+    step or an overflow) through ``np.tanh``: the same ufunc on the same float64 inputs gives
+    the same values element by element, so the result is the whole map's ``np.tanh`` (tests
+    compare both). The kept ``tanh`` is not pickled or copied: a copy of the core starts over from
     the whole map. Small maps use the whole-map call, in a buffer kept between steps (two fresh
     allocations of the map's size per step cost more than the ``tanh`` itself).
     """
