@@ -41,6 +41,8 @@ some 50 ms compiled, which is about the undelayed step's time.
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from uavsurv_envs.search import comms, merging, sensor_log
@@ -94,6 +96,15 @@ class _Layout:
         else:
             self.sender = linked[index]
         self.b_e, self.c_e = self.b_g[self.group], self.c_g[self.group]
+
+
+class _Sent(NamedTuple):
+    """What arrives over the delayed links in a step: ``arriving`` ``(N, H, H)`` (receiver,
+    sender) pairs, and the maps ``logodds``, ``stamps`` ``(N, H, C)`` their senders sent."""
+
+    arriving: np.ndarray
+    logodds: np.ndarray
+    stamps: np.ndarray
 
 
 class Communication:
@@ -291,14 +302,15 @@ class Communication:
         self._learn(tables, state, known)
         if self.rule is None:
             return
+        sent = _Sent(arriving, lo_d, st_d)
         if not self.rule.merges_values:
             self._sdm_maps(tables, state)
         elif self.column_merge and self.compiled_delay:
-            self._merge_arriving_compiled(tables, state, arriving, lo_d, st_d)
+            self._merge_arriving_compiled(tables, state, sent)
         elif self.column_merge:
-            self._merge_arriving(tables, state, arriving, lo_d, st_d)
+            self._merge_arriving(tables, state, sent)
         else:
-            self._merge_arriving_dense(tables, state, arriving, lo_d, st_d)
+            self._merge_arriving_dense(tables, state, sent)
 
     def _own_fresh(self, tables: SearchTables, state: SearchState) -> np.ndarray:
         """``(N, H, C)`` log-likelihood ratios of this step's own observations."""
@@ -306,17 +318,11 @@ class Communication:
         fresh[tables.bi, tables.ai, state.pos] = state.obs_llr
         return fresh
 
-    def _merge_arriving_dense(
-        self,
-        tables: SearchTables,
-        state: SearchState,
-        arriving: np.ndarray,
-        lo_d: np.ndarray,
-        st_d: np.ndarray,
-    ) -> None:
+    def _merge_arriving_dense(self, tables: SearchTables, state: SearchState, sent: _Sent) -> None:
         """The reference: each receiver and the arriving maps as ``2H`` holders of the rule's
         dense implementation (receiver ``i`` is linked to the virtual holder ``H + j`` of what
         ``j`` sent; the virtual holders merge with nobody)."""
+        arriving, lo_d, st_d = sent
         n, h = tables.n_envs, tables.n_holders
         eye = np.eye(h, dtype=bool)
         adj = np.zeros((n, 2 * h, 2 * h), dtype=bool)
@@ -330,15 +336,11 @@ class Communication:
         state.logodds, state.stamps = new_lo[:, :h].copy(), new_st[:, :h].copy()
 
     def _merge_arriving_compiled(
-        self,
-        tables: SearchTables,
-        state: SearchState,
-        arriving: np.ndarray,
-        lo_d: np.ndarray,
-        st_d: np.ndarray,
+        self, tables: SearchTables, state: SearchState, sent: _Sent
     ) -> None:
         """:meth:`_merge_arriving` compiled (:func:`~uavsurv_envs.search.kernels.merge_arriving`,
         bit for bit), in place."""
+        arriving, lo_d, st_d = sent
         for name in ("logodds", "stamps"):
             arr = getattr(state, name)
             if not (arr.flags.c_contiguous and arr.flags.writeable):
@@ -348,19 +350,13 @@ class Communication:
             *self._delay_kconst,
         )  # fmt: skip
 
-    def _merge_arriving(
-        self,
-        tables: SearchTables,
-        state: SearchState,
-        arriving: np.ndarray,
-        lo_d: np.ndarray,
-        st_d: np.ndarray,
-    ) -> None:
+    def _merge_arriving(self, tables: SearchTables, state: SearchState, sent: _Sent) -> None:
         """The merge of the arriving maps, restricted to the (episode, receiver, cell) triples
         where an arriving stamp differs from the receiver's (as :meth:`_merge_triggered`): the
         reference of the compiled :meth:`_merge_arriving_compiled`. Its cost is ``O(links C)``
         elements of fancy indexing per step (each arriving pair's rows are compared) plus the
         groups' ``O(triggered cells x senders)`` entries: with a dense graph, ``A^2 C``."""
+        arriving, lo_d, st_d = sent
         pb, pi, pj = np.nonzero(arriving)
         if pb.size == 0:
             return

@@ -78,7 +78,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from uavsurv_envs.search.merge_dense import (
+from uavsurv_envs.search import merge_groups
+from uavsurv_envs.search.merge_dense import (  # noqa: F401 (re-exported: this module's names)
     RECEIVER_RULES,
     SIMULTANEOUS_RULES,
     UNVISITED_RULES,
@@ -87,19 +88,7 @@ from uavsurv_envs.search.merge_dense import (
     merge_wiog,
     newest_stamps,
 )
-from uavsurv_envs.search.merge_groups import (
-    Groups,
-    groups_average,
-    groups_belief_update,
-    groups_wiog,
-)
-
-__all__ = [
-    "MERGE_CODES", "MERGE_RULES", "RECEIVER_RULES", "SIMULTANEOUS_RULES", "UNVISITED_RULES",
-    "Average", "BeliefUpdate", "Groups", "MergeRule", "SensedDataMerging", "WeightedIOG",
-    "merge_average", "merge_belief_update", "merge_wiog", "newest_stamps", "rule_for",
-]  # fmt: skip
-
+from uavsurv_envs.search.merge_groups import Groups
 
 # -- the rules as strategies ----------------------------------------------------------------------
 
@@ -187,7 +176,7 @@ class BeliefUpdate(MergeRule):
                                    fresh_llr=fresh_llr)  # fmt: skip
 
     def groups(self, groups: Groups) -> tuple[np.ndarray, np.ndarray]:
-        return groups_belief_update(self._groups(groups))
+        return merge_groups.groups_belief_update(self._groups(groups))
 
 
 class Average(MergeRule):
@@ -223,7 +212,7 @@ class Average(MergeRule):
                              fresh_llr=fresh_llr)  # fmt: skip
 
     def groups(self, groups: Groups) -> tuple[np.ndarray, np.ndarray]:
-        return groups_average(self._groups(groups), self.unvisited, self.receivers)
+        return merge_groups.groups_average(self._groups(groups), self.unvisited, self.receivers)
 
 
 class WeightedIOG(MergeRule):
@@ -261,7 +250,8 @@ class WeightedIOG(MergeRule):
                           fresh_llr=fresh_llr)  # fmt: skip
 
     def groups(self, groups: Groups) -> tuple[np.ndarray, np.ndarray]:
-        return groups_wiog(self._groups(groups), self.weight, self.unvisited, self.receivers)
+        g = self._groups(groups)
+        return merge_groups.groups_wiog(g, self.weight, self.unvisited, self.receivers)
 
 
 class SensedDataMerging(MergeRule):

@@ -26,6 +26,21 @@ def world(**kw):
     return core
 
 
+ONE_UAV = dict(grid_shape=(1, 2), n_uavs=1, n_targets=1, target_cells=[(0, 1)], start=[(0, 0)],
+               sensors=[(0.9, 0.1)], merge="none", max_cycles=10)  # fmt: skip
+"""A 1 x 2 grid, one UAV at (0, 0) with p = 0.9, q = 0.1, the target at (0, 1)."""
+
+
+def steps_1_to_3(core, action, u):
+    """Steps 1-3 of the numpy stages with the action ``action`` and the uniform ``u``."""
+    tables, state = core.tables, core.search_state
+    state.t += 1
+    stages.move(tables, state, np.array([[action]]))
+    detect, l_pos, l_neg = stages.sense(tables, state, np.array([[u]]))
+    stages.own_update(tables, state, detect, l_pos, l_neg, merges_values=True)
+    return state
+
+
 def no_dirty(n_envs=1):
     """Change lists that are already full (``dirty_n > capacity``): nothing is listed."""
     return np.zeros((n_envs, 1), dtype=np.int64), np.full(n_envs, 2, dtype=np.int64)
@@ -35,49 +50,33 @@ def no_dirty(n_envs=1):
 
 
 def test_move_sense_and_bayes_update_on_one_cell():
-    # 1 x 2 grid, one UAV at (0, 0) with p = 0.9, q = 0.1, the target at (0, 1). It moves east
-    # into the target's cell; u = 0.5 < p is a detection (Eq. 3.4), so its log-odds there become
-    # 0 + log(p / q) = log 9 = 2.1972 (Eq. 4.1, P = 0.9), stamped with the step t = 1, and its
-    # sensor log holds (cell 1, detected) at step 1.
-    kw = dict(grid_shape=(1, 2), n_uavs=1, n_targets=1, target_cells=[(0, 1)], start=[(0, 0)],
-              sensors=[(0.9, 0.1)], merge="none", max_cycles=10)  # fmt: skip
-    core = world(**kw)
-    tables, state = core.tables, core.search_state
-    state.t += 1
-    u = np.array([[0.5]])
-    stages.move(tables, state, np.array([[EAST]]))
-    detect, l_pos, l_neg = stages.sense(tables, state, u)
-    stages.own_update(tables, state, detect, l_pos, l_neg, merges_values=True)
+    # ONE_UAV: the UAV moves east into the target's cell; u = 0.5 < p is a detection (Eq. 3.4),
+    # so its log-odds there become 0 + log(p / q) = log 9 = 2.1972 (Eq. 4.1, P = 0.9), stamped
+    # with the step t = 1, and its sensor log holds (cell 1, detected) at step 1.
+    state = steps_1_to_3(world(**ONE_UAV), EAST, 0.5)
     assert state.pos.tolist() == [[1]]
     assert state.detection.tolist() == [[1]] and state.obs_llr[0, 0] == pytest.approx(LOG9)
     assert state.logodds[0, 0].tolist() == [0.0, pytest.approx(LOG9)]
     assert state.stamps[0, 0].tolist() == [0, 1]
     assert (state.log.cell[0, 0, 0], state.log.det[0, 0, 0]) == (1, True)
 
-    twin = world(**kw)
+    twin = world(**ONE_UAV)
     s = twin.search_state
     s.t += 1
     dirty, dirty_n = no_dirty()
     stage_kernels.move_sense_update(
-        0, 1, np.array([[EAST]]), u, s.targets, s.pos, s.logodds, s.stamps, s.log.cell,
-        s.log.det, s.detection, s.obs_llr, twin.move_table, twin.p, twin.q, twin.l_pos,
-        twin.l_neg, LOGODDS_CAP, True, dirty, dirty_n,
+        0, 1, np.array([[EAST]]), np.array([[0.5]]), s.targets, s.pos, s.logodds, s.stamps,
+        s.log.cell, s.log.det, s.detection, s.obs_llr, twin.move_table, twin.p, twin.q,
+        twin.l_pos, twin.l_neg, LOGODDS_CAP, True, dirty, dirty_n,
     )  # fmt: skip
     for name in ("pos", "detection", "obs_llr", "logodds", "stamps"):
         assert np.array_equal(getattr(s, name), getattr(state, name)), name
 
 
 def test_a_miss_over_an_empty_cell_lowers_the_belief():
-    # the UAV stays on the empty cell (0, 0): u = 0.3 >= q = 0.1 is no detection, so the
-    # log-odds become log((1 - p) / (1 - q)) = log(0.1 / 0.9) = -log 9 (P = 0.1)
-    kw = dict(grid_shape=(1, 2), n_uavs=1, n_targets=1, target_cells=[(0, 1)], start=[(0, 0)],
-              sensors=[(0.9, 0.1)], merge="none", max_cycles=10)  # fmt: skip
-    core = world(**kw)
-    tables, state = core.tables, core.search_state
-    state.t += 1
-    stages.move(tables, state, np.array([[STAY]]))
-    detect, l_pos, l_neg = stages.sense(tables, state, np.array([[0.3]]))
-    stages.own_update(tables, state, detect, l_pos, l_neg, merges_values=True)
+    # ONE_UAV: the UAV stays on the empty cell (0, 0): u = 0.3 >= q = 0.1 is no detection, so
+    # the log-odds become log((1 - p) / (1 - q)) = log(0.1 / 0.9) = -log 9 (P = 0.1)
+    state = steps_1_to_3(world(**ONE_UAV), STAY, 0.3)
     assert state.detection.tolist() == [[0]]
     assert state.logodds[0, 0, 0] == pytest.approx(-LOG9)
 
