@@ -32,10 +32,10 @@ from .ch5 import CH5_POLICY
 from .common import (
     PANELS,
     Experiment,
-    Lines,
     Point,
     Result,
     group_by,
+    lines_experiment,
     save_figure,
     setting_table,
 )
@@ -85,48 +85,45 @@ FAILURES = (0.0, 0.002, 0.005, 0.01, 0.02)
 FLIGHT_TIMES = (20, 30, 45, 60, 90)
 DELAYS = (0, 1, 2, 4, 8)
 
-BEYOND_FAILURES = Experiment(
+
+def _loss_experiment(x: str, values: str, xlabel: str, **fields: Any) -> Experiment:
+    """A loss experiment: T, e and the UAVs lost (:func:`_lost_table`) of every algorithm of the
+    sweep against the env argument ``x``, whose values are the sweep's ``values``."""
+    return lines_experiment(
+        x,
+        xlabel,
+        panels=("T", "e", "lost"),
+        points=lambda sweep, env: [
+            point(env, a, **{x: v}) for a in sweep["algos"] for v in sweep[values]
+        ],
+        analyse=_lost_table(x),
+        default_runs=200,
+        **fields,
+    )
+
+
+BEYOND_FAILURES = _loss_experiment(
+    "uav_failure_prob",
+    "probs",
+    "failure probability per UAV and step",
     name="beyond_failures",
     title="UAV loss: T, e and the UAVs lost against the failure probability per step (A = 4)",
     description="T, e and UAVs lost against uav_failure_prob, CCT, CDI, DDI, auction",
     sweep={"algos": PLANNERS, "probs": FAILURES},
     env={**BEYOND_ENV, "n_uavs": 4},
-    points=lambda sweep, env: [
-        point(env, a, uav_failure_prob=p) for a in sweep["algos"] for p in sweep["probs"]
-    ],
-    params=["label", "uav_failure_prob"],
-    figure=Lines(
-        "label",
-        "uav_failure_prob",
-        "failure probability per UAV and step",
-        panels=("T", "e", "lost"),
-    ),
-    analyse=_lost_table("uav_failure_prob"),
-    csv_params=["label", "uav_failure_prob", "algo"],
-    default_runs=200,
 )
 
-BEYOND_FLIGHT_TIME = Experiment(
+BEYOND_FLIGHT_TIME = _loss_experiment(
+    "flight_time",
+    "flight_times",
+    "flight time on a full battery (steps)",
+    xticks="flight_times",
     name="beyond_flight_time",
     title="Flight time: T, e and the UAVs lost against the flight time (A = 3, 5 steps to "
     "recharge)",
     description="T, e and UAVs lost against flight_time, CCT, CDI, DDI, DCS, auction",
     sweep={"algos": (*PLANNERS, "DCS"), "flight_times": FLIGHT_TIMES},
     env={**BEYOND_ENV, "n_uavs": 3, "recharge_steps": 5},
-    points=lambda sweep, env: [
-        point(env, a, flight_time=f) for a in sweep["algos"] for f in sweep["flight_times"]
-    ],
-    params=["label", "flight_time"],
-    figure=Lines(
-        "label",
-        "flight_time",
-        "flight time on a full battery (steps)",
-        panels=("T", "e", "lost"),
-        xticks="flight_times",
-    ),
-    analyse=_lost_table("flight_time"),
-    csv_params=["label", "flight_time", "algo"],
-    default_runs=200,
 )
 
 
@@ -195,16 +192,16 @@ def _delay_points(sweep: Mapping[str, Any], env: Mapping[str, Any]) -> list[Poin
     return out
 
 
-BEYOND_DELAY = Experiment(
+BEYOND_DELAY = lines_experiment(
+    "comm_delay",
+    "link delay (steps)",
+    xticks="delays",
     name="beyond_delay",
     title="Delayed links: T and e against the link delay (A = 4, r = 4), BU and SDM merging",
     description="T and e against comm_delay, CS, DCS, DDI, auction, r = 4, BU and SDM",
     sweep={"algos": ("CS", "DCS", "DDI", "auction"), "delays": DELAYS, "merges": ("bu", "sdm")},
     env={**BEYOND_ENV, "n_uavs": 4, "comm_range": 4.0},
     points=_delay_points,
-    params=["label", "comm_delay"],
-    figure=Lines("label", "comm_delay", "link delay (steps)", xticks="delays"),
-    csv_params=["label", "comm_delay", "algo"],
     default_runs=200,
 )
 

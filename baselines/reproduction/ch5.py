@@ -29,6 +29,7 @@ from .common import (
     Point,
     Result,
     group_by,
+    lines_experiment,
     save_figure,
 )
 
@@ -150,7 +151,10 @@ FIG5_4 = Experiment(
 
 # -- Fig. 5.5, 5.6, 5.8, 5.10 (lines) -----------------------------------------------------------
 
-FIG5_5 = Experiment(
+FIG5_5 = lines_experiment(
+    "comm_range",
+    "communication range r (cells)",
+    xticks="ranges",
     name="fig5_5",
     title="Fig. 5.5: T against r, A = 2, B = 1, θ− = 0.5",
     description="T against r = 0 ... 14* for CCT, CDI, DDI, DCI, A = 2",
@@ -161,23 +165,20 @@ FIG5_5 = Experiment(
         for a in sweep["algos"]
         for r in sweep["ranges"]
     ],
-    params=["label", "comm_range"],
-    figure=Lines("label", "comm_range", "communication range r (cells)", xticks="ranges"),
     solver=True,
-    csv_params=["label", "comm_range", "algo"],
 )
 
-FIG5_6 = Experiment(
+FIG5_6 = lines_experiment(
+    "n_uavs",
+    "number of UAVs A",
+    xticks="team",
     name="fig5_6",
     title="Fig. 5.6: comparison of algorithms, B = 1, M = 1, θ− = 0.5, r = 14",
     description="T and e against A = 2 ... 5 for US, CS, DCS, CCT, CDI, DDI",
     sweep={"algos": ("US", "CS", "DCS", "CCT", "CDI", "DDI"), "team": TEAM},
     env=CH5_ENV,
     points=lambda sweep, env: [point(env, a, n) for a in sweep["algos"] for n in sweep["team"]],
-    params=["label", "n_uavs"],
-    figure=Lines("label", "n_uavs", "number of UAVs A", xticks="team"),
     solver=True,
-    csv_params=["label", "n_uavs", "algo"],
 )
 
 
@@ -208,7 +209,10 @@ FIG5_6_SIMULTANEOUS = Experiment(
     csv_params=["label", "merge_simultaneous", "n_uavs", "algo"],
 )
 
-FIG5_8 = Experiment(
+FIG5_8 = lines_experiment(
+    "grid",
+    "search region (cells)",
+    x_of=lambda s: s["env_kwargs"]["grid_shape"][0] * s["env_kwargs"]["grid_shape"][1],
     name="fig5_8",
     title="Fig. 5.8: T and e against the number of cells, A = 3, B = 1, r = ∞",
     description="T and e against the grid, 4 x 4 ... 20 x 20, A = 3, CCT, CDI, DDI, r = ∞*",
@@ -219,18 +223,14 @@ FIG5_8 = Experiment(
         for a in sweep["algos"]
         for n in sweep["sizes"]
     ],
-    params=["label", "grid"],
-    figure=Lines(
-        "label",
-        "grid",
-        "search region (cells)",
-        x_of=lambda s: s["env_kwargs"]["grid_shape"][0] * s["env_kwargs"]["grid_shape"][1],
-    ),
     solver=True,
-    csv_params=["label", "grid", "algo"],
 )
 
-FIG5_10 = Experiment(
+FIG5_10 = lines_experiment(
+    "comm_range",
+    "communication range r (cells)",
+    panels=("T", "e", "FDR"),
+    xticks="ranges",
     name="fig5_10",
     title="Fig. 5.10: DDI, T, e, FDR against r, B = 3, θ− = 0.5",
     description="T, e, FDR of DDI against r, B = 3, A = 2 ... 5*",
@@ -241,17 +241,8 @@ FIG5_10 = Experiment(
         for n in sweep["team"]
         for r in sweep["ranges"]
     ],
-    params=["label", "comm_range"],
-    figure=Lines(
-        "label",
-        "comm_range",
-        "communication range r (cells)",
-        panels=("T", "e", "FDR"),
-        xticks="ranges",
-    ),
     fdr=True,
     solver=True,
-    csv_params=["label", "comm_range", "algo"],
 )
 
 

@@ -34,6 +34,18 @@ def point(env: Mapping[str, Any], policy: str, record: tuple[str, ...] = (), **o
     return tags, Setting(policy, env_kwargs, env="observation", record=record)
 
 
+def _against(param: str, values: str, record: tuple[str, ...] = (), **fields: Any) -> Experiment:
+    """A chapter-6 experiment of Algorithm 6 against the env argument ``param``, whose values are
+    the sweep's ``values``; every setting records ``record``; 100 runs per setting."""
+    return Experiment(
+        env=CH6_ENV,
+        points=lambda sweep, env: [point(env, POLICY, record, **{param: v}) for v in sweep[values]],
+        params=[param],
+        default_runs=100,
+        **fields,
+    )
+
+
 def _g_table(summaries: list[dict], params: list[str]) -> tuple[list[str], list[list[Any]]]:
     header = [*params, "g ± 95% CI", "Υ/(B·E)", "Ψ/(B·E)", "C"]
     rows = [
@@ -92,17 +104,16 @@ def _fig6_4_figure(path: str, title: str, summaries: list, result: Result, sweep
     save_figure(fig, path, title)
 
 
-FIG6_4 = Experiment(
+FIG6_4 = _against(
+    "alpha",
+    "alphas",
+    ("episode",),
     name="fig6_4",
     title="Fig. 6.4: observations by depth, A = 3, B = 8 (Algorithm 6)",
     description="observations of each target by quad-tree depth, α = 0.9 and 0.1",
     sweep={"alphas": (0.9, 0.1)},
-    env=CH6_ENV,
-    points=lambda sweep, env: [point(env, POLICY, ("episode",), alpha=a) for a in sweep["alphas"]],
-    params=["alpha"],
     analyse=_fig6_4_analyse,
     figure=_fig6_4_figure,
-    default_runs=100,
 )
 
 
@@ -177,18 +188,17 @@ def _fig6_5_figure(path: str, title: str, summaries: list, result: Result, sweep
     save_figure(fig, path, title)
 
 
-FIG6_5 = Experiment(
+FIG6_5 = _against(
+    "alpha",
+    "alphas",
+    ("paths",),
     name="fig6_5",
     title="Fig. 6.5: paths of A = 3 UAVs, B = 8 targets, run 0 (Algorithm 6)",
     description="paths of one run (α = 0.5 and 0.1: the thesis does not state α) and, over the "
     "runs, which UAVs reach the leaves in the first 100 steps",
     sweep={"alphas": (0.5, 0.1), "early": 100},
-    env=CH6_ENV,
-    points=lambda sweep, env: [point(env, POLICY, ("paths",), alpha=a) for a in sweep["alphas"]],
-    params=["alpha"],
     analyse=_fig6_5_analyse,
     figure=_fig6_5_figure,
-    default_runs=100,
 )
 
 
@@ -211,17 +221,26 @@ def _nested(summaries: list[dict], key: str, sizes: tuple[int, ...]) -> list:
     return values
 
 
-def _fig6_6_analyse(summaries: list[dict], rows: list, sweep: Mapping[str, Any]) -> Result:
-    sizes = (len(sweep["alphas"]), len(sweep["n_uavs"]), len(sweep["n_targets"]))
-    header, table = _g_table(summaries, ["alpha", "n_uavs", "n_targets"])
-    extra = {
-        "alphas": list(sweep["alphas"]),
-        "n_uavs": list(sweep["n_uavs"]),
-        "n_targets": list(sweep["n_targets"]),
-        "g": _nested(summaries, "g", sizes),
-        "g_ci": _nested(summaries, "g_ci", sizes),
-    }
+def _g_grid(
+    summaries: list[dict],
+    sweep: Mapping[str, Any],
+    params: list[str],
+    axes: tuple[str, ...],
+    listed: tuple[str, ...],
+) -> Result:
+    """The g table of ``params`` and, for the JSON and the figure, the sweep's ``listed``
+    values, then g and its CI nested by the sweep's ``axes`` (the order of the points)."""
+    sizes = tuple(len(sweep[key]) for key in axes)
+    header, table = _g_table(summaries, params)
+    extra = {key: list(sweep[key]) for key in listed}
+    extra["g"] = _nested(summaries, "g", sizes)
+    extra["g_ci"] = _nested(summaries, "g_ci", sizes)
     return Result(header, table, extra)
+
+
+def _fig6_6_analyse(summaries: list[dict], rows: list, sweep: Mapping[str, Any]) -> Result:
+    axes = ("alphas", "n_uavs", "n_targets")
+    return _g_grid(summaries, sweep, ["alpha", "n_uavs", "n_targets"], axes, axes)
 
 
 def _fig6_6_figure(path: str, title: str, summaries: list, result: Result, sweep: Any) -> None:
@@ -268,15 +287,7 @@ FIG6_6 = Experiment(
 
 
 def _fig6_7_analyse(summaries: list[dict], rows: list, sweep: Mapping[str, Any]) -> Result:
-    sizes = (len(sweep["alphas"]), len(sweep["depths"]))
-    header, table = _g_table(summaries, ["alpha", "depth"])
-    extra = {
-        "depths": list(sweep["depths"]),
-        "alphas": list(sweep["alphas"]),
-        "g": _nested(summaries, "g", sizes),
-        "g_ci": _nested(summaries, "g_ci", sizes),
-    }
-    return Result(header, table, extra)
+    return _g_grid(summaries, sweep, ["alpha", "depth"], ("alphas", "depths"), ("depths", "alphas"))
 
 
 def _fig6_7_figure(path: str, title: str, summaries: list, result: Result, sweep: Any) -> None:
@@ -358,17 +369,16 @@ def _fig6_8_figure(path: str, title: str, summaries: list, result: Result, sweep
     save_figure(fig, path, title)
 
 
-FIG6_8 = Experiment(
+FIG6_8 = _against(
+    "start",
+    "starts",
+    ("rewards",),
     name="fig6_8",
     title="Fig. 6.8: UAV initialization, A = 3, B = 8, α = 0.5",
     description="g_t over time, UAVs starting at the root vs at random leaves",
     sweep={"starts": ("root", "random_leaves")},
-    env=CH6_ENV,
-    points=lambda sweep, env: [point(env, POLICY, ("rewards",), start=s) for s in sweep["starts"]],
-    params=["start"],
     analyse=_fig6_8_analyse,
     figure=_fig6_8_figure,
-    default_runs=100,
 )
 
 
@@ -400,17 +410,15 @@ def _fig6_9_figure(path: str, title: str, summaries: list, result: Result, sweep
     save_figure(fig, path, title)
 
 
-FIG6_9 = Experiment(
+FIG6_9 = _against(
+    "obs_noise",
+    "noises",
     name="fig6_9",
     title="Fig. 6.9: observation noise, A = 3, B = 8, α = 0.5",
     description="g and the cost C against the measurement noise O = u·I",
     sweep={"noises": (0.0, 1.0, 10.0, 100.0, 1e3, 1e4, 1e5)},
-    env=CH6_ENV,
-    points=lambda sweep, env: [point(env, POLICY, obs_noise=u) for u in sweep["noises"]],
-    params=["obs_noise"],
     analyse=_fig6_9_analyse,
     figure=_fig6_9_figure,
-    default_runs=100,
 )
 
 #: Chapter 6's experiments by name.

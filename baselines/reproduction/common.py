@@ -42,6 +42,7 @@ __all__ = [
     "clear_cache",
     "fmt_t",
     "group_by",
+    "lines_experiment",
     "markdown",
     "output_name",
     "run_points",
@@ -397,6 +398,22 @@ class Experiment:
             result.extra,
             list(self.csv_params) or list(self.params),
         )
+
+
+def lines_experiment(
+    x: str,
+    xlabel: str,
+    *,
+    panels: tuple[str, ...] = ("T", "e"),
+    xticks: str | None = None,
+    x_of: Callable[[Mapping[str, Any]], float] | None = None,
+    **fields: Any,
+) -> Experiment:
+    """An experiment drawn as lines, one per label against ``x`` (a :class:`Lines` figure of
+    ``panels``): its table names each point by label and ``x``, its CSV also by algorithm.
+    ``fields`` are the other :class:`Experiment` fields (name, title, sweep, points, env ...)."""
+    figure = Lines("label", x, xlabel, panels=panels, xticks=xticks, x_of=x_of)
+    return Experiment(params=["label", x], figure=figure, csv_params=["label", x, "algo"], **fields)
 
 
 def finish(
