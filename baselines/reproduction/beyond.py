@@ -27,7 +27,7 @@ import numpy as np
 from uavsurv_envs import scenarios
 
 from ..evaluation.plots import pyplot
-from ..evaluation.runner import Setting
+from ..evaluation.settings import Setting
 from .ch5 import CH5_POLICY
 from .common import (
     PANELS,

@@ -20,7 +20,7 @@ from uavsurv_envs import scenarios
 
 from ..evaluation.io import atomic_write
 from ..evaluation.plots import pyplot
-from ..evaluation.runner import Setting
+from ..evaluation.settings import Setting
 from ..evaluation.stats import percent_gain
 from .common import Experiment, Lines, Point, Result, fmt_t, save_figure
 

@@ -19,7 +19,7 @@ import numpy as np
 from uavsurv_envs import scenarios
 
 from ..evaluation.plots import pyplot
-from ..evaluation.runner import Setting
+from ..evaluation.settings import Setting
 from .common import (
     E_PANEL,
     FDR_PANEL,

@@ -16,7 +16,7 @@ import numpy as np
 from uavsurv_envs import scenarios
 
 from ..evaluation.plots import pyplot
-from ..evaluation.runner import Setting
+from ..evaluation.settings import Setting
 from ..evaluation.stats import t_quantile
 from .common import Experiment, Point, Result, save_figure
 

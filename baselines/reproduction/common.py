@@ -27,7 +27,7 @@ from uavsurv_envs.search import SearchConfig
 from ..evaluation.api import evaluate_settings
 from ..evaluation.io import atomic_write, jsonable, write_csv, write_json
 from ..evaluation.plots import pyplot
-from ..evaluation.runner import Setting
+from ..evaluation.settings import Setting
 from ..evaluation.tables import format_table
 
 __all__ = [
