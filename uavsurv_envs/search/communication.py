@@ -176,6 +176,12 @@ class Communication:
             self._const_links = np.broadcast_to(self.topology, (n, h, h)).copy()
             self._const_adj = np.broadcast_to(self.full_adjacency, (n, h, h)).copy()
 
+    @property
+    def constant_links(self) -> np.ndarray | None:
+        """``(N, H, H)`` the links of every step when the graph is complete in each
+        (:attr:`always_full`), else None."""
+        return self._const_links if self.always_full else None
+
     def shares(self, array: np.ndarray) -> bool:
         """``array`` is one of the constant link arrays this stage hands to the state on a
         complete graph (:meth:`run`): a writer must copy it first."""

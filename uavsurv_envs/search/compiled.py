@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from uavsurv_envs.search.communication import Communication
+from uavsurv_envs.search.config import SearchConfig
 from uavsurv_envs.search.merging import MERGE_CODES
 from uavsurv_envs.search.occupancy import LOGODDS_CAP
 from uavsurv_envs.search.state import SearchState, SearchTables
@@ -41,7 +42,7 @@ def pcg64_states(rngs: list) -> np.ndarray | bool:
     return np.array([r.bit_generator.ctypes.state_address for r in rngs], dtype=np.uint64)
 
 
-def compilable(config: Any) -> bool:
+def compilable(config: SearchConfig) -> bool:
     """Whether the compiled step covers a config (:mod:`~uavsurv_envs.search.kernels`): not
     with ``uav_failure_prob``, ``flight_time``, ``occluded_cells`` or ``comm_delay``, which run
     the numpy reference."""

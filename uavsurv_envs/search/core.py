@@ -47,6 +47,7 @@ from uavsurv_envs.search.compiled import CompiledStep, compilable
 from uavsurv_envs.search.compiled import pcg64_states as _pcg64_states
 from uavsurv_envs.search.config import SearchConfig
 from uavsurv_envs.search.occupancy import prob_from_logodds
+from uavsurv_envs.search.sensor_log import SensorLog
 from uavsurv_envs.search.state import (
     STATE_FIELDS,
     SearchState,
@@ -92,6 +93,57 @@ class SearchCore:
         compiled_step: its bookkeeping (:class:`~uavsurv_envs.search.compiled.CompiledStep`),
             or None.
     """
+
+    # The fields of search_state (read and written) and of tables (read only) as the core's
+    # attributes, as type checkers see them (the properties are made below the class).
+    pos: np.ndarray
+    targets: np.ndarray
+    logodds: np.ndarray
+    stamps: np.ndarray
+    log: SensorLog
+    known: np.ndarray
+    cnt_pos: np.ndarray
+    cnt_neg: np.ndarray
+    team_declared: np.ndarray
+    links: np.ndarray
+    adjacency: np.ndarray
+    detection: np.ndarray
+    obs_llr: np.ndarray
+    t: np.ndarray
+    alive: np.ndarray
+    lost_at: np.ndarray
+    battery: np.ndarray | None
+    terminated: np.ndarray
+    truncated: np.ndarray
+    rngs: list
+    scheduled: list
+    n_uavs: int
+    n_holders: int
+    rows: int
+    cols: int
+    n_cells: int
+    p: np.ndarray
+    q: np.ndarray
+    l_pos: np.ndarray
+    l_neg: np.ndarray
+    origin_class: np.ndarray
+    class_l_pos: np.ndarray
+    class_l_neg: np.ndarray
+    theta_logodds: float
+    n_active: int
+    gs_cell: int
+    fixed_targets: np.ndarray | None
+    fixed_start: np.ndarray | None
+    enterable: np.ndarray
+    occluded: np.ndarray
+    has_obstacles: bool
+    target_pool: np.ndarray
+    move_table: np.ndarray
+    mask_table: np.ndarray
+    stay_mask: np.ndarray
+    occ_l_pos: np.ndarray
+    occ_l_neg: np.ndarray
+    inv_max_cycles: np.float32
 
     def __init__(self, config: SearchConfig, n_envs: int = 1) -> None:
         self.config = cfg = config
@@ -258,9 +310,11 @@ def _state_field(name: str) -> property:
     return property(attrgetter(f"search_state.{name}"), set_field, doc=f"``search_state.{name}``")
 
 
-for _name in STATE_FIELDS:
-    if _name != "any_scheduled":
-        setattr(SearchCore, _name, _state_field(_name))
+FORWARDED_STATE_FIELDS = tuple(name for name in STATE_FIELDS if name != "any_scheduled")
+"""The :class:`SearchState` fields the core gives as its own (read and written)."""
+
+for _name in FORWARDED_STATE_FIELDS:
+    setattr(SearchCore, _name, _state_field(_name))
 for _name in TABLE_FIELDS:
     setattr(SearchCore, _name, property(attrgetter(f"tables.{_name}"), doc=f"``tables.{_name}``"))
 del _name

@@ -99,7 +99,9 @@ def _group_members(
     return grp, val, np.bincount(grp, minlength=n_groups)
 
 
-def _group_log_mean(grp: np.ndarray, val: np.ndarray, n: np.ndarray) -> tuple[np.ndarray, ...]:
+def _group_log_mean(
+    grp: np.ndarray, val: np.ndarray, n: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per group ``log(mean P)``, ``log(1 - mean P)`` (log-sum-exp in ascending value order)
     and the sum of the members' log-odds (the IOG product, Eq. 4.6)."""
     log_p = np.full(n.size, -np.inf)
@@ -130,12 +132,15 @@ def groups_belief_update(g: Groups) -> tuple[np.ndarray, np.ndarray]:
     return np.where(take, hood.newest, g.own_logodds), hood.tmax
 
 
-def _group_means(g: Groups, unvisited: str) -> tuple[_GroupHood, np.ndarray, ...]:
+def _group_means(
+    g: Groups, unvisited: str
+) -> tuple[_GroupHood, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The neighbourhoods and, per group, the number of distinct members, ``log(mean P)``,
     ``log(1 - mean P)`` and the members' sum."""
     hood = _group_hood(g)
     grp, val, n = _group_members(g, hood, unvisited)
-    return (hood, n, *_group_log_mean(grp, val, n))
+    log_p, log_q, total = _group_log_mean(grp, val, n)
+    return hood, n, log_p, log_q, total
 
 
 def groups_average(g: Groups, unvisited: str, receivers: str) -> tuple[np.ndarray, np.ndarray]:
