@@ -149,13 +149,6 @@ class Communication:
         self.delay = cfg.comm_delay
         if self.delay > 0:
             self.always_full = self.observed_cells_only = False
-            d = self.delay
-            self._ring_logodds = np.zeros((d, n, h, cfg.n_cells))
-            self._ring_stamps = np.zeros((d, n, h, cfg.n_cells), dtype=np.int64)
-            self._ring_known = np.zeros((d, n, h, a), dtype=np.int64)
-            self._ring_links = np.zeros((d, n, h, h), dtype=bool)
-            self._ring_t = np.full((d, n), -1, dtype=np.int64)
-            self._ring_next = 0
         self.compiled_delay = self.delay > 0 and self.enabled and cfg.kernel == "numba"
         """The delayed links run their compiled kernels (``kernel="numba"``), bit for bit the
         numpy reference (:meth:`_merge_arriving`)."""
@@ -289,13 +282,14 @@ class Communication:
         h = tables.n_holders
         known = self._own_prefixes(tables, state)
         state.links = self.links(tables, state, draw_losses=True)
-        k = self._ring_next
-        self._ring_next = (k + 1) % self.delay
-        lo_d, st_d = self._ring_logodds[k].copy(), self._ring_stamps[k].copy()
-        known_d, links_d = self._ring_known[k].copy(), self._ring_links[k].copy()
-        valid = (self._ring_t[k] == state.t - self.delay) & (state.t > self.delay)
-        self._ring_logodds[k], self._ring_stamps[k] = state.logodds, state.stamps
-        self._ring_known[k], self._ring_links[k], self._ring_t[k] = known, state.links, state.t
+        ring = state.in_flight  # the messages on the links (SearchState.in_flight)
+        k = ring.next
+        ring.next = (k + 1) % self.delay
+        lo_d, st_d = ring.logodds[k].copy(), ring.stamps[k].copy()
+        known_d, links_d = ring.known[k].copy(), ring.links[k].copy()
+        valid = (ring.t[k] == state.t - self.delay) & (state.t > self.delay)
+        ring.logodds[k], ring.stamps[k] = state.logodds, state.stamps
+        ring.known[k], ring.links[k], ring.t[k] = known, state.links, state.t
         # receiver i takes what j sent over their link d steps ago, if i is still flying
         arriving = links_d & valid[:, None, None] & state.alive_holders()[:, :, None]
         state.adjacency = arriving | np.eye(h, dtype=bool)

@@ -50,6 +50,7 @@ from uavsurv_envs.search.occupancy import prob_from_logodds
 from uavsurv_envs.search.sensor_log import SensorLog
 from uavsurv_envs.search.state import (
     STATE_FIELDS,
+    InFlight,
     SearchState,
     SearchTables,
     everyone_alive,
@@ -82,7 +83,7 @@ class SearchCore:
             ``logodds``, ``stamps``, ``log``, ``known``, ``cnt_pos``, ``cnt_neg``,
             ``team_declared``, ``links``, ``adjacency``, ``detection``, ``obs_llr``, ``t``,
             ``alive``, ``lost_at``, ``battery``, ``terminated``, ``truncated``, ``rngs``,
-            ``scheduled``).
+            ``scheduled``, ``in_flight``).
         tables: the :class:`~uavsurv_envs.search.state.SearchTables` (sizes, sensor constants,
             move tables: ``n_uavs``, ``gs_cell``, ``enterable``, ``occluded``, ... are also
             attributes of the core).
@@ -117,6 +118,7 @@ class SearchCore:
     truncated: np.ndarray
     rngs: list
     scheduled: list
+    in_flight: InFlight | None
     n_uavs: int
     n_holders: int
     rows: int

@@ -98,6 +98,40 @@ class SearchTables:
 
 
 @dataclass(eq=False)
+class InFlight:
+    """The messages on the delayed links (``comm_delay = d > 0``): what each holder sent in each
+    of the last ``d`` steps, a ring of ``d`` slots (communication's module docstring).
+
+    Attributes:
+        logodds, stamps: ``(d, N, H, C)`` the maps sent.
+        known: ``(d, N, H, A)`` the sensor-log prefixes sent.
+        links: ``(d, N, H, H)`` the links they were sent over.
+        t: ``(d, N)`` int64 the step each slot was sent in (-1: nothing sent).
+        next: the slot the next step sends into (the one whose messages arrive then).
+    """
+
+    logodds: np.ndarray
+    stamps: np.ndarray
+    known: np.ndarray
+    links: np.ndarray
+    t: np.ndarray
+    next: int = 0
+
+    @classmethod
+    def zeros(cls, tables: SearchTables) -> InFlight:
+        """An empty ring for ``tables.config.comm_delay`` steps."""
+        d, n = tables.config.comm_delay, tables.n_envs
+        h, c, a = tables.n_holders, tables.n_cells, tables.n_uavs
+        return cls(
+            logodds=np.zeros((d, n, h, c)),
+            stamps=np.zeros((d, n, h, c), dtype=np.int64),
+            known=np.zeros((d, n, h, a), dtype=np.int64),
+            links=np.zeros((d, n, h, h), dtype=bool),
+            t=np.full((d, n), -1, dtype=np.int64),
+        )
+
+
+@dataclass(eq=False)
 class SearchState:
     """What changes in a step, for ``N`` episodes (all arrays with the batch axis first).
 
@@ -126,6 +160,8 @@ class SearchState:
         terminated, truncated: ``(N,)`` bool, how each episode's last step ended.
         rngs: each episode's generator.
         scheduled: per episode ``{uav index: step of loss}``; any_scheduled: any of them.
+        in_flight: the messages on the delayed links (:class:`InFlight`, with ``comm_delay``),
+            or None.
     """
 
     pos: np.ndarray
@@ -150,6 +186,7 @@ class SearchState:
     rngs: list
     scheduled: list
     any_scheduled: bool = False
+    in_flight: InFlight | None = None
 
     @classmethod
     def zeros(cls, tables: SearchTables) -> SearchState:
@@ -178,6 +215,7 @@ class SearchState:
             truncated=np.zeros(n, dtype=bool),
             rngs=[None] * n,
             scheduled=[dict() for _ in range(n)],
+            in_flight=InFlight.zeros(tables) if cfg.comm_delay > 0 else None,
         )
 
     def alive_holders(self) -> np.ndarray:
