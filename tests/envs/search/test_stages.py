@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from uavsurv_envs.search import SearchConfig, SearchCore, merging, reward, sensor_log, stages
+from uavsurv_envs.search import SearchConfig, SearchCore, merging, reward, sensor_log, stages, views
 from uavsurv_envs.search.actions import EAST, STAY
 from uavsurv_envs.search.occupancy import LOGODDS_CAP
 
@@ -244,3 +244,53 @@ def test_declare_and_reward(n_targets, finished):
     assert np.array_equal(twin_team, state.team_declared)
     # declared again at the next step: nothing new, only the time penalty
     assert reward.declare(tables, state)[0].tolist() == [-0.5]
+
+
+# -- the receivers of a merge: the pair scan of the triggered merge ---------------------------
+
+
+def test_triggered_cells_of_a_linked_pair():
+    # two linked UAVs on 1 x 3 cells at step 5: cell 0 observed by both now (stamps 5, 5: a
+    # simultaneous observation triggers), cell 1 with stamps 2 and 3 (differ: triggers), cell 2
+    # with stamps 4 and 4 (equal, older than now: nothing to merge). Each triggering cell lists
+    # both holders once: (0, 0), (1, 0), (0, 1), (1, 1).
+    stamps = np.array([[[5, 2, 4], [5, 3, 4]]], dtype=np.int64)
+    adjacency = np.ones((1, 2, 2), dtype=bool)
+    mark = np.zeros((2, 3), dtype=np.uint8)
+    trig_h, trig_c = np.empty(6, dtype=np.int64), np.empty(6, dtype=np.int64)
+    n = stage_kernels.triggered_cells(
+        0, 5, stamps, adjacency, np.array([[0, 0]]), np.zeros((1, 2, 4), dtype=np.int32),
+        np.zeros((1, 2), dtype=np.int64), np.zeros(1, dtype=bool), np.zeros((1, 2, 2), dtype=bool),
+        mark, trig_h, trig_c,
+    )  # fmt: skip
+    assert list(zip(trig_h[:n], trig_c[:n], strict=True)) == [(0, 0), (1, 0), (0, 1), (1, 1)]
+    assert mark.tolist() == [[1, 1, 0], [1, 1, 0]]
+
+
+# -- what a UAV sees ----------------------------------------------------------------------------
+
+
+def test_observation_channels():
+    # 1 x 3 grid, UAVs at cells 0 and 2, linked (r = 2), no ground station, max_cycles = 10, at
+    # step 4. UAV 0's map: l = log 3 in cell 0 (P = 0.75), stamps 4, 2, 0: staleness
+    # (4 - 4) / 10 = 0, (4 - 2) / 10 = 0.2, 1 (never updated). Its position channel is 1 at cell
+    # 0, its teammates channel 1 at cell 2 (UAV 1's cell).
+    kw = dict(grid_shape=(1, 3), n_uavs=2, n_targets=0, start=[(0, 0), (0, 2)], merge="bu",
+              comm_range=2, ground_station=None, max_cycles=10)  # fmt: skip
+    core = world(**kw)
+    state = core.search_state
+    state.t[:] = 4
+    state.logodds[0, 0] = [math.log(3.0), 0.0, 0.0]
+    state.stamps[0, 0] = [4, 2, 0]
+    obs = views.observations(core.tables, state)[0, 0, :, 0]  # UAV 0, (5, W)
+    assert obs[views.BELIEF].tolist() == pytest.approx([0.75, 0.5, 0.5])
+    assert obs[views.POSITION].tolist() == [1, 0, 0]
+    assert obs[views.TEAMMATES].tolist() == [0, 0, 1]
+    assert obs[views.STALENESS].tolist() == pytest.approx([0.0, 0.2, 1.0])
+    assert obs[views.GROUND_STATION_CELL].tolist() == [0, 0, 0]
+    # the compiled twin fills the same values
+    fast = np.zeros((1, 2, 5, 3), dtype=np.float32)
+    fast[:, :, views.BELIEF] = views.observations(core.tables, state)[:, :, views.BELIEF, 0]
+    stage_kernels.observations(fast, state.pos, state.links, state.t, state.stamps, -1,
+                               core.inv_max_cycles, np.zeros((0, 0, 0)), False)  # fmt: skip
+    assert np.array_equal(fast, views.observations(core.tables, state)[:, :, :, 0])
