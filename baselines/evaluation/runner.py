@@ -27,18 +27,15 @@ from .observation_episodes import (
     run_observation_batch,
     run_observation_episode,
 )
-from .replay import REPLAY_WINDOW, replay_fixed_moves
+from .replay import REPLAY_WINDOW, replay_fixed_moves  # noqa: F401 (REPLAY_WINDOW: importable here)
 from .search_episode import SearchEpisode
 from .settings import BATCH_SLOTS, ENVS, RECORDS, SEARCH_ROW_KEYS, Setting, build_policy
 
 __all__ = [
     "BATCH_SLOTS",
-    "CHUNK_EPISODES",
     "ENVS",
-    "REPLAY_WINDOW",
     "SEARCH_ROW_KEYS",
     "Setting",
-    "Task",
     "build_policy",
     "run_chunk",
     "run_episode",
