@@ -410,13 +410,8 @@ class SearchCoordinatorVectorEnv(_CoordinatorVectorEnv):
 
 class ObservationCoordinatorVectorEnv(_CoordinatorVectorEnv):
     """``num_envs`` :class:`ObservationCoordinatorEnv` episodes on the batched observation core
-    (``gymnasium.make_vec("uavsurv/ObservationCoordinator-v0", num_envs)``; documentation:
-    :class:`_CoordinatorVectorEnv`).
-
-    Args:
-        num_envs: number of episodes stepped together.
-        **env_kwargs: arguments of the observation ParallelEnv (rendering is not supported).
-    """
+    (``gymnasium.make_vec("uavsurv/ObservationCoordinator-v0", num_envs)``); arguments as
+    :class:`SearchCoordinatorVectorEnv`'s, ``**env_kwargs`` those of the observation env."""
 
     env_name = "observation"
 

@@ -15,10 +15,10 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
-from uavsurv_envs._core import params
 from uavsurv_envs._core.names import agent_names
 from uavsurv_envs._core.params import DEFAULT_KERNEL
 from uavsurv_envs._core.render import HumanWindow
+from uavsurv_envs._core.shell import ShellCopies, validated_init
 from uavsurv_envs._core.validation import check_action, check_action_dict, check_seed
 from uavsurv_envs.multiscale.config import PARAMS, ObservationConfig
 from uavsurv_envs.multiscale.core import ObservationCore
@@ -75,7 +75,7 @@ class ObservationArguments(TypedDict, total=False):
 # </arguments>
 
 
-class MultiScaleObservationEnv(ParallelEnv, EzPickle):
+class MultiScaleObservationEnv(ShellCopies, ParallelEnv, EzPickle):
     """Multi-UAV multi-scale observation of moving targets on a quad-tree (thesis chapter 6).
 
     See :mod:`uavsurv_envs.observation_v0` for arguments, spaces, rewards and infos.
@@ -83,6 +83,8 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
     Documented accessors for policies: :attr:`config`, :attr:`tree`, :meth:`measurements`,
     :meth:`uav_nodes`, :meth:`state`.
     """
+
+    not_copied = ("_window",)  # a copy opens its own window on render (ShellCopies)
 
     stay_action: ClassVar[int] = MOVE_STAY
     """The action that hovers at the same node."""
@@ -121,13 +123,10 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
 
         # </signature>
     else:
-
-        def __init__(self, **kwargs: Any) -> None:
-            """Build the env; the keyword arguments are
-            :data:`~uavsurv_envs.multiscale.config.PARAMS` (documented in
-            :mod:`uavsurv_envs.observation_v0`)."""
-            EzPickle.__init__(self, **kwargs)
-            self._build(ObservationConfig.create(**kwargs))
+        __init__ = validated_init(
+            ObservationConfig, PARAMS, "Build the env; the keyword arguments are :data:`~uavsurv_"
+            "envs.multiscale.config.PARAMS` (documented in :mod:`uavsurv_envs.observation_v0`)."
+        )  # fmt: skip
 
     def _build(self, config: ObservationConfig) -> None:
         """The constructor's work once the arguments are validated (``config``)."""
@@ -164,19 +163,6 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         "arrays"`` the only place they are given)."""
         self._renderer: ObservationRenderer | None = None
         self._window: HumanWindow | None = None
-
-    # -- copies ---------------------------------------------------------------------------------
-
-    def __getstate__(self) -> dict[str, Any]:
-        """The whole state, mid-episode included: ``pickle`` and ``copy.deepcopy`` give an env
-        that continues exactly like this one. The constructor arguments stay available as
-        ``_ezpickle_kwargs``; a ``human`` window is not copied (a new one opens on render)."""
-        state = self.__dict__.copy()
-        state["_window"] = None
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
 
     # -- spaces ---------------------------------------------------------------------------------
 
@@ -358,6 +344,3 @@ class MultiScaleObservationEnv(ParallelEnv, EzPickle):
         if self._window is not None:
             self._window.close()
             self._window = None
-
-
-MultiScaleObservationEnv.__init__.__signature__ = params.signature(PARAMS)  # type: ignore[attr-defined, unused-ignore]

@@ -11,9 +11,9 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle, seeding
 from pettingzoo import ParallelEnv
 
-from uavsurv_envs._core import params
 from uavsurv_envs._core.names import agent_names
 from uavsurv_envs._core.params import DEFAULT_KERNEL
+from uavsurv_envs._core.shell import ShellCopies, validated_init
 from uavsurv_envs._core.validation import (
     check_action,
     check_action_dict,
@@ -87,7 +87,7 @@ class SearchArguments(TypedDict, total=False):
 # </arguments>
 
 
-class CooperativeSearchEnv(ParallelEnv, EzPickle):
+class CooperativeSearchEnv(ShellCopies, ParallelEnv, EzPickle):
     """Cooperative search of stationary targets by A UAVs with Bayesian search maps.
 
     See :mod:`uavsurv_envs.search_v0` for the full documentation of arguments, spaces, rewards
@@ -99,6 +99,8 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
     Read access for scripted planners (documented, public): :meth:`belief`, :meth:`timestamps`,
     :meth:`observation_counts`, :attr:`config`, :attr:`t`.
     """
+
+    not_copied = ("_renderer",)  # a copy opens its own window (ShellCopies)
 
     stay_action: ClassVar[int] = 0
     """The action that hovers and observes the same cell again."""
@@ -160,13 +162,10 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
 
         # </signature>
     else:
-
-        def __init__(self, **kwargs: Any) -> None:
-            """Build the env; the keyword arguments are
-            :data:`~uavsurv_envs.search.config.PARAMS` (documented in
-            :mod:`uavsurv_envs.search_v0`)."""
-            EzPickle.__init__(self, **kwargs)
-            self._build(SearchConfig.create(**kwargs))
+        __init__ = validated_init(
+            SearchConfig, PARAMS, "Build the env; the keyword arguments are :data:`~uavsurv_envs."
+            "search.config.PARAMS` (documented in :mod:`uavsurv_envs.search_v0`)."
+        )  # fmt: skip
 
     def _build(self, config: SearchConfig) -> None:
         """The constructor's work once the arguments are validated (``config``)."""
@@ -211,18 +210,6 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         """The ``episode`` statistics of the last finished episode (with ``info_format=
         "arrays"`` the only place they are given)."""
         self._renderer: SearchRenderer | None = None
-
-    # ------------------------------------------------------------------ copies
-    def __getstate__(self) -> dict[str, Any]:
-        """The whole state, mid-episode included: ``pickle`` and ``copy.deepcopy`` give an env
-        that continues exactly like this one (the episode, its generator, the agents). The
-        constructor arguments stay available as ``_ezpickle_kwargs``; a window is not copied."""
-        state = self.__dict__.copy()
-        state["_renderer"] = None
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        self.__dict__.update(state)
 
     # ------------------------------------------------------------------ spaces
     def observation_space(self, agent: str) -> spaces.Box | spaces.Dict:
@@ -385,8 +372,6 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         masks = core.action_masks(b)
         if self.config.info_format == "arrays":
             return self._array_infos(masks, detection)
-        cells = self._cells
-        pos = core.pos[b].tolist()
         # -1 at reset (no reading yet), as in the "arrays" format: an int at every step
         det = core.detection[b].tolist() if detection else [-1] * core.n_uavs
         t = int(core.t[b])
@@ -395,20 +380,8 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         else:
             neighbours = self._neighbour_names(core.links[b, : core.n_uavs])
         battery = None if core.battery is None else core.battery[b].tolist()
-        infos = {}
-        index = self._index
-        for a in self.agents:
-            i = index[a]
-            infos[a] = {
-                "action_mask": masks[i],
-                "cell": cells[pos[i]],
-                "detection": det[i],
-                "neighbours": neighbours[i],
-                "step": t,
-            }
-            if battery is not None:
-                infos[a]["battery"] = battery[i]
-        return infos
+        cells = [self._cells[p] for p in core.pos[b].tolist()]
+        return self._agent_infos(masks, cells, det, neighbours, t, battery)
 
     def _array_infos(self, masks: np.ndarray, detection: bool) -> dict[str, dict]:
         """``info_format="arrays"`` (the default): the same infos, each a numpy array of a fixed
@@ -423,6 +396,12 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         np.divmod(core.pos[b], core.cols, out=(cells[:, 0], cells[:, 1]))
         step = np.int64(core.t[b])
         battery = None if core.battery is None else core.battery[b].astype(np.float64)
+        return self._agent_infos(masks, cells, det, links, step, battery)
+
+    def _agent_infos(
+        self, masks: Any, cells: Any, det: Any, neighbours: Any, step: Any, battery: Any
+    ) -> dict[str, dict]:
+        """The infos of the agents of this step from rows per UAV (index ``i`` of each)."""
         infos = {}
         for agent in self.agents:
             i = self._index[agent]
@@ -430,7 +409,7 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
                 "action_mask": masks[i],
                 "cell": cells[i],
                 "detection": det[i],
-                "neighbours": links[i],
+                "neighbours": neighbours[i],
                 "step": step,
             }
             if battery is not None:
@@ -537,6 +516,3 @@ class CooperativeSearchEnv(ParallelEnv, EzPickle):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-
-CooperativeSearchEnv.__init__.__signature__ = params.signature(PARAMS)  # type: ignore[attr-defined, unused-ignore]

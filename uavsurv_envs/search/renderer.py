@@ -8,18 +8,16 @@ import numpy as np
 from uavsurv_envs._core import render as draw
 from uavsurv_envs.search.core import SearchCore
 
-GRID = np.array([200, 200, 200], dtype=np.uint8)
-TARGET = np.array([20, 20, 20], dtype=np.uint8)
-DECLARED = np.array([0, 170, 0], dtype=np.uint8)
-STATION = np.array([90, 90, 90], dtype=np.uint8)
-LINK = np.array([60, 60, 220], dtype=np.uint8)
-OUTSIDE = np.array([25, 25, 25], dtype=np.uint8)
-NO_FLY = np.array([75, 75, 75], dtype=np.uint8)
-NO_FLY_HATCH = np.array([215, 50, 50], dtype=np.uint8)
-OCCLUDED = np.array([40, 150, 60], dtype=np.uint8)
-OCCLUDED_HATCH = np.array([20, 105, 40], dtype=np.uint8)
-PANEL = np.array([246, 246, 246], dtype=np.uint8)
-TEXT = np.array([30, 30, 30], dtype=np.uint8)
+
+def _rgb(red: int, green: int, blue: int) -> np.ndarray:
+    return np.array([red, green, blue], dtype=np.uint8)
+
+
+GRID, TARGET, DECLARED = _rgb(200, 200, 200), _rgb(20, 20, 20), _rgb(0, 170, 0)
+STATION, LINK, OUTSIDE = _rgb(90, 90, 90), _rgb(60, 60, 220), _rgb(25, 25, 25)
+NO_FLY, NO_FLY_HATCH = _rgb(75, 75, 75), _rgb(215, 50, 50)  # a no-fly cell: fill, hatch
+OCCLUDED, OCCLUDED_HATCH = _rgb(40, 150, 60), _rgb(20, 105, 40)  # an occluded cell
+PANEL, TEXT = _rgb(246, 246, 246), _rgb(30, 30, 30)
 OCCLUDED_ALPHA = 0.35
 MIN_MARKER_PX = draw.MIN_MARKER_PX
 """The least size in pixels of the marks of things, whatever the grid: a UAV's disc (or X) and a
@@ -68,8 +66,8 @@ class SearchRenderer:
         outside = np.zeros(rows * cols, dtype=bool)
         if cfg.region_mask is not None:
             outside = ~np.array(cfg.region_mask, dtype=np.bool_).reshape(-1)
-        no_fly = ~np.asarray(core.enterable, dtype=bool) & ~outside
-        occluded = np.asarray(core.occluded, dtype=bool)
+        no_fly = ~np.asarray(core.enterable, dtype=np.bool_) & ~outside
+        occluded = np.asarray(core.occluded, dtype=np.bool_)
         self.kinds = {"outside": outside.any(), "no_fly": no_fly.any(), "occluded": occluded.any()}
         hatch_w = max(1, s // 12)
         self._outside_px = self._pixels(outside)
