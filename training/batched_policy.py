@@ -39,7 +39,7 @@ from typing import Any
 import numpy as np
 
 from ..baselines.base import Policy
-from .features import ObsFeatures
+from .features import EpisodeTokens, ObsFeatures, episode_tokens
 from .policy import (
     TrainedPolicy,
     evaluation_env,
@@ -102,6 +102,20 @@ def critic_picture(env: str, state: np.ndarray, masks: np.ndarray, config: Any) 
     return picture.reshape(n, -1)
 
 
+CRITIC_KINDS = ("central", "set", "local")
+"""The batched critics: ``central`` (mappo: the global picture), ``set`` (mappo: the team's
+inputs as a set, any grid and team size) and ``local`` (ippo: the UAV's own input)."""
+
+
+def critic_kind(algo: str, net: Mapping[str, Any]) -> str:
+    """The critic of a run's networks: ``net["critic"]`` where set (``critic: set``), else
+    ``central`` for mappo and ``local`` for ippo (models saved before the set critic)."""
+    kind = str(net.get("critic") or ("central" if algo == "mappo" else "local"))
+    if kind not in CRITIC_KINDS:
+        raise ValueError(f"critic must be one of {list(CRITIC_KINDS)}, got {kind!r}")
+    return kind
+
+
 def _mlp(n_in: int, widths: list[int], n_out: int, activation: str, head_gain: float) -> Any:
     from torch import nn
 
@@ -124,7 +138,8 @@ def build_networks(algo: str, dims: Mapping[str, int], net: Mapping[str, Any],
     """``(actor, critic)`` torch modules of :data:`BATCHED_ALGOS` ``algo`` (module docstring).
 
     ``actor``: ``(..., A, actor_dim)`` -> ``(..., A, n_actions)`` logits. ``critic``: mappo
-    ``(..., critic_dim)`` -> ``(..., A, 1)``; ippo ``(..., A, actor_dim)`` -> ``(..., A, 1)``.
+    ``(..., critic_dim)`` -> ``(..., A, 1)``; mappo with ``net["critic"] == "set"`` and ippo
+    ``(..., A, actor_dim)`` -> ``(..., A, 1)``.
     """
     import torch
     from torch import nn
@@ -145,8 +160,30 @@ def build_networks(algo: str, dims: Mapping[str, int], net: Mapping[str, Any],
             value = self.net(picture).unsqueeze(-1)  # (..., n_out, 1)
             return value.expand(*value.shape[:-2], a, 1)
 
-    if algo == "mappo":
+    class SetCritic(nn.Module):
+        """Any team size, any UAV order (DeepSets, Zaheer et al. 2017): each UAV's input
+        embedded, then its value from its own embedding beside the mean of the team's:
+        ``V_i = rho(phi(x_i), mean_j phi(x_j))``. Relabelling the UAVs relabels the values; a
+        team of any size gives one value per UAV."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            widths = list(net["vf"]) or [64]
+            self.embed = _mlp(int(dims["actor_dim"]), [], widths[0], net["activation"],
+                              math.sqrt(2))  # fmt: skip
+            self.act = nn.Tanh() if net["activation"] == "tanh" else nn.ReLU()
+            self.head = _mlp(2 * widths[0], widths[1:], 1, net["activation"], 1.0)
+
+        def forward(self, x: torch.Tensor) -> torch.Tensor:
+            e = self.act(self.embed(x))  # (..., A, H)
+            pooled = e.mean(dim=-2, keepdim=True).expand_as(e)
+            return self.head(torch.cat([e, pooled], dim=-1))
+
+    kind = critic_kind(algo, net)
+    if kind == "central":
         critic: nn.Module = CentralCritic()
+    elif kind == "set":
+        critic = SetCritic()
     elif share_param_critic:
         critic = _mlp(int(dims["actor_dim"]), list(net["vf"]), 1, net["activation"], 1.0)
     else:
@@ -276,6 +313,17 @@ class BatchedPPOPolicy(TrainedPolicy):
         self.deterministic = bool(deterministic)
         self.features: ObsFeatures = features_for(cfg)
 
+    def reset(self, env: Any, seed: int | None = None) -> None:
+        """:meth:`TrainedPolicy.reset`; with ``agent_id: token`` the episode's tokens
+        (:func:`training.features.episode_tokens` of ``seed``, as in training and on the vector
+        env; without a seed, from the policy's own generator)."""
+        super().reset(env, seed)
+        a = len(self._agents)
+        self._ids: np.ndarray = np.arange(a)
+        if self.features.token_id:
+            self._ids = (episode_tokens(seed, a) if seed is not None
+                         else self._rng.random(a).astype(np.float32))  # fmt: skip
+
     def _moves(
         self, live: list[str], observations: Mapping[str, Any],
         infos: Mapping[str, Mapping[str, Any]],
@@ -291,7 +339,7 @@ class BatchedPPOPolicy(TrainedPolicy):
             raw.append(ob["observation"] if isinstance(ob, Mapping) else ob)
             full = np.ones(self._env.action_space(agent).n, dtype=np.int8)
             masks.append(np.asarray(infos.get(agent, {}).get("action_mask", full)))
-        x = self.features(np.stack(raw), np.arange(len(self._agents)))
+        x = self.features(np.stack(raw), self._ids)
         with torch.no_grad():
             logits = self.actor(torch.from_numpy(x)).double().numpy()
         logits = np.where(np.stack(masks) > 0, logits, -np.inf)
@@ -346,11 +394,13 @@ def evaluate_model(
     device = next(actor.parameters()).device  # the logits come back to the CPU for sampling
     venv, slots, features, agent_index = evaluation_env(cfg, n_episodes, seed, max_slots)
     a = venv.n_uavs
+    tokens = EpisodeTokens(slots, a) if features.token_id else None
     generator = torch.Generator().manual_seed(int(seed))
     obs, infos = venv.reset()
     results: dict[int, dict[str, Any]] = {}
     while len(results) < n_episodes:
-        x = torch.from_numpy(features(obs.reshape(slots * a, -1), agent_index))
+        ids = agent_index if tokens is None else tokens(infos["episode_seed"])
+        x = torch.from_numpy(features(obs.reshape(slots * a, -1), ids))
         masks = torch.from_numpy(infos["action_mask"].reshape(slots * a, -1).view(np.bool_))
         with torch.no_grad():
             actions = masked_actions(actor(x.to(device)).cpu(), masks, deterministic, generator)
@@ -362,5 +412,16 @@ def evaluate_model(
 
 def evaluate_summary(actor: Any, cfg: Mapping[str, Any], n_episodes: int, seed: int,
                      deterministic: bool = True) -> dict[str, float]:  # fmt: skip
-    """:func:`training.policy.summarize` of :func:`evaluate_model`."""
-    return summarize(cfg["env"], evaluate_model(actor, cfg, n_episodes, seed, deterministic))
+    """:func:`training.policy.summarize` of :func:`evaluate_model`; a mix (:mod:`training.mix`):
+    ``n_episodes`` on each component (seeds ``seed + offset ...``), the means over components
+    (as the SB3 path's periodic evaluation), ``episodes`` their total."""
+    from .mix import component_cfg, components
+
+    summaries = [
+        summarize(cfg["env"], evaluate_model(actor, component_cfg(cfg, kwargs), n_episodes,
+                                             seed + offset, deterministic))
+        for kwargs, _, offset in components(cfg)
+    ]  # fmt: skip
+    out = {k: float(np.mean([s[k] for s in summaries])) for k in summaries[0]}
+    out["episodes"] = float(sum(s["episodes"] for s in summaries))
+    return out

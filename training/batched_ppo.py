@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from .batched_mix import MixTrainer
 from .batched_policy import MODEL_FILE, evaluate_summary
 from .batched_settings import PPO_KEYS, _run_cfg, check_args, ppo_settings
 from .batched_trainer import Trainer
@@ -124,7 +125,7 @@ def main(args: Any, check_common: Callable[[Any], Any]) -> dict[str, Any]:
     with open(out / "versions.json", "w") as fh:
         json.dump(info, fh, indent=2)
 
-    trainer = Trainer(cfg)
+    trainer = MixTrainer(cfg) if cfg.get("mix") else Trainer(cfg)
     from .imitation import imitation_settings
 
     settings = imitation_settings(args.imitation)
@@ -169,7 +170,7 @@ def main(args: Any, check_common: Callable[[Any], Any]) -> dict[str, Any]:
             break
         iteration += 1
         t0 = time.perf_counter()
-        env_before = trainer.env.step_seconds
+        env_before = trainer.step_seconds
         trainer.rollout()
         data = trainer.batch()
         t1 = time.perf_counter()
@@ -178,8 +179,8 @@ def main(args: Any, check_common: Callable[[Any], Any]) -> dict[str, Any]:
         t2 = time.perf_counter()
         collect_seconds += t1 - t0
         update_seconds += t2 - t1
-        env_seconds += trainer.env.step_seconds - env_before
-        frames = trainer.steps * trainer.n * trainer.a
+        env_seconds += trainer.step_seconds - env_before
+        frames = trainer.rows_per_rollout
         row = {"iteration": float(iteration), "timesteps": float(trainer.agent_steps),
                "agent_steps_per_s": frames / (t2 - t0),
                "collect_agent_steps_per_s": frames / (t1 - t0),
@@ -222,7 +223,7 @@ def main(args: Any, check_common: Callable[[Any], Any]) -> dict[str, Any]:
         "fps": trainer.agent_steps / train_wall if train_wall > 0 else float("nan"),
         "env_step_seconds": env_seconds,
         "env_step_share": env_seconds / train_wall if train_wall > 0 else float("nan"),
-        "num_envs": trainer.n * trainer.a,
+        "num_envs": trainer.rows_per_rollout // trainer.steps,
         "stopped_by_time_limit": stopped_by_time,
         # the whole run: checks, start-up, cloning, training and the final evaluation
         "run_wall_seconds": time.perf_counter() - started,
@@ -235,5 +236,5 @@ def main(args: Any, check_common: Callable[[Any], Any]) -> dict[str, Any]:
     if writer is not None:
         writer.close()
     _learning_curve(out, args.env)
-    trainer.env.close()
+    trainer.close()
     return {"final_eval": evaluations[-1], "timing": timing, "out": str(out)}

@@ -96,23 +96,29 @@ def check_args(args: Any, check_common: Callable[[Any], Any]) -> Any:
         raise ValueError(f"algo must be one of {list(BATCHED_ALGOS)}, got {args.algo!r}")
     if args.mode != "shared":
         raise ValueError(f"{algo} trains the shared policy: --mode shared, not {args.mode!r}")
-    if args.mix:
-        raise ValueError(f"{algo} trains on one env configuration (mix is for the SB3 path)")
     if args.init_model is not None:
         raise ValueError(f"init_model is not implemented for {algo}")
-    if algo == "ippo" and args.critic == "central":
-        raise ValueError("ippo's critic is the UAV's own input; a central critic is algo: mappo")
-    ppo = ppo_settings(args.algo_kwargs, args.n_envs)
+    if algo == "ippo" and args.critic in ("central", "set"):
+        raise ValueError(f"ippo's critic is the UAV's own input; a {args.critic} critic is "
+                         "algo: mappo")  # fmt: skip
+    if args.mix and algo == "mappo" and args.critic != "set":
+        raise ValueError("mappo on a mix needs critic: set (the central critic's global "
+                         "picture has one grid's size; the set critic takes any grid and "
+                         "team)")  # fmt: skip
+    n_envs = sum(int(e["n_envs"]) for e in args.mix) if args.mix else args.n_envs
+    ppo = ppo_settings(args.algo_kwargs, n_envs)
     if args.device != "cpu":
         from .batched_policy import resolve_device
 
         resolve_device(args.device)  # refused now, before anything is written, if absent
     # The SB3 path's buffer estimate with this trainer's rollout length (frames_per_batch /
     # n_envs steps of n_envs x A rows; the MAPPO picture comes on top), not PPO's n_steps 2048.
-    steps = {"n_steps": ppo["frames_per_batch"] // args.n_envs}
+    steps = {"n_steps": ppo["frames_per_batch"] // n_envs}
     try:
-        check_common(dataclasses.replace(args, algo="ppo", algo_kwargs=steps,
-                                         policy_kwargs={}, critic="local"))  # fmt: skip
+        # the episode tokens are this trainer's; the SB3 checks see the scalar index's length
+        agent_id = "scalar" if args.agent_id == "token" else args.agent_id
+        check_common(dataclasses.replace(args, algo="ppo", algo_kwargs=steps, policy_kwargs={},
+                                         critic="local", agent_id=agent_id))  # fmt: skip
     except ConfigError as exc:
         if "rollout buffer" not in str(exc):
             raise
@@ -132,8 +138,9 @@ def check_args(args: Any, check_common: Callable[[Any], Any]) -> Any:
 
 def _run_cfg(args: Any) -> dict[str, Any]:
     """The run's resolved arguments as written to ``config.yaml`` (``critic`` follows the
-    algorithm: central for mappo, local for ippo)."""
+    algorithm: central for mappo, local for ippo, unless ``set`` is asked for)."""
     cfg = dataclasses.asdict(args)
     cfg["algo"] = str(args.algo).lower()
-    cfg["critic"] = "central" if cfg["algo"] == "mappo" else "local"
+    if args.critic != "set":
+        cfg["critic"] = "central" if cfg["algo"] == "mappo" else "local"
     return cfg

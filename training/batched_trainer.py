@@ -42,8 +42,9 @@ from typing import Any
 
 import numpy as np
 
-from .batched_policy import build_networks, critic_picture, net_settings, save_model
+from .batched_policy import build_networks, critic_kind, critic_picture, net_settings, save_model
 from .batched_settings import ppo_settings
+from .features import EpisodeTokens
 
 
 class Trainer:
@@ -53,7 +54,12 @@ class Trainer:
         cfg: :func:`_run_cfg` of the run's arguments.
     """
 
-    def __init__(self, cfg: dict[str, Any]) -> None:
+    def __init__(self, cfg: dict[str, Any], shared: Trainer | None = None,
+                 steps: int | None = None) -> None:  # fmt: skip
+        """``shared``: a mix's first component (:class:`training.batched_mix.MixTrainer`): this
+        one plays its own env (``cfg``'s ``env_kwargs``, ``n_envs`` and ``seed``) through the
+        first one's networks, loss, optimiser and generators; ``steps`` per rollout (default
+        ``frames_per_batch / n_envs``)."""
         import torch
         from tensordict.nn import TensorDictModule
         from torchrl.modules import MaskedCategorical, ProbabilisticActor
@@ -68,30 +74,49 @@ class Trainer:
 
         self.cfg = cfg
         self.algo = cfg["algo"]
-        self.ppo = ppo_settings(cfg["algo_kwargs"], cfg["n_envs"])
-        self.net = net_settings(cfg["policy_kwargs"])
-        torch.manual_seed(int(cfg["seed"]))
+        self.ppo = ppo_settings(cfg["algo_kwargs"], cfg["n_envs"] if steps is None else 1)
+        self.net = {**net_settings(cfg["policy_kwargs"]),
+                    "critic": "set" if cfg.get("critic") == "set" else None}  # fmt: skip
+        if shared is None:
+            torch.manual_seed(int(cfg["seed"]))
         env_kwargs = {k: _tuples(v) for k, v in cfg["env_kwargs"].items()}
         self.env = make_torchrl_env(cfg["env"], cfg["n_envs"], int(cfg["seed"]), **env_kwargs)
         venv = self.env.vector_env
         self.config = venv.config
         self.n, self.a = self.env.n_envs, self.env.n_agents
-        self.steps = self.ppo["frames_per_batch"] // self.n  # per rollout
+        self.steps = self.ppo["frames_per_batch"] // self.n if steps is None else int(steps)
         self.features = features_for(cfg)
         self.agent_index = np.tile(np.arange(self.a), self.n)
-        self.central = self.algo == "mappo"
-        probe = critic_picture(cfg["env"], venv.state(), venv.action_masks(), self.config)
+        self.tokens = EpisodeTokens(self.n, self.a) if self.features.token_id else None
+        self.critic_kind = critic_kind(self.algo, self.net)
+        self.central = self.critic_kind == "central"
+        self.agent_steps = 0
+        self.episodes: list[dict[str, Any]] = []  # finished in the current iteration
+        self._inputs_cache: tuple[Any, Any, Any] | None = None
+        probe = np.zeros((1, 0))  # the set critic reads the UAVs' inputs, not a picture
+        if self.critic_kind != "set":
+            probe = critic_picture(cfg["env"], venv.state(), venv.action_masks(), self.config)
         self.dims = {"n_agents": self.a, "n_actions": self.env.n_actions,
                      "actor_dim": self.features.dim, "critic_dim": int(probe.shape[1])}  # fmt: skip
+        shaping = dict(cfg.get("shaping") or {})
+        self.w_h, self.w_c = float(shaping.get("entropy", 0.0)), float(shaping.get("confirm", 0.0))
+        self.theta_plus = float(getattr(self.config, "theta_plus", 0.99))
+        self._potential = search_potential
+        if shared is not None:
+            if shared.dims["actor_dim"] != self.dims["actor_dim"]:
+                raise ValueError("a mix's components need inputs of one length: "
+                                 f"{self.dims['actor_dim']} vs "
+                                 f"{shared.dims['actor_dim']}")  # fmt: skip
+            for name in ("device", "actor", "critic", "policy_module", "value_module", "loss",
+                         "gae", "params", "optimizer", "sample_gen", "batch_gen"):  # fmt: skip
+                setattr(self, name, getattr(shared, name))
+            self._make_buffers()
+            return
         self.device = resolve_device(cfg.get("device", "cpu"))
         self.actor, self.critic = build_networks(self.algo, self.dims, self.net,
                                                  self.ppo["share_param_critic"])  # fmt: skip
         self.actor.to(self.device)
         self.critic.to(self.device)
-        shaping = dict(cfg.get("shaping") or {})
-        self.w_h, self.w_c = float(shaping.get("entropy", 0.0)), float(shaping.get("confirm", 0.0))
-        self.theta_plus = float(getattr(self.config, "theta_plus", 0.99))
-        self._potential = search_potential
 
         critic_key = "picture" if self.central else (GROUP, "x")
         actor_module = TensorDictModule(self.actor, in_keys=[(GROUP, "x")],
@@ -134,6 +159,14 @@ class Trainer:
         # samples on the learner's device; minibatch orders on the CPU (the same on any device)
         self.sample_gen = torch.Generator(device=self.device).manual_seed(seed * 2 + 1)
         self.batch_gen = torch.Generator().manual_seed(seed * 2 + 2)
+        self._make_buffers()
+        self.demo: Any = None
+        self.imitation: dict[str, Any] = {}
+
+    def _make_buffers(self) -> None:
+        """The rollout's buffers on the learner's device, then the first reset."""
+        import torch
+
         t, n, a = self.steps, self.n, self.a
         dev = self.device
         self.buf = {
@@ -151,11 +184,6 @@ class Trainer:
             self.buf["picture"] = torch.zeros(t, n, self.dims["critic_dim"], device=dev)
         self.td = self.env.reset()
         self._phi = self._phi_of(self.td)
-        self.agent_steps = 0
-        self.episodes: list[dict[str, Any]] = []  # finished in the current iteration
-        self.demo: Any = None
-        self.imitation: dict[str, Any] = {}
-        self._inputs_cache: tuple[Any, Any, Any] | None = None
 
     # -- inputs -------------------------------------------------------------------------------
     def inputs(self, td: Any) -> tuple[Any, Any, Any]:
@@ -166,7 +194,9 @@ class Trainer:
 
         raw = td.get((GROUP, "observation")).numpy()
         masks = td.get((GROUP, "action_mask"))
-        x = torch.from_numpy(self.features(raw.reshape(self.n * self.a, -1), self.agent_index))
+        ids = (self.agent_index if self.tokens is None
+               else self.tokens(td.get("episode_seed").numpy()))  # fmt: skip
+        x = torch.from_numpy(self.features(raw.reshape(self.n * self.a, -1), ids))
         x = x.view(self.n, self.a, -1).to(self.device)
         if not self.central:
             return x, masks.to(self.device), x
@@ -276,24 +306,36 @@ class Trainer:
 
     def update(self, data: Any, progress: float) -> dict[str, float]:
         """``num_epochs`` passes of ClipPPOLoss over minibatches; the last pass's means."""
+        return self.update_parts([data], [self.ppo["minibatch_size"]], [1.0], progress)
+
+    def update_parts(self, datas: list[Any], sizes: list[int], weights: list[float],
+                     progress: float) -> dict[str, float]:  # fmt: skip
+        """:meth:`update` over the rollouts of several envs (a mix's components, each with its
+        own team size): every optimiser step takes ``sizes[k]`` frames of each rollout ``k``
+        (a permutation of its frames per epoch) and the sum of their losses, rollout ``k``'s
+        weighted by ``weights[k]`` (its share of the UAV rows)."""
         import torch
 
         p = self.ppo
         if p["anneal_lr"]:
             for group in self.optimizer.param_groups:
                 group["lr"] = p["lr"] * max(1.0 - progress, 0.0)
-        flat = data.exclude("next").reshape(-1)
-        frames = flat.batch_size[0]
-        size = p["minibatch_size"]
+        flats = [data.exclude("next").reshape(-1) for data in datas]
+        n_steps = min(flat.batch_size[0] // size for flat, size in zip(flats, sizes, strict=True))
         sums: dict[str, float] = {}
         count = 0
         for _ in range(p["num_epochs"]):
-            order = torch.randperm(frames, generator=self.batch_gen).to(self.device)
+            orders = [torch.randperm(flat.batch_size[0], generator=self.batch_gen).to(self.device)
+                      for flat in flats]  # fmt: skip
             sums, count = {}, 0
-            for lo in range(0, frames - size + 1, size):
-                mb = flat[order[lo : lo + size]]
-                out = self.loss(mb)
-                total = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+            for step in range(n_steps):
+                total, outs = None, []
+                for flat, order, size, w in zip(flats, orders, sizes, weights, strict=True):
+                    out = self.loss(flat[order[step * size : (step + 1) * size]])
+                    part = out["loss_objective"] + out["loss_critic"] + out["loss_entropy"]
+                    part = part if w == 1.0 else w * part
+                    total = part if total is None else total + part
+                    outs.append((w, out))
                 self.optimizer.zero_grad(set_to_none=True)
                 total.backward()
                 if p["clip_grad_norm"]:
@@ -301,19 +343,22 @@ class Trainer:
                 self.optimizer.step()
                 for key in ("loss_objective", "loss_critic", "loss_entropy", "entropy",
                             "kl_approx", "clip_fraction"):  # fmt: skip
-                    sums[key] = sums.get(key, 0.0) + float(out[key].detach())
+                    sums[key] = sums.get(key, 0.0) + sum(w * float(out[key].detach())
+                                                         for w, out in outs)  # fmt: skip
                 count += 1
         return {k: v / max(count, 1) for k, v in sums.items()}
 
     # -- behaviour cloning --------------------------------------------------------------------
-    def pretrain(self, settings: Mapping[str, Any], out: Path) -> dict[str, Any]:
-        """Behaviour cloning of the expert's demonstrations (module docstring)."""
+    def pretrain(self, settings: Mapping[str, Any], out: Path,
+                 cfg: Mapping[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
+        """Behaviour cloning of the expert's demonstrations (module docstring) on ``cfg``'s
+        env (default the trainer's; a mix's whole config plays every component)."""
         import torch
 
         from .imitation import collect
 
         start = time.perf_counter()
-        demo_cfg = {**self.cfg, "critic": "central" if self.central else "local"}
+        demo_cfg = {**(cfg or self.cfg), "critic": "central" if self.central else "local"}
         demo = collect(demo_cfg, settings)
         d = self.dims["actor_dim"]
         parts = {
@@ -366,21 +411,23 @@ class Trainer:
         target = demo["action"][idx]
         loss = torch.nn.functional.cross_entropy(logits, target,
                                                  weight=self.imitation.get("weights"))  # fmt: skip
-        if value_coef > 0:
+        if value_coef > 0 and self.critic_kind != "set":  # the set critic needs whole teams
             value = self.critic(demo["critic"][idx])
             value = value[..., 0, 0] if self.central else value[..., 0]
             loss = loss + value_coef * torch.nn.functional.mse_loss(value, demo["return"][idx])
         accuracy = (logits.argmax(dim=-1) == target).float().mean()
         return loss, accuracy
 
-    def imitation_step(self) -> float:
-        """The fading imitation loss after a rollout (0 when off or faded)."""
+    def imitation_step(self, agent_steps: int | None = None) -> float:
+        """The fading imitation loss after a rollout (0 when off or faded), faded over the
+        run's ``agent_steps`` (default this trainer's)."""
         import torch
 
         s = self.imitation
         if self.demo is None or float(s.get("loss_coef", 0.0)) <= 0:
             return 0.0
-        coef = float(s["loss_coef"]) * max(0.0, 1.0 - self.agent_steps / float(s["fade_timesteps"]))
+        steps = self.agent_steps if agent_steps is None else agent_steps
+        coef = float(s["loss_coef"]) * max(0.0, 1.0 - steps / float(s["fade_timesteps"]))
         if coef <= 0:
             return 0.0
         m = len(self.demo["action"])
@@ -393,6 +440,19 @@ class Trainer:
             torch.nn.utils.clip_grad_norm_(self.params, 0.5)
             self.optimizer.step()
         return coef
+
+    @property
+    def rows_per_rollout(self) -> int:
+        """Agent-steps one :meth:`rollout` plays."""
+        return self.steps * self.n * self.a
+
+    @property
+    def step_seconds(self) -> float:
+        """Seconds the env has spent stepping so far."""
+        return float(self.env.step_seconds)
+
+    def close(self) -> None:
+        self.env.close()
 
     def save(self, path: Path) -> None:
         save_model(path, self.algo, self.dims, self.net, self.ppo["share_param_critic"],

@@ -27,9 +27,11 @@ Observation features of the shared policy (``obs_features`` in the run config)
     ``ego_window = k`` (odd) fixes the ego window to ``k x k`` cells around the UAV whatever the
     grid (cells farther than ``(k - 1) / 2`` are not seen; ``k >= 2 max(L, W) - 1`` shows the
     whole grid, as the default window does), and ``agent_id = "scalar"`` replaces the one-hot
-    (whose length is A) by one input ``i / MAX_SCALAR_ID``. With both (or ``agent_id`` off),
-    the input's length depends on neither the grid nor A (only on the env's channels), so a
-    model runs on grids and teams it was not trained on.
+    (whose length is A) by one input ``i / MAX_SCALAR_ID``, ``agent_id = "token"`` by the UAV's
+    episode token (:func:`episode_tokens`: i.i.d. in [0, 1), so no input depends on the UAVs'
+    order either: the batched trainer's permutation-invariant inputs). With both (or
+    ``agent_id`` off), the input's length depends on neither the grid nor A (only on the env's
+    channels), so a model runs on grids and teams it was not trained on.
 
     Why the agent index: UAVs that start in the same cell (the ground station, the root) with
     merged maps have identical observations; a shared deterministic policy would move them as
@@ -67,17 +69,49 @@ FEATURES = ("flat", "ego", "marginal")
 # position channel's slot, see ObsFeatures._ego).
 EGO_CHANNELS = [BELIEF, TEAMMATES, STALENESS, GROUND_STATION_CELL, POSITION]
 EGO_KERNELS = ("numba", "numpy")
-AGENT_IDS = (True, False, "onehot", "scalar")
+AGENT_IDS = (True, False, "onehot", "scalar", "token")
 MAX_SCALAR_ID = 8
 """``agent_id: scalar`` encodes UAV ``i`` as ``i / 8``, in [0, 1] for teams of up to 9."""
+TOKEN_STREAM = 0x70CE
+"""Stream tag of the UAVs' episode tokens (``agent_id: token``): :func:`episode_tokens`."""
+
+
+def episode_tokens(seed: int, n_uavs: int) -> np.ndarray:
+    """``(A,)`` float32 tokens in [0, 1) of the episode with seed ``seed`` (``agent_id: token``).
+
+    Drawn from ``default_rng([seed, TOKEN_STREAM])``: a stream of their own (never the env's
+    bits), the same for an episode whether it is played in training, on the vector env or on
+    the ParallelEnv. They break the symmetry of UAVs with identical inputs (the same start cell
+    and merged maps) without an order: the tokens are independent and identically
+    distributed, so relabelling the UAVs (with their tokens) relabels their moves, and no
+    input names a UAV's index or the team's size.
+    """
+    return np.random.default_rng([int(seed), TOKEN_STREAM]).random(int(n_uavs)).astype(np.float32)
+
+
+class EpisodeTokens:
+    """The tokens (:func:`episode_tokens`) of ``n_slots`` episodes played at once, as one
+    ``(n_slots * A,)`` row per call, redrawn only for the slots whose episode seed changed."""
+
+    def __init__(self, n_slots: int, n_uavs: int) -> None:
+        self.n_uavs = int(n_uavs)
+        self.seeds = np.full(int(n_slots), -1, dtype=np.int64)
+        self.tokens = np.zeros((int(n_slots), self.n_uavs), dtype=np.float32)
+
+    def __call__(self, seeds: np.ndarray) -> np.ndarray:
+        seeds = np.asarray(seeds, dtype=np.int64).reshape(-1)
+        for k in np.flatnonzero(seeds != self.seeds).tolist():
+            self.tokens[k] = episode_tokens(int(seeds[k]), self.n_uavs)
+            self.seeds[k] = seeds[k]
+        return self.tokens.reshape(-1)
 
 
 def check_agent_id(agent_id: Any) -> bool | str:
     """``True`` / ``"onehot"`` (the one-hot index), ``"scalar"`` or ``False``; else ValueError."""
     if isinstance(agent_id, bool | np.bool_):
         return bool(agent_id)
-    if agent_id in ("onehot", "scalar"):
-        return "onehot" if agent_id == "onehot" else "scalar"
+    if agent_id in ("onehot", "scalar", "token"):
+        return str(agent_id)
     raise ValueError(f"agent_id must be one of {list(AGENT_IDS)}, got {agent_id!r}")
 
 
@@ -98,7 +132,7 @@ def size_free(cfg: Any) -> bool:
         cfg.get("env") == "search"
         and cfg.get("obs_features") == "ego"
         and check_ego_window(cfg.get("ego_window", 0)) > 0
-        and agent_id in (False, "scalar")
+        and agent_id in (False, "scalar", "token")
     )
 
 
@@ -148,8 +182,9 @@ class ObsFeatures:
         self.env, self.kind = env, kind
         self.ego_kernel = ego_kernel
         self.agent_id = agent_id is not False
-        self.scalar_id = agent_id == "scalar"
-        if self.scalar_id and n_uavs > MAX_SCALAR_ID + 1:
+        self.scalar_id = agent_id in ("scalar", "token")
+        self.token_id = agent_id == "token"
+        if self.scalar_id and not self.token_id and n_uavs > MAX_SCALAR_ID + 1:
             raise ValueError(
                 f"agent_id='scalar' encodes at most {MAX_SCALAR_ID + 1} UAVs, got n_uavs={n_uavs}"
             )
@@ -179,7 +214,8 @@ class ObsFeatures:
 
         Args:
             raw: ``(M, *obs_shape)`` or ``(M, raw_dim)`` observations.
-            agent_index: ``(M,)`` index of the UAV each row belongs to.
+            agent_index: ``(M,)`` index of the UAV each row belongs to (``agent_id: token``:
+                its episode token, :func:`episode_tokens`).
 
         Returns:
             ``(M, dim)`` float32.
@@ -189,7 +225,9 @@ class ObsFeatures:
         parts = [self._ego(raw) if self.kind == "ego" else raw]
         if self.kind == "marginal":
             parts.append(self._marginal(raw, np.asarray(agent_index, dtype=np.int64)))
-        if self.scalar_id:
+        if self.token_id:
+            parts.append(np.asarray(agent_index, dtype=np.float32).reshape(m, 1))
+        elif self.scalar_id:
             index = np.asarray(agent_index, dtype=np.float32).reshape(m, 1)
             parts.append(index / np.float32(MAX_SCALAR_ID))
         elif self.agent_id:

@@ -104,7 +104,7 @@ def collect(cfg: Mapping[str, Any], settings: Mapping[str, Any]) -> Demonstratio
     Raises:
         ValueError: coordinator mode, or the expert's settings conflict with the training env.
     """
-    from .features import search_potential
+    from .features import episode_tokens, search_potential
     from .mix import component_cfg, components
     from .policy import _tuples, features_for
 
@@ -138,6 +138,8 @@ def collect(cfg: Mapping[str, Any], settings: Mapping[str, Any]) -> Demonstratio
         seed = int(cfg["seed"]) + episode
         obs, infos = env.reset(seed=seed)
         expert.reset(env, seed=seed)
+        if features.token_id:  # the episode's tokens, as the trainer and the policy draw them
+            index = episode_tokens(seed, len(agents))
         rows: list[tuple[np.ndarray, int, np.ndarray, float, int]] = []
         rewards_t: list[float] = []
         while env.agents:

@@ -25,8 +25,10 @@ import numpy as np
 
 from .features import critic_inputs
 
-CRITICS = ("local", "central")
-"""``local``: SB3's own critic on the actor's input; ``central``: this module's."""
+CRITICS = ("local", "central", "set")
+"""``local``: SB3's own critic on the actor's input; ``central``: this module's; ``set``: the
+batched trainer's critic on the team's inputs as a set (algo mappo,
+:func:`training.batched_policy.build_networks`)."""
 
 
 def _split_extractor_class() -> type:

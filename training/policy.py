@@ -214,6 +214,26 @@ class TrainedPolicy(Policy):
         self._env = env
         self._agents = list(env.possible_agents)
         self._rng = self.make_rng(seed)
+        features = getattr(self, "features", None)
+        if features is not None and size_free(self.cfg):
+            self._size_free_features(env)
+
+    def _size_free_features(self, env: Any) -> None:
+        """Size-free inputs built for ``env``'s grid and team (the model's input length is the
+        same on every grid and team, not its number of channels: checked here)."""
+        space = env.observation_space(env.possible_agents[0])
+        space = space["observation"] if hasattr(space, "spaces") else space
+        feats = self.features
+        if feats.obs_shape == tuple(space.shape) and feats.n_uavs == len(env.possible_agents):
+            return
+        new = _features(self.cfg, space.shape, len(env.possible_agents), env.config)
+        if new.dim != feats.dim:
+            raise ValueError(
+                f"{self.name}: this env's observations have {space.shape[0]} channels, the model "
+                f"was trained with {feats.obs_shape[0]} (an env feature that adds a channel, "
+                "such as UAV loss or flight time, differs from training)"
+            )
+        self.features = new
 
     def act(
         self, observations: Mapping[str, Any], infos: Mapping[str, Mapping[str, Any]]
@@ -286,33 +306,6 @@ class LearnedPolicy(TrainedPolicy):
         self._n_dims = len(space.nvec) if isinstance(space, spaces.MultiDiscrete) else 1
         self._n_actions = int(space.nvec[0]) if self._n_dims > 1 else int(getattr(space, "n", 0))
         self.masked = str(cfg.get("algo", "")).lower() in MASKED_ALGOS
-
-    def reset(self, env: Any, seed: int | None = None) -> None:
-        """:meth:`TrainedPolicy.reset`, then size-free inputs built for ``env``.
-
-        Raises:
-            ValueError: the env's settings differ from the training env's.
-        """
-        super().reset(env, seed)
-        if self.features is not None and size_free(self.cfg):
-            self._size_free_features(env)
-
-    def _size_free_features(self, env: Any) -> None:
-        """Size-free inputs built for ``env``'s grid and team (the model's input length is the
-        same on every grid and team, not its number of channels: checked here)."""
-        space = env.observation_space(env.possible_agents[0])
-        space = space["observation"] if hasattr(space, "spaces") else space
-        feats = self.features
-        if feats.obs_shape == tuple(space.shape) and feats.n_uavs == len(env.possible_agents):
-            return
-        new = _features(self.cfg, space.shape, len(env.possible_agents), env.config)
-        if new.dim != feats.dim:
-            raise ValueError(
-                f"{self.name}: this env's observations have {space.shape[0]} channels, the model "
-                f"was trained with {feats.obs_shape[0]} (an env feature that adds a channel, "
-                "such as UAV loss or flight time, differs from training)"
-            )
-        self.features = new
 
     def _actions(self, x: np.ndarray, masks: np.ndarray | None = None) -> np.ndarray:
         """Actions ``(M, n_dims)`` for inputs ``(M, ...)``: an actor-critic policy's logits are

@@ -132,7 +132,8 @@ RUN_KEYS: tuple[Key, ...] = (
         ":mod:`training.features`."),
     Key("agent_id", True, Rule(f"one of {list(AGENT_IDS)}", _converted(check_agent_id)),
         "Shared mode: append the UAV's one-hot index to its input (``\"scalar\"``: one input "
-        "``i / 8``, the same length for every team size)."),
+        "``i / 8``, the same length for every team size; ``\"token\"``, mappo/ippo: the UAV's "
+        "episode token, no index at all)."),
     Key("ego_window", 0, Rule("0 or an odd integer >= 1", _converted(check_ego_window)),
         "``ego`` features: 0 for the ``(2L - 1) x (2W - 1)`` window, or an odd window side that "
         "makes the input independent of the grid."),
@@ -145,8 +146,9 @@ RUN_KEYS: tuple[Key, ...] = (
     Key("shaping", {}, mapping(),
         "Shared search mode: ``{entropy: w_H, confirm: w_C}`` potential-based shaping."),
     Key("critic", "local", choice(CRITICS),
-        "Shared mode: ``local`` (SB3's critic on the UAV's own input) or ``central`` (a critic on "
-        "the episode's global picture from ``state()``; :mod:`training.mappo`)."),
+        "Shared mode: ``local`` (SB3's critic on the UAV's own input), ``central`` (a critic on "
+        "the episode's global picture from ``state()``; :mod:`training.mappo`) or ``set`` (algo "
+        "mappo: the team's inputs as a set, any grid and team size)."),
     Key("imitation", {}, mapping(),
         "Shared mode: behaviour cloning of a scripted expert before training and an optional "
         "fading imitation loss beside it (no ``expert``: off)."),

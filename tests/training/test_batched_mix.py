@@ -1,0 +1,244 @@
+"""The batched trainer on a mix of env configurations (training.batched_mix) and its size-free,
+order-free inputs: the UAVs' episode tokens (agent_id: token) and the set critic."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch")
+pytest.importorskip("torchrl")
+pytest.importorskip("yaml")
+
+CONFIGS = Path(__file__).resolve().parents[2] / "training" / "configs"
+BASE = {
+    "env": "search",
+    "mode": "shared",
+    "algo": "mappo",
+    "critic": "set",
+    "n_envs": 8,
+    "env_kwargs": {"grid_shape": [5, 4], "n_uavs": 2, "max_cycles": 30},
+    "obs_features": "ego",
+    "ego_window": 5,
+    "agent_id": "token",
+    "eval_episodes": 4,
+    "progress_bar": False,
+    "tensorboard": False,
+}
+MIX = [{"grid_shape": [5, 4], "n_uavs": 2, "n_envs": 8},
+       {"grid_shape": [6, 6], "n_uavs": 3, "comm_range": 2.0, "n_envs": 8}]  # fmt: skip
+SETS = ["algo_kwargs.frames_per_batch=128", "algo_kwargs.minibatch_size=64",
+        "algo_kwargs.num_epochs=1", "policy_kwargs.net_arch=[16, 16]"]  # fmt: skip
+
+
+def _args(out: Path, sets: list[str] = tuple(SETS), **extra):
+    from training.train import load_args
+
+    values = {**BASE, "total_timesteps": 1024, "eval_freq": 0, "checkpoint_freq": 0, **extra}
+    return load_args(None, list(sets), out=str(out), **values)
+
+
+# --------------------------------------------------------------------------- episode tokens
+
+
+def test_episode_tokens_are_their_own_stream_and_the_same_everywhere():
+    from training.features import TOKEN_STREAM, EpisodeTokens, episode_tokens
+
+    t = episode_tokens(7, 4)
+    assert t.dtype == np.float32 and t.shape == (4,) and ((0 <= t) & (t < 1)).all()
+    want = np.random.default_rng([7, TOKEN_STREAM]).random(4).astype(np.float32)
+    assert np.array_equal(t, want)
+    # never the env's bits: the env's generator of episode 7 draws other numbers
+    assert not np.allclose(t, np.random.default_rng(7).random(4).astype(np.float32))
+    assert not np.array_equal(episode_tokens(8, 4), t)
+    cache = EpisodeTokens(2, 4)
+    rows = cache(np.array([7, 8]))
+    assert np.array_equal(rows, np.concatenate([t, episode_tokens(8, 4)]))
+    cache.tokens[1] = -1.0  # a slot whose seed did not change is not redrawn
+    assert np.array_equal(cache(np.array([9, 8]))[4:], np.full(4, -1.0, np.float32))
+    assert np.array_equal(cache.tokens[0], episode_tokens(9, 4))
+
+
+def test_token_features_append_the_token_and_no_index():
+    from training.features import ObsFeatures
+
+    obs = np.zeros((3, 5, 4, 4), np.float32)
+    obs[:, 1, 0, 0] = 1.0  # every UAV at (0, 0)
+    feats = ObsFeatures("search", (5, 4, 4), 12, "ego", "token", ego_window=3)  # A > 9: fine
+    x = feats(obs, np.array([0.25, 0.5, 0.75], np.float32))
+    assert feats.dim == 5 * 9 + 2 + 1 == x.shape[1]
+    assert list(x[:, -1]) == [0.25, 0.5, 0.75]
+    # identical maps: rows differ only in the token
+    assert np.array_equal(x[0, :-1], x[2, :-1])
+
+
+# --------------------------------------------------------------------------- the set critic
+
+
+def _set_critic(widths=(8, 8), actor_dim=5):
+    from training.batched_policy import build_networks
+
+    net = {"pi": [8], "vf": list(widths), "activation": "tanh", "critic": "set"}
+    dims = {"n_agents": 3, "n_actions": 5, "actor_dim": actor_dim, "critic_dim": 0}
+    torch.manual_seed(0)
+    return build_networks("mappo", dims, net)[1]
+
+
+def test_the_set_critic_takes_any_team_and_any_order():
+    critic = _set_critic()
+    x = torch.randn(4, 3, 5)
+    v = critic(x)
+    assert v.shape == (4, 3, 1)
+    perm = torch.tensor([2, 0, 1])
+    assert torch.allclose(critic(x[:, perm]), v[:, perm], atol=1e-6)  # relabelled, same values
+    assert critic(torch.randn(2, 7, 5)).shape == (2, 7, 1)  # a team of 7 with the same weights
+    # a teammate changes the others' values (the pooled term), not only its own
+    y = x.clone()
+    y[:, 2] += 1.0
+    assert not torch.allclose(critic(y)[:, 0], v[:, 0])
+
+
+def test_the_set_critic_is_rho_of_the_own_and_the_mean_embedding():
+    """V_i = head([tanh(W x_i + b), mean_j tanh(W x_j + b)]), computed by hand."""
+    critic = _set_critic(widths=(4,), actor_dim=2)
+    x = torch.tensor([[[1.0, 0.0], [0.0, 2.0]]])
+    w, b = critic.embed[0].weight, critic.embed[0].bias
+    e = torch.tanh(x @ w.T + b)
+    mean = e.mean(dim=1, keepdim=True).expand_as(e)
+    head = critic.head[0]
+    want = torch.cat([e, mean], dim=-1) @ head.weight.T + head.bias
+    assert torch.allclose(critic(x), want, atol=1e-6)
+
+
+# --------------------------------------------------------------------------- the mix trainer
+
+
+def test_a_mix_of_one_component_trains_as_the_plain_trainer():
+    """The mix's update (per-component minibatches, weighted sum) reduces to the plain one."""
+    from training.batched_mix import MixTrainer
+    from training.batched_settings import _run_cfg
+    from training.batched_trainer import Trainer
+
+    args = _args(Path("/nonexistent"), mix=[{"grid_shape": [5, 4], "n_uavs": 2, "n_envs": 8}])
+    cfg = _run_cfg(args)
+    plain_cfg = {**cfg, "mix": []}
+    runs = []
+    for trainer in (MixTrainer(cfg), Trainer(plain_cfg)):
+        for _ in range(2):
+            trainer.rollout()
+            trainer.update(trainer.batch(), 0.0)
+        runs.append([p.detach().clone() for p in trainer.actor.parameters()])
+        trainer.close()
+    for p, q in zip(*runs, strict=True):
+        assert torch.allclose(p, q, atol=1e-6)
+
+
+def test_a_mix_trains_every_component_through_one_network(tmp_path):
+    from training.batched_mix import MixTrainer
+    from training.batched_settings import _run_cfg
+
+    cfg = _run_cfg(_args(tmp_path / "x", mix=MIX))
+    trainer = MixTrainer(cfg)
+    assert [p.a for p in trainer.parts] == [2, 3] and trainer.steps == 128 // 16
+    assert all(p.actor is trainer.actor and p.optimizer is trainer.first.optimizer
+               for p in trainer.parts)  # fmt: skip
+    # minibatch frames split by episodes (32 + 32), losses weighted by UAV rows (2 : 3)
+    assert trainer.sizes == [32, 32]
+    assert trainer.weights == pytest.approx([0.4, 0.6])
+    before = [p.detach().clone() for p in trainer.actor.parameters()]
+    trainer.rollout()
+    assert trainer.agent_steps == 8 * (8 * 2 + 8 * 3) == trainer.rows_per_rollout
+    losses = trainer.update(trainer.batch(), 0.0)
+    assert all(math.isfinite(v) for v in losses.values())
+    assert any(
+        not torch.equal(p, q) for p, q in zip(before, trainer.actor.parameters(), strict=True)
+    )
+    trainer.close()
+
+
+def test_a_mix_run_writes_its_model_and_plays_a_held_out_grid_and_team(tmp_path):
+    import yaml
+
+    from baselines.base import make_policy
+    from baselines.evaluate import evaluate
+    from training.train import main
+
+    out = tmp_path / "mix"
+    imitation = {"expert": "DDI", "episodes": 4, "epochs": 1, "batch_size": 64,
+                 "loss_coef": 0.5, "fade_timesteps": 2048, "value_coef": 0.0}  # fmt: skip
+    result = main(_args(out, mix=MIX, imitation=imitation, eval_freq=512))
+    assert (out / "model.pt").exists() and result["timing"]["timesteps"] >= 1024
+    cfg = yaml.safe_load((out / "config.yaml").read_text())
+    assert cfg["critic"] == "set" and cfg["agent_id"] == "token"
+    # the evaluation's episodes are every component's (4 each)
+    assert result["final_eval"]["episodes"] == 8
+    policy = make_policy(f"mappo:{out}")
+    assert policy.required_env_kwargs == {}  # size-free: no grid or team is required
+    with pytest.warns(Warning, match="off its training env"):
+        summary = evaluate(f"mappo:{out}", {"grid_shape": (7, 7), "n_uavs": 4, "max_cycles": 30},
+                           runs=2, seed=0, env="search")  # fmt: skip
+    assert summary["runs"] == 2
+
+
+def test_the_policy_plays_the_tokens_the_vector_env_evaluation_plays(tmp_path):
+    """Greedy, on the training env: the ParallelEnv policy and the vector-env evaluation give
+    the same episodes (the same tokens from the episode seeds)."""
+    from baselines.evaluate import evaluate
+    from training.batched_policy import evaluate_model, load_model, read_run
+    from training.train import main
+
+    out = tmp_path / "run"
+    main(_args(out, total_timesteps=256))
+    model, cfg = read_run(out)
+    rows = evaluate_model(load_model(model)[1], cfg, 4, seed=0, deterministic=True)
+    pz = evaluate(f"mappo:{out}", {}, runs=4, seed=0, env="search", return_rows=True)
+    assert [r["search_time"] for r in rows] == [r["search_time"] for r in pz["rows"]]
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        ({"mix": MIX, "critic": "local"}, "critic: set"),
+        ({"algo": "ippo"}, "ippo's critic"),
+        ({"mix": MIX, "agent_id": True}, "size-free"),
+    ],
+)
+def test_mix_settings_are_refused_before_training(tmp_path, extra, match):
+    from training.train import check_args
+
+    args = _args(tmp_path / "x", **extra)
+    with pytest.raises(ValueError, match=match):
+        check_args(args)
+    assert not (tmp_path / "x").exists()
+
+
+def test_the_sb3_path_refuses_the_batched_trainers_inputs(tmp_path):
+    from training.train import check_args
+
+    for extra, match in (({"critic": "set"}, "critic='set'"), ({"critic": "local"}, "token")):
+        args = _args(tmp_path / "x", sets=[], algo="maskable_ppo", **extra)
+        with pytest.raises(ValueError, match=match):
+            check_args(args)
+
+
+def test_the_general_config_is_valid_and_holds_the_settings_out(tmp_path):
+    from training.train import check_args, load_args
+
+    args = load_args(CONFIGS / "search_general.yaml", [], out=str(tmp_path / "g"))
+    check_args(args)
+    held_out = [((12, 12), 5, math.inf, 0.0), ((16, 16), 8, math.inf, 0.0),
+                ((10, 10), 4, 3.0, 0.0), ((20, 20), 10, math.inf, 0.0),
+                ((12, 12), 5, math.inf, 0.3)]  # fmt: skip
+    base = args.env_kwargs
+    seen = set()
+    for entry in args.mix:
+        kw = {**base, **entry}
+        seen.add((tuple(kw["grid_shape"]), kw["n_uavs"], float(kw["comm_range"]),
+                  float(kw.get("packet_loss", 0.0))))  # fmt: skip
+    assert not seen & set(held_out)
+    grids = {g[0] for g, *_ in seen}
+    teams = {a for _, a, *_ in seen}
+    assert min(grids) == 8 and max(grids) == 16 and min(teams) == 2 and max(teams) <= 8
