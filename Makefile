@@ -30,11 +30,13 @@ test: $(VENV)/.test-installed
 	$(BIN)/ruff check .
 	$(BIN)/python -m pytest
 
-## lint: ruff (lint and format) over the tree, mypy over uavsurv_envs ([tool.mypy] in pyproject.toml)
+## lint: ruff (lint and format) over the tree, mypy over uavsurv_envs ([tool.mypy] in
+## pyproject.toml), and the typed signatures written from PARAMS are current (tools/signatures.py)
 lint: $(VENV)/.test-installed
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy uavsurv_envs
+	$(BIN)/python -m tools.signatures --check
 
 bench: $(VENV)/.test-installed
 	$(BIN)/pip install --quiet -e ".[bench]"

@@ -75,6 +75,10 @@ TARGETS = (
 ``raw_env`` take the env's signature with :func:`uavsurv_envs._core.signature.same_signature`)."""
 
 
+DOC_MODULES = {"search": "search_v0", "observation": "observation_v0"}
+"""The module that documents each env's arguments (the stubs' docstrings name it)."""
+
+
 def env_params(env: str) -> tuple[Param, ...]:
     """The parameter table of ``env``."""
     if env == "search":
@@ -129,7 +133,9 @@ def block(target: Target, params: Sequence[Param], indent: str) -> list[str]:
         ]
     lines = [f"{indent}def __init__(", f"{inner}self,", f"{inner}*,"]
     lines += [f"{inner}{p.name}: {annotation(p)} = {default_source(p)}," for p in params]
-    lines.append(f"{indent}) -> None: ...")
+    lines.append(f"{indent}) -> None:")
+    lines.append(f'{inner}"""Build the env; the arguments are documented in '
+                 f':mod:`uavsurv_envs.{DOC_MODULES[target.env]}`."""')  # fmt: skip
     return [*lines, ""]  # ruff format's blank line after a definition
 
 

@@ -119,7 +119,8 @@ class MultiScaleObservationEnv(ShellCopies, ParallelEnv, EzPickle):
             info_format: str = "arrays",
             render_mode: str | None = None,
             kernel: str = DEFAULT_KERNEL,
-        ) -> None: ...
+        ) -> None:
+            """Build the env; the arguments are documented in :mod:`uavsurv_envs.observation_v0`."""
 
         # </signature>
     else:

@@ -158,7 +158,8 @@ class CooperativeSearchEnv(ShellCopies, ParallelEnv, EzPickle):
             kernel: str = DEFAULT_KERNEL,
             render_mode: str | None = None,
             render_map: str = "uav_0",
-        ) -> None: ...
+        ) -> None:
+            """Build the env; the arguments are documented in :mod:`uavsurv_envs.search_v0`."""
 
         # </signature>
     else:
