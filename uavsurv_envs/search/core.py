@@ -37,7 +37,7 @@ attributes (``core.pos`` is ``core.search_state.pos``, ``core.gs_cell`` is
 from __future__ import annotations
 
 from operator import attrgetter
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -47,10 +47,8 @@ from uavsurv_envs.search.compiled import CompiledStep, compilable
 from uavsurv_envs.search.compiled import pcg64_states as _pcg64_states
 from uavsurv_envs.search.config import SearchConfig
 from uavsurv_envs.search.occupancy import prob_from_logodds
-from uavsurv_envs.search.sensor_log import SensorLog
 from uavsurv_envs.search.state import (
     STATE_FIELDS,
-    InFlight,
     SearchState,
     SearchTables,
     everyone_alive,
@@ -65,12 +63,24 @@ TABLE_FIELDS = (
     "n_uavs", "n_holders", "rows", "cols", "n_cells", "p", "q", "l_pos", "l_neg", "origin_class",
     "class_l_pos", "class_l_neg", "theta_logodds", "n_active", "gs_cell", "fixed_targets",
     "fixed_start", "enterable", "occluded", "has_obstacles", "target_pool", "move_table",
-    "mask_table", "stay_mask", "occ_l_pos", "occ_l_neg", "inv_max_cycles",
+    "mask_table", "stay_mask", "occ_l_pos", "occ_l_neg", "inv_max_cycles", "n_classes",
+    "loss_features", "bi", "ai",
 )  # fmt: skip
 """The :class:`SearchTables` attributes the core gives as its own (read only)."""
 
 
-class SearchCore:
+if TYPE_CHECKING:
+
+    class _Fields(SearchState, SearchTables):
+        """As type checkers see the core: it has the fields of its state and its tables."""
+
+else:
+
+    class _Fields:
+        """The fields of the state and the tables are the core's properties (below the class)."""
+
+
+class SearchCore(_Fields):
     """World state and dynamics of ``n_envs`` cooperative-search episodes.
 
     Args:
@@ -94,58 +104,6 @@ class SearchCore:
         compiled_step: its bookkeeping (:class:`~uavsurv_envs.search.compiled.CompiledStep`),
             or None.
     """
-
-    # The fields of search_state (read and written) and of tables (read only) as the core's
-    # attributes, as type checkers see them (the properties are made below the class).
-    pos: np.ndarray
-    targets: np.ndarray
-    logodds: np.ndarray
-    stamps: np.ndarray
-    log: SensorLog
-    known: np.ndarray
-    cnt_pos: np.ndarray
-    cnt_neg: np.ndarray
-    team_declared: np.ndarray
-    links: np.ndarray
-    adjacency: np.ndarray
-    detection: np.ndarray
-    obs_llr: np.ndarray
-    t: np.ndarray
-    alive: np.ndarray
-    lost_at: np.ndarray
-    battery: np.ndarray | None
-    terminated: np.ndarray
-    truncated: np.ndarray
-    rngs: list
-    scheduled: list
-    in_flight: InFlight | None
-    n_uavs: int
-    n_holders: int
-    rows: int
-    cols: int
-    n_cells: int
-    p: np.ndarray
-    q: np.ndarray
-    l_pos: np.ndarray
-    l_neg: np.ndarray
-    origin_class: np.ndarray
-    class_l_pos: np.ndarray
-    class_l_neg: np.ndarray
-    theta_logodds: float
-    n_active: int
-    gs_cell: int
-    fixed_targets: np.ndarray | None
-    fixed_start: np.ndarray | None
-    enterable: np.ndarray
-    occluded: np.ndarray
-    has_obstacles: bool
-    target_pool: np.ndarray
-    move_table: np.ndarray
-    mask_table: np.ndarray
-    stay_mask: np.ndarray
-    occ_l_pos: np.ndarray
-    occ_l_neg: np.ndarray
-    inv_max_cycles: np.float32
 
     def __init__(self, config: SearchConfig, n_envs: int = 1) -> None:
         self.config = cfg = config
@@ -312,7 +270,7 @@ def _state_field(name: str) -> property:
     return property(attrgetter(f"search_state.{name}"), set_field, doc=f"``search_state.{name}``")
 
 
-FORWARDED_STATE_FIELDS = tuple(name for name in STATE_FIELDS if name != "any_scheduled")
+FORWARDED_STATE_FIELDS = STATE_FIELDS
 """The :class:`SearchState` fields the core gives as its own (read and written)."""
 
 for _name in FORWARDED_STATE_FIELDS:

@@ -1,5 +1,5 @@
 """The search world as data (uavsurv_envs/search/state.py): the core's attributes are the fields
-of its SearchState and SearchTables, annotated for type checkers, read and written through."""
+of its SearchState and SearchTables, read and written through."""
 
 from __future__ import annotations
 
@@ -13,11 +13,13 @@ from uavsurv_envs.search.core import FORWARDED_STATE_FIELDS, TABLE_FIELDS
 from uavsurv_envs.search.state import STATE_FIELDS, SearchState
 
 
-def test_every_forwarded_field_is_annotated_and_reads_its_holder():
+def test_every_forwarded_field_reads_its_holder():
     core = SearchCore(SearchConfig.create(grid_shape=(3, 4), n_uavs=2, occluded_cells=[(0, 0)]), 3)
-    assert set(FORWARDED_STATE_FIELDS) == set(STATE_FIELDS) - {"any_scheduled"}
-    annotated = set(SearchCore.__annotations__)
-    assert set(FORWARDED_STATE_FIELDS) <= annotated and set(TABLE_FIELDS) <= annotated
+    assert FORWARDED_STATE_FIELDS == STATE_FIELDS
+    # every attribute of the tables but the two the core holds itself (and its method flat)
+    assert set(TABLE_FIELDS) == set(vars(core.tables)) - {"config", "n_envs"}
+    for name in (*FORWARDED_STATE_FIELDS, *TABLE_FIELDS):
+        assert isinstance(getattr(SearchCore, name), property), name
     for name in FORWARDED_STATE_FIELDS:
         assert getattr(core, name) is getattr(core.search_state, name), name
     for name in TABLE_FIELDS:
