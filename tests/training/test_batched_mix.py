@@ -242,3 +242,48 @@ def test_the_general_config_is_valid_and_holds_the_settings_out(tmp_path):
     grids = {g[0] for g, *_ in seen}
     teams = {a for _, a, *_ in seen}
     assert min(grids) == 8 and max(grids) == 16 and min(teams) == 2 and max(teams) <= 8
+
+
+# --------------------------------------------------------------------------- held-out report
+
+
+def test_iqm_and_the_probability_of_improvement_by_hand():
+    from training.heldout import improvement_probability, iqm, stratified_interval
+
+    assert iqm(np.arange(1, 9)) == pytest.approx(4.5)  # mean of 3, 4, 5, 6
+    scores = np.array([[1.2, 0.9], [1.0, 1.1]])
+    # setting 1: one above 1, one tie (1/2) -> 0.75; setting 2: one above, one below -> 0.5
+    assert improvement_probability(scores) == pytest.approx(0.625)
+    low, high = stratified_interval(scores, iqm, reps=500)
+    assert low <= iqm(scores) <= high
+    # columns resampled on their own: constant columns leave no spread
+    assert stratified_interval(np.array([[2.0, 3.0]] * 3), iqm, reps=50) == (2.5, 2.5)
+
+
+def test_the_claims_three_conditions():
+    from training.heldout import holds
+
+    base = {"mean_time": 40.0, "error_rate": 0.10, "truncated_rate": 0.0}
+    ok = {"mean_time": 40.0, "error_rate": 0.13, "truncated_rate": 0.01}
+    assert all(holds(ok, base).values())  # each on its bound
+    bad = {"mean_time": 40.5, "error_rate": 0.131, "truncated_rate": 0.011}
+    assert not any(holds(bad, base).values())
+
+
+def test_the_held_out_report_of_a_run(tmp_path, monkeypatch):
+    from training import heldout
+    from training.train import main
+
+    out = tmp_path / "run"
+    main(_args(out, mix=MIX, total_timesteps=256))
+    small = {"grid_shape": [7, 7], "n_uavs": 4, "max_cycles": 30, "start": "ground_station"}
+    monkeypatch.setattr(heldout, "HELD_OUT", {"7x7, A = 4": small})
+    monkeypatch.setattr(heldout, "REQUIRED", ("7x7, A = 4",))
+    result = heldout.heldout([str(out)], "DDI", n_runs=3, seed=5)
+    rows = result["settings"]["7x7, A = 4"]["rows"]
+    assert {r["mode"] for r in rows} == {"greedy", "sampled", "baseline"}
+    base = next(r for r in rows if r["mode"] == "baseline")
+    greedy = next(r for r in rows if r["mode"] == "greedy")
+    assert result["aggregate"]["greedy"]["scores"] == [[base["mean_time"] / greedy["mean_time"]]]
+    assert result["holds"][str(out)]["greedy"] == all(greedy["holds"].values())
+    assert "IQM" in heldout.markdown(result)
