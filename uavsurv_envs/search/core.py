@@ -139,43 +139,12 @@ class SearchCore(_Fields):
         """Start new episodes in ``slots``; ``rngs[k]`` becomes the generator of ``slots[k]``;
         ``failures[k]`` (optional) maps UAV indices of ``slots[k]`` to the step at which each is
         lost (validated by the caller)."""
-        cfg, tables, state = self.config, self.tables, self.search_state
+        tables, state = self.tables, self.search_state
         slots = np.asarray(slots, dtype=np.int64)
-        pool = tables.target_pool
         if self.compiled_step is not None:
             self.compiled_step.update_rng_states(slots, rngs)
             self.compiled_step.forget(slots)  # a new map: recompute it all
-        for k, (b, rng) in enumerate(zip(slots, rngs, strict=True)):
-            state.rngs[b] = rng
-            state.targets[b] = False
-            if tables.fixed_targets is not None:
-                state.targets[b, tables.fixed_targets] = True
-            elif cfg.n_targets > 0 and tables.has_obstacles:
-                state.targets[b, rng.choice(pool, size=cfg.n_targets, replace=False)] = True
-            elif cfg.n_targets > 0:
-                state.targets[b, rng.choice(tables.n_cells, size=cfg.n_targets, replace=False)] = (
-                    True
-                )
-            if tables.fixed_start is not None:
-                state.pos[b] = tables.fixed_start
-            elif cfg.start == "ground_station":
-                state.pos[b] = tables.gs_cell
-            elif tables.has_obstacles:
-                state.pos[b] = pool[rng.integers(0, pool.size, size=tables.n_uavs)]
-            else:
-                state.pos[b] = rng.integers(0, tables.n_cells, size=tables.n_uavs)
-            state.scheduled[b] = dict(failures[k]) if failures else {}
-        state.any_scheduled = any(state.scheduled)
-        state.alive[slots] = True
-        state.lost_at[slots] = 0
-        if state.battery is not None:
-            state.battery[slots] = float(cfg.flight_time)
-        for name in ("logodds", "stamps", "known", "cnt_pos", "cnt_neg", "t"):
-            getattr(state, name)[slots] = 0
-        state.team_declared[slots] = False
-        state.detection[slots] = -1
-        state.terminated[slots] = False
-        state.truncated[slots] = False
+        stages.reset(tables, state, slots, rngs, failures)
         self.comm.reset(tables, state, slots)
 
     # ------------------------------------------------------------------ step

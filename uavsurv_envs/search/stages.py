@@ -1,5 +1,6 @@
-"""Steps 0-3 of a search step as functions of ``(tables, state, ...)``, the numpy reference:
-losses, the move and the battery, the reading (Eq. 3.4), the own update (Eq. 4.1) and stamp.
+"""The reset and steps 0-3 of a search step as functions of ``(tables, state, ...)``, the numpy
+reference: losses, the move and the battery, the reading (Eq. 3.4), the own update (Eq. 4.1)
+and stamp.
 
 Each updates the :class:`~uavsurv_envs.search.state.SearchState` in place. Their compiled twins
 are the helpers of :mod:`~uavsurv_envs.search.stage_kernels` named in each docstring; step 4 is
@@ -13,6 +14,51 @@ import numpy as np
 
 from uavsurv_envs.search.occupancy import bayes_update_logodds
 from uavsurv_envs.search.state import SearchState, SearchTables, everyone_alive
+
+
+def reset(
+    tables: SearchTables,
+    state: SearchState,
+    slots: np.ndarray,
+    rngs: list[np.random.Generator],
+    failures: list[dict[int, int]] | None = None,
+) -> None:
+    """New episodes in ``slots``: ``rngs[k]`` becomes the generator of ``slots[k]``, which draws
+    its targets (``n_targets`` distinct cells, among the enterable ones, unless
+    ``target_cells``) and then the UAVs' start cells (unless ``start`` fixes them);
+    ``failures[k]`` maps UAV indices to the step each is lost at; maps, stamps, counts, logs'
+    prefixes and the step count start at 0, batteries full. The links of the reset episodes
+    are the communication stage's (``Communication.reset``)."""
+    cfg, pool = tables.config, tables.target_pool
+    for k, (b, rng) in enumerate(zip(slots, rngs, strict=True)):
+        state.rngs[b] = rng
+        state.targets[b] = False
+        if tables.fixed_targets is not None:
+            state.targets[b, tables.fixed_targets] = True
+        elif cfg.n_targets > 0 and tables.has_obstacles:
+            state.targets[b, rng.choice(pool, size=cfg.n_targets, replace=False)] = True
+        elif cfg.n_targets > 0:
+            state.targets[b, rng.choice(tables.n_cells, size=cfg.n_targets, replace=False)] = True
+        if tables.fixed_start is not None:
+            state.pos[b] = tables.fixed_start
+        elif cfg.start == "ground_station":
+            state.pos[b] = tables.gs_cell
+        elif tables.has_obstacles:
+            state.pos[b] = pool[rng.integers(0, pool.size, size=tables.n_uavs)]
+        else:
+            state.pos[b] = rng.integers(0, tables.n_cells, size=tables.n_uavs)
+        state.scheduled[b] = dict(failures[k]) if failures else {}
+    state.any_scheduled = any(state.scheduled)
+    state.alive[slots] = True
+    state.lost_at[slots] = 0
+    if state.battery is not None:
+        state.battery[slots] = float(cfg.flight_time)
+    for name in ("logodds", "stamps", "known", "cnt_pos", "cnt_neg", "t"):
+        getattr(state, name)[slots] = 0
+    state.team_declared[slots] = False
+    state.detection[slots] = -1
+    state.terminated[slots] = False
+    state.truncated[slots] = False
 
 
 def lose(state: SearchState, lost: np.ndarray) -> None:
