@@ -68,3 +68,111 @@ def test_python_dash_m_of_an_aliased_module_has_its_file_as_argv0(tmp_path):
     out = subprocess.run([sys.executable, "-c", code], cwd=root, capture_output=True, text=True,
                          check=True).stdout.strip()  # fmt: skip
     assert out.endswith("evaluate.py") and Path(out).is_file(), out
+
+
+PACKAGES = ("uavsurv_envs", "baselines", "training")
+MAX_MODULE_LINES = 600
+"""The longest a module may grow before it is split along its seams (one concern a module)."""
+
+
+def _module_name(path: Path, root: Path) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def import_graph(root: Path = ROOT, packages: tuple[str, ...] = PACKAGES) -> dict[str, set[str]]:
+    """Module -> the project's modules it imports (lazy imports inside functions included).
+
+    ``from pkg import name`` counts as an import of ``pkg.name`` where that is a module and of
+    ``pkg`` (its ``__init__``) otherwise; ``uavsurv.x`` (the wheel's alias) counts as ``x``."""
+    files = {}
+    for package in packages:
+        for path in sorted((root / package).rglob("*.py")):
+            files[_module_name(path, root)] = path
+    graph: dict[str, set[str]] = {name: set() for name in files}
+    for name, path in files.items():
+        is_package = path.name == "__init__.py"
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), filename=str(path))):
+            if isinstance(node, ast.Import):
+                targets = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                if node.level:
+                    base = name.split(".") if is_package else name.split(".")[:-1]
+                    base = base[: len(base) - node.level + 1]
+                    module = ".".join(base + ([node.module] if node.module else []))
+                else:
+                    module = node.module or ""
+                subs = [f"{module}.{a.name}" for a in node.names if f"{module}.{a.name}" in files]
+                targets = subs if len(subs) == len(node.names) else [module, *subs]
+            else:
+                continue
+            for target in targets:
+                target = target.removeprefix("uavsurv.")
+                if target in files and target != name:
+                    graph[name].add(target)
+    return graph
+
+
+def import_cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan), each sorted."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    cycles = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        on_stack.add(node)
+        for other in sorted(graph[node]):
+            if other not in index:
+                visit(other)
+                low[node] = min(low[node], low[other])
+            elif other in on_stack:
+                low[node] = min(low[node], index[other])
+        if low[node] == index[node]:
+            component = []
+            while True:
+                other = stack.pop()
+                on_stack.discard(other)
+                component.append(other)
+                if other == node:
+                    break
+            if len(component) > 1:
+                cycles.append(sorted(component))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return cycles
+
+
+def test_no_import_cycle():
+    cycles = import_cycles(import_graph())
+    assert not cycles, f"import cycles (lazy imports included): {cycles}"
+
+
+def test_the_cycle_finder_sees_a_lazy_cycle_through_a_package(tmp_path):
+    pkg = tmp_path / "baselines"
+    (pkg / "policies").mkdir(parents=True)
+    (pkg / "__init__.py").write_text("")
+    (pkg / "base.py").write_text("def load():\n    from .policies import sweep\n")
+    (pkg / "policies" / "__init__.py").write_text("")
+    (pkg / "policies" / "sweep.py").write_text("from ..base import Policy\n")
+    (pkg / "policies" / "leaf.py").write_text("from . import sweep\nimport numpy\n")
+    graph = import_graph(tmp_path, ("baselines",))
+    assert graph["baselines.policies.leaf"] == {"baselines.policies.sweep"}
+    assert import_cycles(graph) == [["baselines.base", "baselines.policies.sweep"]]
+    (pkg / "base.py").write_text("Policy = object\n")
+    assert import_cycles(import_graph(tmp_path, ("baselines",))) == []
+
+
+def test_no_module_over_the_size_limit():
+    long = {}
+    for package in (*PACKAGES, "tests", "benchmarks"):
+        for path in sorted((ROOT / package).rglob("*.py")):
+            n = len(path.read_text(encoding="utf-8").splitlines())
+            if n > MAX_MODULE_LINES:
+                long[str(path.relative_to(ROOT))] = n
+    assert not long, f"modules over {MAX_MODULE_LINES} lines (split them on their seams): {long}"
