@@ -207,15 +207,7 @@ class _ObservationSlot:
         self.core, self.slot = core, slot
         self.config, self.tree = core.config, core.tree
         self.possible_agents = [f"uav_{i}" for i in range(self.config.n_uavs)]
-        tree = self.tree
-        self.node_tuples = list(
-            zip(
-                tree.node_depth.tolist(),
-                tree.node_row.tolist(),
-                tree.node_col.tolist(),
-                strict=True,
-            )
-        )
+        self.node_tuples = [self.tree.node(k) for k in range(self.tree.n_nodes)]  # as the infos
 
     def measurements(self, agent: str | None = None) -> Any:
         """As :meth:`MultiScaleObservationEnv.measurements`."""
