@@ -44,7 +44,6 @@ import numpy as np
 from uavsurv_envs.search import actions, reward, stages, views
 from uavsurv_envs.search.communication import Communication
 from uavsurv_envs.search.compiled import CompiledStep, compilable
-from uavsurv_envs.search.compiled import pcg64_states as _pcg64_states
 from uavsurv_envs.search.config import SearchConfig
 from uavsurv_envs.search.occupancy import prob_from_logodds
 from uavsurv_envs.search.state import (
@@ -57,7 +56,7 @@ from uavsurv_envs.search.state import (
 
 N_ACTIONS = actions.N_ACTIONS
 
-__all__ = ["N_ACTIONS", "SearchCore", "_pcg64_states", "compilable"]
+__all__ = ["N_ACTIONS", "SearchCore", "compilable"]
 
 TABLE_FIELDS = (
     "n_uavs", "n_holders", "rows", "cols", "n_cells", "p", "q", "l_pos", "l_neg", "origin_class",

@@ -85,7 +85,7 @@ def observations(
     obs[:, :, BELIEF] *= 0.5
     if compiled is not None:  # the same values in one compiled pass (stage_kernels.observations)
         kernels().observations(obs, pos, links, t, stamps, tables.gs_cell,
-                                   tables.inv_max_cycles, _NO_CELLS, False)  # fmt: skip
+                               tables.inv_max_cycles, _NO_CELLS, False)  # fmt: skip
     else:
         obs[np.arange(n)[:, None], np.arange(a)[None, :], POSITION, pos] = 1.0
         b, i, j = np.nonzero(links[:, :a, :a])  # teammates (no diagonal)
@@ -118,7 +118,7 @@ def _observations_compiled(
     obs = np.empty((n, a, N_CHANNELS, tables.n_cells), dtype=np.float32)  # the kernel fills all
     tanh = belief_tanh(compiled, state.logodds, a)
     kernels().observations(obs, state.pos, state.links, state.t, state.stamps, tables.gs_cell,
-                               tables.inv_max_cycles, tanh, True)  # fmt: skip
+                           tables.inv_max_cycles, tanh, True)  # fmt: skip
     if losses_possible(tables, state):
         obs[~state.alive] = 0.0
     return obs.reshape(n, a, N_CHANNELS, tables.rows, tables.cols)
