@@ -31,12 +31,12 @@ test: $(VENV)/.test-installed
 	$(BIN)/python -m pytest
 
 ## lint: ruff (lint and format) over the tree, mypy over uavsurv_envs ([tool.mypy] in
-## pyproject.toml), and the typed signatures written from PARAMS are current (tools/signatures.py)
+## pyproject.toml), and the typed signatures written from PARAMS are current (uavsurv_envs/_core/stubs.py)
 lint: $(VENV)/.test-installed
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy uavsurv_envs
-	$(BIN)/python -m tools.signatures --check
+	$(BIN)/python -m uavsurv_envs._core.stubs --check
 
 bench: $(VENV)/.test-installed
 	$(BIN)/pip install --quiet -e ".[bench]"

@@ -1,5 +1,5 @@
 """The typed signatures that IDEs and type checkers read (written in the source by
-``python -m tools.signatures``) are the ones the parameter tables give: names, order, kinds,
+``python -m uavsurv_envs._core.stubs``) are the ones the parameter tables give: names, order, kinds,
 defaults and annotations."""
 
 from __future__ import annotations
@@ -10,9 +10,9 @@ import inspect
 
 import pytest
 
-from tools import signatures
 from uavsurv_envs import vector
 from uavsurv_envs._core import params
+from uavsurv_envs._core import stubs as signatures
 
 KEYWORD_ONLY = inspect.Parameter.KEYWORD_ONLY
 ENVS = {
@@ -96,7 +96,9 @@ def test_annotations_are_python_and_prose_types_are_mapped():
 def test_a_stale_block_is_rewritten():
     for target in signatures.TARGETS:
         text = (signatures.ROOT / target.path).read_text()
-        assert signatures.rewrite(text, target) == text  # what python -m tools.signatures keeps
+        assert (
+            signatures.rewrite(text, target) == text
+        )  # what python -m uavsurv_envs._core.stubs keeps
         body = signatures._marker(target).search(text)["body"]
         stale = text.replace(body, body.replace("n_uavs", "n_drones"), 1)
         assert stale != text

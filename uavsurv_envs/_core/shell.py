@@ -16,7 +16,7 @@ def validated_init(config_class: Any, params: Sequence[Param], doc: str) -> Call
     arguments, ``config_class.create`` validates them (unknown names are refused with a "did you
     mean"), and the env's ``_build(config)`` does the rest. Its ``__signature__`` is the table's
     (``help()`` and ``inspect.signature`` show it); type checkers read the typed stub that
-    ``python -m tools.signatures`` writes beside it."""
+    ``python -m uavsurv_envs._core.stubs`` writes beside it."""
 
     def __init__(self: Any, **kwargs: Any) -> None:
         EzPickle.__init__(self, **kwargs)

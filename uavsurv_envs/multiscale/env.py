@@ -47,7 +47,7 @@ class Measurements(NamedTuple):
     t: int
 
 
-# <arguments observation>: written by `python -m tools.signatures` from PARAMS; do not edit
+# <arguments observation>: from PARAMS by `python -m uavsurv_envs._core.stubs`
 class ObservationArguments(TypedDict, total=False):
     """The keyword arguments of the observation env (types only; defaults and docs: ``PARAMS``),
     for ``**kwargs: Unpack[ObservationArguments]``."""
@@ -97,7 +97,7 @@ class MultiScaleObservationEnv(ShellCopies, ParallelEnv, EzPickle):
     }
 
     if TYPE_CHECKING:
-        # <signature observation>: written by `python -m tools.signatures` from PARAMS; do not edit
+        # <signature observation>: from PARAMS by `python -m uavsurv_envs._core.stubs`
         def __init__(
             self,
             *,

@@ -36,7 +36,7 @@ _NEIGHBOUR_CACHE_SIZE = 4096
 _WHOLE_LINKS_MAX = 16  # see CooperativeSearchEnv._neighbour_names
 
 
-# <arguments search>: written by `python -m tools.signatures` from PARAMS; do not edit
+# <arguments search>: from PARAMS by `python -m uavsurv_envs._core.stubs`
 class SearchArguments(TypedDict, total=False):
     """The keyword arguments of the search env (types only; defaults and docs: ``PARAMS``),
     for ``**kwargs: Unpack[SearchArguments]``."""
@@ -113,7 +113,7 @@ class CooperativeSearchEnv(ShellCopies, ParallelEnv, EzPickle):
     }
 
     if TYPE_CHECKING:
-        # <signature search>: written by `python -m tools.signatures` from PARAMS; do not edit
+        # <signature search>: from PARAMS by `python -m uavsurv_envs._core.stubs`
         def __init__(
             self,
             *,

@@ -6,11 +6,11 @@ the signature ``params.signature(PARAMS)``. IDEs and type checkers read the sour
 the constructors also have an explicit signature in an ``if TYPE_CHECKING:`` block between two
 marker lines::
 
-    # <signature search>: written by `python -m tools.signatures` from PARAMS; do not edit
+    # <signature search>: from PARAMS by `python -m uavsurv_envs._core.stubs`
     ...
     # </signature>
 
-``python -m tools.signatures`` rewrites every marked block; ``--check`` only lists the stale
+``python -m uavsurv_envs._core.stubs`` rewrites every marked block; ``--check`` only lists the stale
 ones (exit status 1). ``tests/envs/test_signatures.py`` checks that the written signatures are
 the ones the tables give.
 """
@@ -31,7 +31,7 @@ from typing import Any
 
 from uavsurv_envs._core.params import DEFAULT_KERNEL, Param
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]  # the repository (or site-packages)
 
 ANNOTATIONS = {"array (L, W) of bool | None": "ArrayLike | None"}
 """Annotations of the parameter tables' types that are prose, not Python (``ArrayLike`` is
@@ -179,7 +179,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     stale = [path for path, (old, new) in written().items() if old != new]
     if args.check:
         for path in stale:
-            print(f"{path}: stale signature (run python -m tools.signatures)")
+            print(f"{path}: stale signature (run python -m uavsurv_envs._core.stubs)")
         return int(bool(stale))
     for path, (_, new) in written().items():
         if path in stale:

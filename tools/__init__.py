@@ -1,1 +1,0 @@
-"""Development scripts of the repository (not installed)."""
