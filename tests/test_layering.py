@@ -176,3 +176,23 @@ def test_no_module_over_the_size_limit():
             if n > MAX_MODULE_LINES:
                 long[str(path.relative_to(ROOT))] = n
     assert not long, f"modules over {MAX_MODULE_LINES} lines (split them on their seams): {long}"
+
+
+def test_every_package_folder_is_in_the_wheel():
+    """``[tool.setuptools] packages`` lists every folder with an ``__init__.py`` (a package
+    split into a folder would be missing from the wheel, and the import would fail there only);
+    the toolkit's folders under the ``uavsurv`` namespace."""
+    import tomllib
+
+    listed = set(
+        tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]
+    )
+    folders = set()
+    for package in PACKAGES:
+        for init in (ROOT / package).rglob("__init__.py"):
+            name = _module_name(init, ROOT)
+            folders.add(name if package == "uavsurv_envs" else f"uavsurv.{name}")
+    assert folders == listed, {
+        "missing": sorted(folders - listed),
+        "extra": sorted(listed - folders),
+    }
