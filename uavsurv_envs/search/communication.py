@@ -283,6 +283,7 @@ class Communication:
         known = self._own_prefixes(tables, state)
         state.links = self.links(tables, state, draw_losses=True)
         ring = state.in_flight  # the messages on the links (SearchState.in_flight)
+        assert ring is not None  # made with comm_delay > 0
         k = ring.next
         ring.next = (k + 1) % self.delay
         lo_d, st_d = ring.logodds[k].copy(), ring.stamps[k].copy()

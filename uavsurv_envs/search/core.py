@@ -118,10 +118,12 @@ class SearchCore(_Fields):
     def _dirty(self) -> np.ndarray:
         """The compiled step's list of changed log-odds (``compiled_step.dirty``; settable, so
         that a test can give it another capacity)."""
+        assert self.compiled_step is not None
         return self.compiled_step.dirty
 
     @_dirty.setter
     def _dirty(self, value: np.ndarray) -> None:
+        assert self.compiled_step is not None
         self.compiled_step.dirty = value
 
     def flat(self, cell: tuple[int, int]) -> int:

@@ -86,9 +86,9 @@ def episode_stats(tables: SearchTables, state: SearchState, b: int) -> dict[str,
     holder_names = [*agent_names(tables.n_uavs), GROUND_STATION]
 
     def as_cells(flat: np.ndarray) -> list[tuple[int, int]]:
-        return [tuple(int(x) for x in divmod(int(k), tables.cols)) for k in flat]
+        return [(int(k) // tables.cols, int(k) % tables.cols) for k in flat]
 
-    stats = {
+    stats: dict[str, Any] = {
         "search_time": int(state.t[b]),
         "terminated": bool(state.terminated[b]),
         "truncated": bool(state.truncated[b]),

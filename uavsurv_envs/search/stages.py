@@ -114,6 +114,7 @@ def fly(tables: SearchTables, state: SearchState, start: np.ndarray) -> None:
     cfg = tables.config
     full = float(cfg.flight_time)
     battery = state.battery
+    assert battery is not None  # move calls fly only with flight_time
     at_station = state.pos == tables.gs_cell
     parked = (start == tables.gs_cell) & at_station & state.alive
     flying = state.alive & ~parked
