@@ -144,7 +144,7 @@ class Communication:
         if self.enabled and covers and cfg.packet_loss == 0.0:
             adjacency = self.adjacency(self.topology[None])
             self.always_full = bool((adjacency == self.full_adjacency).all())
-        self.observed_cells_only = self.always_full and self.rule.identical_under_full_graph
+        self.observed_cells_only = self.always_full and self._rule.identical_under_full_graph
         self.column_merge = True
         self.delay = cfg.comm_delay
         if self.delay > 0:
@@ -158,7 +158,7 @@ class Communication:
                 log_w, log_1w = float(np.log(weight)), float(np.log1p(-weight))
             # log(n) of the averages (merge_dense.log_counts): n <= H distinct members a group
             self._delay_kconst = (
-                merging_code(self.rule), LOGODDS_CAP,
+                merging_code(self._rule), LOGODDS_CAP,
                 getattr(self.rule, "unvisited", "ignore") == "literal",
                 getattr(self.rule, "receivers", "all") == "all", log_w, log_1w,
                 np.log(np.arange(1, h + 2, dtype=np.float64)),
@@ -168,6 +168,12 @@ class Communication:
         if self.always_full:
             self._const_links = np.broadcast_to(self.topology, (n, h, h)).copy()
             self._const_adj = np.broadcast_to(self.full_adjacency, (n, h, h)).copy()
+
+    @property
+    def _rule(self) -> merging.MergeRule:
+        """The merge rule, read where the caller runs only with one (not ``merge="none"``)."""
+        assert self.rule is not None
+        return self.rule
 
     @property
     def constant_links(self) -> np.ndarray | None:
@@ -333,7 +339,7 @@ class Communication:
         lo = np.concatenate([state.logodds, lo_d], axis=1)
         st = np.concatenate([state.stamps, st_d], axis=1)
         fresh = np.concatenate([self._own_fresh(tables, state), np.zeros(lo_d.shape)], axis=1)
-        new_lo, new_st = self.rule.dense(lo, st, adj, None, state.t, fresh)
+        new_lo, new_st = self._rule.dense(lo, st, adj, None, state.t, fresh)
         state.logodds, state.stamps = new_lo[:, :h].copy(), new_st[:, :h].copy()
 
     def _merge_arriving_compiled(
@@ -404,7 +410,7 @@ class Communication:
             own_stamps=st[b_g, h_g, c_g],
             now=state.t[b_g],
         )
-        new_lo, new_st = self.rule.groups(groups)
+        new_lo, new_st = self._rule.groups(groups)
         lo[b_g, h_g, c_g] = new_lo
         st[b_g, h_g, c_g] = new_st
 
@@ -469,11 +475,11 @@ class Communication:
         h = np.arange(tables.n_holders)[None, :, None]  # (1, H, 1)
         c = state.pos[:, None, :]  # (N, 1, A)
         lo, st = state.logodds[b, h, c], state.stamps[b, h, c]  # (N, H, A)
-        if not self.rule.merges_values:  # occupancy from the integer counts of these cells
+        if not self._rule.merges_values:  # occupancy from the integer counts of these cells
             lo = self.sdm_logodds(tables, state.cnt_pos[b, h, :, c], state.cnt_neg[b, h, :, c], c)
         else:
             fresh = self._fresh_columns(tables, state, np.arange(tables.n_envs), state.pos)
-            lo, st = self.rule.dense(lo, st, state.adjacency, self.participants, state.t, fresh)
+            lo, st = self._rule.dense(lo, st, state.adjacency, self.participants, state.t, fresh)
         state.logodds[b, h, c] = lo
         state.stamps[b, h, c] = st
 
