@@ -143,3 +143,48 @@ def test_every_compiled_function_uses_the_shared_decorator():
                 if needle in text:
                     direct.append(f"{path.relative_to(ROOT)}: {needle}")
     assert not direct, direct
+
+
+_CALLER = """
+from pkg.jitcopy import njit
+from pkg.helper import helper
+
+
+@njit
+def caller(x):
+    return helper(x) + 1.0
+"""
+_HELPER = """
+from pkg.jitcopy import njit
+
+
+@njit(inline="always")
+def helper(x):
+    return x * {factor}
+"""
+
+
+def test_an_edited_helper_in_another_module_compiles_its_callers_again(tmp_path):
+    """numba keys a cache on the function's own file; an inlined helper edited in another
+    module would leave the caller's cached code stale. jit.njit's stamp covers the package's
+    compiled modules: the caller gives the new helper's value from the cache's second run on."""
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    shutil.copy(Path(jit.__file__), pkg / "jitcopy.py")
+    (pkg / "caller.py").write_text(_CALLER)
+    code = ("from pkg.caller import caller; "
+            "print(caller(2.0), sum(caller.stats.cache_hits.values()))")  # fmt: skip
+    env = {**os.environ, "PYTHONPATH": str(tmp_path), "NUMBA_CACHE_DIR": str(tmp_path / "cache")}
+
+    def run(factor: int) -> list[str]:
+        (pkg / "helper.py").write_text(_HELPER.format(factor=factor))
+        out = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                             text=True, check=True, cwd=tmp_path).stdout  # fmt: skip
+        return out.split()
+
+    assert run(10) == ["21.0", "0"]  # compiled and cached
+    assert run(10) == ["21.0", "1"]  # from the cache
+    value, hits = run(100)
+    assert value == "201.0", f"stale compiled code: helper edited, caller gave {value}"
+    assert hits == "0"

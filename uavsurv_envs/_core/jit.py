@@ -11,12 +11,24 @@ per process says so.
 
 numba stays optional here: without it the functions are returned undecorated (plain Python,
 as the numpy references that call them expect).
+
+A cached function is valid only while the compiled code it calls is unchanged: numba keys its
+cache on the function's own source file, yet the compiled steps are composed of helpers
+inlined from other modules (``search.stage_kernels`` and ``merge_kernels`` into
+``search.kernels``, ``_core.reflection`` into the multi-scale step, ``_core.pcg64`` into DCS's
+kernels), so an edited helper would leave the callers' cached code stale. :func:`njit` therefore
+adds to every cache's stamp a digest of all the modules with compiled code of the function's
+package and of ``uavsurv_envs`` (:func:`compiled_sources_digest`): an edit of any of them
+compiles again.
 """
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import warnings
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 _warned = False
@@ -47,6 +59,42 @@ def _warn_once(error: RuntimeError, func: Callable) -> None:
     )
 
 
+def _package_root(path: Path) -> Path:
+    """The top folder of the package ``path`` is in (the last parent with an ``__init__.py``)."""
+    root = path.parent
+    while (root.parent / "__init__.py").exists():
+        root = root.parent
+    return root
+
+
+@functools.cache
+def _folder_digest(root: Path) -> str:
+    """SHA-256 over the names and contents of the modules under ``root`` with compiled code."""
+    digest = hashlib.sha256()
+    for path in sorted(root.rglob("*.py")):
+        text = path.read_bytes()
+        if b"njit" in text:
+            digest.update(str(path.relative_to(root)).encode() + b"\0" + text + b"\0")
+    return digest.hexdigest()
+
+
+def compiled_sources_digest(source_file: str | Path) -> str:
+    """The digest of the compiled modules of ``source_file``'s package and of ``uavsurv_envs``
+    (module docstring), computed once per process and folder."""
+    roots = {_package_root(Path(__file__).resolve()), _package_root(Path(source_file).resolve())}
+    return "+".join(_folder_digest(root) for root in sorted(roots))
+
+
+def _stamp_dependencies(dispatcher: Any, func: Callable) -> None:
+    """Add :func:`compiled_sources_digest` to the dispatcher's cache stamp (numba's
+    ``IndexDataCacheFile`` compares the stamp it saved with the current one when it loads)."""
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    stamp = getattr(cache_file, "_source_stamp", None)
+    if stamp is None:
+        return
+    cache_file._source_stamp = (stamp, compiled_sources_digest(func.__code__.co_filename))
+
+
 def njit(func: Callable | None = None, /, **options: Any) -> Any:
     """``numba.njit(cache=True, **options)``, or ``cache=False`` with one warning where numba
     has no writable cache location (module docstring).
@@ -62,9 +110,12 @@ def njit(func: Callable | None = None, /, **options: Any) -> Any:
         return func
     options.setdefault("cache", True)
     try:
-        return numba.njit(**options)(func)
+        dispatcher = numba.njit(**options)(func)
     except RuntimeError as error:
         if not (options["cache"] and _is_no_locator(error)):
             raise
         _warn_once(error, func)
         return numba.njit(**{**options, "cache": False})(func)
+    if options["cache"]:
+        _stamp_dependencies(dispatcher, func)
+    return dispatcher
