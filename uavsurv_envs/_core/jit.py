@@ -90,7 +90,7 @@ def _stamp_dependencies(dispatcher: Any, func: Callable) -> None:
     ``IndexDataCacheFile`` compares the stamp it saved with the current one when it loads)."""
     cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
     stamp = getattr(cache_file, "_source_stamp", None)
-    if stamp is None:
+    if cache_file is None or stamp is None:
         return
     cache_file._source_stamp = (stamp, compiled_sources_digest(func.__code__.co_filename))
 
