@@ -39,15 +39,8 @@ from typing import Any
 import numpy as np
 
 from ..baselines.base import Policy
-from .features import EpisodeTokens, ObsFeatures, episode_tokens
-from .policy import (
-    TrainedPolicy,
-    evaluation_env,
-    features_for,
-    load_trained,
-    record_finished,
-    summarize,
-)
+from .features import ObsFeatures, episode_tokens
+from .policy import TrainedPolicy, features_for, load_trained, play_batched, summarize
 
 BATCHED_ALGOS = ("mappo", "ippo")
 """``algo`` values trained by :mod:`training.batched_ppo`: MAPPO (central critic on the
@@ -382,32 +375,21 @@ def evaluate_model(
     deterministic: bool = True,
     max_slots: int = 500,
 ) -> list[dict[str, Any]]:
-    """Play the episodes with seeds ``seed .. seed + n_episodes - 1`` on the vector env with
-    ``actor`` (sampling, when not deterministic, from a generator seeded with ``seed``).
-
-    Returns:
-        One dict per episode, in seed order: ``seed``, ``return``, ``length`` and the env's
-        episode statistics (as :func:`training.policy.evaluate_batched`).
-    """
+    """The episodes with seeds ``seed .. seed + n_episodes - 1`` of ``actor`` on the vector env
+    (:func:`training.policy.play_batched`; sampling, when not deterministic, from a generator
+    seeded with ``seed``)."""
     import torch
 
     device = next(actor.parameters()).device  # the logits come back to the CPU for sampling
-    venv, slots, features, agent_index = evaluation_env(cfg, n_episodes, seed, max_slots)
-    a = venv.n_uavs
-    tokens = EpisodeTokens(slots, a) if features.token_id else None
     generator = torch.Generator().manual_seed(int(seed))
-    obs, infos = venv.reset()
-    results: dict[int, dict[str, Any]] = {}
-    while len(results) < n_episodes:
-        ids = agent_index if tokens is None else tokens(infos["episode_seed"])
-        x = torch.from_numpy(features(obs.reshape(slots * a, -1), ids))
-        masks = torch.from_numpy(infos["action_mask"].reshape(slots * a, -1).view(np.bool_))
+
+    def act(venv: Any, x: np.ndarray | None, infos: Mapping[str, Any]) -> np.ndarray:
+        masks = torch.from_numpy(infos["action_mask"].reshape(x.shape[0], -1).view(np.bool_))
         with torch.no_grad():
-            actions = masked_actions(actor(x.to(device)).cpu(), masks, deterministic, generator)
-        seeds = infos["episode_seed"]
-        obs, _, _, _, infos = venv.step(actions.numpy().reshape(slots, a))
-        record_finished(results, infos, seeds, seed, n_episodes)
-    return [results[s] for s in sorted(results)]
+            logits = actor(torch.from_numpy(x).to(device)).cpu()
+        return masked_actions(logits, masks, deterministic, generator).numpy()
+
+    return play_batched(cfg, n_episodes, seed, max_slots, act)
 
 
 def evaluate_summary(actor: Any, cfg: Mapping[str, Any], n_episodes: int, seed: int,

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from ..baselines.base import EnvShiftWarning, Policy
-from .features import ObsFeatures, coordinator_batch_obs, critic_inputs, size_free
+from .features import EpisodeTokens, ObsFeatures, coordinator_batch_obs, critic_inputs, size_free
 
 ALGOS = {"ppo": "PPO", "a2c": "A2C", "dqn": "DQN", "maskable_ppo": "MaskablePPO"}
 """Algorithm names of the configs and of ``--algos NAME:PATH``; ``maskable_ppo`` is sb3-contrib's
@@ -457,6 +457,39 @@ def load_policy(
     return load_trained(path, algo, read_run, build, threads)
 
 
+def play_batched(
+    cfg: Mapping[str, Any],
+    n_episodes: int,
+    seed: int,
+    max_slots: int,
+    act: Callable[[Any, np.ndarray | None, Mapping[str, Any]], np.ndarray],
+) -> list[dict[str, Any]]:
+    """Play the episodes with seeds ``seed .. seed + n_episodes - 1`` on the vector env of the
+    run's training env, ``act(venv, x, infos)`` giving every slot's moves ``(slots, A)`` from
+    the run's input rows ``x`` (``(slots * A, dim)``; None in coordinator mode; with
+    ``agent_id: token`` the episodes' tokens, :func:`training.features.episode_tokens`).
+
+    Returns:
+        One dict per episode, in seed order: ``seed``, ``return``, ``length`` and the env's
+        episode statistics (``search_time``, ``error`` ... or ``g`` ...).
+    """
+    venv, slots, features, agent_index = evaluation_env(cfg, n_episodes, seed, max_slots)
+    a = venv.n_uavs
+    tokens = EpisodeTokens(slots, a) if features is not None and features.token_id else None
+    obs, infos = venv.reset()
+    results: dict[int, dict[str, Any]] = {}
+    while len(results) < n_episodes:
+        x = None
+        if features is not None:
+            ids = agent_index if tokens is None else tokens(infos["episode_seed"])
+            x = features(obs.reshape(slots * a, -1), ids)
+        actions = np.asarray(act(venv, x, infos)).reshape(slots, a)
+        seeds = infos["episode_seed"]
+        obs, _, _, _, infos = venv.step(actions.astype(np.int64))
+        record_finished(results, infos, seeds, seed, n_episodes)
+    return [results[s] for s in sorted(results)]
+
+
 def evaluate_batched(
     model: Any,
     cfg: Mapping[str, Any],
@@ -465,34 +498,22 @@ def evaluate_batched(
     deterministic: bool = True,
     max_slots: int = 500,
 ) -> list[dict[str, Any]]:
-    """Play the episodes with seeds ``seed .. seed + n_episodes - 1`` on the vector env.
-
-    Returns:
-        One dict per episode, in seed order: ``seed``, ``return``, ``length`` and the env's
-        episode statistics (``search_time``, ``error`` ... or ``g`` ...).
-    """
+    """An SB3 model's episodes (:func:`play_batched`) with seeds ``seed ...``."""
     env = cfg["env"]
-    venv, slots, features, agent_index = evaluation_env(cfg, n_episodes, seed, max_slots)
-    a = venv.n_uavs
     masked = str(cfg.get("algo", "")).lower() in MASKED_ALGOS
-    obs, infos = venv.reset()
-    results: dict[int, dict[str, Any]] = {}
-    while len(results) < n_episodes:
-        if features is not None:
-            x = features(obs.reshape(slots * a, -1), agent_index)
-            if cfg.get("critic", "local") == "central":  # the critic's part, as in training
-                x = np.concatenate([x, critic_inputs(venv, env)], axis=1)
-        else:
+
+    def act(venv: Any, x: np.ndarray | None, infos: Mapping[str, Any]) -> np.ndarray:
+        if x is None:
             x = coordinator_batch_obs(venv, env)
+        elif cfg.get("critic", "local") == "central":  # the critic's part, as in training
+            x = np.concatenate([x, critic_inputs(venv, env)], axis=1)
         extra = {}
         if masked:
             extra["action_masks"] = venv.action_masks().reshape(x.shape[0], -1).astype(bool)
         actions, _ = model.predict(x, deterministic=deterministic, **extra)
-        actions = np.asarray(actions).reshape(slots, a)
-        seeds = infos["episode_seed"]
-        obs, _, _, _, infos = venv.step(actions.astype(np.int64))
-        record_finished(results, infos, seeds, seed, n_episodes)
-    return [results[s] for s in sorted(results)]
+        return np.asarray(actions)
+
+    return play_batched(cfg, n_episodes, seed, max_slots, act)
 
 
 def summarize(env: str, rows: list[dict[str, Any]]) -> dict[str, float]:
