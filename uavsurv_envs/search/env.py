@@ -204,7 +204,7 @@ class CooperativeSearchEnv(ShellCopies, ParallelEnv, EzPickle):
         # Reused between steps: the (row, col) of every cell, and the neighbour names of a
         # graph that is complete in every step (links then never change).
         self._cells = [divmod(c, cols) for c in range(rows * cols)]
-        const = getattr(self.core.comm, "_const_links", None)
+        const = self.core.comm.constant_links
         self._const_names = None if const is None else self._neighbour_names(const[0, :a])
         self._rng: np.random.Generator | None = None
         self.last_episode: dict[str, Any] | None = None

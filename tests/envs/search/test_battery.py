@@ -1,6 +1,6 @@
 """Flight time (``flight_time``, ``recharge_steps``): the battery stays in ``[0, flight_time]``,
 so the observation's and ``state()``'s battery fractions stay in their spaces
-(uavsurv_envs/search/core.py, ``SearchCore._fly``). Hand-made cases on non-square grids, and a
+(uavsurv_envs/search/stages.py, ``stages.fly``). Hand-made cases on non-square grids, and a
 property test over random (also blocked) actions."""
 
 from __future__ import annotations
