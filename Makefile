@@ -25,9 +25,8 @@ $(VENV)/.test-installed: pyproject.toml | $(BIN)/python
 demo: $(VENV)/.demo-installed
 	$(BIN)/python -m baselines.evaluate
 
-## test: install everything and run lint and the test suite
-test: $(VENV)/.test-installed
-	$(BIN)/ruff check .
+## test: install everything and run lint (below) and the test suite
+test: lint
 	$(BIN)/python -m pytest
 
 ## lint: ruff (lint and format) over the tree, mypy over uavsurv_envs ([tool.mypy] in
