@@ -33,6 +33,12 @@ Observation features of the shared policy (``obs_features`` in the run config)
     ``agent_id`` off), the input's length depends on neither the grid nor A (only on the env's
     channels), so a model runs on grids and teams it was not trained on.
 
+    A coarse picture of the whole grid (``global_pool = k``, ``ego`` only): the means of the
+    belief P, the staleness and the teammates channels over a ``k x k`` partition of the grid
+    (row bands ``[floor(i L / k), floor((i + 1) L / k))``, columns alike; a band of a grid
+    smaller than ``k`` is empty and gives 0), appended after the window: where unexplored or
+    stale cells lie beyond the window, whatever the grid's size (``3 k^2`` inputs).
+
     Why the agent index: UAVs that start in the same cell (the ground station, the root) with
     merged maps have identical observations; a shared deterministic policy would move them as
     one forever.
@@ -115,6 +121,38 @@ def check_agent_id(agent_id: Any) -> bool | str:
     raise ValueError(f"agent_id must be one of {list(AGENT_IDS)}, got {agent_id!r}")
 
 
+POOL_CHANNELS = [BELIEF, STALENESS, TEAMMATES]
+"""The channels of ``global_pool``'s coarse picture, in order."""
+
+
+def check_global_pool(global_pool: Any) -> int:
+    """0 (off) or a partition side ``k`` in 1..16; else ValueError."""
+    if isinstance(global_pool, bool) or not isinstance(global_pool, int | np.integer):
+        raise ValueError(f"global_pool must be an integer in 0..16, got {global_pool!r}")
+    if not 0 <= global_pool <= 16:
+        raise ValueError(f"global_pool must be an integer in 0..16, got {global_pool!r}")
+    return int(global_pool)
+
+
+def pooled_means(maps: np.ndarray, k: int) -> np.ndarray:
+    """``(M, C, k, k)`` means of ``maps`` ``(M, C, L, W)`` over the ``k x k`` partition of the
+    grid (module docstring; an empty band gives 0)."""
+    m, c, rows, cols = maps.shape
+    r_edges = (np.arange(k + 1) * rows) // k
+    c_edges = (np.arange(k + 1) * cols) // k
+    out = np.zeros((m, c, k, k), dtype=np.float32)
+    for i in range(k):
+        r0, r1 = r_edges[i], r_edges[i + 1]
+        if r1 == r0:
+            continue
+        band = maps[:, :, r0:r1, :]
+        for j in range(k):
+            c0, c1 = c_edges[j], c_edges[j + 1]
+            if c1 > c0:
+                out[:, :, i, j] = band[:, :, :, c0:c1].mean(axis=(2, 3))
+    return out
+
+
 def check_ego_window(ego_window: Any) -> int:
     """0 (the whole-grid window) or an odd window side >= 1; else ValueError."""
     if isinstance(ego_window, bool) or not isinstance(ego_window, int | np.integer):
@@ -150,6 +188,8 @@ class ObsFeatures:
         ego_window: ``"ego"``: 0 for the ``(2L - 1) x (2W - 1)`` window, or an odd side.
         ego_kernel: ``"numba"`` (default, compiled) or ``"numpy"`` (the reference) for the ego
             window; the same values either way.
+        global_pool: ``"ego"``: 0, or the side ``k`` of the coarse picture of the whole grid
+            appended after the window (module docstring).
     """
 
     def __init__(
@@ -162,6 +202,7 @@ class ObsFeatures:
         config: Any = None,
         ego_window: int = 0,
         ego_kernel: str = "numba",
+        global_pool: int = 0,
     ) -> None:
         if kind not in FEATURES:
             raise ValueError(f"obs_features must be one of {FEATURES}, got {kind!r}")
@@ -177,6 +218,9 @@ class ObsFeatures:
         ego_window = check_ego_window(ego_window)
         if ego_window and kind != "ego":
             raise ValueError(f"ego_window is for obs_features='ego', not {kind!r}")
+        self.global_pool = check_global_pool(global_pool)
+        if self.global_pool and kind != "ego":
+            raise ValueError(f"global_pool is for obs_features='ego', not {kind!r}")
         if ego_kernel not in EGO_KERNELS:
             raise ValueError(f"ego_kernel must be one of {EGO_KERNELS}, got {ego_kernel!r}")
         self.env, self.kind = env, kind
@@ -201,6 +245,7 @@ class ObsFeatures:
             self._hr, self._hc = (self._wr - 1) // 2, (self._wc - 1) // 2
             self._chans_array = np.asarray(self._ego_channels, dtype=np.int64)
             self.dim = n_channels * self._wr * self._wc + 2
+            self.dim += len(POOL_CHANNELS) * self.global_pool**2
         elif kind == "marginal":
             self._marginal = MarginalFeatures(config)
             self.dim = self.raw_dim + self._marginal.dim
@@ -223,6 +268,9 @@ class ObsFeatures:
         raw = np.asarray(raw, dtype=np.float32).reshape(-1, self.raw_dim)
         m = raw.shape[0]
         parts = [self._ego(raw) if self.kind == "ego" else raw]
+        if self.global_pool:
+            maps = raw.reshape(m, self._n_channels, self._rows, self._cols)[:, POOL_CHANNELS]
+            parts.append(pooled_means(maps, self.global_pool).reshape(m, -1))
         if self.kind == "marginal":
             parts.append(self._marginal(raw, np.asarray(agent_index, dtype=np.int64)))
         if self.token_id:

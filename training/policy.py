@@ -176,6 +176,7 @@ def _features(cfg: Mapping[str, Any], obs_shape: Any, n_uavs: int, config: Any) 
         cfg.get("agent_id", True),
         config=config,
         ego_window=cfg.get("ego_window", 0),
+        global_pool=cfg.get("global_pool", 0),
     )
 
 

@@ -175,6 +175,8 @@ def _check_relations(cfg: dict[str, Any], algo: Algorithm) -> None:
         raise ConfigError("obs_features", "obs_features='marginal' is for the observation env only")
     if shared and cfg["ego_window"] and features != "ego":
         raise ConfigError("ego_window", f"ego_window is for obs_features='ego', not {features!r}")
+    if shared and cfg["global_pool"] and features != "ego":
+        raise ConfigError("global_pool", f"global_pool is for obs_features='ego', not {features!r}")
     if cfg["critic"] == "set":
         raise ConfigError("critic", "critic='set' is the batched trainer's (algo: mappo)")
     if cfg["agent_id"] == "token":

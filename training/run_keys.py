@@ -45,7 +45,7 @@ from .config_rules import (
     real,
     text,
 )
-from .features import AGENT_IDS, FEATURES, check_agent_id, check_ego_window
+from .features import AGENT_IDS, FEATURES, check_agent_id, check_ego_window, check_global_pool
 from .mappo import CRITICS
 
 ENVS = ("search", "observation")
@@ -137,6 +137,9 @@ RUN_KEYS: tuple[Key, ...] = (
     Key("ego_window", 0, Rule("0 or an odd integer >= 1", _converted(check_ego_window)),
         "``ego`` features: 0 for the ``(2L - 1) x (2W - 1)`` window, or an odd window side that "
         "makes the input independent of the grid."),
+    Key("global_pool", 0, Rule("an integer in 0..16", _converted(check_global_pool)),
+        "``ego`` features: 0, or the side ``k`` of a coarse ``k x k`` picture of the whole grid "
+        "(the means of belief, staleness and teammates) appended after the window."),
     Key("init_model", None, optional(text()),
         "Start from this model's weights (a ``model.zip`` of the same algorithm and input) "
         "instead of fresh ones: a run continued (its steps count from 0 again)."),

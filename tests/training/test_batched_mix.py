@@ -287,3 +287,35 @@ def test_the_held_out_report_of_a_run(tmp_path, monkeypatch):
     assert result["aggregate"]["greedy"]["scores"] == [[base["mean_time"] / greedy["mean_time"]]]
     assert result["holds"][str(out)]["greedy"] == all(greedy["holds"].values())
     assert "IQM" in heldout.markdown(result)
+
+
+def test_the_global_pool_by_hand():
+    from training.features import ObsFeatures, pooled_means
+
+    maps = np.arange(25, dtype=np.float32).reshape(1, 1, 5, 5)  # value 5 r + c
+    out = pooled_means(maps, 2)[0, 0]
+    # bands [0, 2) and [2, 5) both ways: means of 5 r + c over each block
+    assert out.tolist() == [[3.0, 5.5], [15.5, 18.0]]  # 5 mean(r) + mean(c)
+    assert pooled_means(np.ones((1, 1, 2, 2), np.float32), 3)[0, 0].tolist() == [
+        [0.0, 0.0, 0.0], [0.0, 1.0, 1.0], [0.0, 1.0, 1.0]]  # fmt: skip  # empty bands give 0
+    obs = np.zeros((1, 5, 6, 6), np.float32)
+    obs[0, 0] = 0.5  # belief
+    obs[0, 3, :3, :3] = 1.0  # staleness in the top-left quarter
+    obs[0, 1, 5, 5] = 1.0  # the UAV at (5, 5)
+    feats = ObsFeatures("search", (5, 6, 6), 2, "ego", False, ego_window=3, global_pool=2)
+    x = feats(obs, np.zeros(1))
+    assert feats.dim == 5 * 9 + 2 + 3 * 4 == x.shape[1]
+    assert x[0, -12:].tolist() == [0.5] * 4 + [1.0, 0.0, 0.0, 0.0] + [0.0] * 4
+    with pytest.raises(ValueError, match="global_pool"):
+        ObsFeatures("search", (5, 6, 6), 2, "flat", False, global_pool=2)
+
+
+def test_a_run_takes_the_global_pool(tmp_path):
+    from training.batched_settings import _run_cfg
+    from training.policy import features_for
+    from training.train import check_args
+
+    args = check_args(_args(tmp_path / "x", global_pool=3))
+    assert features_for(_run_cfg(args)).dim == 5 * 25 + 2 + 1 + 3 * 9
+    with pytest.raises(ValueError, match="global_pool"):
+        check_args(_args(tmp_path / "y", global_pool=17))
