@@ -15,6 +15,7 @@ from typing import Any
 
 import numpy as np
 
+from uavsurv_envs._core.names import agent_names
 from uavsurv_envs.validation import check_int
 
 from ..base import Policy
@@ -206,7 +207,7 @@ class _ObservationSlot:
         self._measurements = Measurements
         self.core, self.slot = core, slot
         self.config, self.tree = core.config, core.tree
-        self.possible_agents = [f"uav_{i}" for i in range(self.config.n_uavs)]
+        self.possible_agents = agent_names(self.config.n_uavs)
         self.node_tuples = [self.tree.node(k) for k in range(self.tree.n_nodes)]  # as the infos
 
     def measurements(self, agent: str | None = None) -> Any:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import numpy as np
 
 from uavsurv_envs._core import render as rd
+from uavsurv_envs._core.names import agent_name
 from uavsurv_envs.multiscale.quadtree import QuadTree
 
 TRACK = (190, 190, 190)
@@ -163,7 +164,7 @@ class ObservationRenderer:
         the widest node of every UAV and a step of six digits, so that it never changes size."""
         u, tree = self.text_scale, self.tree
         last = tree.n_leaf_side - 1
-        widest = [f"uav_{i} ({tree.depth},{last},{last})" for i in range(n_uavs)]
+        widest = [f"{agent_name(i)} ({tree.depth},{last},{last})" for i in range(n_uavs)]
         legend_h, legend_w = rd.legend_size(_KEYS + widest, u)
         title_h, title_w = rd.text_size("t = 000000", 2 * u)
         legend_top = 4 * u + title_h + 4 * u
@@ -198,7 +199,7 @@ class ObservationRenderer:
         ]  # fmt: skip
         for i, k in enumerate(nodes):
             d, r, c = tree.node(k)
-            entries.append((f"uav_{i} ({d},{r},{c})", _uav_swatch(i, d, tree.depth)))
+            entries.append((f"{agent_name(i)} ({d},{r},{c})", _uav_swatch(i, d, tree.depth)))
         rd.draw_legend(frame, (legend_top, x), entries, u, TEXT)
 
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from uavsurv_envs._core import render as draw
+from uavsurv_envs._core.names import agent_name
 from uavsurv_envs.search.core import SearchCore
 
 
@@ -95,10 +96,10 @@ class SearchRenderer:
 
     def _uav_label(self, i: int, lost_at: int, battery: float | None) -> str:
         if lost_at > 0:
-            return f"uav_{i} lost t={lost_at}"
+            return f"{agent_name(i)} lost t={lost_at}"
         if battery is None:
-            return f"uav_{i}"
-        return f"uav_{i} {_number(battery)}/{self.core.config.flight_time}"
+            return agent_name(i)
+        return f"{agent_name(i)} {_number(battery)}/{self.core.config.flight_time}"
 
     def _legend_entries(self) -> list[tuple[str, object]]:
         """The static rows of the key: ``(label, swatch)``."""
@@ -130,11 +131,10 @@ class SearchRenderer:
             return self.map_shape
         u, cfg = self.scale, self.core.config
         # The widest label any UAV row can take, so that the frame's size never changes.
+        ft = cfg.flight_time or 0
         widest = [
-            max(
-                (f"uav_{i} lost t={cfg.max_cycles}", f"uav_{i} {cfg.flight_time or 0}.5/"
-                 f"{cfg.flight_time or 0}"), key=len,
-            )
+            max((f"{agent_name(i)} lost t={cfg.max_cycles}", f"{agent_name(i)} {ft}.5/{ft}"),
+                key=len)
             for i in range(self.core.n_uavs)
         ]  # fmt: skip
         labels = [label for label, _ in self._entries] + widest
