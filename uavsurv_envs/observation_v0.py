@@ -105,7 +105,8 @@ Version history
     v0: initial release (uavsurv 0.1.0). uavsurv 0.2.0: no change of the dynamics. Compiled
     step (``kernel``): no change of any episode; infos' ``action_mask`` arrays became read-only.
     Next release: the infos default to ``info_format="arrays"`` (``"python"`` gives 0.3.0's);
-    no episode changes.
+    no episode changes. The config class is ``MultiScaleConfig`` (its repr says so);
+    ``ObservationConfig`` and ``ObservationCore`` stay as aliases.
 """
 
 from __future__ import annotations

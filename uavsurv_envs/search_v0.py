@@ -172,7 +172,10 @@ Version history
     the option ``merge_simultaneous`` (default ``"fuse"``, unchanged behaviour); the infos
     default to ``info_format="arrays"`` (fixed-shape arrays that TorchRL's wrapper stacks;
     ``neighbours`` a 0/1 row per holder, the episode statistics in ``env.last_episode``);
-    ``info_format="python"`` gives 0.3.0's infos. No episode changes.
+    ``info_format="python"`` gives 0.3.0's infos. No episode changes. The world is a
+    ``SearchState`` advanced by pure stages (``uavsurv_envs.search.state``, ``stages``);
+    ``SearchCore`` keeps every attribute it had. The constructors have typed signatures that
+    IDEs and type checkers read.
 """
 
 from __future__ import annotations
