@@ -63,7 +63,7 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from uavsurv_envs import validation
+from uavsurv_envs._core import validation
 from uavsurv_envs.multiscale.core import OWN_FEATURES, TARGET_FEATURES
 from uavsurv_envs.multiscale.env import MultiScaleObservationEnv
 from uavsurv_envs.multiscale.quadtree import N_MOVES

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 _warned = False
+_stamp_warned = False
 
 
 class NumbaCacheWarning(RuntimeWarning):
@@ -90,7 +91,17 @@ def _stamp_dependencies(dispatcher: Any, func: Callable) -> None:
     ``IndexDataCacheFile`` compares the stamp it saved with the current one when it loads)."""
     cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
     stamp = getattr(cache_file, "_source_stamp", None)
-    if cache_file is None or stamp is None:
+    if cache_file is None or stamp is None:  # numba's internals moved: say so, never silently
+        global _stamp_warned
+        if not _stamp_warned:
+            _stamp_warned = True
+            warnings.warn(
+                "numba's cache stamp was not found (numba's internals changed): cached code of "
+                "functions that inline helpers from other modules may be stale after an edit; "
+                "clear the __pycache__ folders after editing compiled code",
+                NumbaCacheWarning,
+                stacklevel=3,
+            )
         return
     cache_file._source_stamp = (stamp, compiled_sources_digest(func.__code__.co_filename))
 

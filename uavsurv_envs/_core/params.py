@@ -35,7 +35,7 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from uavsurv_envs.validation import check_choice
+from uavsurv_envs._core.validation import check_choice
 
 Check = Callable[[str, Any, Mapping[str, Any]], Any]
 

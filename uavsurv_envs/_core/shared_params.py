@@ -20,7 +20,7 @@ from typing import Any
 
 from uavsurv_envs import scenarios as _scenarios
 from uavsurv_envs._core.params import DEFAULT_KERNEL, Param, check_kernel, resolve
-from uavsurv_envs.validation import boolean, choice, choice_scalar, render_mode
+from uavsurv_envs._core.validation import boolean, choice, choice_scalar, render_mode
 
 __all__ = [
     "INFO_FORMAT",

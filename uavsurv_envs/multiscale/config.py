@@ -18,8 +18,7 @@ from uavsurv_envs._core import shared_params as _shared
 from uavsurv_envs._core.params import KERNELS, MAX_STEPS, Param, check_memory
 from uavsurv_envs._core.shared_params import INFO_FORMATS as INFO_FORMATS
 from uavsurv_envs._core.shared_params import RENDER_MODES as RENDER_MODES
-from uavsurv_envs.multiscale.quadtree import MAX_DEPTH, N_MOVES, QuadTree, n_nodes
-from uavsurv_envs.validation import (
+from uavsurv_envs._core.validation import (
     as_sequence,
     check_choice,
     check_float,
@@ -30,6 +29,7 @@ from uavsurv_envs.validation import (
     real,
     short_repr,
 )
+from uavsurv_envs.multiscale.quadtree import MAX_DEPTH, N_MOVES, QuadTree, n_nodes
 
 START_MODES = ("root", "random_leaves")
 

@@ -38,7 +38,7 @@ from typing import cast
 
 import numpy as np
 
-from uavsurv_envs.validation import as_sequence, check_float, check_int, is_sequence
+from uavsurv_envs._core.validation import as_sequence, check_float, check_int, is_sequence
 
 N_MOVES = 14
 MOVE_NAMES: tuple[str, ...] = (

@@ -36,10 +36,10 @@ from typing import Any
 
 import numpy as np
 
+from uavsurv_envs._core.validation import check_action_array, check_int
 from uavsurv_envs.search.actions import N_ACTIONS
 from uavsurv_envs.search.core import SearchCore
 from uavsurv_envs.search.env import CooperativeSearchEnv
-from uavsurv_envs.validation import check_action_array, check_int
 
 
 class SearchEpisodeBatch:

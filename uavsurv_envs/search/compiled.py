@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from uavsurv_envs._core.pcg64 import state_address
 from uavsurv_envs.search.communication import Communication
 from uavsurv_envs.search.config import SearchConfig
 from uavsurv_envs.search.merging import MERGE_CODES
@@ -36,10 +37,8 @@ def kernels():
 def pcg64_states(rngs: list) -> np.ndarray | bool:
     """``(N,)`` uint64 state addresses of the episodes' generators when every one is a
     ``Generator`` over numpy's ``PCG64`` (the compiled draw applies), else ``False``."""
-    if not all(type(r) is np.random.Generator and type(r.bit_generator) is np.random.PCG64
-               for r in rngs):  # fmt: skip
-        return False
-    return np.array([r.bit_generator.ctypes.state_address for r in rngs], dtype=np.uint64)
+    addresses = np.array([state_address(r) for r in rngs], dtype=np.uint64)
+    return False if (addresses == 0).any() else addresses
 
 
 def compilable(config: SearchConfig) -> bool:

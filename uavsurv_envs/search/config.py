@@ -21,15 +21,7 @@ from uavsurv_envs._core.names import GROUND_STATION, agent_names
 from uavsurv_envs._core.params import MAX_REWARD, MAX_STEPS, Param, check_memory
 from uavsurv_envs._core.shared_params import INFO_FORMATS as INFO_FORMATS
 from uavsurv_envs._core.shared_params import RENDER_MODES as RENDER_MODES
-from uavsurv_envs.search import comms
-from uavsurv_envs.search.actions import N_ACTIONS
-from uavsurv_envs.search.merging import (
-    MERGE_RULES,
-    RECEIVER_RULES,
-    SIMULTANEOUS_RULES,
-    UNVISITED_RULES,
-)
-from uavsurv_envs.validation import (
+from uavsurv_envs._core.validation import (
     as_sequence,
     boolean,
     check_cell,
@@ -44,6 +36,14 @@ from uavsurv_envs.validation import (
     optional,
     real,
     short_repr,
+)
+from uavsurv_envs.search import comms
+from uavsurv_envs.search.actions import N_ACTIONS
+from uavsurv_envs.search.merging import (
+    MERGE_RULES,
+    RECEIVER_RULES,
+    SIMULTANEOUS_RULES,
+    UNVISITED_RULES,
 )
 
 MERGES = tuple(MERGE_RULES)  # the merge-rule registry (merging.MERGE_RULES)

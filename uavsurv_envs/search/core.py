@@ -161,13 +161,14 @@ class SearchCore(_Fields):
         tables, state, comm = self.tables, self.search_state, self.comm
         state.t += 1
         compiled = self.compiled_step
-        if compiled is not None and comm.column_merge and not losses_possible(tables, state):
+        losing = losses_possible(tables, state)
+        if compiled is not None and comm.column_merge and not losing:
             return compiled.step(tables, state, comm, actions)
         if compiled is not None:
             compiled.reference_stepped = True
             compiled.forget(slice(None))  # the next compiled step compares whole maps
         # 0. losses at the start of the step (only with a loss feature on)
-        if losses_possible(tables, state):
+        if losing:
             stages.losses(tables, state)
             actions = np.where(state.alive, actions, actions.dtype.type(0))
         # 1. move (a lost UAV stays where it was lost), battery

@@ -42,10 +42,9 @@ elements of fancy indexing and grouping per step.
 The compiled code is cached on disk (``cache=True``, in ``__pycache__`` beside this file, in
 ``NUMBA_CACHE_DIR`` or the user's cache directory); where none is writable it is compiled in
 memory, with one warning (:mod:`uavsurv_envs._core.jit`). numba (0.68) checks a cached
-function against its own file only: after an edit of ``stage_kernels.py`` or
-``merge_kernels.py`` alone, :func:`step` keeps its cached machine code (with the helpers as they
-were) until this file changes too or the cache is cleared (seen here: an inlined helper of
-another module edited, the caller's cached result unchanged).
+function against its own file only, and :func:`step` inlines helpers of ``stage_kernels.py``
+and ``merge_kernels.py``: :mod:`uavsurv_envs._core.jit` therefore stamps every cache with the
+package's compiled modules too, so an edit of a helper compiles :func:`step` again.
 """
 
 from __future__ import annotations
