@@ -7,9 +7,12 @@ Each component of the run's ``mix`` is a :class:`training.batched_trainer.Traine
 ``ClipPPOLoss``, optimiser and generators. One iteration plays ``frames_per_batch / n`` steps
 of every component (``n`` the components' episodes together), computes GAE per component, then
 runs ``num_epochs`` passes in which every optimiser step takes, from each component, a share of
-its frames proportional to its episodes (``minibatch_size`` frames in all) and the sum of
-their losses, each weighted by its share of the minibatch's UAV rows: a component of 8 UAVs
-counts four times one of 2 per frame, as it would in one batch of UAV rows.
+its frames proportional to its episodes (``minibatch_size`` frames in all, at least 2 per
+component) and the sum of their losses, each weighted by its share of the minibatch's UAV
+rows: a component of 8 UAVs counts four times one of 2 per frame. ``ClipPPOLoss`` standardises
+the advantages within each component's share (per UAV slot, as on one env), not over the
+whole minibatch: the components' returns differ in scale (their grids and teams differ), and
+each is centred on its own.
 
 The inputs must have one length on every component (size-free: ``obs_features: ego`` with an
 ``ego_window``, ``agent_id`` ``"token"``, ``"scalar"`` or false) and the critic must take any
@@ -47,10 +50,9 @@ class MixTrainer:
         self.parts: list[Trainer] = []
         first: Trainer | None = None
         for kwargs, n_envs, offset in parts:
+            # the first component (offset 0) also seeds torch and the generators
             part_cfg = {**component_cfg(cfg, kwargs), "n_envs": n_envs,
                         "seed": int(cfg["seed"]) + offset}  # fmt: skip
-            if first is None:
-                part_cfg["seed"] = int(cfg["seed"])  # torch's initialisation and generators
             trainer = Trainer(part_cfg, shared=first, steps=steps)
             first = first or trainer
             self.parts.append(trainer)
@@ -60,7 +62,13 @@ class MixTrainer:
         self.dims = self.first.dims
         self.n_envs = total
         size = int(self.first.ppo["minibatch_size"])
-        self.sizes = [max(1, round(size * p.n / total)) for p in self.parts]
+        self.sizes = [round(size * p.n / total) for p in self.parts]
+        if min(self.sizes) < 2:  # one frame has no spread to standardise its advantages by
+            raise ValueError(
+                f"algo_kwargs.minibatch_size ({size}) gives a component of the mix "
+                f"{min(self.sizes)} frame(s) per minibatch (its share of the episodes); each "
+                "needs at least 2: raise minibatch_size or that component's n_envs"
+            )
         rows = [s * p.a for s, p in zip(self.sizes, self.parts, strict=True)]
         self.weights = [r / sum(rows) for r in rows]
         self.episodes: list[dict[str, Any]] = []

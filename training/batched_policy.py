@@ -397,13 +397,10 @@ def evaluate_summary(actor: Any, cfg: Mapping[str, Any], n_episodes: int, seed: 
     """:func:`training.policy.summarize` of :func:`evaluate_model`; a mix (:mod:`training.mix`):
     ``n_episodes`` on each component (seeds ``seed + offset ...``), the means over components
     (as the SB3 path's periodic evaluation), ``episodes`` their total."""
-    from .mix import component_cfg, components
+    from .mix import component_cfg, components, mean_summary
 
-    summaries = [
+    return mean_summary([
         summarize(cfg["env"], evaluate_model(actor, component_cfg(cfg, kwargs), n_episodes,
                                              seed + offset, deterministic))
         for kwargs, _, offset in components(cfg)
-    ]  # fmt: skip
-    out = {k: float(np.mean([s[k] for s in summaries])) for k in summaries[0]}
-    out["episodes"] = float(sum(s["episodes"] for s in summaries))
-    return out
+    ])  # fmt: skip

@@ -115,8 +115,9 @@ def check_args(args: Any, check_common: Callable[[Any], Any]) -> Any:
     # n_envs steps of n_envs x A rows; the MAPPO picture comes on top), not PPO's n_steps 2048.
     steps = {"n_steps": ppo["frames_per_batch"] // n_envs}
     try:
-        # the episode tokens are this trainer's; the SB3 checks see the scalar index's length
-        agent_id = "scalar" if args.agent_id == "token" else args.agent_id
+        # the episode tokens are this trainer's; the SB3 checks see inputs without an index
+        # (both size-free; the scalar index would cap the team at 9)
+        agent_id = False if args.agent_id == "token" else args.agent_id
         check_common(dataclasses.replace(args, algo="ppo", algo_kwargs=steps, policy_kwargs={},
                                          critic="local", agent_id=agent_id))  # fmt: skip
     except ConfigError as exc:

@@ -226,9 +226,12 @@ class ObsFeatures:
         self.env, self.kind = env, kind
         self.ego_kernel = ego_kernel
         self.agent_id = agent_id is not False
-        self.scalar_id = agent_id in ("scalar", "token")
+        self.scalar_id = agent_id == "scalar"
         self.token_id = agent_id == "token"
-        if self.scalar_id and not self.token_id and n_uavs > MAX_SCALAR_ID + 1:
+        if self.token_id and kind == "marginal":
+            raise ValueError("agent_id='token' is for obs_features 'flat' or 'ego': the "
+                             "marginal features need the UAV's index")  # fmt: skip
+        if self.scalar_id and n_uavs > MAX_SCALAR_ID + 1:
             raise ValueError(
                 f"agent_id='scalar' encodes at most {MAX_SCALAR_ID + 1} UAVs, got n_uavs={n_uavs}"
             )
@@ -252,7 +255,7 @@ class ObsFeatures:
         else:
             self.dim = self.raw_dim
         if self.agent_id:
-            self.dim += 1 if self.scalar_id else self.n_uavs
+            self.dim += 1 if (self.scalar_id or self.token_id) else self.n_uavs
 
     def __call__(self, raw: np.ndarray, agent_index: np.ndarray) -> np.ndarray:
         """Features of ``M`` UAV observations.

@@ -72,6 +72,14 @@ def check_components(cfg: Mapping[str, Any]) -> list[tuple[Any, int]]:
     return out
 
 
+def mean_summary(summaries: Sequence[Mapping[str, float]]) -> dict[str, float]:
+    """The periodic evaluation of a run from its components' summaries (one without a mix):
+    the means over components, ``episodes`` their total."""
+    out = {k: float(np.mean([s[k] for s in summaries])) for k in summaries[0]}
+    out["episodes"] = float(sum(s["episodes"] for s in summaries))
+    return out
+
+
 def component_cfg(cfg: Mapping[str, Any], env_kwargs: Mapping[str, Any]) -> dict[str, Any]:
     """A run config on one component's env (no ``mix``)."""
     return {**cfg, "env_kwargs": dict(env_kwargs), "mix": []}

@@ -204,7 +204,7 @@ def _check_relations(cfg: dict[str, Any], algo: Algorithm) -> None:
                                      "the length of one env's)")  # fmt: skip
         if not size_free(cfg):
             raise ConfigError("mix", "mix needs size-free inputs: obs_features 'ego' with an "
-                                     "ego_window > 0 and agent_id 'scalar' or false "
+                                     "ego_window > 0 and agent_id 'scalar', 'token' or false "
                                      "(training/features.py)")  # fmt: skip
         total = sum(e["n_envs"] for e in cfg["mix"])
         if total > MAX_EPISODES:

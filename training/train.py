@@ -152,7 +152,7 @@ def make_train_env(args: Args) -> Any:
 def _make_eval_callback(args: Args, out: Path) -> Any:
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from .mix import component_cfg, components
+    from .mix import component_cfg, components, mean_summary
     from .policy import evaluate_batched, summarize
 
     class PeriodicEval(BaseCallback):
@@ -182,10 +182,7 @@ def _make_eval_callback(args: Args, out: Path) -> Any:
                 )
                 summaries.append(summarize(args.env, rows))
             # a mix: the means over its components (each of eval_episodes episodes)
-            means = {k: float(np.mean([s[k] for s in summaries])) for k in summaries[0]}
-            summary = {"timesteps": float(self.num_timesteps), **means}
-            if len(summaries) > 1:
-                summary["episodes"] = float(sum(s["episodes"] for s in summaries))
+            summary = {"timesteps": float(self.num_timesteps), **mean_summary(summaries)}
             summary["wall_seconds"] = time.perf_counter() - self.t0
             for key, value in summary.items():
                 if key not in ("timesteps", "episodes", "wall_seconds"):

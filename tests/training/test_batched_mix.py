@@ -319,3 +319,43 @@ def test_a_run_takes_the_global_pool(tmp_path):
     assert features_for(_run_cfg(args)).dim == 5 * 25 + 2 + 1 + 3 * 9
     with pytest.raises(ValueError, match="global_pool"):
         check_args(_args(tmp_path / "y", global_pool=17))
+
+
+def test_the_batched_evaluation_feeds_the_episodes_tokens(tmp_path):
+    from training.batched_settings import _run_cfg
+    from training.features import episode_tokens
+    from training.policy import play_batched
+
+    cfg = _run_cfg(_args(tmp_path / "x"))
+    seen = []
+
+    def act(venv, x, infos):
+        seen.append((x[:, -1].copy(), infos["episode_seed"].copy()))
+        return np.zeros((venv.n_envs, venv.n_uavs), dtype=np.int64)
+
+    play_batched(cfg, 3, seed=40, max_slots=3, act=act)
+    tokens, seeds = seen[0]
+    assert seeds.tolist() == [40, 41, 42]
+    want = np.concatenate([episode_tokens(s, 2) for s in seeds])
+    assert np.array_equal(tokens, want)
+
+
+def test_a_mix_share_of_one_frame_is_refused(tmp_path):
+    from training.batched_mix import MixTrainer
+    from training.batched_settings import _run_cfg
+
+    mix = [{"grid_shape": [5, 4], "n_uavs": 2, "n_envs": 15},
+           {"grid_shape": [6, 6], "n_uavs": 3, "n_envs": 1}]  # fmt: skip
+    cfg = _run_cfg(_args(tmp_path / "x", ["algo_kwargs.frames_per_batch=128",
+                                          "algo_kwargs.minibatch_size=16"], mix=mix))  # fmt: skip
+    with pytest.raises(ValueError, match="at least 2"):
+        MixTrainer(cfg)
+
+
+def test_tokens_take_teams_over_nine_and_refuse_the_marginal_features(tmp_path):
+    from training.features import ObsFeatures
+    from training.train import check_args
+
+    check_args(_args(tmp_path / "x", env_kwargs={"grid_shape": [6, 6], "n_uavs": 10}))
+    with pytest.raises(ValueError, match="token"):
+        ObsFeatures("observation", (30,), 2, "marginal", "token", config=object())
