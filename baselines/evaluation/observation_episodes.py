@@ -208,7 +208,7 @@ class _ObservationSlot:
         self.core, self.slot = core, slot
         self.config, self.tree = core.config, core.tree
         self.possible_agents = agent_names(self.config.n_uavs)
-        self.node_tuples = [self.tree.node(k) for k in range(self.tree.n_nodes)]  # as the infos
+        self.node_tuples = self.tree.node_tuples  # as the infos
 
     def measurements(self, agent: str | None = None) -> Any:
         """As :meth:`MultiScaleObservationEnv.measurements`."""

@@ -27,7 +27,7 @@ from .observation_episodes import (
     run_observation_batch,
     run_observation_episode,
 )
-from .replay import REPLAY_WINDOW, replay_fixed_moves  # noqa: F401 (REPLAY_WINDOW: importable here)
+from .replay import REPLAY_WINDOW, replay_fixed_moves  # noqa: F401 (read and patched in replay)
 from .search_episode import SearchEpisode
 from .settings import BATCH_SLOTS, ENVS, RECORDS, SEARCH_ROW_KEYS, Setting, build_policy
 

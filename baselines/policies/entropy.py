@@ -21,7 +21,7 @@ from uavsurv_envs.validation import check_float, check_int
 
 from ..interface import Actions, Infos, Observations, register_policy
 from .common import SearchPolicy
-from .dcs_kernels import _dcs_best, _dcs_step, _integers  # noqa: F401 (_integers: re-exported)
+from .dcs_kernels import _dcs_best, _dcs_step
 from .entropy_tables import (
     _EMPTY,
     EntropyTableCache,

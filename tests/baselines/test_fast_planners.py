@@ -195,11 +195,12 @@ def test_sweep_open_grid_path_equals_the_general_loop(name):
     before=st.integers(0, 3),
 )
 def test_compiled_integers_equal_numpy_generator_integers(counts, seed, before):
-    # The compiled tie-break draw (entropy._integers, Lemire's rejection on PCG64's buffered
+    # The compiled tie-break draw (_core.pcg64.integers, Lemire's rejection on PCG64's buffered
     # next_uint32) gives Generator.integers(count)'s values and leaves the same state, also
     # after other draws (an odd number of 32-bit halves used: before) and for counts near
     # 2**32, where rejections are frequent.
-    from baselines.policies.entropy import _PCG64_NEXT_UINT32, _integers
+    from uavsurv_envs._core.pcg64 import NEXT_UINT32 as _PCG64_NEXT_UINT32
+    from uavsurv_envs._core.pcg64 import integers as _integers
 
     ours, theirs = np.random.default_rng(seed), np.random.default_rng(seed)
     for g in (ours, theirs):

@@ -142,15 +142,7 @@ class MultiScaleObservationEnv(ShellCopies, ParallelEnv, EzPickle):
         self.observation_spaces = dict.fromkeys(self.possible_agents, obs_space)
         self.action_spaces = dict.fromkeys(self.possible_agents, act_space)
         self.state_space = state_space(self.config)
-        tree = self.tree
-        self._node_tuples = list(
-            zip(
-                tree.node_depth.tolist(),
-                tree.node_row.tolist(),
-                tree.node_col.tolist(),
-                strict=True,
-            )
-        )
+        self._node_tuples = self.tree.node_tuples
         # Per node visited, what the infos give and never changes: the action mask row (a
         # read-only view of the tree's table) and, for info_format="arrays", the node as a
         # read-only array; built on first visit (a deep tree has 4**(ε-1) leaves).

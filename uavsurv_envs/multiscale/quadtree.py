@@ -34,6 +34,7 @@ the root 5, a depth-2 node 9 and a leaf 10 (section 6.2).
 
 from __future__ import annotations
 
+import functools
 from typing import cast
 
 import numpy as np
@@ -137,6 +138,12 @@ class QuadTree:
         d = np.asarray(d, dtype=np.int64)
         out = self.offsets[d] + np.asarray(row, dtype=np.int64) * (2 ** (d - 1)) + np.asarray(col)
         return int(out) if out.ndim == 0 else out
+
+    @functools.cached_property
+    def node_tuples(self) -> list[tuple[int, int, int]]:
+        """``(depth, row, col)`` of every flat node, as Python ints (the infos' ``node``)."""
+        return list(zip(self.node_depth.tolist(), self.node_row.tolist(),
+                        self.node_col.tolist(), strict=True))  # fmt: skip
 
     def node(self, k: int) -> tuple[int, int, int]:
         """``(depth, row, column)`` of flat index ``k``."""
