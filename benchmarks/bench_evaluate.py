@@ -21,11 +21,11 @@ Run from the repository root::
 
 from __future__ import annotations
 
-import argparse
 import time
 
 from baselines import evaluate as ev
 from baselines import reproduce as rp
+from benchmarks import common
 
 
 def cases() -> list[tuple[str, ev.Setting]]:
@@ -41,7 +41,7 @@ def cases() -> list[tuple[str, ev.Setting]]:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser = common.parser(__doc__)
     parser.add_argument("--runs", type=int, default=60, help="episodes per case (60)")
     parser.add_argument("--slots", type=int, default=ev.BATCH_SLOTS, help="batch slots")
     args = parser.parse_args()

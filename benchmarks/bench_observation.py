@@ -20,7 +20,6 @@ root::
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import statistics
@@ -32,6 +31,7 @@ import time
 import numpy as np
 from gymnasium.utils import seeding
 
+from benchmarks import common
 from uavsurv_envs import observation_v0
 from uavsurv_envs.multiscale import ObservationConfig, ObservationCore
 from uavsurv_envs.vector import ObservationVectorEnv
@@ -172,8 +172,7 @@ def report(title: str, rates: dict[str, list[float]], peer: str, fmt: str) -> No
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="short runs")
+    parser = common.parser(__doc__, quick="short runs")
     parser.add_argument("--rounds", type=int, default=3, help="alternating rounds per ratio")
     parser.add_argument("--max-cycles", type=int, default=100, help="episode length of all envs")
     parser.add_argument("--n-envs", type=int, default=1024, help="episodes of the vector envs")

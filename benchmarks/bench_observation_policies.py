@@ -29,13 +29,13 @@ Run from the repository root::
 
 from __future__ import annotations
 
-import argparse
 import time
 from typing import Any
 
 from baselines import make_policy
 from baselines.evaluation import runner
 from baselines.evaluation.runner import run_episode
+from benchmarks import common
 from uavsurv_envs import observation_v0
 from uavsurv_envs.scenarios import get
 
@@ -132,11 +132,9 @@ def experiment(name: str, runs: int) -> tuple[float, float, bool]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="200 steps, 2 episodes")
+    parser = common.parser(__doc__, quick="200 steps, 2 episodes", seed=True)
     parser.add_argument("--steps", type=int, default=1000, help="E of part 1 (1000 = thesis)")
     parser.add_argument("--episodes", type=int, default=4, help="episodes per policy, part 2")
-    parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--experiments", default="", help="part 3: chapter-6 experiments")
     parser.add_argument("--runs", type=int, default=5, help="part 3: runs per setting")
     args = parser.parse_args(argv)

@@ -32,7 +32,6 @@ Run from the repository root::
 
 from __future__ import annotations
 
-import argparse
 import importlib.util
 import statistics
 import time
@@ -42,6 +41,7 @@ import numpy as np
 
 from baselines import make_policy
 from baselines.planning import clear_memo, route_length, solve_mtsp, solve_tsp
+from benchmarks import common
 from uavsurv_envs import search_v0
 
 DEPOT = (0, 0)
@@ -111,11 +111,9 @@ def timed(fn: Callable[[], object], repeats: int) -> tuple[float, object]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--quick", action="store_true", help="100 and 400 cells, 0.5 s limit")
+    parser = common.parser(__doc__, quick="100 and 400 cells, 0.5 s limit", seed=True)
     parser.add_argument("--time-limit", type=float, default=2.0, help="OR-Tools seconds")
     parser.add_argument("--repeats", type=int, default=3, help="builtin repeats (median)")
-    parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--side", type=int, default=50, help="grid side length")
     parser.add_argument("--episodes", type=int, default=None, help="episodes per planner (20)")
     parser.add_argument("--decisions-only", action="store_true", help="skip the solver table")

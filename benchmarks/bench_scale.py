@@ -19,10 +19,11 @@ what the run itself needed. Printed:
 
 from __future__ import annotations
 
-import argparse
 import json
 import subprocess
 import sys
+
+from benchmarks import common
 
 CHILD = """
 import json, resource, sys, time
@@ -78,8 +79,7 @@ def row(label: str, kw: dict, seconds: float, goal: str = "", with_env: bool = F
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seconds", type=float, default=3.0, help="per measurement")
+    parser = common.parser(__doc__, seconds=3.0)
     parser.add_argument("--kernel", choices=("numba", "numpy"), default="numba")
     args = parser.parse_args()
     base = {"merge": "bu", "comm_range": 10.0, "kernel": args.kernel}

@@ -15,7 +15,6 @@ most expensive episode (a lower bound of an experiment's critical path).
 
 from __future__ import annotations
 
-import argparse
 import glob
 import json
 import os
@@ -23,6 +22,7 @@ import time
 
 from baselines.evaluation.backends import init_ray, run_episodes
 from baselines.evaluation.runner import Setting
+from benchmarks import common
 
 WORKLOAD = [
     Setting("sweep", {"n_uavs": 4, "merge": "wiog", "comm_range": 6.0,
@@ -65,7 +65,7 @@ def estimate(cores: int, efficiency: float, driver_share: float, folder: str) ->
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__)
     parser.add_argument("--runs", type=int, default=60, help="episodes per setting (60)")
     parser.add_argument("--cores", type=int, default=64, help="cores of the estimate (64)")
     parser.add_argument("--figures", default="docs/figures", help="the reproduction's JSONs")

@@ -17,7 +17,6 @@ interpreter, with a cold numba cache (an empty ``NUMBA_CACHE_DIR``) and a warm o
 
 from __future__ import annotations
 
-import argparse
 import math
 import os
 import subprocess
@@ -27,6 +26,7 @@ import time
 
 import numpy as np
 
+from benchmarks import common
 from uavsurv_envs import search_v0
 
 BASE = {"grid_shape": (10, 10), "n_uavs": 5, "n_targets": 1}
@@ -105,8 +105,7 @@ def first_step(kernel: str, cache_dir: str) -> float:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seconds", type=float, default=3.0, help="per measurement")
+    parser = common.parser(__doc__, seconds=3.0)
     parser.add_argument("--no-jit", action="store_true", help="skip the first-step timings")
     args = parser.parse_args()
     peer_env = mpe2_env()

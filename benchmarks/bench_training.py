@@ -20,11 +20,12 @@ close the trainer comes to it, and as the last line::
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import time
 from pathlib import Path
 from typing import Any
+
+from benchmarks import common
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIGS = ROOT / "training" / "configs"
@@ -192,8 +193,7 @@ def _phases(name: str, r: dict[str, float]) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m benchmarks.bench_training",
-                                     description=__doc__.split("\n\n")[0])  # fmt: skip
+    parser = common.parser(__doc__, prog="python -m benchmarks.bench_training")
     parser.add_argument("--seconds", type=float, default=30.0, help="training time of each")
     parser.add_argument("--rounds", type=int, default=4,
                         help="alternating rounds of seconds / rounds each (default 4)")  # fmt: skip

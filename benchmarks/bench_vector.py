@@ -20,11 +20,11 @@ same stretch of the machine's load; the ratio of their agent-steps/s is printed.
 
 from __future__ import annotations
 
-import argparse
 import time
 
 import numpy as np
 
+from benchmarks import common
 from uavsurv_envs import observation_v0, search_v0
 from uavsurv_envs.vector import make_vector_env, to_sb3
 
@@ -152,8 +152,7 @@ def versus_vmas(seconds: float, threads: int, rounds: int = 8) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--seconds", type=float, default=4.0, help="per measurement")
+    parser = common.parser(__doc__, seconds=4.0)
     parser.add_argument("--env", choices=[*SCENARIOS, "all"], default="all")
     parser.add_argument("--sb3", action="store_true", help="also the SB3 VecEnv view")
     parser.add_argument("--no-vmas", action="store_true", help="skip the VMAS comparison")

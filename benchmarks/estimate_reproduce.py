@@ -16,12 +16,12 @@ inflated too: the figure is an upper bound for an idle machine only if the load 
 
 from __future__ import annotations
 
-import argparse
 import time
 from typing import Any
 
 from baselines.evaluation import runner
 from baselines.reproduce import GROUPS, run_experiment
+from benchmarks import common
 
 POLICY_CPU = [0.0]
 
@@ -39,7 +39,7 @@ def _timed_act(act: Any) -> Any:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__)
     parser.add_argument("experiments", nargs="*", help="default: every experiment of 'all'")
     parser.add_argument("--runs", type=int, default=20, help="runs per setting, chapters 4-5")
     parser.add_argument("--runs-ch6", type=int, default=5, help="runs per setting, chapter 6")

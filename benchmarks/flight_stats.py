@@ -13,11 +13,12 @@ time::
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import warnings
 
 import numpy as np
+
+from benchmarks import common
 
 
 def flight_stats(algo: str, env_kwargs: dict, episodes: int, seed: int = 0) -> dict[str, float]:
@@ -61,12 +62,11 @@ def flight_stats(algo: str, env_kwargs: dict, episodes: int, seed: int = 0) -> d
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, seed=True)
     parser.add_argument("--algos", nargs="+", required=True)
     parser.add_argument("--grid", default="8x8")
     parser.add_argument("--n-uavs", type=int, default=2)
     parser.add_argument("--episodes", type=int, default=300)
-    parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--scenario", default=None, help="a preset, e.g. fig5_6")
     args = parser.parse_args(argv)
     rows, cols = (int(v) for v in args.grid.lower().split("x"))

@@ -13,10 +13,11 @@ checked first: at the planner's own nodes it must give the env's reward, step fo
 
 from __future__ import annotations
 
-import argparse
 import itertools
 
 import numpy as np
+
+from benchmarks import common
 
 
 def step_values(tree, alpha: float, xy: np.ndarray, nodes: np.ndarray) -> float:
@@ -48,9 +49,8 @@ def main(argv: list[str] | None = None) -> int:
     from baselines.base import make_policy
     from uavsurv_envs import observation_v0
 
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser = common.parser(__doc__, seed=True)
     parser.add_argument("--episodes", type=int, default=20)
-    parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     env = observation_v0.parallel_env(depth=4, n_uavs=2, n_targets=6, alpha=0.5)
     cfg, tree = env.config, env.tree

@@ -86,3 +86,24 @@ def test_train_takes_a_shipped_config_by_name_and_lists_them(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "config 'serch' is neither a file nor a shipped config (did you mean 'search'?)" in err
     assert not (tmp_path / "x").exists()
+
+
+def test_the_benchmarks_share_their_common_options():
+    """benchmarks/common.py: the description is the docstring's first paragraph; ``--quick``,
+    ``--seed`` and ``--seconds`` only where asked, with the same meaning in every script."""
+    from benchmarks import common
+
+    parser = common.parser("First line.\nstill first.\n\nSecond.", quick="short", seed=True,
+                           seconds=2.5)  # fmt: skip
+    assert parser.description == "First line.\nstill first."
+    assert vars(parser.parse_args([])) == {"quick": False, "seed": 0, "seconds": 2.5}
+    assert vars(parser.parse_args(["--quick", "--seed", "7"]))["seed"] == 7
+    bare = common.parser(None)
+    assert vars(bare.parse_args([])) == {}
+    with pytest.raises(SystemExit):
+        bare.parse_args(["--seed", "1"])
+    from benchmarks import bench_planning
+
+    with pytest.raises(SystemExit) as exit_info:
+        bench_planning.main(["--help"])
+    assert exit_info.value.code == 0
