@@ -4,13 +4,14 @@
 
     python -m training.ship runs/goal1_s0 models/search8x8_a2_bc_maskable_ppo --runs 5
 
-Writes ``model.zip`` (the run's model with an empty optimizer state: Adam's moment estimates are
-two thirds of a saved PPO model and are not needed to act; fine-tuning from a shipped model
-starts Adam afresh), the run's ``config.yaml`` and ``versions.json``, and ``check.json``: the
-evaluation through :func:`baselines.evaluate.evaluate` of the shipped model on ``--runs``
-episodes from ``--seed`` in the run's training env (or in it with ``--env-kwargs`` overrides:
-a size-free model on a held-out grid and team), greedy and sampled, which
-``tests/training/test_models.py`` reproduces.
+Writes ``model.zip`` (an SB3 run's model with an empty optimizer state: Adam's moment estimates
+are two thirds of a saved PPO model and are not needed to act; fine-tuning from a shipped model
+starts Adam afresh) or ``model.pt`` (a batched mappo/ippo run's networks, which hold no
+optimizer state: :func:`training.batched_policy.save_model`; ``--model model.pt``), the run's
+``config.yaml`` and ``versions.json``, and ``check.json``: the evaluation through
+:func:`baselines.evaluate.evaluate` of the shipped model on ``--runs`` episodes from ``--seed``
+in the run's training env (or in it with ``--env-kwargs`` overrides: a size-free model on a
+held-out grid and team), greedy and sampled, which ``tests/training/test_models.py`` reproduces.
 """
 
 from __future__ import annotations
@@ -43,17 +44,24 @@ def ship(run: str | Path, dest: str | Path, runs: int = 5, seed: int = 0,
     except ImportError:  # run as python -m training.ship: __package__ is 'training'
         from baselines.base import EnvShiftWarning
         from baselines.evaluate import evaluate
-    from .policy import _tuples, algo_class, read_run
+    from .policy import _tuples
 
-    model_path, cfg = read_run(Path(run) / model)
+    batched = Path(model).suffix == ".pt"
+    model_path, cfg = _read(Path(run) / model, batched)
     dest = Path(dest)
     if dest.exists() and not dest.is_dir():
         raise ValueError(f"dest {str(dest)!r} is a file, not a folder")
     dest.mkdir(parents=True, exist_ok=True)
-    loaded = algo_class(cfg["algo"]).load(model_path, device="cpu")
-    old = loaded.policy.optimizer
-    loaded.policy.optimizer = type(old)(loaded.policy.parameters(), **old.defaults)
-    loaded.save(dest / "model.zip")
+    shipped = dest / ("model.pt" if batched else "model.zip")
+    if batched:
+        shutil.copyfile(model_path, shipped)
+    else:
+        from .policy import algo_class
+
+        loaded = algo_class(cfg["algo"]).load(model_path, device="cpu")
+        old = loaded.policy.optimizer
+        loaded.policy.optimizer = type(old)(loaded.policy.parameters(), **old.defaults)
+        loaded.save(shipped)
     for name in ("config.yaml", "versions.json"):
         shutil.copyfile(model_path.parent / name, dest / name)
     override = dict(env_kwargs or {})
@@ -62,7 +70,7 @@ def ship(run: str | Path, dest: str | Path, runs: int = 5, seed: int = 0,
     expected = {}
     for mode in ("greedy", "sampled"):
         kwargs = {"deterministic": mode == "greedy"}
-        name = f"{cfg['algo']}:{dest / 'model.zip'}"
+        name = f"{cfg['algo']}:{shipped}"
         with warnings.catch_warnings():
             if override:  # evaluated off the training env on purpose
                 warnings.simplefilter("ignore", EnvShiftWarning)
@@ -77,6 +85,15 @@ def ship(run: str | Path, dest: str | Path, runs: int = 5, seed: int = 0,
     return check
 
 
+def _read(path: Path, batched: bool) -> tuple[Path, dict[str, Any]]:
+    """``(model path, run config)`` of an SB3 (``.zip``) or a batched (``.pt``) run's model."""
+    if batched:
+        from .batched_policy import read_run
+    else:
+        from .policy import read_run
+    return read_run(path)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog=command_name("training.ship"),
                                      description=__doc__.split("\n\n")[0])  # fmt: skip
@@ -85,7 +102,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=flag_type("runs", integer(1)), default=5,
                         help="episodes of check.json")  # fmt: skip
     parser.add_argument("--seed", type=flag_type("seed", integer(0)), default=0)
-    parser.add_argument("--model", default="model.zip")
+    parser.add_argument("--model", default="model.zip",
+                        help="the run's model file: model.zip (SB3), model.pt (mappo/ippo), "
+                        "best_model.zip ...")  # fmt: skip
     parser.add_argument("--env-kwargs", default=None, dest="env_kwargs", type=_json_object,
                         help="JSON overrides of the training env for check.json")  # fmt: skip
     args = parser.parse_args(argv)

@@ -181,6 +181,20 @@ def test_a_mix_run_writes_its_model_and_plays_a_held_out_grid_and_team(tmp_path)
         summary = evaluate(f"mappo:{out}", {"grid_shape": (7, 7), "n_uavs": 4, "max_cycles": 30},
                            runs=2, seed=0, env="search")  # fmt: skip
     assert summary["runs"] == 2
+    # shipped (training.ship): the networks as they are, with a check.json on the held-out grid
+    from training.ship import ship
+
+    held_out = {"grid_shape": [7, 7], "n_uavs": 4, "max_cycles": 30}
+    check = ship(out, tmp_path / "models" / "mix", runs=2, model="model.pt", env_kwargs=held_out)
+    dest = tmp_path / "models" / "mix"
+    assert sorted(p.name for p in dest.iterdir()) == [
+        "check.json", "config.yaml", "model.pt", "versions.json"]  # fmt: skip
+    assert (dest / "model.pt").read_bytes() == (out / "model.pt").read_bytes()
+    assert check["env_kwargs"]["grid_shape"] == [7, 7] and check["source"] == "mix/model.pt"
+    with pytest.warns(Warning, match="off its training env"):
+        greedy = evaluate(f"mappo:{dest / 'model.pt'}", {**held_out, "grid_shape": (7, 7)},
+                          runs=2, seed=0, env="search")  # fmt: skip
+    assert check["expected"]["greedy"] == {k: greedy[k] for k in ("mean_time", "error_rate")}
 
 
 def test_the_policy_plays_the_tokens_the_vector_env_evaluation_plays(tmp_path):

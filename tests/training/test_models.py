@@ -1,6 +1,12 @@
 """The models shipped in models/ load and evaluate to the numbers their check.json records
 (a few evaluation seeds through baselines.evaluate; the 1000-episode results are in
-docs/training.md)."""
+docs/training.md). A model is an SB3 ``model.zip`` or a batched mappo/ippo ``model.pt``.
+
+The policies are torch networks, whose floats may differ in their last bits on another CPU; a
+greedy policy then may take another move at a near tie and an episode may end a few steps
+earlier or later. The numbers are therefore compared with a tolerance (``TOLERANCE``), wide
+enough for that and far narrower than what a model that no longer loads or reads other inputs
+gives (hundreds of steps, most episodes truncated)."""
 
 from __future__ import annotations
 
@@ -10,18 +16,26 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("stable_baselines3")
-pytest.importorskip("sb3_contrib")
+pytest.importorskip("torch")
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 SHIPPED = sorted(p.parent for p in MODELS.glob("*/check.json"))
+MODEL_FILES = ("model.zip", "model.pt")  # SB3, batched mappo/ippo
+TOLERANCE = {"mean_time": {"rel": 0.1, "abs": 1.0}, "error_rate": {"abs": 0.2}, "g": {"rel": 0.02}}
+"""How far a recomputed figure may be from check.json's (module docstring)."""
+
+
+def model_file(folder: Path) -> Path:
+    found = [folder / name for name in MODEL_FILES if (folder / name).exists()]
+    assert len(found) == 1, f"{folder.name}: exactly one of {MODEL_FILES}, found {found}"
+    return found[0]
 
 
 def test_every_model_folder_is_complete():
     for folder in MODELS.glob("*/"):
-        for name in ("model.zip", "config.yaml", "versions.json", "check.json"):
+        for name in ("config.yaml", "versions.json", "check.json"):
             assert (folder / name).exists(), f"{folder.name}/{name}"
-        assert (folder / "model.zip").stat().st_size < 10 * 2**20  # small enough to ship
+        assert model_file(folder).stat().st_size < 10 * 2**20  # small enough to ship
 
 
 @pytest.mark.parametrize("folder", SHIPPED, ids=[p.name for p in SHIPPED])
@@ -29,13 +43,17 @@ def test_shipped_model_evaluates_to_its_documented_numbers(folder):
     from baselines.base import EnvShiftWarning
     from baselines.evaluate import evaluate
 
+    model = model_file(folder)
+    if model.suffix == ".zip":
+        pytest.importorskip("stable_baselines3")
+        pytest.importorskip("sb3_contrib")
     check = json.loads((folder / "check.json").read_text())
     env_kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in check["env_kwargs"].items()}
     for mode, expected in check["expected"].items():
         with warnings.catch_warnings():  # a size-free model's check may run off its training env
             warnings.simplefilter("ignore", EnvShiftWarning)
             summary = evaluate(
-                f"{check['algo']}:{folder / 'model.zip'}",
+                f"{check['algo']}:{model}",
                 env_kwargs,
                 runs=check["runs"],
                 seed=check["seed"],
@@ -43,4 +61,4 @@ def test_shipped_model_evaluates_to_its_documented_numbers(folder):
                 policy_kwargs={"deterministic": mode == "greedy"},
             )
         for key, value in expected.items():
-            assert summary[key] == pytest.approx(value, abs=1e-9), (mode, key)
+            assert summary[key] == pytest.approx(value, **TOLERANCE[key]), (mode, key)
