@@ -3,8 +3,9 @@ the policy learned").
 
 Plays each policy on the same seeded episodes of a search env and prints, over every UAV-step,
 the share of "stay" moves, the mean Manhattan distance between two UAVs, the share of steps in
-which two UAVs share a cell, the mean distance from the ground station, and the mean search
-time::
+which two UAVs share a cell, the mean distance from the ground station, the share of moves that
+undo the UAV's previous move (back and forth: the loops of a memoryless greedy policy), the share
+of moves into a cell the UAV has not been in during the episode, and the mean search time::
 
     M=models/search_mix_size_free_bc_maskable_ppo/model.zip
     python -m benchmarks.flight_stats --grid 12x12 --n-uavs 5 --episodes 300 \\
@@ -19,6 +20,25 @@ import warnings
 import numpy as np
 
 from benchmarks import common
+
+
+def trail_counts(cells: np.ndarray) -> tuple[int, int, int]:
+    """``(moves, reversals, first visits)`` of one UAV's cells ``(T + 1, 2)`` over an episode:
+    a move is a step to another cell, a reversal a move that returns to the cell of two steps
+    before right after leaving it (``A B A``), a first visit a move into a cell not in the
+    trail before."""
+    cells = np.asarray(cells)
+    seen = {tuple(cells[0])}
+    moves = reversals = first = 0
+    for t in range(1, len(cells)):
+        here = tuple(cells[t])
+        if here == tuple(cells[t - 1]):
+            continue
+        moves += 1
+        reversals += t >= 2 and here == tuple(cells[t - 2])
+        first += here not in seen
+        seen.add(here)
+    return moves, reversals, first
 
 
 def flight_stats(algo: str, env_kwargs: dict, episodes: int, seed: int = 0) -> dict[str, float]:
@@ -36,9 +56,11 @@ def flight_stats(algo: str, env_kwargs: dict, episodes: int, seed: int = 0) -> d
     stays = moves = pairs = shared = 0
     dist = gs_dist = 0.0
     times = []
+    trail = np.zeros(3, dtype=np.int64)  # moves, reversals, first visits
     for s in range(seed, seed + episodes):
         obs, infos = env.reset(seed=s)
         policy.reset(env, seed=s)
+        paths = {a: [np.asarray(infos[a]["cell"])] for a in env.agents}
         while env.agents:
             actions = policy.act(obs, infos)
             stays += sum(a == env.unwrapped.stay_action for a in actions.values())
@@ -51,12 +73,18 @@ def flight_stats(algo: str, env_kwargs: dict, episodes: int, seed: int = 0) -> d
                 pairs += 1
             gs_dist += sum(int(np.abs(c - gs).sum()) for c in cells)
             obs, _, _, _, infos = env.step(actions)
+            for a in actions:
+                if a in infos:
+                    paths[a].append(np.asarray(infos[a]["cell"]))
+        trail += np.sum([trail_counts(np.array(cells)) for cells in paths.values()], axis=0)
         times.append(env.unwrapped.last_episode["search_time"])
     return {
         "stay_share": stays / moves,
         "mean_pair_distance": dist / max(pairs, 1),
         "shared_cell_share": shared / max(pairs, 1),
         "mean_distance_from_station": gs_dist / moves,
+        "reversal_share": float(trail[1] / max(trail[0], 1)),
+        "first_visit_share": float(trail[2] / max(trail[0], 1)),
         "mean_time": float(np.mean(times)),
     }
 

@@ -530,6 +530,20 @@ def test_flight_stats():
     ddi = flight_stats("DDI", kwargs, episodes=2)
     assert 0.0 < ddi["shared_cell_share"] <= 1.0 and ddi["mean_pair_distance"] >= 0.0
     assert 0.0 <= ddi["stay_share"] <= 1.0
+    assert 0.0 <= ddi["reversal_share"] <= 1.0 and 0.0 < ddi["first_visit_share"] <= 1.0
+
+
+def test_trail_counts_by_hand():
+    """Moves, back-and-forth reversals and first visits of one trail: (0,0) (0,1) (0,1) (0,0)
+    (0,1) (1,1): four moves (the stay is none); (0,1) -> (0,0) returns two steps back only
+    across the stay, so it is no reversal, (0,0) -> (0,1) after (0,1) -> (0,0) is one; first
+    visits: (0,1) and (1,1)."""
+    from benchmarks.flight_stats import trail_counts
+
+    cells = [(0, 0), (0, 1), (0, 1), (0, 0), (0, 1), (1, 1)]
+    assert trail_counts(np.array(cells)) == (4, 1, 2)
+    assert trail_counts(np.array([(2, 2)])) == (0, 0, 0)
+    assert trail_counts(np.array([(0, 0), (1, 0), (0, 0), (1, 0)])) == (3, 2, 1)
 
 
 def test_init_model_continues_from_saved_weights(tmp_path):
