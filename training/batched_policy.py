@@ -314,8 +314,12 @@ class BatchedPPOPolicy(TrainedPolicy):
         a = len(self._agents)
         self._ids: np.ndarray = np.arange(a)
         if self.features.token_id:
-            self._ids = (episode_tokens(seed, a) if seed is not None
-                         else self._rng.random(a).astype(np.float32))  # fmt: skip
+            ranked = self.features.ranked_tokens
+            if seed is not None:
+                self._ids = episode_tokens(seed, a, ranked)
+            else:
+                drawn = self._rng.random(a)
+                self._ids = (np.sort(drawn) if ranked else drawn).astype(np.float32)
 
     def _moves(
         self, live: list[str], observations: Mapping[str, Any],

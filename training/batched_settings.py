@@ -14,6 +14,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from .batched_policy import BATCHED_ALGOS, net_settings
+from .features import TOKEN_IDS
 
 PPO_KEYS: dict[str, Any] = {
     "lr": 3e-4,  # Adam's learning rate
@@ -117,7 +118,7 @@ def check_args(args: Any, check_common: Callable[[Any], Any]) -> Any:
     try:
         # the episode tokens are this trainer's; the SB3 checks see inputs without an index
         # (both size-free; the scalar index would cap the team at 9)
-        agent_id = False if args.agent_id == "token" else args.agent_id
+        agent_id = False if args.agent_id in TOKEN_IDS else args.agent_id
         check_common(dataclasses.replace(args, algo="ppo", algo_kwargs=steps, policy_kwargs={},
                                          critic="local", agent_id=agent_id))  # fmt: skip
     except ConfigError as exc:

@@ -87,7 +87,8 @@ class Trainer:
         self.steps = self.ppo["frames_per_batch"] // self.n if steps is None else int(steps)
         self.features = features_for(cfg)
         self.agent_index = np.tile(np.arange(self.a), self.n)
-        self.tokens = EpisodeTokens(self.n, self.a) if self.features.token_id else None
+        self.tokens = (EpisodeTokens(self.n, self.a, self.features.ranked_tokens)
+                       if self.features.token_id else None)  # fmt: skip
         self.critic_kind = critic_kind(self.algo, self.net)
         self.central = self.critic_kind == "central"
         self.agent_steps = 0

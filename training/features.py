@@ -29,7 +29,11 @@ Observation features of the shared policy (``obs_features`` in the run config)
     whole grid, as the default window does), and ``agent_id = "scalar"`` replaces the one-hot
     (whose length is A) by one input ``i / MAX_SCALAR_ID``, ``agent_id = "token"`` by the UAV's
     episode token (:func:`episode_tokens`: i.i.d. in [0, 1), so no input depends on the UAVs'
-    order either: the batched trainer's permutation-invariant inputs). With both (or
+    order either: the batched trainer's permutation-invariant inputs). ``agent_id =
+    "ranked_token"``: the same tokens sorted, so that their order is the UAVs' index order,
+    the order in which an expert such as DDI hands out its routes (a UAV still sees only its
+    own token, never the team's size; the cloned policy can tie "the lowest token of the team"
+    to "the first route" where i.i.d. tokens give it nothing to tie to). With both (or
     ``agent_id`` off), the input's length depends on neither the grid nor A (only on the env's
     channels), so a model runs on grids and teams it was not trained on.
 
@@ -75,15 +79,18 @@ FEATURES = ("flat", "ego", "marginal")
 # position channel's slot, see ObsFeatures._ego).
 EGO_CHANNELS = [BELIEF, TEAMMATES, STALENESS, GROUND_STATION_CELL, POSITION]
 EGO_KERNELS = ("numba", "numpy")
-AGENT_IDS = (True, False, "onehot", "scalar", "token")
+AGENT_IDS = (True, False, "onehot", "scalar", "token", "ranked_token")
+TOKEN_IDS = ("token", "ranked_token")
+"""The ``agent_id`` values that feed the UAVs' episode tokens (:func:`episode_tokens`)."""
 MAX_SCALAR_ID = 8
 """``agent_id: scalar`` encodes UAV ``i`` as ``i / 8``, in [0, 1] for teams of up to 9."""
 TOKEN_STREAM = 0x70CE
 """Stream tag of the UAVs' episode tokens (``agent_id: token``): :func:`episode_tokens`."""
 
 
-def episode_tokens(seed: int, n_uavs: int) -> np.ndarray:
-    """``(A,)`` float32 tokens in [0, 1) of the episode with seed ``seed`` (``agent_id: token``).
+def episode_tokens(seed: int, n_uavs: int, ranked: bool = False) -> np.ndarray:
+    """``(A,)`` float32 tokens in [0, 1) of the episode with seed ``seed`` (``agent_id: token``;
+    ``ranked``: sorted ascending, ``agent_id: ranked_token``).
 
     Drawn from ``default_rng([seed, TOKEN_STREAM])``: a stream of their own (never the env's
     bits), the same for an episode whether it is played in training, on the vector env or on
@@ -92,22 +99,24 @@ def episode_tokens(seed: int, n_uavs: int) -> np.ndarray:
     distributed, so relabelling the UAVs (with their tokens) relabels their moves, and no
     input names a UAV's index or the team's size.
     """
-    return np.random.default_rng([int(seed), TOKEN_STREAM]).random(int(n_uavs)).astype(np.float32)
+    tokens = np.random.default_rng([int(seed), TOKEN_STREAM]).random(int(n_uavs))
+    return (np.sort(tokens) if ranked else tokens).astype(np.float32)
 
 
 class EpisodeTokens:
     """The tokens (:func:`episode_tokens`) of ``n_slots`` episodes played at once, as one
     ``(n_slots * A,)`` row per call, redrawn only for the slots whose episode seed changed."""
 
-    def __init__(self, n_slots: int, n_uavs: int) -> None:
+    def __init__(self, n_slots: int, n_uavs: int, ranked: bool = False) -> None:
         self.n_uavs = int(n_uavs)
+        self.ranked = bool(ranked)
         self.seeds = np.full(int(n_slots), -1, dtype=np.int64)
         self.tokens = np.zeros((int(n_slots), self.n_uavs), dtype=np.float32)
 
     def __call__(self, seeds: np.ndarray) -> np.ndarray:
         seeds = np.asarray(seeds, dtype=np.int64).reshape(-1)
         for k in np.flatnonzero(seeds != self.seeds).tolist():
-            self.tokens[k] = episode_tokens(int(seeds[k]), self.n_uavs)
+            self.tokens[k] = episode_tokens(int(seeds[k]), self.n_uavs, self.ranked)
             self.seeds[k] = seeds[k]
         return self.tokens.reshape(-1)
 
@@ -116,7 +125,7 @@ def check_agent_id(agent_id: Any) -> bool | str:
     """``True`` / ``"onehot"`` (the one-hot index), ``"scalar"`` or ``False``; else ValueError."""
     if isinstance(agent_id, bool | np.bool_):
         return bool(agent_id)
-    if agent_id in ("onehot", "scalar", "token"):
+    if agent_id in ("onehot", "scalar", *TOKEN_IDS):
         return str(agent_id)
     raise ValueError(f"agent_id must be one of {list(AGENT_IDS)}, got {agent_id!r}")
 
@@ -170,7 +179,7 @@ def size_free(cfg: Any) -> bool:
         cfg.get("env") == "search"
         and cfg.get("obs_features") == "ego"
         and check_ego_window(cfg.get("ego_window", 0)) > 0
-        and agent_id in (False, "scalar", "token")
+        and agent_id in (False, "scalar", *TOKEN_IDS)
     )
 
 
@@ -227,9 +236,10 @@ class ObsFeatures:
         self.ego_kernel = ego_kernel
         self.agent_id = agent_id is not False
         self.scalar_id = agent_id == "scalar"
-        self.token_id = agent_id == "token"
+        self.token_id = agent_id in TOKEN_IDS
+        self.ranked_tokens = agent_id == "ranked_token"
         if self.token_id and kind == "marginal":
-            raise ValueError("agent_id='token' is for obs_features 'flat' or 'ego': the "
+            raise ValueError(f"agent_id={agent_id!r} is for obs_features 'flat' or 'ego': the "
                              "marginal features need the UAV's index")  # fmt: skip
         if self.scalar_id and n_uavs > MAX_SCALAR_ID + 1:
             raise ValueError(

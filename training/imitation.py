@@ -139,7 +139,7 @@ def collect(cfg: Mapping[str, Any], settings: Mapping[str, Any]) -> Demonstratio
         obs, infos = env.reset(seed=seed)
         expert.reset(env, seed=seed)
         if features.token_id:  # the episode's tokens, as the trainer and the policy draw them
-            index = episode_tokens(seed, len(agents))
+            index = episode_tokens(seed, len(agents), features.ranked_tokens)
         rows: list[tuple[np.ndarray, int, np.ndarray, float, int]] = []
         rewards_t: list[float] = []
         while env.agents:

@@ -476,7 +476,8 @@ def play_batched(
     """
     venv, slots, features, agent_index = evaluation_env(cfg, n_episodes, seed, max_slots)
     a = venv.n_uavs
-    tokens = EpisodeTokens(slots, a) if features is not None and features.token_id else None
+    tokens = (EpisodeTokens(slots, a, features.ranked_tokens)
+              if features is not None and features.token_id else None)  # fmt: skip
     obs, infos = venv.reset()
     results: dict[int, dict[str, Any]] = {}
     while len(results) < n_episodes:

@@ -17,7 +17,7 @@ from typing import Any
 
 from .algorithms import ALGORITHMS, Algorithm
 from .config_rules import ConfigError, check_table, did_you_mean, integer, with_defaults
-from .features import size_free
+from .features import TOKEN_IDS, size_free
 from .run_keys import IMITATION_KEYS, MAX_EPISODES, RUN_KEYS, SHAPING_KEYS
 
 # --------------------------------------------------------------------------- environments
@@ -179,9 +179,9 @@ def _check_relations(cfg: dict[str, Any], algo: Algorithm) -> None:
         raise ConfigError("global_pool", f"global_pool is for obs_features='ego', not {features!r}")
     if cfg["critic"] == "set":
         raise ConfigError("critic", "critic='set' is the batched trainer's (algo: mappo)")
-    if cfg["agent_id"] == "token":
-        raise ConfigError("agent_id", "agent_id='token' is the batched trainer's (algo: mappo or "
-                                      "ippo)")  # fmt: skip
+    if cfg["agent_id"] in TOKEN_IDS:
+        raise ConfigError("agent_id", f"agent_id={cfg['agent_id']!r} is the batched trainer's "
+                                      "(algo: mappo or ippo)")  # fmt: skip
     if cfg["critic"] == "central" and (not shared or not algo.actor_critic):
         raise ConfigError(
             "critic", "critic='central' needs --mode shared and an actor-critic algorithm"
@@ -204,8 +204,8 @@ def _check_relations(cfg: dict[str, Any], algo: Algorithm) -> None:
                                      "the length of one env's)")  # fmt: skip
         if not size_free(cfg):
             raise ConfigError("mix", "mix needs size-free inputs: obs_features 'ego' with an "
-                                     "ego_window > 0 and agent_id 'scalar', 'token' or false "
-                                     "(training/features.py)")  # fmt: skip
+                                     "ego_window > 0 and agent_id 'scalar', 'token', "
+                                     "'ranked_token' or false (training/features.py)")  # fmt: skip
         total = sum(e["n_envs"] for e in cfg["mix"])
         if total > MAX_EPISODES:
             raise ConfigError("mix", f"mix: the components' n_envs add up to {total:,}, more than "

@@ -62,6 +62,20 @@ def test_episode_tokens_are_their_own_stream_and_the_same_everywhere():
     assert np.array_equal(cache.tokens[0], episode_tokens(9, 4))
 
 
+def test_ranked_tokens_are_the_same_tokens_in_the_uavs_order():
+    """agent_id: ranked_token: the episode's tokens sorted (UAV 0 the lowest), in every path
+    that draws them (the cache of the trainer and of the batched evaluation, the features)."""
+    from training.features import EpisodeTokens, ObsFeatures, check_agent_id, episode_tokens
+
+    plain, ranked = episode_tokens(7, 5), episode_tokens(7, 5, ranked=True)
+    assert np.array_equal(ranked, np.sort(plain)) and not np.array_equal(ranked, plain)
+    assert np.array_equal(EpisodeTokens(1, 5, ranked=True)(np.array([7])), ranked)
+    assert check_agent_id("ranked_token") == "ranked_token"
+    feats = ObsFeatures("search", (5, 4, 4), 12, "ego", "ranked_token", ego_window=3)
+    assert feats.token_id and feats.ranked_tokens and feats.dim == 5 * 9 + 2 + 1
+    assert not ObsFeatures("search", (5, 4, 4), 2, "ego", "token", ego_window=3).ranked_tokens
+
+
 def test_token_features_append_the_token_and_no_index():
     from training.features import ObsFeatures
 
@@ -197,7 +211,8 @@ def test_a_mix_run_writes_its_model_and_plays_a_held_out_grid_and_team(tmp_path)
     assert check["expected"]["greedy"] == {k: greedy[k] for k in ("mean_time", "error_rate")}
 
 
-def test_the_policy_plays_the_tokens_the_vector_env_evaluation_plays(tmp_path):
+@pytest.mark.parametrize("agent_id", ["token", "ranked_token"])
+def test_the_policy_plays_the_tokens_the_vector_env_evaluation_plays(tmp_path, agent_id):
     """Greedy, on the training env: the ParallelEnv policy and the vector-env evaluation give
     the same episodes (the same tokens from the episode seeds)."""
     from baselines.evaluate import evaluate
@@ -205,8 +220,9 @@ def test_the_policy_plays_the_tokens_the_vector_env_evaluation_plays(tmp_path):
     from training.train import main
 
     out = tmp_path / "run"
-    main(_args(out, total_timesteps=256))
+    main(_args(out, total_timesteps=256, agent_id=agent_id))
     model, cfg = read_run(out)
+    assert cfg["agent_id"] == agent_id
     rows = evaluate_model(load_model(model)[1], cfg, 4, seed=0, deterministic=True)
     pz = evaluate(f"mappo:{out}", {}, runs=4, seed=0, env="search", return_rows=True)
     assert [r["search_time"] for r in rows] == [r["search_time"] for r in pz["rows"]]
