@@ -95,6 +95,9 @@ class MixTrainer:
     def batch(self) -> list[Any]:
         return [part.batch() for part in self.parts]
 
+    def anneal(self, progress: float) -> float:
+        return self.first.anneal(progress)  # one actor for every component
+
     def update(self, datas: list[Any], progress: float) -> dict[str, float]:
         return self.first.update_parts(datas, self.sizes, self.weights, progress)
 

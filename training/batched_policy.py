@@ -126,9 +126,32 @@ def _mlp(n_in: int, widths: list[int], n_out: int, activation: str, head_gain: f
     return nn.Sequential(*layers, head)
 
 
+def temperature_layer() -> Any:
+    """The actor's last layer with ``algo_kwargs.final_temperature < 1``: the logits divided by
+    a temperature ``tau`` (a buffer, so a saved model keeps its last value;
+    :meth:`training.batched_trainer.Trainer.anneal` sets it). Dividing by ``tau > 0`` keeps
+    every logit's order: the greedy move is the same at any ``tau``; sampling at ``tau < 1``
+    is sharper, nearer the greedy policy."""
+    import torch
+    from torch import nn
+
+    class Temperature(nn.Module):
+        def __init__(self) -> None:
+            super().__init__()
+            self.register_buffer("tau", torch.ones(()))
+
+        def forward(self, logits: torch.Tensor) -> torch.Tensor:
+            return logits / self.tau
+
+    return Temperature()
+
+
 def build_networks(algo: str, dims: Mapping[str, int], net: Mapping[str, Any],
                    share_param_critic: bool = True) -> tuple[Any, Any]:  # fmt: skip
     """``(actor, critic)`` torch modules of :data:`BATCHED_ALGOS` ``algo`` (module docstring).
+
+    ``net["temperature"]`` (true for runs with ``algo_kwargs.final_temperature < 1``): the
+    actor ends with :func:`temperature_layer`.
 
     ``actor``: ``(..., A, actor_dim)`` -> ``(..., A, n_actions)`` logits. ``critic``: mappo
     ``(..., critic_dim)`` -> ``(..., A, 1)``; mappo with ``net["critic"] == "set"`` and ippo
@@ -139,6 +162,8 @@ def build_networks(algo: str, dims: Mapping[str, int], net: Mapping[str, Any],
 
     a, n_actions = int(dims["n_agents"]), int(dims["n_actions"])
     actor = _mlp(int(dims["actor_dim"]), list(net["pi"]), n_actions, net["activation"], 0.01)
+    if net.get("temperature"):
+        actor.append(temperature_layer())
 
     class CentralCritic(nn.Module):
         """The global picture to one value per UAV (a shared one, expanded, by default)."""

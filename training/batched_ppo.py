@@ -171,6 +171,10 @@ def main(args: Any, check_common: Callable[[Any], Any]) -> dict[str, Any]:
         iteration += 1
         t0 = time.perf_counter()
         env_before = trainer.step_seconds
+        done = trainer.agent_steps / args.total_timesteps
+        if limit > 0:
+            done = max(done, (time.perf_counter() - start) / limit)
+        tau = trainer.anneal(done)
         trainer.rollout()
         data = trainer.batch()
         t1 = time.perf_counter()
@@ -187,7 +191,7 @@ def main(args: Any, check_common: Callable[[Any], Any]) -> dict[str, Any]:
                "update_seconds": t2 - t1, "episodes": float(len(trainer.episodes)),
                **_episode_summary(args.env, trainer.episodes),
                **{f"train/{k}": v for k, v in losses.items()},
-               "imitation_coef": coef}  # fmt: skip
+               "imitation_coef": coef, "temperature": tau}  # fmt: skip
         if trainer.episodes:
             row["mean_return"] = float(np.mean([e["return"] for e in trainer.episodes]))
         trainer.episodes = []

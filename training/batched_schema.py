@@ -35,6 +35,10 @@ _RULES = {
     "clip_grad_norm": (boolean(), "clip the gradient norm"),
     "clip_grad_val": (real(0.0, low_open=True), "the gradient norm's bound"),
     "anneal_lr": (boolean(), "learning rate linearly to 0 over total_timesteps"),
+    "final_temperature": (
+        real(0.0, 1.0, low_open=True),
+        "the policy's temperature at the run's end, from 1 linearly",
+    ),
 }
 KWARGS = tuple(Key(name, PPO_KEYS[name], *_RULES[name]) for name in PPO_KEYS)
 POLICY_KWARGS = (

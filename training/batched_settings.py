@@ -32,6 +32,7 @@ PPO_KEYS: dict[str, Any] = {
     "clip_grad_norm": True,
     "clip_grad_val": 0.5,
     "anneal_lr": False,  # linearly to 0 over total_timesteps
+    "final_temperature": 1.0,  # of the policy's logits at the run's end (1: none; Trainer.anneal)
 }
 """``algo_kwargs`` of ``mappo`` / ``ippo`` and their defaults (BenchMARL's names)."""
 
@@ -52,6 +53,9 @@ def ppo_settings(algo_kwargs: Mapping[str, Any], n_envs: int) -> dict[str, Any]:
         if not number or not (value >= 0 if low == 0 else value > 0):
             bound = ">= 0" if low == 0 else "> 0"
             raise ValueError(f"algo_kwargs.{key} must be a number {bound}, got {value!r}")
+    tau = out["final_temperature"]
+    if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not 0 < tau <= 1:
+        raise ValueError(f"algo_kwargs.final_temperature must be in (0, 1], got {tau!r}")
     for key in ("gamma", "lmbda"):
         value = out[key]
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= 1:

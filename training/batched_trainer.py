@@ -77,6 +77,8 @@ class Trainer:
         self.ppo = ppo_settings(cfg["algo_kwargs"], cfg["n_envs"] if steps is None else 1)
         self.net = {**net_settings(cfg["policy_kwargs"]),
                     "critic": "set" if cfg.get("critic") == "set" else None}  # fmt: skip
+        if self.ppo["final_temperature"] < 1.0:  # (old runs' models have no such layer)
+            self.net["temperature"] = True
         if shared is None:
             torch.manual_seed(int(cfg["seed"]))
         env_kwargs = {k: _tuples(v) for k, v in cfg["env_kwargs"].items()}
@@ -304,6 +306,19 @@ class Trainer:
             data.set("picture", b["picture"])
         self.gae(data)
         return data
+
+    def anneal(self, progress: float) -> float:
+        """Set the policy's temperature for the next rollout and update: linearly from 1 at
+        ``progress`` 0 to ``algo_kwargs.final_temperature`` at 1 (the run's share done: of its
+        timesteps or of its time limit, whichever is further); returns it (1 without the
+        layer). Set between iterations only, so a rollout's log-probabilities and its update's
+        are of one distribution."""
+        final = float(self.ppo["final_temperature"])
+        if final >= 1.0:
+            return 1.0
+        tau = 1.0 - (1.0 - final) * min(max(float(progress), 0.0), 1.0)
+        self.actor[-1].tau.fill_(tau)
+        return tau
 
     def update(self, data: Any, progress: float) -> dict[str, float]:
         """``num_epochs`` passes of ClipPPOLoss over minibatches; the last pass's means."""

@@ -3,6 +3,7 @@ order-free inputs: the UAVs' episode tokens (agent_id: token) and the set critic
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 
@@ -389,3 +390,57 @@ def test_tokens_take_teams_over_nine_and_refuse_the_marginal_features(tmp_path):
     check_args(_args(tmp_path / "x", env_kwargs={"grid_shape": [6, 6], "n_uavs": 10}))
     with pytest.raises(ValueError, match="token"):
         ObsFeatures("observation", (30,), 2, "marginal", "token", config=object())
+
+
+# --------------------------------------------------------------------------- the temperature
+
+
+def test_the_temperature_anneals_from_one_and_keeps_the_greedy_move(tmp_path):
+    """algo_kwargs.final_temperature: logits / tau with tau linear from 1 to the final value
+    over the run's progress (clipped to [0, 1]); the saved model keeps its last tau; the greedy
+    move (the argmax) is the same at every tau."""
+    from training.batched_policy import load_model
+    from training.batched_settings import _run_cfg
+    from training.batched_trainer import Trainer
+
+    args = _args(tmp_path / "t", sets=[*SETS, "algo_kwargs.final_temperature=0.5"])
+    trainer = Trainer(_run_cfg(args))
+    x = torch.randn(6, trainer.a, trainer.dims["actor_dim"])
+    with torch.no_grad():
+        base = trainer.actor(x)
+        for progress, tau in ((0.0, 1.0), (0.5, 0.75), (1.0, 0.5), (3.0, 0.5), (-1.0, 1.0)):
+            assert trainer.anneal(progress) == pytest.approx(tau)
+            assert torch.allclose(trainer.actor(x), base / tau)
+            assert torch.equal(trainer.actor(x).argmax(-1), base.argmax(-1))
+    trainer.anneal(0.8)
+    trainer.save(tmp_path / "m.pt")
+    blob, actor, _ = load_model(tmp_path / "m.pt")
+    assert blob["net"]["temperature"] is True
+    assert float(actor[-1].tau) == pytest.approx(0.6)
+    with torch.no_grad():
+        assert torch.allclose(actor(x), base / 0.6, atol=1e-6)
+    trainer.close()
+    plain = Trainer(_run_cfg(_args(tmp_path / "p")))
+    assert "temperature" not in plain.net and plain.anneal(0.5) == 1.0  # no layer by default
+    plain.close()
+
+
+@pytest.mark.parametrize("value", [0, 0.0, 1.5, True, "x"])
+def test_a_temperature_outside_zero_one_is_refused(tmp_path, value):
+    from training.train import check_args
+
+    with pytest.raises(ValueError, match="final_temperature"):
+        check_args(_args(tmp_path / "r", sets=[*SETS, f"algo_kwargs.final_temperature={value}"]))
+
+
+def test_a_run_records_its_temperature_per_iteration(tmp_path):
+    import csv
+
+    from training.train import main
+
+    out = tmp_path / "run"
+    main(_args(out, sets=[*SETS, "algo_kwargs.final_temperature=0.25"], total_timesteps=1024))
+    rows = list(csv.DictReader((out / "progress.csv").open()))
+    taus = [float(r["temperature"]) for r in rows]
+    assert taus[0] == pytest.approx(1.0) and all(a >= b for a, b in itertools.pairwise(taus))
+    assert 0.25 <= taus[-1] < 1.0
