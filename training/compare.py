@@ -220,6 +220,18 @@ def notes(result: dict[str, Any]) -> list[str]:
     return [line, *(note["text"] for note in result["applied"])]
 
 
+def write_result(path: str | Path, result: Mapping[str, Any]) -> None:
+    """``result`` as strict JSON (inf and NaN as strings, as the evaluation's results; other
+    objects by ``str``), written atomically (:func:`baselines.evaluation.io.atomic_write`)."""
+    try:
+        from ..baselines.evaluation.io import atomic_write, jsonable
+    except ImportError:  # run as python -m training.compare: __package__ is 'training'
+        from baselines.evaluation.io import atomic_write, jsonable
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(path) as handle:
+        handle.write(json.dumps(jsonable(result), indent=2, default=str, allow_nan=False) + "\n")
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog=command_name("training.compare"),
                                      description=__doc__.split("\n\n")[0])  # fmt: skip
@@ -257,8 +269,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"training.compare: error: {exc}")
         return 2
     if args.out:
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps(result, indent=2, default=str) + "\n")
+        write_result(args.out, result)
     print("\n".join(notes(result)))
     print(markdown(result))
     return 0

@@ -27,10 +27,8 @@ to import with pandas 3.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from collections.abc import Mapping, Sequence
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -193,11 +191,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"training.heldout: error: {exc}")
         return 2
     if args.out:
-        path = Path(args.out)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_name(path.name + ".tmp")
-        tmp.write_text(json.dumps(result, indent=2, default=str) + "\n")
-        tmp.replace(path)
+        from .compare import write_result
+
+        write_result(args.out, result)
     print(markdown(result))
     return 0
 

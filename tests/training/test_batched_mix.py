@@ -320,6 +320,25 @@ def test_the_held_out_report_of_a_run(tmp_path, monkeypatch):
     assert "IQM" in heldout.markdown(result)
 
 
+def test_compare_and_held_out_results_are_strict_json_written_atomically(tmp_path):
+    """The one-seed intervals are NaN: written as strings (as the evaluation's results), so
+    any JSON reader takes the file; other objects by str; no temporary file left."""
+    import json
+
+    from training.compare import write_result
+
+    path = tmp_path / "figures" / "r.json"
+    write_result(path, {"ci": [1.5, math.nan], "inf": math.inf, "run": Path("runs/a")})
+    text = path.read_text()
+
+    def refuse(name):
+        raise AssertionError(f"not strict JSON: {name}")
+
+    assert json.loads(text, parse_constant=refuse) == {
+        "ci": [1.5, "nan"], "inf": "inf", "run": "runs/a"}  # fmt: skip
+    assert [p.name for p in path.parent.iterdir()] == ["r.json"]
+
+
 def test_the_global_pool_by_hand():
     from training.features import ObsFeatures, pooled_means
 
