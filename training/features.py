@@ -30,10 +30,12 @@ Observation features of the shared policy (``obs_features`` in the run config)
     (whose length is A) by one input ``i / MAX_SCALAR_ID``, ``agent_id = "token"`` by the UAV's
     episode token (:func:`episode_tokens`: i.i.d. in [0, 1), so no input depends on the UAVs'
     order either: the batched trainer's permutation-invariant inputs). ``agent_id =
-    "ranked_token"``: the same tokens sorted, so that their order is the UAVs' index order,
-    the order in which an expert such as DDI hands out its routes (a UAV still sees only its
-    own token, never the team's size; the cloned policy can tie "the lowest token of the team"
-    to "the first route" where i.i.d. tokens give it nothing to tie to). With both (or
+    "ranked_token"`` (an option beside it): the same tokens sorted, so that their order is the
+    UAVs' index order, the order in which an expert such as DDI hands out its routes; the
+    cloned policy can tie "a low token" to "the first route", where i.i.d. tokens give it
+    nothing to tie to. A UAV still sees only its own token and never the team's size, but a
+    ranked token carries its rank in distribution (UAV ``i``'s is the ``i``-th smallest of A
+    uniforms): an order, which ``"token"`` has not. With both (or
     ``agent_id`` off), the input's length depends on neither the grid nor A (only on the env's
     channels), so a model runs on grids and teams it was not trained on.
 
@@ -122,7 +124,8 @@ class EpisodeTokens:
 
 
 def check_agent_id(agent_id: Any) -> bool | str:
-    """``True`` / ``"onehot"`` (the one-hot index), ``"scalar"`` or ``False``; else ValueError."""
+    """``True`` / ``"onehot"`` (the one-hot index), ``"scalar"``, ``"token"``,
+    ``"ranked_token"`` or ``False``; else ValueError."""
     if isinstance(agent_id, bool | np.bool_):
         return bool(agent_id)
     if agent_id in ("onehot", "scalar", *TOKEN_IDS):
