@@ -255,11 +255,18 @@ def test_the_sb3_path_refuses_the_batched_trainers_inputs(tmp_path):
             check_args(args)
 
 
-def test_the_general_config_is_valid_and_holds_the_settings_out(tmp_path):
+@pytest.mark.parametrize("name", ["search_general.yaml", "search_general_ranked.yaml"])
+def test_the_general_config_is_valid_and_holds_the_settings_out(tmp_path, name):
     from training.train import check_args, load_args
 
-    args = load_args(CONFIGS / "search_general.yaml", [], out=str(tmp_path / "g"))
+    args = load_args(CONFIGS / name, [], out=str(tmp_path / "g"))
     check_args(args)
+    if name == "search_general_ranked.yaml":  # the general config with its three changes
+        general = load_args(CONFIGS / "search_general.yaml", [], out=str(tmp_path / "g"))
+        assert (args.agent_id, general.agent_id) == ("ranked_token", "token")
+        assert args.algo_kwargs == {**general.algo_kwargs, "final_temperature": 0.25}
+        assert args.imitation == {**general.imitation, "fade_timesteps": 4_000_000}
+        assert args.mix == general.mix and args.env_kwargs == general.env_kwargs
     held_out = [((12, 12), 5, math.inf, 0.0), ((16, 16), 8, math.inf, 0.0),
                 ((10, 10), 4, 3.0, 0.0), ((20, 20), 10, math.inf, 0.0),
                 ((12, 12), 5, math.inf, 0.3)]  # fmt: skip
