@@ -3,8 +3,9 @@ the policy learned").
 
 Plays each policy on the same seeded episodes of a search env and prints, over every UAV-step,
 the share of "stay" moves, the mean Manhattan distance between two UAVs, the share of steps in
-which two UAVs share a cell, the mean distance from the ground station, the share of moves that
-undo the UAV's previous move (back and forth: the loops of a memoryless greedy policy), the share
+which two UAVs share a cell, the mean distance from the ground station, the share of moves
+straight back to the cell left one step before (back and forth: the loops of a memoryless
+greedy policy; a stay in between does not count), the share
 of moves into a cell the UAV has not been in during the episode, and the mean search time::
 
     M=models/search_mix_size_free_bc_maskable_ppo/model.zip
@@ -76,7 +77,7 @@ def flight_stats(algo: str, env_kwargs: dict, episodes: int, seed: int = 0) -> d
             for a in actions:
                 if a in infos:
                     paths[a].append(np.asarray(infos[a]["cell"]))
-        trail += np.sum([trail_counts(np.array(cells)) for cells in paths.values()], axis=0)
+        trail += np.sum([trail_counts(np.array(path)) for path in paths.values()], axis=0)
         times.append(env.unwrapped.last_episode["search_time"])
     return {
         "stay_share": stays / moves,

@@ -15,12 +15,11 @@ whole minibatch: the components' returns differ in scale (their grids and teams 
 each is centred on its own.
 
 The inputs must have one length on every component (size-free: ``obs_features: ego`` with an
-``ego_window``, ``agent_id`` ``"token"``, ``"scalar"`` or false) and the critic must take any
-team and grid: ``critic: set`` (mappo; :func:`training.batched_policy.build_networks`) or the
-UAV's own input (ippo). Behaviour cloning plays the expert on every component
-(:func:`training.imitation.collect`); with the set critic the cloning trains the actor only
-(the demonstrations are rows of single UAVs, not teams).
-"""
+``ego_window``, ``agent_id`` ``"token"``, ``"ranked_token"``, ``"scalar"`` or false) and the
+critic must take any team and grid: ``critic: set`` (mappo;
+:func:`training.batched_policy.build_networks`) or the UAV's own input (ippo). Behaviour cloning
+plays the expert on every component (:func:`training.imitation.collect`); with the set critic
+the cloning trains the actor only (the demonstrations are rows of single UAVs, not teams)."""
 
 from __future__ import annotations
 

@@ -37,7 +37,8 @@ _RULES = {
     "anneal_lr": (boolean(), "learning rate linearly to 0 over total_timesteps"),
     "final_temperature": (
         real(0.0, 1.0, low_open=True),
-        "the policy's temperature at the run's end, from 1 linearly",
+        "the policy's temperature at the run's end, from 1 linearly (over the time limit when "
+        "it comes first: then wall-clock dependent)",
     ),
 }
 KWARGS = tuple(Key(name, PPO_KEYS[name], *_RULES[name]) for name in PPO_KEYS)

@@ -312,7 +312,9 @@ class Trainer:
         ``progress`` 0 to ``algo_kwargs.final_temperature`` at 1 (the run's share done: of its
         timesteps or of its time limit, whichever is further); returns it (1 without the
         layer). Set between iterations only, so a rollout's log-probabilities and its update's
-        are of one distribution."""
+        are of one distribution. With a time limit the schedule follows the wall clock, so two
+        runs of one seed on a machine under another load get other temperatures (as the time
+        limit's stop already gives them other lengths); a run without one is reproducible."""
         final = float(self.ppo["final_temperature"])
         if final >= 1.0:
             return 1.0

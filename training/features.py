@@ -33,9 +33,9 @@ Observation features of the shared policy (``obs_features`` in the run config)
     "ranked_token"`` (an option beside it): the same tokens sorted, so that their order is the
     UAVs' index order, the order in which an expert such as DDI hands out its routes; the
     cloned policy can tie "a low token" to "the first route", where i.i.d. tokens give it
-    nothing to tie to. A UAV still sees only its own token and never the team's size, but a
-    ranked token carries its rank in distribution (UAV ``i``'s is the ``i``-th smallest of A
-    uniforms): an order, which ``"token"`` has not. With both (or
+    nothing to tie to. A UAV still sees only its own token, but a ranked token carries its
+    rank and, in distribution, the team's size (UAV ``i``'s is the ``i``-th smallest of A
+    uniforms, mean ``(i + 1) / (A + 1)``): an order, which ``"token"`` has not. With both (or
     ``agent_id`` off), the input's length depends on neither the grid nor A (only on the env's
     channels), so a model runs on grids and teams it was not trained on.
 
@@ -97,9 +97,11 @@ def episode_tokens(seed: int, n_uavs: int, ranked: bool = False) -> np.ndarray:
     Drawn from ``default_rng([seed, TOKEN_STREAM])``: a stream of their own (never the env's
     bits), the same for an episode whether it is played in training, on the vector env or on
     the ParallelEnv. They break the symmetry of UAVs with identical inputs (the same start cell
-    and merged maps) without an order: the tokens are independent and identically
+    and merged maps). Unranked, without an order: the tokens are independent and identically
     distributed, so relabelling the UAVs (with their tokens) relabels their moves, and no
-    input names a UAV's index or the team's size.
+    input names a UAV's index or the team's size. Ranked, the ``i``-th UAV's token is the
+    ``i``-th smallest of A uniforms (mean ``(i + 1) / (A + 1)``): it carries the UAV's rank
+    and, in distribution, the team's size.
     """
     tokens = np.random.default_rng([int(seed), TOKEN_STREAM]).random(int(n_uavs))
     return (np.sort(tokens) if ranked else tokens).astype(np.float32)

@@ -133,7 +133,8 @@ RUN_KEYS: tuple[Key, ...] = (
     Key("agent_id", True, Rule(f"one of {list(AGENT_IDS)}", _converted(check_agent_id)),
         "Shared mode: append the UAV's one-hot index to its input (``\"scalar\"``: one input "
         "``i / 8``, the same length for every team size; ``\"token\"``, mappo/ippo: the UAV's "
-        "episode token, no index at all)."),
+        "episode token, no index at all; ``\"ranked_token\"``: the same tokens sorted in the "
+        "UAVs' index order, :mod:`training.features`)."),
     Key("ego_window", 0, Rule("0 or an odd integer >= 1", _converted(check_ego_window)),
         "``ego`` features: 0 for the ``(2L - 1) x (2W - 1)`` window, or an odd window side that "
         "makes the input independent of the grid."),

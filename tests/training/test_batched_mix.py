@@ -455,7 +455,7 @@ def test_the_temperature_anneals_from_one_and_keeps_the_greedy_move(tmp_path):
 def test_a_temperature_outside_zero_one_is_refused(tmp_path, value):
     from training.train import check_args
 
-    with pytest.raises(ValueError, match="final_temperature"):
+    with pytest.raises(ValueError, match=r"final_temperature.*\(0, 1\].*got"):
         check_args(_args(tmp_path / "r", sets=[*SETS, f"algo_kwargs.final_temperature={value}"]))
 
 
