@@ -82,8 +82,7 @@ FEATURES = ("flat", "ego", "marginal")
 EGO_CHANNELS = [BELIEF, TEAMMATES, STALENESS, GROUND_STATION_CELL, POSITION]
 EGO_KERNELS = ("numba", "numpy")
 AGENT_IDS = (True, False, "onehot", "scalar", "token", "ranked_token")
-TOKEN_IDS = ("token", "ranked_token")
-"""The ``agent_id`` values that feed the UAVs' episode tokens (:func:`episode_tokens`)."""
+TOKEN_IDS = ("token", "ranked_token")  # the agent_id values that feed the episode tokens
 MAX_SCALAR_ID = 8
 """``agent_id: scalar`` encodes UAV ``i`` as ``i / 8``, in [0, 1] for teams of up to 9."""
 TOKEN_STREAM = 0x70CE
@@ -99,9 +98,7 @@ def episode_tokens(seed: int, n_uavs: int, ranked: bool = False) -> np.ndarray:
     the ParallelEnv. They break the symmetry of UAVs with identical inputs (the same start cell
     and merged maps). Unranked, without an order: the tokens are independent and identically
     distributed, so relabelling the UAVs (with their tokens) relabels their moves, and no
-    input names a UAV's index or the team's size. Ranked, the ``i``-th UAV's token is the
-    ``i``-th smallest of A uniforms (mean ``(i + 1) / (A + 1)``): it carries the UAV's rank
-    and, in distribution, the team's size.
+    input names a UAV's index or the team's size. Ranked: an order (module docstring).
     """
     tokens = np.random.default_rng([int(seed), TOKEN_STREAM]).random(int(n_uavs))
     return (np.sort(tokens) if ranked else tokens).astype(np.float32)
