@@ -7,7 +7,7 @@
 Writes ``model.zip`` (an SB3 run's model with an empty optimizer state: Adam's moment estimates
 are two thirds of a saved PPO model and are not needed to act; fine-tuning from a shipped model
 starts Adam afresh) or ``model.pt`` (a batched mappo/ippo run's networks, which hold no
-optimizer state: :func:`training.batched_policy.save_model`; ``--model model.pt``), the run's
+optimizer state: :func:`training.batched_policy.save_model`), the run's
 ``config.yaml`` and ``versions.json``, and ``check.json``: the evaluation through
 :func:`baselines.evaluate.evaluate` of the shipped model on ``--runs`` episodes from ``--seed``
 in the run's training env (or in it with ``--env-kwargs`` overrides: a size-free model on a
@@ -30,9 +30,11 @@ CHECK_KEYS = {"search": ("mean_time", "error_rate"), "observation": ("g",)}
 
 
 def ship(run: str | Path, dest: str | Path, runs: int = 5, seed: int = 0,
-         model: str = "model.zip",
+         model: str | None = None,
          env_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
     """Copy ``run/model`` to ``dest`` (module docstring); returns the ``check.json`` content.
+
+    ``model`` None: the run's ``model.zip`` (SB3) or, without one, its ``model.pt`` (batched).
 
     Raises:
         FileNotFoundError: no model or config in ``run``.
@@ -46,6 +48,9 @@ def ship(run: str | Path, dest: str | Path, runs: int = 5, seed: int = 0,
         from baselines.evaluate import evaluate
     from .policy import _tuples
 
+    if model is None:
+        model = "model.pt" if not (Path(run) / "model.zip").exists() and (
+            Path(run) / "model.pt").exists() else "model.zip"  # fmt: skip
     batched = Path(model).suffix == ".pt"
     model_path, cfg = _read(Path(run) / model, batched)
     dest = Path(dest)
@@ -53,6 +58,8 @@ def ship(run: str | Path, dest: str | Path, runs: int = 5, seed: int = 0,
         raise ValueError(f"dest {str(dest)!r} is a file, not a folder")
     dest.mkdir(parents=True, exist_ok=True)
     shipped = dest / ("model.pt" if batched else "model.zip")
+    other = dest / ("model.zip" if batched else "model.pt")
+    other.unlink(missing_ok=True)  # a folder ships one model (tests/training/test_models.py)
     if batched:
         shutil.copyfile(model_path, shipped)
     else:
@@ -102,9 +109,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=flag_type("runs", integer(1)), default=5,
                         help="episodes of check.json")  # fmt: skip
     parser.add_argument("--seed", type=flag_type("seed", integer(0)), default=0)
-    parser.add_argument("--model", default="model.zip",
-                        help="the run's model file: model.zip (SB3), model.pt (mappo/ippo), "
-                        "best_model.zip ...")  # fmt: skip
+    parser.add_argument("--model", default=None,
+                        help="the run's model file (default: model.zip, else model.pt; "
+                        "best_model.zip ...)")  # fmt: skip
     parser.add_argument("--env-kwargs", default=None, dest="env_kwargs", type=_json_object,
                         help="JSON overrides of the training env for check.json")  # fmt: skip
     args = parser.parse_args(argv)
