@@ -39,8 +39,9 @@ from typing import Any
 import numpy as np
 
 from ..baselines.base import Policy
-from .features import ObsFeatures, episode_tokens
+from .features import ObsFeatures
 from .policy import TrainedPolicy, features_for, load_trained, play_batched, summarize
+from .tokens import episode_tokens
 
 BATCHED_ALGOS = ("mappo", "ippo")
 """``algo`` values trained by :mod:`training.batched_ppo`: MAPPO (central critic on the
@@ -333,7 +334,7 @@ class BatchedPPOPolicy(TrainedPolicy):
 
     def reset(self, env: Any, seed: int | None = None) -> None:
         """:meth:`TrainedPolicy.reset`; with ``agent_id: token`` the episode's tokens
-        (:func:`training.features.episode_tokens` of ``seed``, as in training and on the vector
+        (:func:`training.tokens.episode_tokens` of ``seed``, as in training and on the vector
         env; without a seed, from the policy's own generator)."""
         super().reset(env, seed)
         a = len(self._agents)

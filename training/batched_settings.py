@@ -110,6 +110,9 @@ def check_args(args: Any, check_common: Callable[[Any], Any]) -> Any:
         raise ValueError("mappo on a mix needs critic: set (the central critic's global "
                          "picture has one grid's size; the set critic takes any grid and "
                          "team)")  # fmt: skip
+    if args.cell_rank and (args.env != "search" or args.agent_id not in TOKEN_IDS):
+        raise ValueError("cell_rank needs env 'search' and agent_id 'token' or 'ranked_token', "
+                         f"got env {args.env!r}, agent_id {args.agent_id!r}")  # fmt: skip
     n_envs = sum(int(e["n_envs"]) for e in args.mix) if args.mix else args.n_envs
     ppo = ppo_settings(args.algo_kwargs, n_envs)
     if args.device != "cpu":
@@ -124,7 +127,8 @@ def check_args(args: Any, check_common: Callable[[Any], Any]) -> Any:
         # (both size-free; the scalar index would cap the team at 9)
         agent_id = False if args.agent_id in TOKEN_IDS else args.agent_id
         check_common(dataclasses.replace(args, algo="ppo", algo_kwargs=steps, policy_kwargs={},
-                                         critic="local", agent_id=agent_id))  # fmt: skip
+                                         critic="local", agent_id=agent_id,
+                                         cell_rank=False))  # fmt: skip
     except ConfigError as exc:
         if "rollout buffer" not in str(exc):
             raise

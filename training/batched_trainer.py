@@ -44,7 +44,7 @@ import numpy as np
 
 from .batched_policy import build_networks, critic_kind, critic_picture, net_settings, save_model
 from .batched_settings import ppo_settings
-from .features import EpisodeTokens
+from .tokens import EpisodeTokens
 
 
 class Trainer:

@@ -28,7 +28,7 @@ Observation features of the shared policy (``obs_features`` in the run config)
     grid (cells farther than ``(k - 1) / 2`` are not seen; ``k >= 2 max(L, W) - 1`` shows the
     whole grid, as the default window does), and ``agent_id = "scalar"`` replaces the one-hot
     (whose length is A) by one input ``i / MAX_SCALAR_ID``, ``agent_id = "token"`` by the UAV's
-    episode token (:func:`episode_tokens`: i.i.d. in [0, 1), so no input depends on the UAVs'
+    episode token (:func:`training.tokens.episode_tokens`: i.i.d. in [0, 1), so no input depends on the UAVs'
     order either: the batched trainer's permutation-invariant inputs). ``agent_id =
     "ranked_token"`` (an option beside it): the same tokens sorted, so that their order is the
     UAVs' index order, the order in which an expert such as DDI hands out its routes; the
@@ -37,7 +37,9 @@ Observation features of the shared policy (``obs_features`` in the run config)
     rank and, in distribution, the team's size (UAV ``i``'s is the ``i``-th smallest of A
     uniforms, mean ``(i + 1) / (A + 1)``): an order, which ``"token"`` has not. With both (or
     ``agent_id`` off), the input's length depends on neither the grid nor A (only on the env's
-    channels), so a model runs on grids and teams it was not trained on.
+    channels), so a model runs on grids and teams it was not trained on. ``cell_rank: true``
+    (with a token ``agent_id``) appends the UAV's rank by token among the linked teammates in
+    its cell, and their number (:func:`training.tokens.cell_ranks`).
 
     A coarse picture of the whole grid (``global_pool = k``, ``ego`` only): the means of the
     belief P, the staleness and the teammates channels over a ``k x k`` partition of the grid
@@ -76,6 +78,8 @@ from uavsurv_envs.search.views import (
     TEAMMATES,
 )
 
+from .tokens import CELL_RANKS, cell_ranks
+
 FEATURES = ("flat", "ego", "marginal")
 # The ego window's channels: P, teammates, staleness, ground station, inside the grid (the
 # position channel's slot, see ObsFeatures._ego).
@@ -85,41 +89,6 @@ AGENT_IDS = (True, False, "onehot", "scalar", "token", "ranked_token")
 TOKEN_IDS = ("token", "ranked_token")  # the agent_id values that feed the episode tokens
 MAX_SCALAR_ID = 8
 """``agent_id: scalar`` encodes UAV ``i`` as ``i / 8``, in [0, 1] for teams of up to 9."""
-TOKEN_STREAM = 0x70CE
-"""Stream tag of the UAVs' episode tokens (``agent_id: token``): :func:`episode_tokens`."""
-
-
-def episode_tokens(seed: int, n_uavs: int, ranked: bool = False) -> np.ndarray:
-    """``(A,)`` float32 tokens in [0, 1) of the episode with seed ``seed`` (``agent_id: token``;
-    ``ranked``: sorted ascending, ``agent_id: ranked_token``).
-
-    Drawn from ``default_rng([seed, TOKEN_STREAM])``: a stream of their own (never the env's
-    bits), the same for an episode whether it is played in training, on the vector env or on
-    the ParallelEnv. They break the symmetry of UAVs with identical inputs (the same start cell
-    and merged maps). Unranked, without an order: the tokens are independent and identically
-    distributed, so relabelling the UAVs (with their tokens) relabels their moves, and no
-    input names a UAV's index or the team's size. Ranked: an order (module docstring).
-    """
-    tokens = np.random.default_rng([int(seed), TOKEN_STREAM]).random(int(n_uavs))
-    return (np.sort(tokens) if ranked else tokens).astype(np.float32)
-
-
-class EpisodeTokens:
-    """The tokens (:func:`episode_tokens`) of ``n_slots`` episodes played at once, as one
-    ``(n_slots * A,)`` row per call, redrawn only for the slots whose episode seed changed."""
-
-    def __init__(self, n_slots: int, n_uavs: int, ranked: bool = False) -> None:
-        self.n_uavs = int(n_uavs)
-        self.ranked = bool(ranked)
-        self.seeds = np.full(int(n_slots), -1, dtype=np.int64)
-        self.tokens = np.zeros((int(n_slots), self.n_uavs), dtype=np.float32)
-
-    def __call__(self, seeds: np.ndarray) -> np.ndarray:
-        seeds = np.asarray(seeds, dtype=np.int64).reshape(-1)
-        for k in np.flatnonzero(seeds != self.seeds).tolist():
-            self.tokens[k] = episode_tokens(int(seeds[k]), self.n_uavs, self.ranked)
-            self.seeds[k] = seeds[k]
-        return self.tokens.reshape(-1)
 
 
 def check_agent_id(agent_id: Any) -> bool | str:
@@ -201,6 +170,9 @@ class ObsFeatures:
             window; the same values either way.
         global_pool: ``"ego"``: 0, or the side ``k`` of the coarse picture of the whole grid
             appended after the window (module docstring).
+        cell_rank: search, token ``agent_id`` only: append each UAV's rank by token among the
+            linked teammates in its cell (:func:`training.tokens.cell_ranks`; the rows of a
+            call are whole teams, in index order, with their tokens as ``agent_index``).
     """
 
     def __init__(
@@ -214,6 +186,7 @@ class ObsFeatures:
         ego_window: int = 0,
         ego_kernel: str = "numba",
         global_pool: int = 0,
+        cell_rank: bool = False,
     ) -> None:
         if kind not in FEATURES:
             raise ValueError(f"obs_features must be one of {FEATURES}, got {kind!r}")
@@ -240,6 +213,10 @@ class ObsFeatures:
         self.scalar_id = agent_id == "scalar"
         self.token_id = agent_id in TOKEN_IDS
         self.ranked_tokens = agent_id == "ranked_token"
+        self.cell_rank = bool(cell_rank)
+        if self.cell_rank and (env != "search" or not self.token_id):
+            raise ValueError("cell_rank needs env 'search' and agent_id 'token' or "
+                             f"'ranked_token', got env {env!r}, agent_id {agent_id!r}")  # fmt: skip
         if self.token_id and kind == "marginal":
             raise ValueError(f"agent_id={agent_id!r} is for obs_features 'flat' or 'ego': the "
                              "marginal features need the UAV's index")  # fmt: skip
@@ -268,6 +245,7 @@ class ObsFeatures:
             self.dim = self.raw_dim
         if self.agent_id:
             self.dim += 1 if (self.scalar_id or self.token_id) else self.n_uavs
+        self.dim += CELL_RANKS + 1 if self.cell_rank else 0
 
     def __call__(self, raw: np.ndarray, agent_index: np.ndarray) -> np.ndarray:
         """Features of ``M`` UAV observations.
@@ -275,7 +253,7 @@ class ObsFeatures:
         Args:
             raw: ``(M, *obs_shape)`` or ``(M, raw_dim)`` observations.
             agent_index: ``(M,)`` index of the UAV each row belongs to (``agent_id: token``:
-                its episode token, :func:`episode_tokens`).
+                its episode token, :func:`training.tokens.episode_tokens`).
 
         Returns:
             ``(M, dim)`` float32.
@@ -290,6 +268,9 @@ class ObsFeatures:
             parts.append(self._marginal(raw, np.asarray(agent_index, dtype=np.int64)))
         if self.token_id:
             parts.append(np.asarray(agent_index, dtype=np.float32).reshape(m, 1))
+            if self.cell_rank:
+                maps = raw.reshape(m // self.n_uavs, self.n_uavs, self.obs_shape[0], -1)
+                parts.append(cell_ranks(maps, agent_index))
         elif self.scalar_id:
             index = np.asarray(agent_index, dtype=np.float32).reshape(m, 1)
             parts.append(index / np.float32(MAX_SCALAR_ID))

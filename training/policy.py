@@ -33,7 +33,8 @@ from typing import Any
 import numpy as np
 
 from ..baselines.base import EnvShiftWarning, Policy
-from .features import EpisodeTokens, ObsFeatures, coordinator_batch_obs, critic_inputs, size_free
+from .features import ObsFeatures, coordinator_batch_obs, critic_inputs, size_free
+from .tokens import EpisodeTokens
 
 ALGOS = {"ppo": "PPO", "a2c": "A2C", "dqn": "DQN", "maskable_ppo": "MaskablePPO"}
 """Algorithm names of the configs and of ``--algos NAME:PATH``; ``maskable_ppo`` is sb3-contrib's
@@ -177,6 +178,7 @@ def _features(cfg: Mapping[str, Any], obs_shape: Any, n_uavs: int, config: Any) 
         config=config,
         ego_window=cfg.get("ego_window", 0),
         global_pool=cfg.get("global_pool", 0),
+        cell_rank=cfg.get("cell_rank", False),
     )
 
 
@@ -468,7 +470,7 @@ def play_batched(
     """Play the episodes with seeds ``seed .. seed + n_episodes - 1`` on the vector env of the
     run's training env, ``act(venv, x, infos)`` giving every slot's moves ``(slots, A)`` from
     the run's input rows ``x`` (``(slots * A, dim)``; None in coordinator mode; with
-    ``agent_id: token`` the episodes' tokens, :func:`training.features.episode_tokens`).
+    ``agent_id: token`` the episodes' tokens, :func:`training.tokens.episode_tokens`).
 
     Returns:
         One dict per episode, in seed order: ``seed``, ``return``, ``length`` and the env's

@@ -179,6 +179,9 @@ def _check_relations(cfg: dict[str, Any], algo: Algorithm) -> None:
         raise ConfigError("global_pool", f"global_pool is for obs_features='ego', not {features!r}")
     if cfg["critic"] == "set":
         raise ConfigError("critic", "critic='set' is the batched trainer's (algo: mappo)")
+    if cfg["cell_rank"]:
+        raise ConfigError("cell_rank", "cell_rank is the batched trainer's (algo: mappo "
+                                       "or ippo, agent_id 'token' or 'ranked_token')")  # fmt: skip
     if cfg["agent_id"] in TOKEN_IDS:
         raise ConfigError("agent_id", f"agent_id={cfg['agent_id']!r} is the batched trainer's "
                                       "(algo: mappo or ippo)")  # fmt: skip

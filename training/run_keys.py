@@ -141,6 +141,9 @@ RUN_KEYS: tuple[Key, ...] = (
     Key("global_pool", 0, Rule("an integer in 0..16", _converted(check_global_pool)),
         "``ego`` features: 0, or the side ``k`` of a coarse ``k x k`` picture of the whole grid "
         "(the means of belief, staleness and teammates) appended after the window."),
+    Key("cell_rank", False, boolean(),
+        "Search, mappo/ippo with a token ``agent_id``: append each UAV's rank by token among the "
+        "linked teammates in its cell and their number (:mod:`training.tokens`)."),
     Key("init_model", None, optional(text()),
         "Start from this model's weights (a ``model.zip`` of the same algorithm and input) "
         "instead of fresh ones: a run continued (its steps count from 0 again)."),

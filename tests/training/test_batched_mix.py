@@ -46,7 +46,7 @@ def _args(out: Path, sets: list[str] = tuple(SETS), **extra):
 
 
 def test_episode_tokens_are_their_own_stream_and_the_same_everywhere():
-    from training.features import TOKEN_STREAM, EpisodeTokens, episode_tokens
+    from training.tokens import TOKEN_STREAM, EpisodeTokens, episode_tokens
 
     t = episode_tokens(7, 4)
     assert t.dtype == np.float32 and t.shape == (4,) and ((0 <= t) & (t < 1)).all()
@@ -66,7 +66,8 @@ def test_episode_tokens_are_their_own_stream_and_the_same_everywhere():
 def test_ranked_tokens_are_the_same_tokens_in_the_uavs_order():
     """agent_id: ranked_token: the episode's tokens sorted (UAV 0 the lowest), in every path
     that draws them (the cache of the trainer and of the batched evaluation, the features)."""
-    from training.features import EpisodeTokens, ObsFeatures, check_agent_id, episode_tokens
+    from training.features import ObsFeatures, check_agent_id
+    from training.tokens import EpisodeTokens, episode_tokens
 
     plain, ranked = episode_tokens(7, 5), episode_tokens(7, 5, ranked=True)
     assert np.array_equal(ranked, np.sort(plain)) and not np.array_equal(ranked, plain)
@@ -384,8 +385,8 @@ def test_a_run_takes_the_global_pool(tmp_path):
 
 def test_the_batched_evaluation_feeds_the_episodes_tokens(tmp_path):
     from training.batched_settings import _run_cfg
-    from training.features import episode_tokens
     from training.policy import play_batched
+    from training.tokens import episode_tokens
 
     cfg = _run_cfg(_args(tmp_path / "x"))
     seen = []
