@@ -28,13 +28,13 @@ Observation features of the shared policy (``obs_features`` in the run config)
     grid (cells farther than ``(k - 1) / 2`` are not seen; ``k >= 2 max(L, W) - 1`` shows the
     whole grid, as the default window does), and ``agent_id = "scalar"`` replaces the one-hot
     (whose length is A) by one input ``i / MAX_SCALAR_ID``, ``agent_id = "token"`` by the UAV's
-    episode token (:func:`training.tokens.episode_tokens`: i.i.d. in [0, 1), so no input depends on the UAVs'
-    order either: the batched trainer's permutation-invariant inputs). ``agent_id =
-    "ranked_token"`` (an option beside it): the same tokens sorted, so that their order is the
-    UAVs' index order, the order in which an expert such as DDI hands out its routes; the
-    cloned policy can tie "a low token" to "the first route", where i.i.d. tokens give it
-    nothing to tie to. A UAV still sees only its own token, but a ranked token carries its
-    rank and, in distribution, the team's size (UAV ``i``'s is the ``i``-th smallest of A
+    episode token (:func:`training.tokens.episode_tokens`: i.i.d. in [0, 1), so no input
+    depends on the UAVs' order either: the batched trainer's permutation-invariant inputs).
+    ``agent_id = "ranked_token"`` (an option beside it): the same tokens sorted, so that their
+    order is the UAVs' index order, the order in which an expert such as DDI hands out its
+    routes; the cloned policy can tie "a low token" to "the first route", where i.i.d. tokens
+    give it nothing to tie to. A UAV still sees only its own token, but a ranked token carries
+    its rank and, in distribution, the team's size (UAV ``i``'s is the ``i``-th smallest of A
     uniforms, mean ``(i + 1) / (A + 1)``): an order, which ``"token"`` has not. With both (or
     ``agent_id`` off), the input's length depends on neither the grid nor A (only on the env's
     channels), so a model runs on grids and teams it was not trained on. ``cell_rank: true``

@@ -260,7 +260,9 @@ def test_the_sb3_path_refuses_the_batched_trainers_inputs(tmp_path):
             check_args(args)
 
 
-@pytest.mark.parametrize("name", ["search_general.yaml", "search_general_ranked.yaml"])
+@pytest.mark.parametrize(
+    "name", ["search_general.yaml", "search_general_ranked.yaml", "search_general_cell_rank.yaml"]
+)
 def test_the_general_config_is_valid_and_holds_the_settings_out(tmp_path, name):
     from training.train import check_args, load_args
 
