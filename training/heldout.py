@@ -161,6 +161,8 @@ def markdown(result: Mapping[str, Any]) -> str:
                          f"| {float(row['mean_time']):.1f} "
                          f"| {100 * float(row['error_rate']):.1f} % "
                          f"| {100 * float(row['truncated_rate']):.1f} % | {ok} |")  # fmt: skip
+        if len(result["run_folders"]) > 1:
+            lines += _mean_lines(name, setting["over_seeds"], len(result["run_folders"]))
     for mode, agg in result["aggregate"].items():
         lo, hi = agg["iqm_ci95"]
         plo, phi = agg["p_improvement_ci95"]
@@ -168,6 +170,21 @@ def markdown(result: Mapping[str, Any]) -> str:
                      f"[{lo:.3f}, {hi:.3f}], P(improvement over {result['baseline']}) "
                      f"{agg['p_improvement']:.2f} [{plo:.2f}, {phi:.2f}]")  # fmt: skip
     return "\n".join(lines)
+
+
+def _mean_lines(name: str, over_seeds: Mapping[str, Any], n_seeds: int) -> list[str]:
+    """Per mode, the mean over the training seeds with its 95 % Student-t half-width (the
+    compare result's ``over_seeds``: ``[mean, half-width]`` per metric)."""
+    lines = []
+    for mode in MODES:
+        if mode not in over_seeds:
+            continue
+        m = {k: [float(x) for x in v] for k, v in over_seeds[mode].items()}
+        t, e, trunc = m["mean_time"], m["error_rate"], m["truncated_rate"]
+        lines.append(f"| {name} | mean of {n_seeds} seeds | {mode} | {t[0]:.1f} ± {t[1]:.1f} "
+                     f"| {100 * e[0]:.1f} ± {100 * e[1]:.1f} % "
+                     f"| {100 * trunc[0]:.1f} ± {100 * trunc[1]:.1f} % | |")  # fmt: skip
+    return lines
 
 
 def main(argv: list[str] | None = None) -> int:

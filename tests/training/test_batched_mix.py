@@ -332,6 +332,15 @@ def test_the_held_out_report_of_a_run(tmp_path, monkeypatch):
     assert result["aggregate"]["greedy"]["scores"] == [[base["mean_time"] / greedy["mean_time"]]]
     assert result["holds"][str(out)]["greedy"] == all(greedy["holds"].values())
     assert "IQM" in heldout.markdown(result)
+    assert "mean of" not in heldout.markdown(result)  # one seed: no mean over seeds
+    two = dict(result, run_folders=[str(out), str(out)])
+    two["settings"] = {"7x7, A = 4": dict(result["settings"]["7x7, A = 4"], over_seeds={
+        "greedy": {"mean_time": [40.0, 2.5], "error_rate": [0.2, 0.05],
+                   "truncated_rate": [0.0, 0.0]}})}  # fmt: skip
+    assert (
+        "| 7x7, A = 4 | mean of 2 seeds | greedy | 40.0 ± 2.5 | 20.0 ± 5.0 % | 0.0 ± 0.0 % | |"
+        in (heldout.markdown(two))
+    )
 
 
 def test_compare_and_held_out_results_are_strict_json_written_atomically(tmp_path):
