@@ -11,6 +11,11 @@ of moves into a cell the UAV has not been in during the episode, and the mean se
     M=models/search_mix_size_free_bc_maskable_ppo/model.zip
     python -m benchmarks.flight_stats --grid 12x12 --n-uavs 5 --episodes 300 \\
         --algos DDI "maskable_ppo:$M[deterministic=False]"
+
+``--blind staleness`` (or another of the search env's observation channels) measures what a
+trained policy does with one of its inputs: the policy reads that channel as all ones (for the
+staleness: every cell never updated, as at the start of an episode) while the env runs as
+always. A test-time ablation of the input, not a policy trained without it.
 """
 
 from __future__ import annotations
@@ -42,11 +47,27 @@ def trail_counts(cells: np.ndarray) -> tuple[int, int, int]:
     return moves, reversals, first
 
 
-def flight_stats(algo: str, env_kwargs: dict, episodes: int, seed: int = 0) -> dict[str, float]:
-    """The statistics of the module docstring for ``algo`` on episodes ``seed ...``."""
+def flight_stats(algo: str, env_kwargs: dict, episodes: int, seed: int = 0,
+                 blind: tuple[str, ...] = ()) -> dict[str, float]:  # fmt: skip
+    """The statistics of the module docstring for ``algo`` on episodes ``seed ...``; the policy
+    reads the observation channels named in ``blind`` as all ones (module docstring)."""
     from baselines.base import EnvShiftWarning, make_policy
     from baselines.evaluation.specs import parse_algo
     from uavsurv_envs import search_v0
+    from uavsurv_envs.search.views import CHANNELS
+
+    unknown = [c for c in blind if c not in CHANNELS]
+    if unknown:
+        raise ValueError(f"blind: unknown channels {unknown}; the search env's are {CHANNELS}")
+    hidden = [CHANNELS.index(c) for c in blind]
+
+    def seen(obs: dict) -> dict:
+        if not hidden:
+            return obs
+        out = {a: np.array(o, copy=True) for a, o in obs.items()}
+        for o in out.values():
+            o[hidden] = 1.0
+        return out
 
     spec = parse_algo(algo)
     with warnings.catch_warnings():
@@ -63,7 +84,7 @@ def flight_stats(algo: str, env_kwargs: dict, episodes: int, seed: int = 0) -> d
         policy.reset(env, seed=s)
         paths = {a: [np.asarray(infos[a]["cell"])] for a in env.agents}
         while env.agents:
-            actions = policy.act(obs, infos)
+            actions = policy.act(seen(obs), infos)
             stays += sum(a == env.unwrapped.stay_action for a in actions.values())
             moves += len(actions)
             cells = [np.asarray(infos[a]["cell"]) for a in actions]
@@ -97,6 +118,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--n-uavs", type=int, default=2)
     parser.add_argument("--episodes", type=int, default=300)
     parser.add_argument("--scenario", default=None, help="a preset, e.g. fig5_6")
+    parser.add_argument("--blind", nargs="*", default=[],
+                        help="observation channels the policies read as all ones")  # fmt: skip
     args = parser.parse_args(argv)
     rows, cols = (int(v) for v in args.grid.lower().split("x"))
     env_kwargs = {"grid_shape": (rows, cols), "n_uavs": args.n_uavs, "n_targets": 1, "p": 0.9,
@@ -106,9 +129,13 @@ def main(argv: list[str] | None = None) -> int:
         env_kwargs = {"scenario": args.scenario, "n_uavs": args.n_uavs, "merge": "bu",
                       "comm_topology": "uav"}  # fmt: skip
     where = f"scenario {args.scenario}" if args.scenario else args.grid
-    print(f"{where}, A = {args.n_uavs}, {args.episodes} episodes from seed {args.seed}")
+    blind = f", the policies blind to {', '.join(args.blind)}" if args.blind else ""
+    print(f"{where}, A = {args.n_uavs}, {args.episodes} episodes from seed {args.seed}{blind}")
     for algo in args.algos:
-        stats = flight_stats(algo, env_kwargs, args.episodes, args.seed)
+        try:
+            stats = flight_stats(algo, env_kwargs, args.episodes, args.seed, tuple(args.blind))
+        except ValueError as exc:
+            parser.error(str(exc))
         print(f"{algo}: " + ", ".join(f"{k} {v:.3f}" for k, v in stats.items()))
     return 0
 
