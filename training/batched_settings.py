@@ -14,7 +14,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from .batched_policy import BATCHED_ALGOS, net_settings
-from .features import TOKEN_IDS
+from .features import TOKEN_IDS, check_cell_rank
 
 PPO_KEYS: dict[str, Any] = {
     "lr": 3e-4,  # Adam's learning rate
@@ -110,9 +110,7 @@ def check_args(args: Any, check_common: Callable[[Any], Any]) -> Any:
         raise ValueError("mappo on a mix needs critic: set (the central critic's global "
                          "picture has one grid's size; the set critic takes any grid and "
                          "team)")  # fmt: skip
-    if args.cell_rank and (args.env != "search" or args.agent_id not in TOKEN_IDS):
-        raise ValueError("cell_rank needs env 'search' and agent_id 'token' or 'ranked_token', "
-                         f"got env {args.env!r}, agent_id {args.agent_id!r}")  # fmt: skip
+    check_cell_rank(args.cell_rank, args.env, args.agent_id)
     n_envs = sum(int(e["n_envs"]) for e in args.mix) if args.mix else args.n_envs
     ppo = ppo_settings(args.algo_kwargs, n_envs)
     if args.device != "cpu":

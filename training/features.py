@@ -91,6 +91,15 @@ MAX_SCALAR_ID = 8
 """``agent_id: scalar`` encodes UAV ``i`` as ``i / 8``, in [0, 1] for teams of up to 9."""
 
 
+def check_cell_rank(cell_rank: Any, env: str, agent_id: Any) -> bool:
+    """``cell_rank`` as a bool; ValueError unless the env is the search env and ``agent_id`` a
+    token one (the rank is by episode token, among the cell-mates of the search maps)."""
+    if cell_rank and (env != "search" or agent_id not in TOKEN_IDS):
+        raise ValueError("cell_rank needs env 'search' and agent_id 'token' or 'ranked_token', "
+                         f"got env {env!r}, agent_id {agent_id!r}")  # fmt: skip
+    return bool(cell_rank)
+
+
 def check_agent_id(agent_id: Any) -> bool | str:
     """``True`` / ``"onehot"`` (the one-hot index), ``"scalar"``, ``"token"``,
     ``"ranked_token"`` or ``False``; else ValueError."""
@@ -213,10 +222,7 @@ class ObsFeatures:
         self.scalar_id = agent_id == "scalar"
         self.token_id = agent_id in TOKEN_IDS
         self.ranked_tokens = agent_id == "ranked_token"
-        self.cell_rank = bool(cell_rank)
-        if self.cell_rank and (env != "search" or not self.token_id):
-            raise ValueError("cell_rank needs env 'search' and agent_id 'token' or "
-                             f"'ranked_token', got env {env!r}, agent_id {agent_id!r}")  # fmt: skip
+        self.cell_rank = check_cell_rank(cell_rank, env, agent_id)
         if self.token_id and kind == "marginal":
             raise ValueError(f"agent_id={agent_id!r} is for obs_features 'flat' or 'ego': the "
                              "marginal features need the UAV's index")  # fmt: skip
