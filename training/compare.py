@@ -75,7 +75,7 @@ def t_ci95(values: list[float]) -> tuple[float, float]:
     return mean, t * sd / math.sqrt(n)
 
 
-def _model_file(run: str) -> str:
+def model_file(run: str | Path) -> str:
     """The final model of a run folder: ``model.pt`` for the batched trainer's ``mappo`` and
     ``ippo``, ``model.zip`` for the SB3 algorithms (by the run's ``config.yaml``; ``model.zip``
     where it cannot be read, for :func:`training.policy.read_run`'s message)."""
@@ -138,7 +138,7 @@ def compare(
     repeated = sorted({run for run in runs if runs.count(run) > 1})
     if repeated:
         raise ValueError(f"run folders given more than once: {repeated}")
-    files = [model or _model_file(run) for run in runs]
+    files = [model or model_file(run) for run in runs]
     cfgs = [read_run(Path(run) / name)[1] for run, name in zip(runs, files, strict=True)]
     env = cfgs[0]["env"]
     trained = dict(cfgs[0]["env_kwargs"])

@@ -34,7 +34,8 @@ def ship(run: str | Path, dest: str | Path, runs: int = 5, seed: int = 0,
          env_kwargs: dict[str, Any] | None = None) -> dict[str, Any]:  # fmt: skip
     """Copy ``run/model`` to ``dest`` (module docstring); returns the ``check.json`` content.
 
-    ``model`` None: the run's ``model.zip`` (SB3) or, without one, its ``model.pt`` (batched).
+    ``model`` None: the run's final model by its config's ``algo``, ``model.pt`` for mappo/ippo
+    and ``model.zip`` for SB3 (:func:`training.compare.model_file`).
 
     Raises:
         FileNotFoundError: no model or config in ``run``.
@@ -49,8 +50,9 @@ def ship(run: str | Path, dest: str | Path, runs: int = 5, seed: int = 0,
     from .policy import _tuples
 
     if model is None:
-        model = "model.pt" if not (Path(run) / "model.zip").exists() and (
-            Path(run) / "model.pt").exists() else "model.zip"  # fmt: skip
+        from .compare import model_file
+
+        model = model_file(run)
     batched = Path(model).suffix == ".pt"
     model_path, cfg = _read(Path(run) / model, batched)
     dest = Path(dest)
@@ -110,8 +112,8 @@ def main(argv: list[str] | None = None) -> int:
                         help="episodes of check.json")  # fmt: skip
     parser.add_argument("--seed", type=flag_type("seed", integer(0)), default=0)
     parser.add_argument("--model", default=None,
-                        help="the run's model file (default: model.zip, else model.pt; "
-                        "best_model.zip ...)")  # fmt: skip
+                        help="the run's model file (default: model.pt for mappo/ippo runs, "
+                        "model.zip for SB3 ones; best_model.zip ...)")  # fmt: skip
     parser.add_argument("--env-kwargs", default=None, dest="env_kwargs", type=_json_object,
                         help="JSON overrides of the training env for check.json")  # fmt: skip
     args = parser.parse_args(argv)
