@@ -69,8 +69,8 @@ class Trainer:
         from uavsurv_envs.torchrl_env import GROUP, make_torchrl_env
 
         from .batched_policy import resolve_device
-        from .features import search_potential
         from .policy import _tuples, features_for
+        from .shaping import search_potential
 
         self.cfg = cfg
         self.algo = cfg["algo"]

@@ -51,15 +51,7 @@ Observation features of the shared policy (``obs_features`` in the run config)
     merged maps have identical observations; a shared deterministic policy would move them as
     one forever.
 
-Reward shaping (search only; ``shaping: {entropy: w_H, confirm: w_C}``)
-    Potential-based (Ng et al. 1999): ``r' = r + gamma * Phi(s') - Phi(s)``, with ``Phi = 0``
-    once an episode has ended, so that the shaping terms of any episode sum, discounted, to
-    ``-Phi(s_0)``, a constant: the optimal policies are unchanged, only the credit arrives
-    earlier. ``Phi(s) = w_H * (1 - mean_c H(P_c)) + w_C * clip(max_c lo_c, 0, lo_+) / lo_+``,
-    averaged over the UAVs' own maps: ``H`` the binary entropy in bits (information gathered:
-    exploration), ``lo_c`` the log-odds of cell ``c`` and ``lo_+`` that of ``theta_plus``
-    (progress of the most advanced cell towards a declaration: confirmation). Zero weights turn
-    a term off. Rewards reported by evaluation are always the env's own.
+Reward shaping: :mod:`training.shaping`.
 """
 
 from __future__ import annotations
@@ -71,6 +63,7 @@ import numpy as np
 from uavsurv_envs._core.jit import njit
 from uavsurv_envs.search.views import (
     BELIEF,
+    CHANNELS,
     GROUND_STATION_CELL,
     N_CHANNELS,
     POSITION,
@@ -98,6 +91,18 @@ def check_cell_rank(cell_rank: Any, env: str, agent_id: Any) -> bool:
         raise ValueError("cell_rank needs env 'search' and agent_id 'token' or 'ranked_token', "
                          f"got env {env!r}, agent_id {agent_id!r}")  # fmt: skip
     return bool(cell_rank)
+
+
+def check_blind(blind: Any, env: str = "search") -> tuple[str, ...]:
+    """``blind`` as a tuple of the search env's channel names (not ``"position"``: the ego frame
+    and the cell rank are built on it); ValueError otherwise."""
+    names = (blind,) if isinstance(blind, str) else blind
+    allowed = [c for c in CHANNELS if c != "position"]
+    if not isinstance(names, list | tuple) or any(n not in allowed for n in names):
+        raise ValueError(f"blind must be a list of channels out of {allowed}, got {blind!r}")
+    if names and env != "search":
+        raise ValueError(f"blind is for the search env's channels, not env {env!r}")
+    return tuple(dict.fromkeys(names))
 
 
 def check_agent_id(agent_id: Any) -> bool | str:
@@ -182,6 +187,9 @@ class ObsFeatures:
         cell_rank: search, token ``agent_id`` only: append each UAV's rank by token among the
             linked teammates in its cell (:func:`training.tokens.cell_ranks`; the rows of a
             call are whole teams, in index order, with their tokens as ``agent_index``).
+        blind: search: channels (names of ``uavsurv_envs.search.views.CHANNELS``) read as all
+            ones, whatever the env gives (a policy trained without them; for the staleness:
+            every cell as if never updated, as at the start of an episode).
     """
 
     def __init__(
@@ -196,6 +204,7 @@ class ObsFeatures:
         ego_kernel: str = "numba",
         global_pool: int = 0,
         cell_rank: bool = False,
+        blind: Any = (),
     ) -> None:
         if kind not in FEATURES:
             raise ValueError(f"obs_features must be one of {FEATURES}, got {kind!r}")
@@ -223,6 +232,8 @@ class ObsFeatures:
         self.token_id = agent_id in TOKEN_IDS
         self.ranked_tokens = agent_id == "ranked_token"
         self.cell_rank = check_cell_rank(cell_rank, env, agent_id)
+        self.blind = check_blind(blind, env)
+        self._blind = [CHANNELS.index(c) for c in self.blind]
         if self.token_id and kind == "marginal":
             raise ValueError(f"agent_id={agent_id!r} is for obs_features 'flat' or 'ego': the "
                              "marginal features need the UAV's index")  # fmt: skip
@@ -266,6 +277,9 @@ class ObsFeatures:
         """
         raw = np.asarray(raw, dtype=np.float32).reshape(-1, self.raw_dim)
         m = raw.shape[0]
+        if self._blind:
+            raw = raw.copy()  # never the caller's array
+            raw.reshape(m, self.obs_shape[0], -1)[:, self._blind] = 1.0
         parts = [self._ego(raw) if self.kind == "ego" else raw]
         if self.global_pool:
             maps = raw.reshape(m, self._n_channels, self._rows, self._cols)[:, POOL_CHANNELS]
@@ -494,93 +508,3 @@ def critic_inputs(venv: Any, env: str) -> np.ndarray:
     """``(N * A, S)`` the global picture of every episode, repeated for each of its UAV rows."""
     picture = coordinator_batch_obs(venv, env).reshape(venv.n_envs, -1)
     return np.repeat(picture, venv.n_uavs, axis=0)
-
-
-def mean_entropy(prob: np.ndarray) -> np.ndarray:
-    """Mean binary entropy (bits) over the trailing axis of probabilities ``(..., C)``."""
-    p = np.clip(prob, 1e-12, 1.0 - 1e-12)
-    h = -(p * np.log2(p) + (1.0 - p) * np.log2(1.0 - p))
-    return h.mean(axis=-1)
-
-
-def search_potential(
-    prob: np.ndarray, entropy_weight: float, confirm_weight: float, theta_plus: float
-) -> np.ndarray:
-    """The shaping potential of the module docstring.
-
-    Args:
-        prob: ``(N, A, C)`` the UAVs' occupancy maps.
-        entropy_weight, confirm_weight: ``w_H`` and ``w_C``.
-        theta_plus: the declaration threshold.
-
-    Returns:
-        ``(N,)`` float64, one potential per episode.
-    """
-    phi = np.zeros(prob.shape[0])
-    if entropy_weight:
-        phi += entropy_weight * (1.0 - mean_entropy(prob).mean(axis=1))
-    if confirm_weight:
-        lo_plus = np.log(theta_plus / (1.0 - theta_plus))
-        p = np.clip(prob.max(axis=2), 1e-12, 1.0 - 1e-12)
-        lo = np.log(p / (1.0 - p))
-        phi += confirm_weight * (np.clip(lo, 0.0, lo_plus) / lo_plus).mean(axis=1)
-    return phi
-
-
-def make_training_vec_env(
-    sb3_env: Any,
-    features: ObsFeatures,
-    shaping: dict[str, float] | None = None,
-    gamma: float = 0.99,
-    theta_plus: float = 0.99,
-) -> Any:
-    """Wrap a :class:`~uavsurv_envs.vector.SharedPolicyVecEnv` (built with ``agent_id=False``)
-    with :class:`ObsFeatures` and, for the search env, the potential-based shaping."""
-    shaping = dict(shaping or {})
-    from stable_baselines3.common.vec_env import VecEnvWrapper
-
-    class FeatureShapingVecEnv(VecEnvWrapper):
-        """Observation features and potential-based shaping over the shared-policy rows."""
-
-        def __init__(self, venv: Any) -> None:
-            from gymnasium import spaces
-
-            space = spaces.Box(0.0, 1.0, (features.dim,), np.float32)  # every feature in [0, 1]
-            super().__init__(venv, observation_space=space)
-            self.n_uavs = venv.n_uavs
-            self.agent_index = np.tile(np.arange(self.n_uavs), venv.n_episodes)
-            self.w_h = float(shaping.get("entropy", 0.0))
-            self.w_c = float(shaping.get("confirm", 0.0))
-            self.w = self.w_h or self.w_c
-            self.gamma = float(gamma)
-            self._phi = np.zeros(venv.n_episodes)
-
-        def _potential(self, raw: np.ndarray) -> np.ndarray:
-            prob = raw.reshape(-1, self.n_uavs, features.raw_dim)[:, :, : features.raw_dim // 5]
-            return search_potential(prob, self.w_h, self.w_c, theta_plus)
-
-        def reset(self) -> np.ndarray:
-            raw = self.venv.reset()
-            if self.w:
-                self._phi = self._potential(raw)
-            return features(raw, self.agent_index)
-
-        def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
-            raw, rewards, dones, infos = self.venv.step_wait()
-            if self.w:
-                phi_next = self._potential(raw)
-                done_ep = dones.reshape(-1, self.n_uavs)[:, 0]
-                target = np.where(done_ep, 0.0, self.gamma * phi_next)
-                shaping = np.repeat(target - self._phi, self.n_uavs).astype(np.float32)
-                rewards = rewards + shaping
-                self._phi = phi_next
-            for r in np.flatnonzero(dones):
-                info = infos[r]
-                term = info["terminal_observation"]
-                info["terminal_observation"] = features(term[None], self.agent_index[r : r + 1])[0]
-            return features(raw, self.agent_index), rewards, dones, infos
-
-        def action_masks(self) -> np.ndarray:
-            return self.venv.action_masks()
-
-    return FeatureShapingVecEnv(sb3_env)

@@ -104,9 +104,9 @@ def collect(cfg: Mapping[str, Any], settings: Mapping[str, Any]) -> Demonstratio
     Raises:
         ValueError: coordinator mode, or the expert's settings conflict with the training env.
     """
-    from .features import search_potential
     from .mix import component_cfg, components
     from .policy import _tuples, features_for
+    from .shaping import search_potential
     from .tokens import episode_tokens
 
     if cfg["mode"] != "shared":

@@ -179,6 +179,7 @@ def _features(cfg: Mapping[str, Any], obs_shape: Any, n_uavs: int, config: Any) 
         ego_window=cfg.get("ego_window", 0),
         global_pool=cfg.get("global_pool", 0),
         cell_rank=cfg.get("cell_rank", False),
+        blind=cfg.get("blind", ()),
     )
 
 

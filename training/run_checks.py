@@ -177,6 +177,9 @@ def _check_relations(cfg: dict[str, Any], algo: Algorithm) -> None:
         raise ConfigError("ego_window", f"ego_window is for obs_features='ego', not {features!r}")
     if shared and cfg["global_pool"] and features != "ego":
         raise ConfigError("global_pool", f"global_pool is for obs_features='ego', not {features!r}")
+    if cfg["blind"] and (env != "search" or not shared):
+        raise ConfigError("blind", "blind is for the search env's channels in --mode shared, got "
+                                   f"env {env!r}, mode {mode!r}")  # fmt: skip
     if cfg["critic"] == "set":
         raise ConfigError("critic", "critic='set' is the batched trainer's (algo: mappo)")
     if cfg["cell_rank"]:

@@ -45,7 +45,14 @@ from .config_rules import (
     real,
     text,
 )
-from .features import AGENT_IDS, FEATURES, check_agent_id, check_ego_window, check_global_pool
+from .features import (
+    AGENT_IDS,
+    FEATURES,
+    check_agent_id,
+    check_blind,
+    check_ego_window,
+    check_global_pool,
+)
 from .mappo import CRITICS
 
 ENVS = ("search", "observation")
@@ -144,6 +151,11 @@ RUN_KEYS: tuple[Key, ...] = (
     Key("cell_rank", False, boolean(),
         "Search, mappo/ippo with a token ``agent_id``: append each UAV's rank by token among the "
         "linked teammates in its cell and their number (:mod:`training.tokens`)."),
+    Key("blind", [], Rule("a list of the search env's channels but position",
+                          _converted(lambda v: list(check_blind(v)))),
+        "Shared search mode: observation channels the policy reads as all ones (trained "
+        "without them, e.g. ``[staleness]``: a policy without that memory; "
+        ":mod:`training.features`)."),
     Key("init_model", None, optional(text()),
         "Start from this model's weights (a ``model.zip`` of the same algorithm and input) "
         "instead of fresh ones: a run continued (its steps count from 0 again)."),

@@ -111,9 +111,9 @@ def make_train_env(args: Args) -> Any:
     if args.mode == "shared":
         from uavsurv_envs.vector import make_vector_env, to_sb3
 
-        from .features import make_training_vec_env
         from .mix import component_cfg, components, make_concat_vec_env
         from .policy import _tuples, features_for
+        from .shaping import make_training_vec_env
 
         cfg = dataclasses.asdict(args)
         gamma = float(args.algo_kwargs.get("gamma", 0.99))

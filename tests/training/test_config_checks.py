@@ -118,6 +118,10 @@ def _error_line(capsys) -> str:
                                                          "here: DQN's n-step returns"),
         ({"env": "observation", "env_kwargs": {"grid_shape": None}},
          "unknown env_kwargs ['grid_shape'] for the observation env"),
+        ({"blind": ["position"]}, "blind must be a list of the search env's channels but "
+                                  "position, got ['position']"),
+        ({"env": "observation", "blind": ["staleness"]},
+         "blind is for the search env's channels in --mode shared, got env 'observation'"),
     ],
 )  # fmt: skip
 def test_a_bad_value_in_a_config_file_is_one_line_naming_it(tmp_path, capsys, changes, message):

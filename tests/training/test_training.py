@@ -285,8 +285,8 @@ def test_ego_kernel_is_checked():
 def test_shaping_is_potential_based():
     """Discounted shaping over an episode sums to -Phi(s_0) (here 0): any policy's return is
     unchanged, so shaping can only change how fast PPO learns, not what is optimal."""
-    from training.features import make_training_vec_env, search_potential
     from training.policy import features_for
+    from training.shaping import make_training_vec_env, search_potential
     from uavsurv_envs.vector import SearchVectorEnv, to_sb3
 
     kwargs = {"grid_shape": (3, 4), "n_uavs": 2, "max_cycles": 30}

@@ -1,0 +1,80 @@
+# The memory comparison of docs/training.md ("Memory against loops: trained without the
+# staleness"): search_general_cell_rank.yaml with one change, blind: [staleness] -- the policy
+# reads the staleness channel as all ones (every cell as if never updated) in training and in
+# evaluation, so its only memory of where the team has been is the occupancy map itself. Not a
+# model to ship: it measures what the staleness input does against loops. One command per seed:
+#     python -m training.train --config training/configs/search_general_no_staleness.yaml \
+#         --seed S --out runs/no_staleness_sS --set torch_threads=1
+env: search
+mode: shared
+algo: mappo
+critic: set
+total_timesteps: 2000000000
+time_limit_minutes: 50   # of MAPPO, after the cloning: under 60 minutes for the whole command
+seed: 0
+n_envs: 384            # unused with a mix: each component has its own n_envs (384 in all)
+env_kwargs:            # shared by the components (goal 1's sensor and merging)
+  grid_shape: [8, 8]
+  n_uavs: 2
+  n_targets: 1
+  p: 0.9
+  q: 0.2
+  comm_range: .inf
+  merge: bu
+  comm_topology: uav
+  start: ground_station
+mix:
+  - {grid_shape: [8, 8], n_uavs: 2, n_envs: 48}
+  - {grid_shape: [8, 8], n_uavs: 3, comm_range: 2, packet_loss: 0.1, n_envs: 48}
+  - {grid_shape: [10, 10], n_uavs: 3, packet_loss: 0.2, n_envs: 48}
+  - {grid_shape: [10, 10], n_uavs: 6, comm_range: 4, n_envs: 32}
+  - {grid_shape: [12, 12], n_uavs: 4, comm_range: 3, packet_loss: 0.3, n_envs: 32}
+  - {grid_shape: [12, 12], n_uavs: 6, packet_loss: 0.1, n_envs: 32}
+  - {grid_shape: [14, 14], n_uavs: 5, comm_range: 4, n_envs: 40}
+  - {grid_shape: [14, 14], n_uavs: 8, packet_loss: 0.3, n_envs: 32}
+  - {grid_shape: [16, 16], n_uavs: 6, comm_range: 3, packet_loss: 0.1, n_envs: 40}
+  - {grid_shape: [16, 16], n_uavs: 7, n_envs: 32}
+obs_features: ego
+ego_window: 11
+agent_id: ranked_token
+cell_rank: true
+blind: [staleness]     # the policy reads the staleness channel as all ones
+shaping:
+  entropy: 1.0
+  confirm: 0.5
+imitation:
+  expert: DDI
+  episodes: 1000          # 100 per component
+  epochs: 10
+  batch_size: 1024
+  learning_rate: 0.001
+  value_coef: 0.0         # the set critic needs whole teams; the cloning trains the actor
+  loss_coef: 0.5
+  fade_timesteps: 4000000
+  steps_per_rollout: 4
+algos:
+  mappo:
+    algo_kwargs:
+      lr: 0.0003
+      gamma: 0.99
+      lmbda: 0.95
+      clip_epsilon: 0.2
+      entropy_coef: 0.001
+      critic_coef: 0.5
+      loss_critic_type: l2
+      num_epochs: 2
+      minibatch_size: 3072      # frames, split over the components by their episodes
+      frames_per_batch: 12288   # 384 episodes x 32 steps
+      share_param_critic: true
+      normalize_advantage: true
+      clip_grad_norm: true
+      clip_grad_val: 0.5
+      final_temperature: 0.25
+policy_kwargs:
+  net_arch: [128, 128]
+  activation_fn: tanh
+eval_freq: 5000000
+eval_episodes: 20       # per component
+eval_deterministic: true
+checkpoint_freq: 20000000
+torch_threads: 2
