@@ -71,6 +71,7 @@ from uavsurv_envs.search.views import (
     TEAMMATES,
 )
 
+from .shaping import make_training_vec_env, mean_entropy, search_potential  # noqa: F401 (old home)
 from .tokens import CELL_RANKS, cell_ranks
 
 FEATURES = ("flat", "ego", "marginal")

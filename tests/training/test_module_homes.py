@@ -44,6 +44,13 @@ def test_batched_ppo_keeps_its_names():
     assert batched_ppo.Trainer is trainer.Trainer
 
 
+def test_the_shaping_keeps_its_old_home_in_features():
+    features = importlib.import_module("training.features")
+    shaping = importlib.import_module("training.shaping")
+    for name in ("make_training_vec_env", "mean_entropy", "search_potential"):
+        assert getattr(features, name) is getattr(shaping, name), name
+
+
 class _Env:
     def __init__(self):
         self.possible_agents = ["uav_0", "uav_1", "uav_2"]
