@@ -290,6 +290,9 @@ class ObsFeatures:
         if self.token_id:
             parts.append(np.asarray(agent_index, dtype=np.float32).reshape(m, 1))
             if self.cell_rank:
+                if m % self.n_uavs:
+                    raise ValueError(f"cell_rank needs whole teams of n_uavs={self.n_uavs} rows, "
+                                     f"got {m} rows of observations")  # fmt: skip
                 maps = raw.reshape(m // self.n_uavs, self.n_uavs, self.obs_shape[0], -1)
                 parts.append(cell_ranks(maps, agent_index))
         elif self.scalar_id:

@@ -108,6 +108,9 @@ def test_cell_rank_is_refused_without_tokens_and_off_the_batched_trainer(tmp_pat
 
     with pytest.raises(ValueError, match=r"cell_rank needs .* agent_id"):
         ObsFeatures("search", (5, 4, 4), 2, "ego", "scalar", ego_window=3, cell_rank=True)
+    feats = ObsFeatures("search", (5, 4, 4), 2, "ego", "token", ego_window=3, cell_rank=True)
+    with pytest.raises(ValueError, match="cell_rank needs whole teams of n_uavs=2 rows, got 3"):
+        feats(np.zeros((3, 5, 4, 4), np.float32), np.zeros(3, np.float32))
     with pytest.raises(ValueError, match=r"cell_rank needs .*'scalar'"):
         check_args(_args(tmp_path / "x", agent_id="scalar", cell_rank=True))
     with pytest.raises(ValueError, match="cell_rank is the batched trainer's"):
