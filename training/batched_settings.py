@@ -14,6 +14,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from .batched_policy import BATCHED_ALGOS, net_settings
+from .config_rules import boolean, choice, integer, real
 from .features import TOKEN_IDS, check_cell_rank
 
 PPO_KEYS: dict[str, Any] = {
@@ -37,6 +38,32 @@ PPO_KEYS: dict[str, Any] = {
 """``algo_kwargs`` of ``mappo`` / ``ippo`` and their defaults (BenchMARL's names)."""
 
 
+PPO_RULES = {
+    "lr": (real(0.0, low_open=True), "Adam's learning rate"),
+    "gamma": (real(0.0, 1.0), "discount factor"),
+    "lmbda": (real(0.0, 1.0), "GAE lambda"),
+    "clip_epsilon": (real(0.0, low_open=True), "PPO clipping of the policy ratio"),
+    "entropy_coef": (real(0.0), "entropy bonus weight"),
+    "critic_coef": (real(0.0), "value loss weight"),
+    "loss_critic_type": (choice(["l2", "smooth_l1", "l1"]), "value loss"),
+    "num_epochs": (integer(1), "passes over each batch"),
+    "minibatch_size": (integer(1), "frames (episode-steps, every UAV of each) per minibatch"),
+    "frames_per_batch": (integer(1), "frames per iteration, a multiple of n_envs"),
+    "share_param_critic": (boolean(), "one critic for every UAV"),
+    "normalize_advantage": (boolean(), "normalise the advantages per minibatch"),
+    "clip_grad_norm": (boolean(), "clip the gradient norm"),
+    "clip_grad_val": (real(0.0, low_open=True), "the gradient norm's bound"),
+    "anneal_lr": (boolean(), "learning rate linearly to 0 over total_timesteps"),
+    "final_temperature": (
+        real(0.0, 1.0, low_open=True),
+        "the policy's temperature at the run's end, from 1 linearly (over the time limit when "
+        "it comes first: then wall-clock dependent)",
+    ),
+}
+"""Each key of :data:`PPO_KEYS`: its rule (the schema's, :mod:`training.batched_schema`) and
+one line of doc."""
+
+
 def ppo_settings(algo_kwargs: Mapping[str, Any], n_envs: int) -> dict[str, Any]:
     """``algo_kwargs`` completed with :data:`PPO_KEYS`, validated against ``n_envs``.
 
@@ -47,29 +74,8 @@ def ppo_settings(algo_kwargs: Mapping[str, Any], n_envs: int) -> dict[str, Any]:
     if bad:
         raise ValueError(f"unknown algo_kwargs {bad} for mappo/ippo; allowed: {sorted(PPO_KEYS)}")
     out = {**PPO_KEYS, **dict(algo_kwargs)}
-    for key in ("lr", "clip_epsilon", "clip_grad_val", "entropy_coef", "critic_coef"):
-        value, low = out[key], 0 if key in ("entropy_coef", "critic_coef") else None
-        number = not isinstance(value, bool) and isinstance(value, (int, float))
-        if not number or not (value >= 0 if low == 0 else value > 0):
-            bound = ">= 0" if low == 0 else "> 0"
-            raise ValueError(f"algo_kwargs.{key} must be a number {bound}, got {value!r}")
-    tau = out["final_temperature"]
-    if isinstance(tau, bool) or not isinstance(tau, (int, float)) or not 0 < tau <= 1:
-        raise ValueError(f"algo_kwargs.final_temperature must be in (0, 1], got {tau!r}")
-    for key in ("gamma", "lmbda"):
-        value = out[key]
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= 1:
-            raise ValueError(f"algo_kwargs.{key} must be in [0, 1], got {value!r}")
-    for key in ("num_epochs", "minibatch_size", "frames_per_batch"):
-        value = out[key]
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"algo_kwargs.{key} must be an integer >= 1, got {value!r}")
-    for key in ("share_param_critic", "normalize_advantage", "clip_grad_norm", "anneal_lr"):
-        if not isinstance(out[key], bool):
-            raise ValueError(f"algo_kwargs.{key} must be true or false, got {out[key]!r}")
-    if out["loss_critic_type"] not in ("l2", "smooth_l1", "l1"):
-        raise ValueError(f"algo_kwargs.loss_critic_type must be l2, smooth_l1 or l1, got "
-                         f"{out['loss_critic_type']!r}")  # fmt: skip
+    for key, (rule, _) in PPO_RULES.items():
+        out[key] = rule(f"algo_kwargs.{key}", out[key])
     if out["frames_per_batch"] % n_envs:
         raise ValueError(
             f"algo_kwargs.frames_per_batch ({out['frames_per_batch']}) must be a multiple of "

@@ -475,6 +475,23 @@ def test_a_temperature_outside_zero_one_is_refused(tmp_path, value):
         check_args(_args(tmp_path / "r", sets=[*SETS, f"algo_kwargs.final_temperature={value}"]))
 
 
+@pytest.mark.parametrize(("key", "value"), [("final_temperature", 0), ("gamma", 1.5),
+                                            ("num_epochs", 0), ("anneal_lr", "yes"),
+                                            ("loss_critic_type", "l3")])  # fmt: skip
+def test_the_trainer_s_settings_refuse_what_the_schema_refuses_with_its_words(key, value):
+    """ppo_settings (the trainer called directly) checks each key by the schema's own rule."""
+    from training.batched_settings import PPO_RULES, ppo_settings
+    from training.config_rules import ConfigError
+
+    with pytest.raises(ConfigError) as schema_error:
+        PPO_RULES[key][0](f"algo_kwargs.{key}", value)
+    with pytest.raises(ValueError) as direct:
+        ppo_settings({key: value}, 1)
+    assert str(direct.value) == str(schema_error.value) and str(direct.value).startswith(
+        f"algo_kwargs.{key} must be "
+    )
+
+
 def test_a_run_records_its_temperature_per_iteration(tmp_path):
     import csv
 
