@@ -74,22 +74,17 @@ def test_a_blind_run_plays_the_same_episodes_on_the_parallel_env(tmp_path):
     and the vector-env evaluation read the channel as ones alike: the same episodes."""
     pytest.importorskip("torch")
     pytest.importorskip("torchrl")
-    from baselines.evaluate import evaluate
-    from training.batched_policy import evaluate_model, load_model, read_run
+    from tests.training.test_cell_rank import held_out_episodes
+    from training.batched_policy import read_run
     from training.policy import features_for
     from training.train import main
 
     out = tmp_path / "run"
     main(_args(out, total_timesteps=256, blind=["staleness"]))
-    model, cfg = read_run(out)
+    cfg = read_run(out)[1]
     assert cfg["blind"] == ["staleness"] and features_for(cfg).blind == ("staleness",)
-    held_out = {**cfg["env_kwargs"], "grid_shape": [6, 6], "n_uavs": 3}
-    rows = evaluate_model(load_model(model)[1], {**cfg, "env_kwargs": held_out}, 4, seed=0,
-                          deterministic=True)  # fmt: skip
-    with pytest.warns(Warning, match="off its training env"):
-        pz = evaluate(f"mappo:{out}", {"grid_shape": (6, 6), "n_uavs": 3, "max_cycles": 30},
-                      runs=4, seed=0, env="search", return_rows=True)  # fmt: skip
-    assert [r["search_time"] for r in rows] == [r["search_time"] for r in pz["rows"]]
+    rows, pz = held_out_episodes(out)
+    assert [r["search_time"] for r in rows] == [r["search_time"] for r in pz]
 
 
 @pytest.mark.parametrize(("name", "key", "value"), [

@@ -122,21 +122,30 @@ def test_cell_rank_is_refused_without_tokens_and_off_the_batched_trainer(tmp_pat
 def test_a_cell_rank_run_plays_the_same_episodes_on_the_parallel_env(tmp_path):
     """Greedy, on a grid and team it was not trained on: the ParallelEnv policy and the
     vector-env evaluation give the same episodes (the same tokens, ranks and counts)."""
-    from baselines.evaluate import evaluate
-    from training.batched_policy import evaluate_model, load_model, read_run
+    from training.batched_policy import read_run
     from training.train import main
 
     out = tmp_path / "run"
     main(_args(out, total_timesteps=256, agent_id="ranked_token", cell_rank=True))
+    assert read_run(out)[1]["cell_rank"] is True
+    rows, pz = held_out_episodes(out)
+    assert [r["search_time"] for r in rows] == [r["search_time"] for r in pz]
+
+
+def held_out_episodes(out: Path) -> tuple[list[dict], list[dict]]:
+    """The greedy episodes of run ``out`` on a grid and team it was not trained on (6x6, A =
+    3, seeds 0-3): by the vector-env evaluation and by the ParallelEnv policy."""
+    from baselines.evaluate import evaluate
+    from training.batched_policy import evaluate_model, load_model, read_run
+
     model, cfg = read_run(out)
-    assert cfg["cell_rank"] is True
     held_out = {**cfg["env_kwargs"], "grid_shape": [6, 6], "n_uavs": 3}
     rows = evaluate_model(load_model(model)[1], {**cfg, "env_kwargs": held_out}, 4, seed=0,
                           deterministic=True)  # fmt: skip
     with pytest.warns(Warning, match="off its training env"):
         pz = evaluate(f"mappo:{out}", {"grid_shape": (6, 6), "n_uavs": 3, "max_cycles": 30},
                       runs=4, seed=0, env="search", return_rows=True)  # fmt: skip
-    assert [r["search_time"] for r in rows] == [r["search_time"] for r in pz["rows"]]
+    return rows, pz["rows"]
 
 
 def test_the_cell_rank_config_is_the_ranked_config_with_its_two_changes(tmp_path):
