@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import shutil
 import sys
 import warnings
@@ -90,7 +91,26 @@ def ship(run: str | Path, dest: str | Path, runs: int = 5, seed: int = 0,
     check = {"algo": cfg["algo"], "env": cfg["env"], "env_kwargs": recorded,
              "runs": runs, "seed": seed,
              "source": f"{Path(run).name}/{model}", "expected": expected}  # fmt: skip
-    (dest / "check.json").write_text(json.dumps(check, indent=2) + "\n")
+    from .compare import write_result
+
+    write_result(dest / "check.json", check)  # strict JSON (comm_range inf as "inf"), atomic
+    return check
+
+
+NONFINITE = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
+"""The strings strict JSON holds for the non-finite floats (``jsonable``'s ``str(float)``)."""
+
+
+def read_check(folder: str | Path) -> dict[str, Any]:
+    """A shipped model's ``check.json`` as :func:`ship` wrote it, its ``env_kwargs`` ready for
+    the env: ``"inf"``/``"-inf"``/``"nan"`` as floats again and lists as tuples (numbers are
+    never strings among the env's arguments, so the three strings are unambiguous there). A
+    file written before check.json was strict (``Infinity`` tokens) reads the same."""
+    check = json.loads((Path(folder) / "check.json").read_text())
+    check["env_kwargs"] = {
+        k: tuple(v) if isinstance(v, list) else NONFINITE.get(v, v) if isinstance(v, str) else v
+        for k, v in check["env_kwargs"].items()
+    }
     return check
 
 

@@ -211,6 +211,13 @@ def test_a_mix_run_writes_its_model_and_plays_a_held_out_grid_and_team(tmp_path)
         greedy = evaluate(f"mappo:{dest / 'model.pt'}", {**held_out, "grid_shape": (7, 7)},
                           runs=2, seed=0, env="search")  # fmt: skip
     assert check["expected"]["greedy"] == {k: greedy[k] for k in ("mean_time", "error_rate")}
+    from training.ship import read_check  # strict JSON on disk, the env's arguments read back
+
+    text = (dest / "check.json").read_text()
+    assert "Infinity" not in text and "NaN" not in text
+    assert read_check(dest)["env_kwargs"] == {
+        k: tuple(v) if isinstance(v, list) else v for k, v in check["env_kwargs"].items()
+    }
     # without --model the run's model.pt is found; a stale model.zip in dest is replaced
     (dest / "model.zip").write_bytes(b"old")
     assert ship(out, dest, runs=1, env_kwargs=held_out)["source"] == "mix/model.pt"

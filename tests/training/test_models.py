@@ -31,6 +31,20 @@ def model_file(folder: Path) -> Path:
     return found[0]
 
 
+@pytest.mark.parametrize("folder", SHIPPED, ids=[p.name for p in SHIPPED])
+def test_check_json_is_strict_json(folder):
+    """No ``Infinity``/``NaN`` tokens, which other JSON readers refuse; ``read_check`` gives the
+    env its float back."""
+    from training.ship import read_check
+
+    def refuse(token):
+        raise AssertionError(f"{folder.name}/check.json holds the non-standard token {token}")
+
+    json.loads((folder / "check.json").read_text(), parse_constant=refuse)
+    assert all(not isinstance(v, str) or v not in ("inf", "-inf", "nan")
+               for v in read_check(folder)["env_kwargs"].values())  # fmt: skip
+
+
 def test_every_model_folder_is_complete():
     for folder in MODELS.glob("*/"):
         for name in ("config.yaml", "versions.json", "check.json"):
@@ -47,8 +61,10 @@ def test_shipped_model_evaluates_to_its_documented_numbers(folder):
     if model.suffix == ".zip":
         pytest.importorskip("stable_baselines3")
         pytest.importorskip("sb3_contrib")
-    check = json.loads((folder / "check.json").read_text())
-    env_kwargs = {k: tuple(v) if isinstance(v, list) else v for k, v in check["env_kwargs"].items()}
+    from training.ship import read_check
+
+    check = read_check(folder)
+    env_kwargs = check["env_kwargs"]
     for mode, expected in check["expected"].items():
         with warnings.catch_warnings():  # a size-free model's check may run off its training env
             warnings.simplefilter("ignore", EnvShiftWarning)
