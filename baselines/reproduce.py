@@ -106,7 +106,7 @@ from .reproduction import beyond, ch4, ch5, ch6
 from .reproduction.ch4 import CH4_ENV, STRATEGIES, THESIS_TABLE4_2, plot_table4_2
 from .reproduction.ch5 import CH5_ENV, CH5_POLICY
 from .reproduction.ch6 import CH6_ENV
-from .reproduction.common import Experiment, clear_cache
+from .reproduction.common import DEFAULT_OUT, Experiment, clear_cache
 
 __all__ = [
     "CH4_ENV",
@@ -131,10 +131,6 @@ __all__ = [
 #: checked (``--seed 0 100000``; outputs ``<name>_seed100000.*``).
 SECOND_SEED = 100_000
 
-#: The default ``--out``: a results folder relative to the current folder (``results/`` is
-#: git-ignored), so that a run never overwrites the committed figures of ``docs/figures``
-#: unless asked (``--out docs/figures``, as ``make reproduce`` does).
-DEFAULT_OUT = os.path.join("results", "reproduction")
 
 CH4, CH5, CH6 = ch4.EXPERIMENTS, ch5.EXPERIMENTS, ch6.EXPERIMENTS
 #: Every experiment by name.

@@ -81,6 +81,12 @@ SUMMARY_COLUMNS = (
 )
 
 
+#: Where an experiment writes by default: a results folder relative to the current folder
+#: (``results/`` is git-ignored), so that a run never overwrites the committed figures of
+#: ``docs/figures`` unless asked (``out_dir="docs/figures"``, as ``make reproduce`` does).
+DEFAULT_OUT = os.path.join("results", "reproduction")
+
+
 @dataclass(frozen=True)
 class Options:
     """How an experiment is run: runs per setting, worker processes, first seed, output, and
@@ -90,7 +96,7 @@ class Options:
     runs: int
     jobs: int = 1
     seed: int = 0
-    out_dir: str = "docs/figures"
+    out_dir: str = DEFAULT_OUT
     progress: bool = False
     save_runs: bool = False
     backend: str = "local"
@@ -328,7 +334,7 @@ class Experiment:
         runs: int | None = None,
         jobs: int = 1,
         seed: int = 0,
-        out_dir: str = "docs/figures",
+        out_dir: str = DEFAULT_OUT,
         progress: bool = False,
         save_runs: bool = False,
         sweep: Mapping[str, Any] | None = None,

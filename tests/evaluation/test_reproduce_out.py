@@ -24,6 +24,17 @@ def test_default_out_is_the_results_folder_not_the_committed_figures(monkeypatch
     assert seen == ["docs/figures"]
 
 
+def test_the_python_api_writes_to_the_same_default_folder():
+    """``run_experiment(name)`` / ``Experiment(...)`` without ``out_dir`` write where the command
+    does, never into the committed figures."""
+    import inspect
+
+    from baselines.reproduction.common import Experiment, Options
+
+    assert Options(runs=1).out_dir == rp.DEFAULT_OUT
+    assert inspect.signature(Experiment.__call__).parameters["out_dir"].default == rp.DEFAULT_OUT
+
+
 def test_help_names_the_default_out(capsys):
     with pytest.raises(SystemExit):
         rp.main(["--help"])
