@@ -311,7 +311,8 @@ def _fig5_7_figure(path: str, title: str, summaries: list, result: Result, sweep
 
 FIG5_7 = Experiment(
     name="fig5_7",
-    title="Fig. 5.7: std of the observations per cell over E = {steps} steps, A = 3, B = 0",
+    title="Fig. 5.7: std of the observations per cell over E = {steps} steps, A = {n_uavs}, "
+    f"B = {FIG5_7_ENV['n_targets']}",
     description=f"σ of the observations per cell over E = {FIG5_7_ENV['max_cycles']} steps, "
     f"A = {FIG5_7_ENV['n_uavs']}, B = {FIG5_7_ENV['n_targets']}",
     sweep={

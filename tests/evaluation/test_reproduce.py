@@ -269,3 +269,10 @@ def test_crosscheck_merges_by_the_printed_equations():
     assert crosscheck.merge(probs, np.array([[2], [2]]), "avg")[0][:, 0].tolist() == [0.5, 0.8]
     t, error = crosscheck.episode(2, "avg", 0, max_cycles=50)
     assert 1 <= t <= 50 and isinstance(error, bool)
+
+
+def test_the_fig5_7_title_names_the_team_and_steps_it_ran(tmp_path):
+    rp.run_experiment("fig5_7", runs=1, jobs=1, out_dir=str(tmp_path),
+                      sweep={"steps": 12, "n_uavs": 2}, env=ENV[5])  # fmt: skip
+    title = json.loads((tmp_path / "fig5_7.json").read_text())["title"]
+    assert "E = 12 steps, A = 2, B = 0" in title
