@@ -12,10 +12,11 @@ of moves into a cell the UAV has not been in during the episode, and the mean se
     python -m benchmarks.flight_stats --grid 12x12 --n-uavs 5 --episodes 300 \\
         --algos DDI "maskable_ppo:$M[deterministic=False]"
 
-``--blind staleness`` (or another of the search env's observation channels) measures what a
-trained policy does with one of its inputs: the policy reads that channel as all ones (for the
-staleness: every cell never updated, as at the start of an episode) while the env runs as
-always. A test-time ablation of the input, not a policy trained without it.
+``--blind staleness`` (or another of the search env's observation channels but the position,
+on which the ego frame is built) measures what a trained policy does with one of its inputs: the
+policy reads that channel as all ones (for the staleness: every cell never updated, as at the
+start of an episode) while the env runs as always. A test-time ablation of the input, not a
+policy trained without it.
 """
 
 from __future__ import annotations
@@ -56,9 +57,11 @@ def flight_stats(algo: str, env_kwargs: dict, episodes: int, seed: int = 0,
     from uavsurv_envs import search_v0
     from uavsurv_envs.search.views import CHANNELS
 
-    unknown = [c for c in blind if c not in CHANNELS]
+    allowed = [c for c in CHANNELS if c != "position"]  # the ego frame is built on it
+    unknown = [c for c in blind if c not in allowed]
     if unknown:
-        raise ValueError(f"blind: unknown channels {unknown}; the search env's are {CHANNELS}")
+        raise ValueError(f"blind: channels {unknown} not allowed; choose from {allowed} (not "
+                         "position: the ego frame and the cell rank are built on it)")  # fmt: skip
     hidden = [CHANNELS.index(c) for c in blind]
 
     def seen(obs: dict) -> dict:

@@ -51,8 +51,10 @@ def test_flight_stats_blind_to_a_channel(monkeypatch):
 
     assert seen and all((o[CHANNELS.index("staleness")] == 1.0).all() for o in seen)
     assert any((o[CHANNELS.index("belief")] != 1.0).any() for o in seen)
-    with pytest.raises(ValueError, match=r"blind: unknown channels \['stale'\]"):
+    with pytest.raises(ValueError, match=r"blind: channels \['stale'\] not allowed"):
         fs.flight_stats("CS", kwargs, 1, blind=("stale",))
+    with pytest.raises(ValueError, match=r"\['position'\] not allowed.*ego frame"):
+        fs.flight_stats("CS", kwargs, 1, blind=("position",))  # as the training key refuses it
 
 
 def test_trail_counts_by_hand():
