@@ -3,9 +3,9 @@ mode: shared
 algo: mappo
 config: training/configs/search_general_cell_rank.yaml
 total_timesteps: 2000000000
-seed: 1
+seed: 2
 n_envs: 384
-out: runs/cell_rank_s1
+out: runs/cell_rank_s2
 overwrite: false
 env_kwargs:
   grid_shape:
