@@ -5,8 +5,9 @@
 #     can send the UAVs of one cell different ways (the greedy team otherwise flies as a clump);
 #   * the 14x14 component with packet loss 0.3 has 8 UAVs instead of 7, so the mix's teams run
 #     2-8 and every rank slot but the last shared one is trained.
-# The shipped model models/search_general_cell_rank_mappo is seed 1 of it (docs/training.md,
-# "Each UAV's rank in its cell"). One command per seed (S = 0, 1, 2 there):
+# The shipped model models/search_general_cell_rank_mappo is seed 2 of it, chosen on a
+# validation set (docs/training.md, "Five seeds of the third config"). One command per seed
+# (S = 0 ... 4 there):
 #     python -m training.train --config training/configs/search_general_cell_rank.yaml --seed S \
 #         --out runs/cell_rank_sS --set torch_threads=1
 env: search
