@@ -54,14 +54,11 @@ def flight_stats(algo: str, env_kwargs: dict, episodes: int, seed: int = 0,
     reads the observation channels named in ``blind`` as all ones (module docstring)."""
     from baselines.base import EnvShiftWarning, make_policy
     from baselines.evaluation.specs import parse_algo
+    from training.features import check_blind
     from uavsurv_envs import search_v0
     from uavsurv_envs.search.views import CHANNELS
 
-    allowed = [c for c in CHANNELS if c != "position"]  # the ego frame is built on it
-    unknown = [c for c in blind if c not in allowed]
-    if unknown:
-        raise ValueError(f"blind: channels {unknown} not allowed; choose from {allowed} (not "
-                         "position: the ego frame and the cell rank are built on it)")  # fmt: skip
+    blind = check_blind(blind)  # the training key's own rule
     hidden = [CHANNELS.index(c) for c in blind]
 
     def seen(obs: dict) -> dict:

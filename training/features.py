@@ -100,7 +100,9 @@ def check_blind(blind: Any, env: str = "search") -> tuple[str, ...]:
     names = (blind,) if isinstance(blind, str) else blind
     allowed = [c for c in CHANNELS if c != "position"]
     if not isinstance(names, list | tuple) or any(n not in allowed for n in names):
-        raise ValueError(f"blind must be a list of channels out of {allowed}, got {blind!r}")
+        why = "not position: the ego frame and the cell rank are built on it"
+        raise ValueError(f"blind must be a list of channels out of {allowed} ({why}), "
+                         f"got {blind!r}")  # fmt: skip
     if names and env != "search":
         raise ValueError(f"blind is for the search env's channels, not env {env!r}")
     return tuple(dict.fromkeys(names))

@@ -51,9 +51,9 @@ def test_flight_stats_blind_to_a_channel(monkeypatch):
 
     assert seen and all((o[CHANNELS.index("staleness")] == 1.0).all() for o in seen)
     assert any((o[CHANNELS.index("belief")] != 1.0).any() for o in seen)
-    with pytest.raises(ValueError, match=r"blind: channels \['stale'\] not allowed"):
+    with pytest.raises(ValueError, match=r"blind must be a list of channels out of .*'stale'"):
         fs.flight_stats("CS", kwargs, 1, blind=("stale",))
-    with pytest.raises(ValueError, match=r"\['position'\] not allowed.*ego frame"):
+    with pytest.raises(ValueError, match=r"not position: the ego frame.*'position'"):
         fs.flight_stats("CS", kwargs, 1, blind=("position",))  # as the training key refuses it
 
 
