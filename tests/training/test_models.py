@@ -10,7 +10,6 @@ gives (hundreds of steps, most episodes truncated)."""
 
 from __future__ import annotations
 
-import json
 import warnings
 from pathlib import Path
 
@@ -32,15 +31,11 @@ def model_file(folder: Path) -> Path:
 
 
 @pytest.mark.parametrize("folder", SHIPPED, ids=[p.name for p in SHIPPED])
-def test_check_json_is_strict_json(folder):
-    """No ``Infinity``/``NaN`` tokens, which other JSON readers refuse; ``read_check`` gives the
-    env its float back."""
+def test_read_check_gives_the_env_its_floats_back(folder):
+    """check.json is strict JSON (tests/test_docs_figures.py): comm_range inf is the string
+    ``"inf"`` there, which ``read_check`` turns back into the float."""
     from training.ship import read_check
 
-    def refuse(token):
-        raise AssertionError(f"{folder.name}/check.json holds the non-standard token {token}")
-
-    json.loads((folder / "check.json").read_text(), parse_constant=refuse)
     assert all(not isinstance(v, str) or v not in ("inf", "-inf", "nan")
                for v in read_check(folder)["env_kwargs"].values())  # fmt: skip
 
