@@ -114,29 +114,19 @@ def flight_stats(algo: str, env_kwargs: dict, episodes: int, seed: int = 0,
 def main(argv: list[str] | None = None) -> int:
     parser = common.parser(__doc__, seed=True)
     parser.add_argument("--algos", nargs="+", required=True)
-    parser.add_argument("--grid", default="8x8")
-    parser.add_argument("--n-uavs", type=int, default=2)
+    common.add_search_setting(parser)
     parser.add_argument("--episodes", type=int, default=300)
-    parser.add_argument("--scenario", default=None, help="a preset, e.g. fig5_6")
     parser.add_argument("--blind", nargs="*", default=[],
                         help="observation channels the policies read as all ones")  # fmt: skip
     args = parser.parse_args(argv)
-    rows, cols = (int(v) for v in args.grid.lower().split("x"))
-    env_kwargs = {"grid_shape": (rows, cols), "n_uavs": args.n_uavs, "n_targets": 1, "p": 0.9,
-                  "q": 0.2, "merge": "bu", "comm_topology": "uav",
-                  "start": "ground_station"}  # fmt: skip
-    if args.scenario:  # the preset's values, the team size and the UAVs' links
-        env_kwargs = {"scenario": args.scenario, "n_uavs": args.n_uavs, "merge": "bu",
-                      "comm_topology": "uav"}  # fmt: skip
-    where = f"scenario {args.scenario}" if args.scenario else args.grid
+    env_kwargs = common.search_setting(args, parser)
     blind = f", the policies blind to {', '.join(args.blind)}" if args.blind else ""
-    print(f"{where}, A = {args.n_uavs}, {args.episodes} episodes from seed {args.seed}{blind}")
-    for algo in args.algos:
-        try:
-            stats = flight_stats(algo, env_kwargs, args.episodes, args.seed, tuple(args.blind))
-        except ValueError as exc:
-            parser.error(str(exc))
-        print(f"{algo}: " + ", ".join(f"{k} {v:.3f}" for k, v in stats.items()))
+    print(f"{common.describe_setting(args)}, {args.episodes} episodes from seed {args.seed}{blind}")
+    common.print_policy_rows(
+        parser,
+        args.algos,
+        lambda algo: flight_stats(algo, env_kwargs, args.episodes, args.seed, tuple(args.blind)),
+    )
     return 0
 
 
