@@ -29,7 +29,9 @@ is not shown.
 The summary has one row per (run, mode) and per baseline, and per mode the mean over the
 training seeds with a 95 % confidence interval (Student's t with ``n - 1`` degrees of freedom,
 ``t * sd / sqrt(n)``: the spread between training seeds, not the episodes' sampling error,
-which each row's own ``*_ci95`` gives).
+which each row's own ``*_ci95`` gives; for the error rate ``error_ci95_low`` and
+``error_ci95_high``, the Wilson score interval, which stays wide at a rate of 0 or 1, where the
+normal approximation's half-width ``error_ci95`` is 0).
 """
 
 from __future__ import annotations
@@ -52,6 +54,8 @@ METRICS = {
         "median_time",
         "error_rate",
         "error_ci95",
+        "error_ci95_low",
+        "error_ci95_high",
         "truncated_rate",
     ),
     "observation": ("g", "g_ci", "upsilon", "psi", "cost"),

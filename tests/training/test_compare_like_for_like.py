@@ -71,6 +71,9 @@ def test_the_baselines_rows_are_the_evaluation_commands_rows():
         if row["mode"] == "baseline":  # numpy episodes: the same numbers
             assert row["mean_time"] == theirs[row["run"]]["mean_time"]
             assert row["error_rate"] == theirs[row["run"]]["error_rate"]
+    for row in result["rows"]:  # the error rate's Wilson interval, wide even at 0 or 1
+        assert row["error_ci95_low"] <= row["error_rate"] <= row["error_ci95_high"]
+        assert row["error_ci95_high"] - row["error_ci95_low"] > 0.3  # two episodes
 
 
 def test_a_user_value_an_algorithm_cannot_run_with_is_refused_in_one_line(tmp_path, capsys):
