@@ -7,6 +7,7 @@ window or a PNG file is asked for (``render`` extra).
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import numpy as np
 
@@ -117,8 +118,8 @@ class HumanWindow:
 
     def __init__(self, title: str) -> None:
         self.title = title
-        self._fig = None
-        self._img = None
+        self._fig: Any = None  # matplotlib's Figure and AxesImage once a window is open
+        self._img: Any = None
         self._disabled = False
 
     def show(self, frame: np.ndarray) -> None:
@@ -350,7 +351,7 @@ LEGEND_SWATCH = 11
 def draw_legend(
     frame: np.ndarray,
     top_left: tuple[int, int],
-    entries: list[tuple[str, object]],
+    entries: list[tuple[str, Any]],
     scale: int = 1,
     text_colour=(30, 30, 30),
 ) -> list[tuple[int, int]]:

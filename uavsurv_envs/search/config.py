@@ -12,7 +12,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 from uavsurv_envs._core import params as _params
@@ -331,7 +331,7 @@ def _log_capacity(max_cycles: int) -> int:
     return 1024 << math.ceil(math.log2(max_cycles / 1024))
 
 
-def memory_parts(values: Mapping[str, Any], n_envs: int = 1) -> dict[str, int]:
+def memory_parts(values: Mapping[str, Any] | Any, n_envs: int = 1) -> dict[str, int]:
     """Estimated bytes of the arrays of ``n_envs`` episodes of a config, by part, at their
     largest: the state, one step's observations and work space, one ``state()``, and the
     sensor log of an episode of up to ``10 L W`` steps (the default ``max_cycles``; beyond, the
@@ -347,7 +347,9 @@ def memory_parts(values: Mapping[str, Any], n_envs: int = 1) -> dict[str, int]:
     Returns:
         ``{part: bytes}``; the parts name the arguments they grow with.
     """
-    get = values.get if isinstance(values, Mapping) else lambda k, d=None: getattr(values, k, d)
+    get: Callable[..., Any] = (
+        values.get if isinstance(values, Mapping) else lambda k, d=None: getattr(values, k, d)
+    )
     rows, cols = get("grid_shape")
     c, a, n = rows * cols, get("n_uavs"), n_envs
     h = a + int(get("ground_station") is not None)
@@ -468,7 +470,8 @@ class _SearchConfigBase:
         Raises:
             ValueError: the estimate, its largest parts and the budget.
         """
-        values = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        fields = dataclasses.fields(self)  # type: ignore[arg-type]  # a dataclass made at run time
+        values = {f.name: getattr(self, f.name) for f in fields}
         check_memory(_memory_text(values, n_envs), memory_parts(self, n_envs))
 
     @property
