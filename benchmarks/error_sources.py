@@ -23,6 +23,7 @@ approximate, not exact.
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import numpy as np
 
@@ -41,8 +42,9 @@ def look_levels(before: np.ndarray, llr_pos: np.ndarray, theta: float) -> np.nda
     return np.where(before + np.asarray(llr_pos) >= theta, 3, out)
 
 
-def episode_looks(algo: str, env_kwargs: dict, episodes: int, seed: int = 0):
-    """For each of the episodes ``seed, seed + 1, ...`` of ``algo``: ``(episode, level, cell, q,
+def episode_looks(algo: Any, env_kwargs: dict, episodes: int, seed: int = 0):
+    """For each of the episodes ``seed, seed + 1, ...`` of ``algo`` (an ``--algos`` string or a
+    policy object): ``(episode, level, cell, q,
     together)``, the env's episode metrics and, for every look at an empty cell, its
     :data:`LEVELS` index, the cell, the looker's false-alarm probability q and whether another
     UAV looked at the cell in the same step (the readings are then fused, section 4.3)."""
@@ -51,10 +53,13 @@ def episode_looks(algo: str, env_kwargs: dict, episodes: int, seed: int = 0):
     from uavsurv_envs import search_v0
     from uavsurv_envs.search.occupancy import DECLARE_TOL, threshold_logodds
 
-    spec = parse_algo(algo)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", EnvShiftWarning)
-        policy = make_policy(spec.name, **spec.kwargs)
+        if isinstance(algo, str):
+            spec = parse_algo(algo)
+            policy = make_policy(spec.name, **spec.kwargs)
+        else:  # a policy object of the baselines' interface
+            policy = algo
         env = search_v0.parallel_env(**policy.env_kwargs(env_kwargs))
     cfg = env.unwrapped.config
     if cfg.n_targets != 1:
@@ -88,7 +93,7 @@ def episode_looks(algo: str, env_kwargs: dict, episodes: int, seed: int = 0):
         yield ep, level, cell[empty], sensors[uav[empty], 1], counts[inverse][empty] > 1
 
 
-def error_sources(algo: str, env_kwargs: dict, episodes: int, seed: int = 0) -> dict[str, float]:
+def error_sources(algo: Any, env_kwargs: dict, episodes: int, seed: int = 0) -> dict[str, float]:
     """The module docstring's figures for ``algo`` on episodes ``seed, seed + 1, ...``: the mean
     search time, the error rate ``e``, the mean number of looks at empty cells per episode by
     level (``looks_<level>``), the mean number of empty cells that reached the last-chance
@@ -108,8 +113,8 @@ def error_sources(algo: str, env_kwargs: dict, episodes: int, seed: int = 0) -> 
     n = float(episodes)
     out = {"mean_time": time / n, "error": errors / n}
     out |= {f"looks_{name}": float(v / n) for name, v in zip(LEVELS, looks, strict=True)}
-    out |= {"last_chance_together": together / n, "cells_last_chance": cells_last / n,
-            "predicted_error": q_last / n}  # fmt: skip
+    out |= {"last_chance_together": float(together / n), "cells_last_chance": cells_last / n,
+            "predicted_error": float(q_last / n)}  # fmt: skip
     return out
 
 
