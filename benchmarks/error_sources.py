@@ -95,23 +95,25 @@ def episode_looks(algo: Any, env_kwargs: dict, episodes: int, seed: int = 0):
 
 def error_sources(algo: Any, env_kwargs: dict, episodes: int, seed: int = 0) -> dict[str, float]:
     """The module docstring's figures for ``algo`` on episodes ``seed, seed + 1, ...``: the mean
-    search time, the error rate ``e``, the mean number of looks at empty cells per episode by
-    level (``looks_<level>``), the mean number of empty cells that reached the last-chance
-    level (``cells_last_chance``), the last-chance looks taken by two or more UAVs in one step
-    (``last_chance_together``), and ``q · n_last`` (``predicted_error``)."""
+    search time, the error rate ``e``, the share of truncated episodes, the mean number of
+    looks at empty cells per episode by level (``looks_<level>``), the mean number of empty
+    cells that reached the last-chance level (``cells_last_chance``), the last-chance looks
+    taken by two or more UAVs in one step (``last_chance_together``), and ``q · n_last``
+    (``predicted_error``)."""
     looks = np.zeros(len(LEVELS))
-    q_last = cells_last = errors = time = 0.0
+    q_last = cells_last = errors = time = truncated = 0.0
     together = 0.0
     for ep, level, cell, q, shared in episode_looks(algo, env_kwargs, episodes, seed):
         time += ep["search_time"]
         errors += ep["error"]
+        truncated += ep["truncated"]
         looks += np.bincount(level, minlength=len(LEVELS))
         last = level == LEVELS.index("last_chance")
         q_last += q[last].sum()
         together += np.count_nonzero(last & shared)
         cells_last += np.unique(cell[last]).size
     n = float(episodes)
-    out = {"mean_time": time / n, "error": errors / n}
+    out = {"mean_time": time / n, "error": errors / n, "truncated": truncated / n}
     out |= {f"looks_{name}": float(v / n) for name, v in zip(LEVELS, looks, strict=True)}
     out |= {"last_chance_together": float(together / n), "cells_last_chance": cells_last / n,
             "predicted_error": float(q_last / n)}  # fmt: skip
