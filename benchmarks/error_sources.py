@@ -44,10 +44,16 @@ def look_levels(before: np.ndarray, llr_pos: np.ndarray, theta: float) -> np.nda
 
 def episode_looks(algo: Any, env_kwargs: dict, episodes: int, seed: int = 0):
     """For each of the episodes ``seed, seed + 1, ...`` of ``algo`` (an ``--algos`` string or a
-    policy object): ``(episode, level, cell, q,
-    together)``, the env's episode metrics and, for every look at an empty cell, its
-    :data:`LEVELS` index, the cell, the looker's false-alarm probability q and whether another
-    UAV looked at the cell in the same step (the readings are then fused, section 4.3)."""
+    policy object): ``(episode, level, cell, q, together)``, the env's episode metrics and, for
+    every look at an empty cell, its :data:`LEVELS` index, the cell, the looker's false-alarm
+    probability q and whether another UAV looked at the cell in the same step (the readings are
+    then fused, section 4.3).
+
+    Raises:
+        ValueError: ``episodes`` below 1, or an env with other than one target.
+    """
+    if isinstance(episodes, bool) or not isinstance(episodes, int | np.integer) or episodes < 1:
+        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
     from baselines.base import EnvShiftWarning, make_policy
     from baselines.evaluation.specs import parse_algo
     from uavsurv_envs import search_v0

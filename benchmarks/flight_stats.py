@@ -58,6 +58,8 @@ def flight_stats(algo: str, env_kwargs: dict, episodes: int, seed: int = 0,
     from uavsurv_envs import search_v0
     from uavsurv_envs.search.views import CHANNELS
 
+    if isinstance(episodes, bool) or not isinstance(episodes, int | np.integer) or episodes < 1:
+        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
     blind = check_blind(blind)  # the training key's own rule
     hidden = [CHANNELS.index(c) for c in blind]
 

@@ -43,8 +43,11 @@ def test_every_error_has_its_last_chance_look():
     assert stats["looks_last_chance"] >= stats["cells_last_chance"] > 0
 
 
-def test_error_sources_refuses_several_targets():
+def test_error_sources_refuses_several_targets_and_no_episodes():
     from benchmarks.error_sources import error_sources
+
+    with pytest.raises(ValueError, match=r"episodes must be an integer >= 1, got 0"):
+        error_sources("CS", {"grid_shape": (4, 4), "n_uavs": 1}, episodes=0)
 
     with pytest.raises(ValueError, match=r"n_targets must be 1 .* got 2"):
         error_sources("CS", {"grid_shape": (4, 4), "n_uavs": 1, "n_targets": 2}, episodes=1)
@@ -64,3 +67,6 @@ def test_error_sources_command(capsys):
     with pytest.raises(SystemExit):
         main(["--grid", "4by4", "--algos", "CS"])
     assert "--grid must be ROWSxCOLS, e.g. 12x12; got '4by4'" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["--grid", "4x4", "--episodes", "0", "--algos", "CS"])
+    assert "episodes must be an integer >= 1, got 0" in capsys.readouterr().err

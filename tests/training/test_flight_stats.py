@@ -53,6 +53,8 @@ def test_flight_stats_blind_to_a_channel(monkeypatch):
     assert any((o[CHANNELS.index("belief")] != 1.0).any() for o in seen)
     with pytest.raises(ValueError, match=r"blind must be a list of channels out of .*'stale'"):
         fs.flight_stats("CS", kwargs, 1, blind=("stale",))
+    with pytest.raises(ValueError, match=r"episodes must be an integer >= 1, got 0"):
+        fs.flight_stats("CS", kwargs, 0)
     with pytest.raises(ValueError, match=r"not position: the ego frame.*'position'"):
         fs.flight_stats("CS", kwargs, 1, blind=("position",))  # as the training key refuses it
 
