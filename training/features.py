@@ -51,6 +51,12 @@ Observation features of the shared policy (``obs_features`` in the run config)
     merged maps have identical observations; a shared deterministic policy would move them as
     one forever.
 
+    The belief channel (``belief``, search): ``"probability"`` (default) is the env's P;
+    ``"evidence"`` (an option) is the log-odds over θ+'s, ``l / log(θ+ / (1 - θ+))`` clipped to
+    [-1, 1] (from P, Eq. 4.1's log-odds form): 1 at the declaration threshold, and the cells one
+    positive reading short of it (p = 0.9, q = 0.2, θ+ = 0.99: 0.98 against 0.65 for one reading
+    fewer) stand apart, where their P differ by 0.04 (0.989 against 0.953).
+
 Reward shaping: :mod:`training.shaping`.
 """
 
@@ -75,6 +81,8 @@ from .shaping import make_training_vec_env, mean_entropy, search_potential  # no
 from .tokens import CELL_RANKS, cell_ranks
 
 FEATURES = ("flat", "ego", "marginal")
+BELIEFS = ("probability", "evidence")
+"""``belief``: the env's P, or the log-odds over θ+'s (module docstring)."""
 # The ego window's channels: P, teammates, staleness, ground station, inside the grid (the
 # position channel's slot, see ObsFeatures._ego).
 EGO_CHANNELS = [BELIEF, TEAMMATES, STALENESS, GROUND_STATION_CELL, POSITION]
@@ -106,6 +114,24 @@ def check_blind(blind: Any, env: str = "search") -> tuple[str, ...]:
     if names and env != "search":
         raise ValueError(f"blind is for the search env's channels, not env {env!r}")
     return tuple(dict.fromkeys(names))
+
+
+def check_belief(belief: Any, env: str = "search") -> str:
+    """``belief`` as given, one of :data:`BELIEFS`; ``"evidence"`` for the search env only."""
+    if belief not in BELIEFS:
+        raise ValueError(f"belief must be one of {list(BELIEFS)}, got {belief!r}")
+    if belief == "evidence" and env != "search":
+        raise ValueError(f"belief='evidence' is for the search env's map, not {env!r}")
+    return str(belief)
+
+
+def evidence(prob: np.ndarray, theta_logodds: float) -> np.ndarray:
+    """``log(P / (1 - P)) / theta_logodds`` clipped to [-1, 1], float32 (P = 0 gives -1, P = 1
+    gives 1): the ``belief="evidence"`` channel (module docstring)."""
+    p = np.asarray(prob, dtype=np.float64)
+    with np.errstate(divide="ignore"):
+        logodds = np.log(p) - np.log1p(-p)
+    return np.clip(logodds / theta_logodds, -1.0, 1.0).astype(np.float32)
 
 
 def check_agent_id(agent_id: Any) -> bool | str:
@@ -193,6 +219,8 @@ class ObsFeatures:
         blind: search: channels (names of ``uavsurv_envs.search.views.CHANNELS``) read as all
             ones, whatever the env gives (a policy trained without them; for the staleness:
             every cell as if never updated, as at the start of an episode).
+        belief: search: ``"probability"`` (the env's P) or ``"evidence"`` (the log-odds over
+            θ+'s of ``config``, clipped to [-1, 1]; module docstring).
     """
 
     def __init__(
@@ -208,6 +236,7 @@ class ObsFeatures:
         global_pool: int = 0,
         cell_rank: bool = False,
         blind: Any = (),
+        belief: str = "probability",
     ) -> None:
         if kind not in FEATURES:
             raise ValueError(f"obs_features must be one of {FEATURES}, got {kind!r}")
@@ -237,6 +266,13 @@ class ObsFeatures:
         self.cell_rank = check_cell_rank(cell_rank, env, agent_id)
         self.blind = check_blind(blind, env)
         self._blind = [CHANNELS.index(c) for c in self.blind]
+        self.belief = check_belief(belief, env)
+        self._theta_logodds = 0.0
+        if self.belief == "evidence":
+            if config is None:
+                raise ValueError("belief='evidence' needs the env's config (config=...)")
+            theta = float(config.theta_plus)
+            self._theta_logodds = float(np.log(theta / (1.0 - theta)))
         if self.token_id and kind == "marginal":
             raise ValueError(f"agent_id={agent_id!r} is for obs_features 'flat' or 'ego': the "
                              "marginal features need the UAV's index")  # fmt: skip
@@ -280,6 +316,10 @@ class ObsFeatures:
         """
         raw = np.asarray(raw, dtype=np.float32).reshape(-1, self.raw_dim)
         m = raw.shape[0]
+        if self._theta_logodds:
+            raw = raw.copy()  # never the caller's array
+            belief = raw.reshape(m, self.obs_shape[0], -1)[:, BELIEF]
+            belief[...] = evidence(belief, self._theta_logodds)
         if self._blind:
             raw = raw.copy()  # never the caller's array
             raw.reshape(m, self.obs_shape[0], -1)[:, self._blind] = 1.0

@@ -180,6 +180,7 @@ def _features(cfg: Mapping[str, Any], obs_shape: Any, n_uavs: int, config: Any) 
         global_pool=cfg.get("global_pool", 0),
         cell_rank=cfg.get("cell_rank", False),
         blind=cfg.get("blind", ()),
+        belief=cfg.get("belief", "probability"),
     )
 
 

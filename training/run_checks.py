@@ -180,6 +180,9 @@ def _check_relations(cfg: dict[str, Any], algo: Algorithm) -> None:
     if cfg["blind"] and (env != "search" or not shared):
         raise ConfigError("blind", "blind is for the search env's channels in --mode shared, got "
                                    f"env {env!r}, mode {mode!r}")  # fmt: skip
+    if cfg["belief"] != "probability" and (env != "search" or not shared):
+        raise ConfigError("belief", f"belief={cfg['belief']!r} is for the search env's map in "
+                                    f"--mode shared, got env {env!r}, mode {mode!r}")  # fmt: skip
     if cfg["critic"] == "set":
         raise ConfigError("critic", "critic='set' is the batched trainer's (algo: mappo)")
     if cfg["cell_rank"]:

@@ -47,6 +47,7 @@ from .config_rules import (
 )
 from .features import (
     AGENT_IDS,
+    BELIEFS,
     FEATURES,
     check_agent_id,
     check_blind,
@@ -156,6 +157,10 @@ RUN_KEYS: tuple[Key, ...] = (
         "Shared search mode: observation channels the policy reads as all ones (trained "
         "without them, e.g. ``[staleness]``: a policy without that memory; "
         ":mod:`training.features`)."),
+    Key("belief", "probability", choice(BELIEFS),
+        "Shared search mode: the belief channel as the env's P (``probability``) or as "
+        "``evidence``, the log-odds over the declaration threshold's, clipped to [-1, 1] "
+        "(:mod:`training.features`)."),
     Key("init_model", None, optional(text()),
         "Start from this model's weights (a ``model.zip`` of the same algorithm and input) "
         "instead of fresh ones: a run continued (its steps count from 0 again)."),
