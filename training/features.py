@@ -220,7 +220,9 @@ class ObsFeatures:
             ones, whatever the env gives (a policy trained without them; for the staleness:
             every cell as if never updated, as at the start of an episode).
         belief: search: ``"probability"`` (the env's P) or ``"evidence"`` (the log-odds over
-            θ+'s of ``config``, clipped to [-1, 1]; module docstring).
+            the θ+ of ``config``, clipped to [-1, 1]; module docstring). A run's features are
+            built with its training env's config, so a model keeps its training θ+ here when it
+            is evaluated with another.
     """
 
     def __init__(
