@@ -48,19 +48,12 @@ class ConfirmTogether:
         cfg = self.env.config
         p, q = np.array(cfg.sensors, dtype=np.float64).T
         self.llr_pos = dict(zip(env.possible_agents, np.log(p / q), strict=True))
-        self.index = {a: i for i, a in enumerate(env.possible_agents)}
+        self.holders = cfg.holders
         self.theta = threshold_logodds(cfg.theta_plus) - DECLARE_TOL
         self.shape = cfg.grid_shape
 
-    def linked(self, infos: dict, a: str, b: str) -> bool:
-        """Whether UAV ``a`` can call ``b`` this step: ``infos[a]["neighbours"]``, a 0/1 row per
-        holder (``info_format="arrays"``) or the names."""
-        row = infos[a]["neighbours"]
-        if len(row) and isinstance(row[0], str):
-            return b in row
-        return bool(row[self.index[b]])
-
     def act(self, obs: dict, infos: dict) -> dict:
+        from baselines.policies.common import neighbour_names
         from uavsurv_envs.search.actions import D_COL, D_ROW, STAY
 
         actions = dict(self.base.act(obs, infos))
@@ -87,7 +80,8 @@ class ConfirmTogether:
             if a in busy or self.env.logodds(a)[cell] + self.llr_pos[a] < self.theta:
                 continue
             going = [b for b in actions if b != a and after(b, actions[b]) == cell]
-            free = [b for b in actions if b != a and b not in busy and self.linked(infos, a, b)]
+            linked = neighbour_names(infos[a]["neighbours"], self.holders)  # who it can call
+            free = [b for b in actions if b != a and b not in busy and b in linked]
             if going or not free:
                 busy.update([a, *going])
                 continue
