@@ -1,5 +1,5 @@
-"""What confirming together is worth: a policy whose UAVs never take a last-chance look alone
-(docs/training.md's "Where the errors come from").
+"""What confirming together is worth: a policy whose UAVs wait for a teammate before a
+last-chance look (docs/training.md's "Confirming together").
 
 With one target the error rate is q times the last-chance looks at empty cells
 (:mod:`benchmarks.error_sources`), except for looks that two UAVs take at one cell in the same
