@@ -8,7 +8,11 @@ mean the same everywhere.
 from __future__ import annotations
 
 import argparse
+import warnings
 from collections.abc import Callable
+from typing import Any
+
+import numpy as np
 
 
 def parser(
@@ -84,3 +88,35 @@ def print_policy_rows(
         except ValueError as exc:
             parser.error(str(exc))
         print(f"{algo}: " + ", ".join(f"{k} {v:.3f}" for k, v in stats.items()))
+
+
+def make_search_policy(algo: Any) -> Any:
+    """The policy of an ``--algos`` string (``"DDI"``, ``"mappo:DIR[deterministic=False]"``),
+    or ``algo`` itself when it is already a policy object of the baselines' interface."""
+    if not isinstance(algo, str):
+        return algo
+    from baselines.base import EnvShiftWarning, make_policy
+    from baselines.evaluation.specs import parse_algo
+
+    spec = parse_algo(algo)
+    with warnings.catch_warnings():  # a learned policy off its training env, on purpose
+        warnings.simplefilter("ignore", EnvShiftWarning)
+        return make_policy(spec.name, **spec.kwargs)
+
+
+def search_policy_env(algo: Any, env_kwargs: dict, episodes: Any) -> tuple[Any, Any]:
+    """``(policy, env)``: :func:`make_search_policy` of ``algo`` and the search ParallelEnv of
+    ``env_kwargs`` with the policy's requirements, for ``episodes`` episodes.
+
+    Raises:
+        ValueError: ``episodes`` is not an integer >= 1, or the policy refuses the setting.
+    """
+    if isinstance(episodes, bool) or not isinstance(episodes, int | np.integer) or episodes < 1:
+        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+    from baselines.base import EnvShiftWarning
+    from uavsurv_envs import search_v0
+
+    policy = make_search_policy(algo)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", EnvShiftWarning)
+        return policy, search_v0.parallel_env(**policy.env_kwargs(env_kwargs))

@@ -102,8 +102,6 @@ class ConfirmTogether:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from baselines.base import make_policy
-    from baselines.evaluation.specs import parse_algo
     from benchmarks.error_sources import error_sources
 
     parser = common.parser(__doc__, seed=True)
@@ -114,12 +112,11 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=300)
     args = parser.parse_args(argv)
     env_kwargs = common.search_setting(args, parser)
-    spec = parse_algo(args.base)
 
     def policy(name: str):
         if name == args.base:
             return name
-        return ConfirmTogether(make_policy(spec.name, **spec.kwargs), args.reach)
+        return ConfirmTogether(common.make_search_policy(args.base), args.reach)
 
     print(f"{common.describe_setting(args)}, {args.episodes} episodes from seed {args.seed}")
     rows = [args.base, f"{args.base} confirming together"]

@@ -22,7 +22,6 @@ approximate, not exact.
 
 from __future__ import annotations
 
-import warnings
 from typing import Any
 
 import numpy as np
@@ -52,21 +51,9 @@ def episode_looks(algo: Any, env_kwargs: dict, episodes: int, seed: int = 0):
     Raises:
         ValueError: ``episodes`` below 1, or an env with other than one target.
     """
-    if isinstance(episodes, bool) or not isinstance(episodes, int | np.integer) or episodes < 1:
-        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
-    from baselines.base import EnvShiftWarning, make_policy
-    from baselines.evaluation.specs import parse_algo
-    from uavsurv_envs import search_v0
     from uavsurv_envs.search.occupancy import DECLARE_TOL, threshold_logodds
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", EnvShiftWarning)
-        if isinstance(algo, str):
-            spec = parse_algo(algo)
-            policy = make_policy(spec.name, **spec.kwargs)
-        else:  # a policy object of the baselines' interface
-            policy = algo
-        env = search_v0.parallel_env(**policy.env_kwargs(env_kwargs))
+    policy, env = common.search_policy_env(algo, env_kwargs, episodes)
     cfg = env.unwrapped.config
     if cfg.n_targets != 1:
         raise ValueError(f"n_targets must be 1 for this decomposition, got {cfg.n_targets}")

@@ -22,7 +22,6 @@ policy trained without it.
 from __future__ import annotations
 
 import itertools
-import warnings
 
 import numpy as np
 
@@ -52,14 +51,10 @@ def flight_stats(algo: str, env_kwargs: dict, episodes: int, seed: int = 0,
                  blind: tuple[str, ...] = ()) -> dict[str, float]:  # fmt: skip
     """The statistics of the module docstring for ``algo`` on episodes ``seed ...``; the policy
     reads the observation channels named in ``blind`` as all ones (module docstring)."""
-    from baselines.base import EnvShiftWarning, make_policy
-    from baselines.evaluation.specs import parse_algo
     from training.features import check_blind
-    from uavsurv_envs import search_v0
     from uavsurv_envs.search.views import CHANNELS
 
-    if isinstance(episodes, bool) or not isinstance(episodes, int | np.integer) or episodes < 1:
-        raise ValueError(f"episodes must be an integer >= 1, got {episodes!r}")
+    policy, env = common.search_policy_env(algo, env_kwargs, episodes)
     blind = check_blind(blind)  # the training key's own rule
     hidden = [CHANNELS.index(c) for c in blind]
 
@@ -71,11 +66,6 @@ def flight_stats(algo: str, env_kwargs: dict, episodes: int, seed: int = 0,
             o[hidden] = 1.0
         return out
 
-    spec = parse_algo(algo)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", EnvShiftWarning)
-        policy = make_policy(spec.name, **spec.kwargs)
-        env = search_v0.parallel_env(**policy.env_kwargs(env_kwargs))
     gs = np.asarray(env.unwrapped.ground_station)
     stays = moves = pairs = shared = 0
     dist = gs_dist = 0.0
