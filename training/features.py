@@ -318,13 +318,12 @@ class ObsFeatures:
         """
         raw = np.asarray(raw, dtype=np.float32).reshape(-1, self.raw_dim)
         m = raw.shape[0]
-        if self._theta_logodds:
+        if self._theta_logodds or self._blind:
             raw = raw.copy()  # never the caller's array
-            belief = raw.reshape(m, self.obs_shape[0], -1)[:, BELIEF]
-            belief[...] = evidence(belief, self._theta_logodds)
-        if self._blind:
-            raw = raw.copy()  # never the caller's array
-            raw.reshape(m, self.obs_shape[0], -1)[:, self._blind] = 1.0
+            maps = raw.reshape(m, self.obs_shape[0], -1)
+            if self._theta_logodds:
+                maps[:, BELIEF] = evidence(maps[:, BELIEF], self._theta_logodds)
+            maps[:, self._blind] = 1.0
         parts = [self._ego(raw) if self.kind == "ego" else raw]
         if self.global_pool:
             maps = raw.reshape(m, self._n_channels, self._rows, self._cols)[:, POOL_CHANNELS]
