@@ -108,3 +108,25 @@ def test_the_comparison_configs_are_the_cell_rank_config_with_one_change(tmp_pat
         assert diff == {value: 4.0}
     else:
         assert mine[key] == value
+
+
+def test_the_priced2_evidence_config_is_the_cell_rank_config_with_the_runs_overrides(tmp_path):
+    """Its runs were made as ``--set`` overrides of the cell-rank config (the command in the
+    file's header gives them); the file resolves to the same arguments, and to nothing else."""
+    import dataclasses
+
+    from training.train import check_args, load_args
+
+    out = str(tmp_path / "g")
+    args = load_args(CONFIGS / "search_general_priced2_evidence.yaml", [], out=out)
+    check_args(args)
+    sets = ["env_kwargs.penalty_false=2", "shaping.confirm=0", "belief=evidence"]
+    runs = load_args(CONFIGS / "search_general_cell_rank.yaml", sets, out=out)
+    base = load_args(CONFIGS / "search_general_cell_rank.yaml", [], out=out)
+    mine, theirs, plain = (dataclasses.asdict(a) for a in (args, runs, base))
+    for d in (mine, theirs, plain):
+        d.pop("config")
+    assert mine == theirs
+    assert sorted(k for k in mine if mine[k] != plain[k]) == ["belief", "env_kwargs", "shaping"]
+    assert mine["belief"] == "evidence" and mine["env_kwargs"]["penalty_false"] == 2
+    assert mine["shaping"] == {**plain["shaping"], "confirm": 0}
