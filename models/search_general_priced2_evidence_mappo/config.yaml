@@ -1,0 +1,138 @@
+env: search
+mode: shared
+algo: mappo
+config: training/configs/search_general_cell_rank.yaml
+total_timesteps: 2000000000
+seed: 1
+n_envs: 384
+out: runs/priced2_evidence_s1
+overwrite: false
+env_kwargs:
+  grid_shape:
+  - 8
+  - 8
+  n_uavs: 2
+  n_targets: 1
+  p: 0.9
+  q: 0.2
+  comm_range: .inf
+  merge: bu
+  comm_topology: uav
+  start: ground_station
+  penalty_false: 2
+algo_kwargs:
+  lr: 0.0003
+  gamma: 0.99
+  lmbda: 0.95
+  clip_epsilon: 0.2
+  entropy_coef: 0.001
+  critic_coef: 0.5
+  loss_critic_type: l2
+  num_epochs: 2
+  minibatch_size: 3072
+  frames_per_batch: 12288
+  share_param_critic: true
+  normalize_advantage: true
+  clip_grad_norm: true
+  clip_grad_val: 0.5
+  final_temperature: 0.25
+policy_kwargs:
+  net_arch:
+  - 128
+  - 128
+  activation_fn: tanh
+obs_features: ego
+agent_id: ranked_token
+ego_window: 11
+global_pool: 0
+cell_rank: true
+blind: []
+belief: evidence
+init_model: null
+mix:
+- grid_shape:
+  - 8
+  - 8
+  n_uavs: 2
+  n_envs: 48
+- grid_shape:
+  - 8
+  - 8
+  n_uavs: 3
+  comm_range: 2
+  packet_loss: 0.1
+  n_envs: 48
+- grid_shape:
+  - 10
+  - 10
+  n_uavs: 3
+  packet_loss: 0.2
+  n_envs: 48
+- grid_shape:
+  - 10
+  - 10
+  n_uavs: 6
+  comm_range: 4
+  n_envs: 32
+- grid_shape:
+  - 12
+  - 12
+  n_uavs: 4
+  comm_range: 3
+  packet_loss: 0.3
+  n_envs: 32
+- grid_shape:
+  - 12
+  - 12
+  n_uavs: 6
+  packet_loss: 0.1
+  n_envs: 32
+- grid_shape:
+  - 14
+  - 14
+  n_uavs: 5
+  comm_range: 4
+  n_envs: 40
+- grid_shape:
+  - 14
+  - 14
+  n_uavs: 8
+  packet_loss: 0.3
+  n_envs: 32
+- grid_shape:
+  - 16
+  - 16
+  n_uavs: 6
+  comm_range: 3
+  packet_loss: 0.1
+  n_envs: 40
+- grid_shape:
+  - 16
+  - 16
+  n_uavs: 7
+  n_envs: 32
+shaping:
+  entropy: 1.0
+  confirm: 0
+critic: set
+imitation:
+  expert: DDI
+  episodes: 1000
+  epochs: 10
+  batch_size: 1024
+  learning_rate: 0.001
+  value_coef: 0.0
+  loss_coef: 0.5
+  fade_timesteps: 4000000
+  steps_per_rollout: 4
+eval_freq: 5000000
+eval_episodes: 20
+eval_seed: 1000000000
+eval_deterministic: true
+checkpoint_freq: 20000000
+time_limit_minutes: 50
+progress_bar: true
+tensorboard: true
+device: cpu
+torch_threads: 1
+verbose: 0
