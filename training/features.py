@@ -323,7 +323,8 @@ class ObsFeatures:
             maps = raw.reshape(m, self.obs_shape[0], -1)
             if self._theta_logodds:
                 maps[:, BELIEF] = evidence(maps[:, BELIEF], self._theta_logodds)
-            maps[:, self._blind] = 1.0
+            if self._blind:
+                maps[:, self._blind] = 1.0
         parts = [self._ego(raw) if self.kind == "ego" else raw]
         if self.global_pool:
             maps = raw.reshape(m, self._n_channels, self._rows, self._cols)[:, POOL_CHANNELS]
